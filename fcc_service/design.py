@@ -1,0 +1,141 @@
+"""Design information of the discrete-time MRAC: Kp, relative degrees, LDS, matching gains, gain checks.
+
+Everything here is computed from the *nominal* sampled model of the operating-point file; the
+damaged plant is unknown to the FCC (dissertation §7.1, assumptions (A1)–(A4)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class DesignError(ValueError):
+    """A configuration that breaks a condition the §7.3 proofs need; the message names it."""
+
+
+def relative_degrees(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> list[int]:
+    """ρi = min{k ≥ 1 : ci A^{k−1} B ≠ 0} with a relative tolerance (ALGORITHMS.md S2.2)."""
+    n = A.shape[0]
+    degrees = []
+    norm_a, norm_b = max(np.linalg.norm(A, 2), 1e-300), np.linalg.norm(B, 2)
+    for ci in C:
+        row, power = ci.copy(), 1.0
+        for k in range(1, n + 1):
+            if np.linalg.norm(row @ B) > tol * np.linalg.norm(ci) * power * norm_b:
+                degrees.append(k)
+                break
+            row, power = row @ A, power * norm_a
+        else:
+            raise DesignError(f"output row {ci} never sees the input (ci A^k B = 0 for all k < n)")
+    return degrees
+
+
+def high_frequency_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Kp for the diagonal first-order interactor ξm(z) = diag{z + ai}: Kp = CB (7.2.21), Thm 7.2.1."""
+    degrees = relative_degrees(A, B, C)
+    if any(d != 1 for d in degrees):
+        raise DesignError(f"(A3): the sampled model has relative degrees {degrees}; the §7.3 design here "
+                          "needs ξm(z) = diag{z + ai} (all relative degrees 1, Thm 7.2.1)")
+    kp = C @ B
+    if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
+        raise DesignError("(A3): Kp = CB is singular")
+    return kp
+
+
+def leading_minor_signs(K: np.ndarray) -> list[int]:
+    """sign(Δi), Δi = det K[:i, :i] (A4)."""
+    minors = [np.linalg.det(K[:i, :i]) for i in range(1, K.shape[0] + 1)]
+    if any(m == 0 for m in minors):
+        raise DesignError(f"(A4): a leading principal minor of Kp is zero: {minors}")
+    return [int(np.sign(m)) for m in minors]
+
+
+def ds_signs(minor_signs: list[int]) -> list[int]:
+    """Signs of Ds = diag{sign(Δ1)γ1, sign(Δ2/Δ1)γ2, …} (7.3.12)."""
+    out, prev = [], 1
+    for s in minor_signs:
+        out.append(s * prev)
+        prev = s
+    return out
+
+
+def ldu(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K = L D U, L unit lower, D diagonal, U unit upper (2.3.3)–(2.3.4), by Doolittle without pivoting."""
+    m = K.shape[0]
+    L, U = np.eye(m), np.array(K, dtype=float)
+    for j in range(m):
+        for i in range(j + 1, m):
+            L[i, j] = U[i, j] / U[j, j]
+            U[i, :] -= L[i, j] * U[j, :]
+    d = np.diag(U).copy()
+    return L, np.diag(d), U / d[:, None]
+
+
+def lds(K: np.ndarray, Ds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K = Ls Ds S (2.3.5)–(2.3.6): Ls = L Ds U^{−T} Ds⁻¹ unit lower, S = Uᵀ Ds⁻¹ D U = Sᵀ."""
+    L, D, U = ldu(K)
+    Ds_inv = np.linalg.inv(Ds)
+    Ls = L @ Ds @ np.linalg.inv(U).T @ Ds_inv
+    S = U.T @ Ds_inv @ D @ U
+    return Ls, S
+
+
+@dataclass(frozen=True)
+class MatchingGains:
+    """Nominal Θ* = [K1*ᵀ, K2*, K3*]ᵀ and the LDS parameters θi*, Ψ* = Ds S (7.3.2), (7.3.8), (7.3.15)."""
+
+    theta: np.ndarray          # (n + M + 1) × M, Δu = Θᵀ ω, ω = [Δx; r; 1]
+    psi: np.ndarray            # M × M, Ψ* = Ds S = Ls⁻¹ Kp
+    theta_lower: np.ndarray    # M × M strictly lower, Θ0* = Ls⁻¹ − I
+    kp: np.ndarray
+
+
+def matching_gains(A, B, C, a, Ds, f0=None) -> MatchingGains:
+    """Nominal gains for Wm(z) = diag{1/(z + ai)}.
+
+    k0iᵀ = −ci A − ai ci, K1*ᵀ = Kp⁻¹ K0, K2* = Kp⁻¹ (7.3.2) with (2.4.15)–(2.4.17) in discrete time;
+    K3* = −Kp⁻¹ ξm(1) d, d = C(I − A − B K1*ᵀ)⁻¹ f0 (7.3.7)–(7.3.8) (K1* read as K1*ᵀ, S12 A9).
+    """
+    A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+    a = np.asarray(a, dtype=float)
+    n, M = A.shape[0], C.shape[0]
+    kp = high_frequency_gain(A, B, C)
+    kp_inv = np.linalg.inv(kp)
+    K0 = -(C @ A) - a[:, None] * C
+    K1T = kp_inv @ K0
+    K2 = kp_inv
+    f0 = np.zeros(n) if f0 is None else np.asarray(f0, dtype=float)
+    d = C @ np.linalg.solve(np.eye(n) - A - B @ K1T, f0)
+    K3 = -kp_inv @ (np.diag(1.0 + a) @ d)   # ξm(1) = diag{1 + ai}
+    theta = np.vstack([K1T.T, K2.T, K3[None, :]])
+    Ls, S = lds(kp, Ds)
+    return MatchingGains(theta=theta, psi=Ds @ S, theta_lower=np.linalg.inv(Ls) - np.eye(M), kp=kp)
+
+
+def check_gain_bounds(Gamma: np.ndarray, Gamma_theta: list[np.ndarray], Ds: np.ndarray,
+                      S: np.ndarray | None = None) -> None:
+    """0 < Γ = Γᵀ < 2I, 0 < Γθi = Γθiᵀ < 2I, and 0 < Ds S Ds < 2I when S is known ((7.3.22)–(7.3.24))."""
+    def in_band(name: str, G: np.ndarray) -> None:
+        G = np.atleast_2d(np.asarray(G, dtype=float))
+        if not np.allclose(G, G.T):
+            raise DesignError(f"{name} must be symmetric, got {G.tolist()}")
+        eig = np.linalg.eigvalsh(G)
+        if not (eig.min() > 0 and eig.max() < 2):
+            raise DesignError(f"{name} must satisfy 0 < {name} < 2I; its eigenvalues are {eig.tolist()}")
+
+    in_band("Γ", Gamma)
+    for i, G in enumerate(Gamma_theta, start=2):
+        in_band(f"Γθ{i}", G)
+    if S is not None:
+        in_band("Ds S Ds", Ds @ S @ Ds)
+
+
+def check_sign_assumption(Ds: np.ndarray, minor_signs: list[int]) -> None:
+    """(A4): the signs of Ds must be those that the design info's leading-minor signs imply (7.3.12)."""
+    expected = ds_signs(minor_signs)
+    actual = [int(np.sign(v)) for v in np.diag(Ds)]
+    if actual != expected:
+        raise DesignError(f"(A4): Ds has signs {actual} but the design info's leading minors of Kp have signs "
+                          f"{minor_signs}, which need Ds signs {expected} (7.3.12)")

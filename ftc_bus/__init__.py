@@ -1,0 +1,1 @@
+"""Shared bus package: Zenoh sessions, key expressions, the MAVLink 2 codec and signal table."""

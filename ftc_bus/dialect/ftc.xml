@@ -1,0 +1,73 @@
+<?xml version="1.0"?>
+<!--
+  ftc-stack project dialect: the MAVLink "common" set plus the few messages that common has nothing
+  suitable for. Generated at first use by ftc_bus.dialect (mavgen, Python, wire protocol 2.0) into a
+  cache folder; never into site-packages. Message ids are in the 24-bit MAVLink 2 range, far from
+  any standard id. Units in the "units" attribute, enums beside the field (PX4 msg style).
+-->
+<mavlink>
+  <include>common.xml</include>
+  <version>3</version>
+  <dialect>0</dialect>
+  <enums>
+    <enum name="FTC_FAULT_KIND">
+      <description>What an alert is about.</description>
+      <entry value="1" name="FTC_FAULT_KIND_DAMAGE"><description>Structural damage (chapter 11 detectors).</description></entry>
+      <entry value="2" name="FTC_FAULT_KIND_DISTURBANCE"><description>Unmodelled effect: the fully coupled detector does not converge either.</description></entry>
+      <entry value="3" name="FTC_FAULT_KIND_SENSOR"><description>Sensor uncertainty (chapter 12).</description></entry>
+      <entry value="4" name="FTC_FAULT_KIND_ACTUATOR"><description>Actuator failure.</description></entry>
+      <entry value="5" name="FTC_FAULT_KIND_PARTICIPANT_LOST"><description>A lockstep participant stopped answering.</description></entry>
+      <entry value="6" name="FTC_FAULT_KIND_SAMPLE_LOST"><description>A sample that had to be seen was not.</description></entry>
+    </enum>
+    <enum name="FTC_ALERT_STATE">
+      <entry value="1" name="FTC_ALERT_STATE_RAISED"><description>Condition became true.</description></entry>
+      <entry value="2" name="FTC_ALERT_STATE_CLEARED"><description>Condition no longer true.</description></entry>
+    </enum>
+    <enum name="FTC_RUN_STATE">
+      <entry value="1" name="FTC_RUN_STATE_RUNNING"><description>Samples are being produced.</description></entry>
+      <entry value="2" name="FTC_RUN_STATE_FINISHED"><description>The last sample was published.</description></entry>
+      <entry value="3" name="FTC_RUN_STATE_ABORTED"><description>The run stopped early (time-out, operator stop).</description></entry>
+    </enum>
+    <enum name="FTC_CLOCK_MODE">
+      <entry value="1" name="FTC_CLOCK_MODE_LOCKSTEP"><description>Plant waits for the FCC answer to every sample.</description></entry>
+      <entry value="2" name="FTC_CLOCK_MODE_REALTIME"><description>Plant paced by the wall clock; late answers are counted and the last command held.</description></entry>
+    </enum>
+    <enum name="FTC_CMD">
+      <description>Project commands carried in COMMAND_LONG (user range of command ids).</description>
+      <entry value="42700" name="FTC_CMD_SET_DAMAGE">
+        <description>Apply or clear a structural damage case in the plant.</description>
+        <param index="1" label="Case">Damage case id (model specific; 0 clears all damage).</param>
+      </entry>
+    </enum>
+  </enums>
+  <messages>
+    <message id="52000" name="FTC_ALERT">
+      <description>Structured alert for machines; a STATUSTEXT with the same content is sent for humans.</description>
+      <field type="uint64_t" name="time_usec" units="us">Sim time of the sample at which the decision was taken.</field>
+      <field type="uint64_t" name="onset_usec" units="us">Estimated sim time at which the fault began.</field>
+      <field type="uint32_t" name="alert_id">Per-source sequence number of this alert.</field>
+      <field type="float" name="statistic">Decision statistic at decision time.</field>
+      <field type="float" name="threshold">Threshold the statistic was compared with.</field>
+      <field type="uint8_t" name="severity" enum="MAV_SEVERITY">Severity.</field>
+      <field type="uint8_t" name="kind" enum="FTC_FAULT_KIND">What the alert is about.</field>
+      <field type="uint8_t" name="state" enum="FTC_ALERT_STATE">Raised or cleared.</field>
+      <field type="uint8_t" name="component">Component index (model specific; 0 = whole aircraft).</field>
+      <field type="char[24]" name="source">Which detector or service raised it.</field>
+    </message>
+    <message id="52001" name="FTC_SAMPLE_ACK">
+      <description>A participant that must see every sample says how far it has got (lockstep credit).</description>
+      <field type="uint64_t" name="time_usec" units="us">Sim time of the newest sample fully processed.</field>
+      <field type="uint32_t" name="samples_received">Samples received so far in this run.</field>
+      <field type="uint32_t" name="samples_missed">Samples detected as missing (gaps in time_usec).</field>
+    </message>
+    <message id="52002" name="FTC_RUN_STATUS">
+      <description>The plant's run clock: published at start, at the end and once per wall second.</description>
+      <field type="uint64_t" name="time_usec" units="us">Sim time of the newest published sample.</field>
+      <field type="uint32_t" name="period_usec" units="us">Sample period T.</field>
+      <field type="uint32_t" name="samples_total">Samples this run will publish (0 = open ended).</field>
+      <field type="uint32_t" name="late_answers">Real time: FCC answers that missed their deadline (previous command held).</field>
+      <field type="uint8_t" name="state" enum="FTC_RUN_STATE">Run state.</field>
+      <field type="uint8_t" name="clock_mode" enum="FTC_CLOCK_MODE">Lockstep or real time.</field>
+    </message>
+  </messages>
+</mavlink>

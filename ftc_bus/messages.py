@@ -1,0 +1,371 @@
+"""The one table of which MAVLink message carries which signal, in which unit and scaling.
+
+Every service converts between its own physical quantities and MAVLink only through this module.
+Units inside the stack are the GTM's imperial ones (ft, ft/s, rad, rad/s, surface deflections in
+deg); units on the wire are MAVLink's (SI, or as the message definition says).
+
+| topic (see keys.py)   | message(s)                           | signal -> field, wire unit, scaling                    |
+|-----------------------|--------------------------------------|--------------------------------------------------------|
+| plant/state           | ODOMETRY (frame LOCAL_NED, child     | u_b, v_b, w_b [ft/s] -> vx, vy, vz [m/s] x 0.3048;     |
+|                       | BODY_FRD)                            | p, q, r [rad/s] -> rollspeed, pitchspeed, yawspeed;    |
+|                       |                                      | phi, theta, psi [rad] -> q (w, x, y, z), ZYX Euler;    |
+|                       |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
+|                       | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
+|                       |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
+| fcc/actuators         | HIL_ACTUATOR_CONTROLS                | elevator [deg] -> controls[0] / 30; aileron [deg] ->   |
+|                       |                                      | controls[1] / 20; rudder [deg] -> controls[2] / 30;    |
+|                       |                                      | throttle [0..1] -> controls[3]; |control| <= 1         |
+| fcc/status            | DEBUG_FLOAT_ARRAY name FCC_STAT      | FCC_STATUS_FIELDS, SI / rad                            |
+| detector/residuals    | DEBUG_FLOAT_ARRAY name DET_RESID     | DETECTOR_FIELDS                                        |
+| detector/alerts       | STATUSTEXT + FTC_ALERT               | Alert fields (humans + machines)                       |
+| <svc>/progress        | FTC_SAMPLE_ACK                       | lockstep credit                                        |
+| plant/run             | FTC_RUN_STATUS                       | run clock                                              |
+| <svc>/heartbeat       | HEARTBEAT                            | liveness, MAV_STATE                                    |
+| cmd/<target>(/ack)    | COMMAND_LONG / COMMAND_ACK           | fault injection and project commands                   |
+
+Time on every per-sample message: time_usec = k * T_usec, the sample index k times the period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FT_TO_M = 0.3048
+
+# MAVLink component ids of the services (system id = vehicle id; the ground station is 255).
+COMP_FCC = 1              # MAV_COMP_ID_AUTOPILOT1
+COMP_PLANT = 25           # MAV_COMP_ID_USER1
+COMP_DETECTOR = 26        # MAV_COMP_ID_USER2
+COMP_GROUND_STATION = 190  # MAV_COMP_ID_MISSIONPLANNER
+GROUND_STATION_SYSTEM_ID = 255
+
+# Dissertation state order (§4.4.1): x = [u_b, w_b, q_b, theta, v_b, r_b, p_b, phi, psi].
+STATE_ORDER = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad",
+               "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
+
+# HIL_ACTUATOR_CONTROLS channel -> (surface, full-scale value in the surface's unit).
+ACTUATOR_CHANNELS = {
+    "elevator_deg": (0, 30.0),
+    "aileron_deg": (1, 20.0),
+    "rudder_deg": (2, 30.0),
+    "throttle_frac": (3, 1.0),
+}
+
+# Reference origin of the flat-earth position (NASA Wallops flight facility), for lat/lon only.
+ORIGIN_LAT_DEG = 37.9402
+ORIGIN_LON_DEG = -75.4664
+_M_PER_DEG_LAT = 111_320.0
+
+
+class DecodeError(ValueError):
+    """A well-formed MAVLink payload that does not carry what the topic requires."""
+
+    def __init__(self, kind: str, detail: str):
+        super().__init__(f"{kind}: {detail}")
+        self.kind = kind
+        self.detail = detail
+
+
+def _by_type(msgs) -> dict:
+    return {m.get_type(): m for m in msgs}
+
+
+# ---------------------------------------------------------------------------------------------
+# Plant state
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlantState:
+    """What the aircraft's sensors report at one sample (absolute values, not perturbations)."""
+
+    time_usec: int
+    u_b_ftps: float
+    v_b_ftps: float
+    w_b_ftps: float
+    p_radps: float
+    q_radps: float
+    r_radps: float
+    phi_rad: float
+    theta_rad: float
+    psi_rad: float
+    north_ft: float = 0.0
+    east_ft: float = 0.0
+    down_ft: float = 0.0
+    airspeed_ftps: float = 0.0
+    altitude_ft: float = 0.0
+
+    def vector(self) -> np.ndarray:
+        """The state in the dissertation's order STATE_ORDER (ft/s, rad/s, rad)."""
+        return np.array([getattr(self, name) for name in STATE_ORDER])
+
+    @staticmethod
+    def from_vector(time_usec: int, x, **extra) -> "PlantState":
+        return PlantState(time_usec=time_usec, **dict(zip(STATE_ORDER, map(float, x))), **extra)
+
+
+def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """ZYX (yaw, pitch, roll) Euler angles [rad] -> unit quaternion (w, x, y, z), MAVLink order."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def quaternion_to_euler(q) -> tuple[float, float, float]:
+    """Unit quaternion (w, x, y, z) -> ZYX Euler angles (phi, theta, psi) [rad]."""
+    w, x, y, z = (float(c) for c in q)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not norm > 0.0:
+        raise DecodeError("bad_quaternion", "zero-length attitude quaternion")
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return phi, theta, psi
+
+
+def body_to_ned(phi: float, theta: float, psi: float, vector_body) -> np.ndarray:
+    """Rotate a body-axis vector into north-east-down with ZYX Euler angles [rad]."""
+    cph, sph, cth, sth, cps, sps = (math.cos(phi), math.sin(phi), math.cos(theta),
+                                    math.sin(theta), math.cos(psi), math.sin(psi))
+    rot = np.array([
+        [cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps],
+        [cth * sps, sph * sth * sps + cph * cps, cph * sth * sps - sph * cps],
+        [-sth, sph * cth, cph * cth]])
+    return rot @ np.asarray(vector_body, dtype=float)
+
+
+def encode_state(codec, state: PlantState) -> bytes:
+    m = codec.messages
+    q = euler_to_quaternion(state.phi_rad, state.theta_rad, state.psi_rad)
+    nan21 = [math.nan] + [0.0] * 20  # "unknown covariance" per the ODOMETRY definition
+    odometry = m.MAVLink_odometry_message(
+        state.time_usec, m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD,
+        state.north_ft * FT_TO_M, state.east_ft * FT_TO_M, state.down_ft * FT_TO_M, q,
+        state.u_b_ftps * FT_TO_M, state.v_b_ftps * FT_TO_M, state.w_b_ftps * FT_TO_M,
+        state.p_radps, state.q_radps, state.r_radps, nan21, nan21, 0, m.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+    v_ned = body_to_ned(state.phi_rad, state.theta_rad, state.psi_rad,
+                        (state.u_b_ftps, state.v_b_ftps, state.w_b_ftps))
+    v_ned_cms = np.clip(v_ned * FT_TO_M * 100.0, -32767, 32767)
+    lat = ORIGIN_LAT_DEG + state.north_ft * FT_TO_M / _M_PER_DEG_LAT
+    lon = ORIGIN_LON_DEG + state.east_ft * FT_TO_M / (_M_PER_DEG_LAT * math.cos(math.radians(ORIGIN_LAT_DEG)))
+    airspeed_cms = int(min(max(state.airspeed_ftps * FT_TO_M * 100.0, 0.0), 65535.0))
+    hil = m.MAVLink_hil_state_quaternion_message(
+        state.time_usec, q, state.p_radps, state.q_radps, state.r_radps,
+        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(state.altitude_ft * FT_TO_M * 1000.0)),
+        int(v_ned_cms[0]), int(v_ned_cms[1]), int(v_ned_cms[2]), airspeed_cms, airspeed_cms, 0, 0, 0)
+    return codec.encode(odometry, hil)
+
+
+def decode_state(msgs) -> PlantState:
+    """PlantState from the messages of one plant/state payload; DecodeError if incomplete."""
+    by_type = _by_type(msgs)
+    odo, hil = by_type.get("ODOMETRY"), by_type.get("HIL_STATE_QUATERNION")
+    if odo is None or hil is None:
+        raise DecodeError("incomplete_state", f"need ODOMETRY and HIL_STATE_QUATERNION, got {sorted(by_type)}")
+    if odo.time_usec != hil.time_usec:
+        raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec} != {hil.time_usec}")
+    phi, theta, psi = quaternion_to_euler(odo.q)
+    m_to_ft = 1.0 / FT_TO_M
+    return PlantState(
+        time_usec=odo.time_usec,
+        u_b_ftps=odo.vx * m_to_ft, v_b_ftps=odo.vy * m_to_ft, w_b_ftps=odo.vz * m_to_ft,
+        p_radps=odo.rollspeed, q_radps=odo.pitchspeed, r_radps=odo.yawspeed,
+        phi_rad=phi, theta_rad=theta, psi_rad=psi,
+        north_ft=odo.x * m_to_ft, east_ft=odo.y * m_to_ft, down_ft=odo.z * m_to_ft,
+        airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft)
+
+
+# ---------------------------------------------------------------------------------------------
+# Actuator commands
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ActuatorCommand:
+    """Surface and throttle commands answering sample time_usec (held until the next one)."""
+
+    time_usec: int
+    elevator_deg: float = 0.0
+    aileron_deg: float = 0.0
+    rudder_deg: float = 0.0
+    throttle_frac: float = 0.0
+
+
+def encode_actuators(codec, cmd: ActuatorCommand, lockstep: bool) -> bytes:
+    """Out-of-scale commands are clipped to the full scale here (the FCC counts saturation)."""
+    controls = [0.0] * 16
+    for name, (channel, full_scale) in ACTUATOR_CHANNELS.items():
+        controls[channel] = max(-1.0, min(1.0, getattr(cmd, name) / full_scale))
+    m = codec.messages
+    return codec.encode(m.MAVLink_hil_actuator_controls_message(
+        cmd.time_usec, controls, m.MAV_MODE_FLAG_HIL_ENABLED, 1 if lockstep else 0))
+
+
+def decode_actuators(msgs) -> ActuatorCommand:
+    hil = _by_type(msgs).get("HIL_ACTUATOR_CONTROLS")
+    if hil is None:
+        raise DecodeError("unexpected_message", f"no HIL_ACTUATOR_CONTROLS in {[x.get_type() for x in msgs]}")
+    values = {}
+    for name, (channel, full_scale) in ACTUATOR_CHANNELS.items():
+        c = hil.controls[channel]
+        if not -1.0 <= c <= 1.0:
+            raise DecodeError("out_of_range", f"controls[{channel}] = {c} outside [-1, 1]")
+        values[name] = c * full_scale
+    return ActuatorCommand(time_usec=hil.time_usec, **values)
+
+
+# ---------------------------------------------------------------------------------------------
+# Named float arrays (FCC status, detector residuals)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FloatArrayLayout:
+    """A DEBUG_FLOAT_ARRAY whose elements have names (units in the names)."""
+
+    name: str
+    array_id: int
+    fields: tuple[str, ...]
+
+    def encode(self, codec, time_usec: int, values: dict) -> bytes:
+        data = [float(values.get(f, 0.0)) for f in self.fields]
+        data += [0.0] * (58 - len(data))
+        return codec.encode(codec.messages.MAVLink_debug_float_array_message(
+            time_usec, self.name.encode(), self.array_id, data))
+
+    def decode(self, msgs) -> tuple[int, dict]:
+        for msg in msgs:
+            if msg.get_type() == "DEBUG_FLOAT_ARRAY" and msg.array_id == self.array_id:
+                return msg.time_usec, dict(zip(self.fields, msg.data))
+        raise DecodeError("unexpected_message", f"no DEBUG_FLOAT_ARRAY {self.name}")
+
+
+FCC_STATUS = FloatArrayLayout("FCC_STAT", 1, (
+    "r1_rad", "r2_rad", "ym1_rad", "ym2_rad", "y1_rad", "y2_rad", "e1_rad", "e2_rad",
+    "theta_norm", "psi_norm", "theta2_norm", "m2", "epsilon_norm",
+    "elevator_deg", "rudder_deg", "saturated_samples"))
+
+DETECTOR_RESIDUALS = FloatArrayLayout("DET_RESID", 2, (
+    "healthy_residual_norm", "damaged_residual_norm", "healthy_statistic", "damaged_statistic",
+    "healthy_threshold", "damaged_threshold", "healthy_residual_phi_deg", "damaged_residual_phi_deg",
+    "decision"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Alerts
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Alert:
+    time_usec: int
+    onset_usec: int
+    alert_id: int
+    severity: int       # MAV_SEVERITY_*
+    kind: int           # FTC_FAULT_KIND_*
+    state: int          # FTC_ALERT_STATE_*
+    source: str
+    text: str
+    component: int = 0
+    statistic: float = 0.0
+    threshold: float = 0.0
+
+
+def encode_alert(codec, alert: Alert) -> bytes:
+    m = codec.messages
+    return codec.encode(
+        m.MAVLink_statustext_message(alert.severity, alert.text[:50].encode(), alert.alert_id & 0xFFFF, 0),
+        m.MAVLink_ftc_alert_message(alert.time_usec, alert.onset_usec, alert.alert_id, alert.statistic,
+                                    alert.threshold, alert.severity, alert.kind, alert.state,
+                                    alert.component, alert.source[:24].encode()))
+
+
+def decode_alert(msgs) -> Alert:
+    by_type = _by_type(msgs)
+    a = by_type.get("FTC_ALERT")
+    if a is None:
+        raise DecodeError("unexpected_message", "no FTC_ALERT")
+    text = by_type["STATUSTEXT"].text if "STATUSTEXT" in by_type else ""
+    return Alert(time_usec=a.time_usec, onset_usec=a.onset_usec, alert_id=a.alert_id, severity=a.severity,
+                 kind=a.kind, state=a.state, source=_text(a.source), text=_text(text), component=a.component,
+                 statistic=a.statistic, threshold=a.threshold)
+
+
+def _text(value) -> str:
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "replace")
+    return value.split("\x00", 1)[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# Lockstep bookkeeping, run clock, liveness, commands
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SampleAck:
+    time_usec: int
+    samples_received: int
+    samples_missed: int
+
+
+def encode_sample_ack(codec, ack: SampleAck) -> bytes:
+    return codec.encode(codec.messages.MAVLink_ftc_sample_ack_message(
+        ack.time_usec, ack.samples_received, ack.samples_missed))
+
+
+def decode_sample_ack(msgs) -> SampleAck:
+    a = _by_type(msgs).get("FTC_SAMPLE_ACK")
+    if a is None:
+        raise DecodeError("unexpected_message", "no FTC_SAMPLE_ACK")
+    return SampleAck(a.time_usec, a.samples_received, a.samples_missed)
+
+
+@dataclass(frozen=True)
+class RunStatus:
+    time_usec: int
+    period_usec: int
+    samples_total: int
+    late_answers: int
+    state: int          # FTC_RUN_STATE_*
+    clock_mode: int     # FTC_CLOCK_MODE_*
+
+
+def encode_run_status(codec, status: RunStatus) -> bytes:
+    return codec.encode(codec.messages.MAVLink_ftc_run_status_message(
+        status.time_usec, status.period_usec, status.samples_total, status.late_answers,
+        status.state, status.clock_mode))
+
+
+def decode_run_status(msgs) -> RunStatus:
+    r = _by_type(msgs).get("FTC_RUN_STATUS")
+    if r is None:
+        raise DecodeError("unexpected_message", "no FTC_RUN_STATUS")
+    return RunStatus(r.time_usec, r.period_usec, r.samples_total, r.late_answers, r.state, r.clock_mode)
+
+
+def encode_heartbeat(codec, mav_state: int) -> bytes:
+    m = codec.messages
+    return codec.encode(m.MAVLink_heartbeat_message(
+        m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_GENERIC, 0, 0, mav_state, 3))
+
+
+@dataclass(frozen=True)
+class Command:
+    command: int
+    params: tuple = field(default=(0.0,) * 7)
+    target_component: int = 0
+
+
+def encode_command(codec, target_system: int, cmd: Command) -> bytes:
+    p = list(cmd.params) + [0.0] * (7 - len(cmd.params))
+    return codec.encode(codec.messages.MAVLink_command_long_message(
+        target_system, cmd.target_component, cmd.command, 0, *p[:7]))
+
+
+def decode_command(msgs) -> Command:
+    c = _by_type(msgs).get("COMMAND_LONG")
+    if c is None:
+        raise DecodeError("unexpected_message", "no COMMAND_LONG")
+    return Command(c.command, (c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7),
+                   c.target_component)
+
+
+def encode_command_ack(codec, command: int, result: int, target_system: int) -> bytes:
+    return codec.encode(codec.messages.MAVLink_command_ack_message(command, result, 0, 0, target_system, 0))

@@ -1,0 +1,1 @@
+"""Plant service: aircraft models, faults, the plant core (clock master) and its bus node."""
