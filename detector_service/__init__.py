@@ -1,0 +1,1 @@
+"""Detector service: the adaptive damage detectors of dissertation chapter 11, decision logic, node."""

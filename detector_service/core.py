@@ -1,0 +1,100 @@
+"""The damage detector of dissertation §11.3.2: two adaptive models and the decision rule (pure)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from detector_service import estimators
+from detector_service.decision import DamageDecision, Decision, DecisionConfig
+
+# Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the elevator, lateral-directional
+# [v, r, p, φ, ψ] with the rudder (indices in the dissertation's state order).
+GTM_BLOCKS = (([0, 1, 2, 3], [0]), ([4, 5, 6, 7, 8], [1]))
+PHI_INDEX = 7   # the text plots the 8th residual component, Δφ (Figs 11.2, 11.5, ...)
+
+
+@dataclass
+class DetectorConfig:
+    period_s: float
+    healthy_threshold: float
+    damaged_threshold: float
+    window_s: float = 10.0
+    persistence_s: float = 2.0
+    settle_s: float = 20.0
+    hysteresis: float = 0.8
+    am: float = 0.0
+    mu: float = 1.0
+    highpass_s: float = 10.0
+    # nominal amplitudes (RMS of the high-passed signals in healthy flight of the shipped scenario):
+    # residual scaling S and regressor scaling Γ = μ / scale²
+    state_scale: tuple[float, ...] = (10.0, 0.7, 0.008, 0.03, 1.1, 0.014, 0.09, 0.08, 0.085)
+    input_scale: tuple[float, ...] = (0.37, 0.65)
+    blocks: tuple = field(default=GTM_BLOCKS)
+
+    def samples(self, seconds: float) -> int:
+        return max(1, int(round(seconds / self.period_s)))
+
+
+@dataclass
+class DetectorOutput:
+    healthy_residual: np.ndarray
+    damaged_residual: np.ndarray
+    decision: Decision
+
+
+class HighPass:
+    """First-order high-pass y = τs/(τs + 1)[x], sampled: y(k) = α (y(k−1) + x(k) − x(k−1)), α = τ/(τ + T).
+
+    Applied identically to every state and input, it keeps the linear relation
+    x(k+1) = A x(k) + B u(k) + f0 (it commutes with the shift) while removing the constant offset
+    and the new trim that damage brings, which otherwise dominate the regressor and stall the
+    gradient laws (FEASIBILITY.md: "m² jumps ~250×"). The offset term f̂0 then estimates ≈ 0.
+    """
+
+    def __init__(self, tau_s: float, period_s: float, size: int):
+        if not tau_s > 0:
+            raise ValueError(f"high-pass time constant must be > 0 s, got {tau_s}")
+        self.alpha = tau_s / (tau_s + period_s)
+        self.y = np.zeros(size)
+        self.x_prev = np.zeros(size)     # at rest before the start: perturbations were zero
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        self.y = self.alpha * (self.y + x - self.x_prev)
+        self.x_prev = np.array(x, dtype=float)
+        return self.y.copy()
+
+
+class DamageDetector:
+    def __init__(self, A_nominal, B_nominal, config: DetectorConfig):
+        A, B = np.asarray(A_nominal, dtype=float), np.asarray(B_nominal, dtype=float)
+        self.cfg = config
+        self.state_scale = np.asarray(config.state_scale, dtype=float)
+        if self.state_scale.shape != (A.shape[0],) or np.any(self.state_scale <= 0):
+            raise ValueError(f"state_scale needs {A.shape[0]} positive values, got {config.state_scale}")
+        self.healthy = estimators.healthy_model(A, B, [tuple(b) for b in config.blocks], self.state_scale,
+                                                config.input_scale, config.am, config.mu)
+        self.damaged = estimators.damaged_model(A, B, self.state_scale, config.input_scale, config.am, config.mu)
+        n, m = B.shape
+        self._condition = HighPass(config.highpass_s, config.period_s, n + m)
+        self.decision = DamageDecision(DecisionConfig(
+            window_samples=config.samples(config.window_s),
+            persistence_samples=config.samples(config.persistence_s),
+            settle_samples=int(round(config.settle_s / config.period_s)),
+            healthy_threshold=config.healthy_threshold, damaged_threshold=config.damaged_threshold,
+            hysteresis=config.hysteresis))
+
+    def step(self, dx: np.ndarray, du: np.ndarray) -> DetectorOutput:
+        """Δx(k) and the Δu(k) that answers it."""
+        n = len(dx)
+        filtered = self._condition.step(np.concatenate([dx, du]))
+        dx_f, du_f = filtered[:n], filtered[n:]
+        em1 = self.healthy.step(dx_f, du_f)
+        em2 = self.damaged.step(dx_f, du_f)
+        decision = self.decision.step(em1 / self.state_scale, em2 / self.state_scale)
+        return DetectorOutput(em1, em2, decision)
+
+    def identified_damaged_model(self):
+        """(Â(2), B̂(2), f̂0(2)) of the fully coupled detector (Prop. 11.3.3)."""
+        return self.damaged.blocks[0].model()

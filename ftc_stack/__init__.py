@@ -1,0 +1,1 @@
+"""ftc-stack: command line, scenario files, the offline loop and the process launcher."""

@@ -1,0 +1,214 @@
+"""Scenario files (TOML): what to fly, for how long, with which faults, reference and tunables.
+
+One file is read by every service; each takes its own table. Errors name the offending field.
+
+    [scenario]   name, vehicle_id, model ("linear"), period_s, duration_s, clock ("lockstep" | "realtime")
+    [[faults]]   kind = "damage", case (model specific), at_s
+    [reference]  per output channel, a list of sinusoids [amplitude_rad, frequency_radps, phase_rad]
+                 r_i(kT) = Σ A sin(ω kT + φ)  (+ offset_rad)
+    [fcc]        MracConfig fields (fcc_service.mrac)
+    [detector]   DetectorConfig fields except period_s (detector_service.core)
+    [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from detector_service.core import DetectorConfig
+from fcc_service.mrac import MracConfig
+
+MODELS = ("linear",)
+CLOCKS = ("lockstep", "realtime")
+LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
+
+
+class ScenarioError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class DamageEvent:
+    case: int
+    at_s: float
+
+
+@dataclass(frozen=True)
+class Reference:
+    """r(kT) per output channel: offset + Σ amplitude·sin(frequency·t + phase), in rad."""
+
+    sinusoids: tuple[tuple[tuple[float, float, float], ...], ...]
+    offsets: tuple[float, ...]
+
+    def at(self, t_s: float) -> np.ndarray:
+        return np.array([off + sum(a * math.sin(w * t_s + p) for a, w, p in chan)
+                         for chan, off in zip(self.sinusoids, self.offsets)])
+
+    def amplitude(self) -> np.ndarray:
+        """Largest sinusoid amplitude per channel (the scale of '1 % of the reference')."""
+        return np.array([max((abs(a) for a, _, _ in chan), default=0.0) for chan in self.sinusoids])
+
+
+@dataclass(frozen=True)
+class Lockstep:
+    participants: tuple[str, ...] = LOCKSTEP_PARTICIPANTS
+    credit_window_samples: int = 50
+    timeout_s: float = 5.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    vehicle_id: int
+    model: str
+    period_s: float
+    duration_s: float
+    clock: str
+    damage: tuple[DamageEvent, ...]
+    reference: Reference
+    fcc: MracConfig
+    detector: DetectorConfig
+    lockstep: Lockstep
+    path: str = ""
+
+    @property
+    def samples(self) -> int:
+        return int(round(self.duration_s / self.period_s))
+
+    @property
+    def period_usec(self) -> int:
+        return int(round(self.period_s * 1e6))
+
+
+def _get(table: dict, key: str, kind, where: str, default=dataclasses.MISSING):
+    if key not in table:
+        if default is dataclasses.MISSING:
+            raise ScenarioError(f"{where}.{key}: required field missing")
+        return default
+    value = table[key]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        raise ScenarioError(f"{where}.{key}: expected {kind.__name__}, got {type(value).__name__} {value!r}")
+    if kind is float and not math.isfinite(value):
+        raise ScenarioError(f"{where}.{key}: must be finite, got {value}")
+    return value
+
+
+def _dataclass_from(cls, table: dict, where: str, **fixed):
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(table) - set(names) - set(fixed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown fields {sorted(unknown)}; known: {sorted(set(names) - set(fixed))}")
+    values = dict(fixed)
+    for key, raw in table.items():
+        values[key] = tuple(tuple(v) if isinstance(v, list) else v for v in raw) if isinstance(raw, list) else raw
+    try:
+        return cls(**values)
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def _reference(table: dict, n_outputs: int) -> Reference:
+    channels, offsets = [], []
+    for name in ("theta", "psi")[:n_outputs]:
+        raw = table.get(name, [])
+        if not isinstance(raw, list):
+            raise ScenarioError(f"reference.{name}: expected a list of [amplitude_rad, frequency_radps, phase_rad]")
+        chan = []
+        for i, item in enumerate(raw):
+            if not (isinstance(item, list) and len(item) == 3 and all(isinstance(v, (int, float)) for v in item)
+                    and all(math.isfinite(v) for v in item)):
+                raise ScenarioError(f"reference.{name}[{i}]: expected [amplitude_rad, frequency_radps, phase_rad], "
+                                    f"got {item!r}")
+            chan.append(tuple(float(v) for v in item))
+        channels.append(tuple(chan))
+        offsets.append(_get(table, f"{name}_offset_rad", float, "reference", 0.0))
+    unknown = set(table) - {"theta", "psi", "theta_offset_rad", "psi_offset_rad"}
+    if unknown:
+        raise ScenarioError(f"reference: unknown fields {sorted(unknown)}")
+    return Reference(tuple(channels), tuple(offsets))
+
+
+def parse(text: str, path: str = "<string>") -> Scenario:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep"}
+    if unknown:
+        raise ScenarioError(f"{path}: unknown tables {sorted(unknown)}")
+    s = raw.get("scenario")
+    if not isinstance(s, dict):
+        raise ScenarioError(f"{path}: [scenario] table missing")
+    name = _get(s, "name", str, "scenario")
+    vehicle_id = _get(s, "vehicle_id", int, "scenario", 1)
+    if not 1 <= vehicle_id <= 254:
+        raise ScenarioError(f"scenario.vehicle_id: must be 1..254 (MAVLink system id), got {vehicle_id}")
+    model = _get(s, "model", str, "scenario", "linear")
+    if model not in MODELS:
+        raise ScenarioError(f"scenario.model: must be one of {MODELS}, got {model!r}")
+    period_s = _get(s, "period_s", float, "scenario")
+    duration_s = _get(s, "duration_s", float, "scenario")
+    if not 0 < period_s <= 1:
+        raise ScenarioError(f"scenario.period_s: must be in (0, 1] s, got {period_s}")
+    if abs(period_s * 1e6 - round(period_s * 1e6)) > 1e-6:
+        raise ScenarioError(f"scenario.period_s: must be a whole number of microseconds, got {period_s}")
+    if not duration_s > 0:
+        raise ScenarioError(f"scenario.duration_s: must be > 0, got {duration_s}")
+    clock = _get(s, "clock", str, "scenario", "lockstep")
+    if clock not in CLOCKS:
+        raise ScenarioError(f"scenario.clock: must be one of {CLOCKS}, got {clock!r}")
+    extra = set(s) - {"name", "vehicle_id", "model", "period_s", "duration_s", "clock"}
+    if extra:
+        raise ScenarioError(f"scenario: unknown fields {sorted(extra)}")
+
+    damage = []
+    faults = raw.get("faults", [])
+    if not isinstance(faults, list):
+        raise ScenarioError("faults: expected an array of tables [[faults]]")
+    for i, f in enumerate(faults):
+        where = f"faults[{i}]"
+        kind = _get(f, "kind", str, where)
+        if kind != "damage":
+            raise ScenarioError(f"{where}.kind: only 'damage' is supported by this plant, got {kind!r}")
+        at_s = _get(f, "at_s", float, where)
+        if not 0 <= at_s <= duration_s:
+            raise ScenarioError(f"{where}.at_s: must be within the run [0, {duration_s}] s, got {at_s}")
+        damage.append(DamageEvent(_get(f, "case", int, where), at_s))
+
+    reference = _reference(raw.get("reference", {}), 2)
+    fcc = _dataclass_from(MracConfig, raw.get("fcc", {}), "fcc")
+    detector = _dataclass_from(DetectorConfig, raw.get("detector", {}), "detector", period_s=period_s)
+    ls = raw.get("lockstep", {})
+    participants = tuple(_get(ls, "participants", list, "lockstep", list(LOCKSTEP_PARTICIPANTS)))
+    bad = set(participants) - set(LOCKSTEP_PARTICIPANTS)
+    if bad:
+        raise ScenarioError(f"lockstep.participants: unknown services {sorted(bad)}; known {LOCKSTEP_PARTICIPANTS}")
+    lockstep = Lockstep(participants, _get(ls, "credit_window_samples", int, "lockstep", 50),
+                        _get(ls, "timeout_s", float, "lockstep", 5.0))
+    if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0:
+        raise ScenarioError("lockstep: credit_window_samples must be >= 1 and timeout_s > 0")
+    return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
+                    detector, lockstep, path)
+
+
+def load(path: str | Path) -> Scenario:
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {path}: {exc}") from exc
+    return parse(text, str(path))
+
+
+def with_overrides(scenario: Scenario, **changes) -> Scenario:
+    return dataclasses.replace(scenario, **changes)
+
+
+DEFAULT_SCENARIO = Path(__file__).with_name("scenarios") / "case1_linear.toml"
