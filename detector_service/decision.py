@@ -9,6 +9,7 @@ persistence time before it is declared:
     J1 > η1 and J2 ≤ η2            → damaged (the coupled model explains the data, the healthy one not)
     J2 > η2                        → disturbance (neither model explains the data: no damage decision)
 Hysteresis: a declared state is left only when the statistics return below hysteresis × η.
+A declared damage is latched against the disturbance rule (see `_raw`).
 Onset: the first sample, after the last quiet interval, at which ‖S em1‖ exceeded η1.
 Decisions are inhibited during the settling time after start (parameters converging).
 """
@@ -92,6 +93,10 @@ class DamageDecision:
         """The §11.3.2.3 rule, with hysteresis for the state already declared."""
         h1 = self.cfg.healthy_threshold * (self.cfg.hysteresis if self.status == Status.DAMAGED else 1.0)
         h2 = self.cfg.damaged_threshold * (self.cfg.hysteresis if self.status == Status.DISTURBANCE else 1.0)
+        if self.status == Status.DAMAGED:
+            # Latched: once damage is declared, the coupled model's re-convergence transient is
+            # not a new event; only a return of the healthy model (J1 ≤ hysteresis·η1) clears it.
+            return Status.DAMAGED if j1 > h1 else Status.HEALTHY
         if j2 > h2:
             return Status.DISTURBANCE
         return Status.DAMAGED if j1 > h1 else Status.HEALTHY

@@ -1,0 +1,148 @@
+"""Detector node: pairs each state sample with the command that answered it, runs the damage
+detector, publishes residuals every sample and an alert on every decision change, and tells the
+plant how far it has got (lockstep credit)."""
+
+from __future__ import annotations
+
+import logging
+import queue
+
+import numpy as np
+
+from detector_service.core import PHI_INDEX, DamageDetector
+from detector_service.decision import Status
+from ftc_bus import keys, messages
+from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
+from ftc_bus.node import BusNode
+from ftc_stack.scenario import Scenario
+
+log = logging.getLogger("detector")
+
+ACK_EVERY_SAMPLES = 10
+FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
+
+
+class DetectorNode:
+    def __init__(self, scenario: Scenario, op: dict, bus: BusNode):
+        self.sc = scenario
+        self.bus = bus
+        self.vid = scenario.vehicle_id
+        self.m = bus.codec.messages
+        self.x0 = np.array(op["x0"])
+        self.u0 = np.array(op["u0"])
+        self.input_names = tuple(op["input_names"])
+        self.detector = DamageDetector(op["A"], op["B"], scenario.detector)
+        self.period = scenario.period_usec
+        self.states: dict[int, np.ndarray] = {}
+        self.commands: dict[int, np.ndarray] = {}
+        self.next_time_usec = 0
+        self.samples_received = 0
+        self.samples_missed = 0
+        self.alerts: list[Alert] = []
+        self.finished_at: int | None = None
+        self.last_sample_usec: int | None = None
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        bus.subscribe(keys.state(self.vid), lambda k, m: self.inbox.put(("state", m)))
+        bus.subscribe(keys.actuators(self.vid), lambda k, m: self.inbox.put(("cmd", m)))
+        bus.subscribe(keys.run_status(self.vid), lambda k, m: self.inbox.put(("run", m)))
+
+    def _handle(self, kind: str, msgs) -> None:
+        if kind == "state":
+            s = messages.decode_state(msgs)
+            self.states[s.time_usec] = s.vector()
+        elif kind == "cmd":
+            c = messages.decode_actuators(msgs)
+            self.commands[c.time_usec] = np.array([getattr(c, n) for n in self.input_names])
+        else:
+            status = messages.decode_run_status(msgs)
+            if status.samples_total:
+                self.last_sample_usec = (status.samples_total - 1) * status.period_usec
+            if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
+                self.finished_at = status.time_usec
+
+    def _process_ready(self) -> None:
+        # A sample is skipped (counted lost) only once a later sample is complete.
+        while True:
+            t = self.next_time_usec
+            if t in self.states and t in self.commands:
+                self._process(t, self.states.pop(t), self.commands.pop(t))
+                self.next_time_usec += self.period
+                continue
+            complete = [k for k in self.states if k > t and k in self.commands]
+            if not complete:
+                return
+            skip_to = min(complete)
+            missed = (skip_to - t) // self.period
+            self.samples_missed += missed
+            self.bus.codec.reject("sample_lost", f"{missed} samples before t={skip_to / 1e6:.3f} s")
+            self.next_time_usec = skip_to
+            for stale in [k for k in list(self.states) + list(self.commands) if k < skip_to]:
+                self.states.pop(stale, None)
+                self.commands.pop(stale, None)
+
+    def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
+        out = self.detector.step(x - self.x0, u - self.u0)
+        d = out.decision
+        cfg = self.detector.decision.cfg
+        self.samples_received += 1
+        self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
+            "healthy_residual_norm": float(np.linalg.norm(out.healthy_residual / self.detector.state_scale)),
+            "damaged_residual_norm": float(np.linalg.norm(out.damaged_residual / self.detector.state_scale)),
+            "healthy_statistic": d.healthy_statistic, "damaged_statistic": d.damaged_statistic,
+            "healthy_threshold": cfg.healthy_threshold, "damaged_threshold": cfg.damaged_threshold,
+            "healthy_residual_phi_deg": float(np.degrees(out.healthy_residual[PHI_INDEX])),
+            "damaged_residual_phi_deg": float(np.degrees(out.damaged_residual[PHI_INDEX])),
+            "decision": int(d.status)}))
+        if d.changed:
+            self._alert(t_usec, d)
+        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
+            self._ack(t_usec)
+
+    def _alert(self, t_usec: int, d) -> None:
+        m = self.m
+        onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
+        if d.status == Status.DAMAGED:
+            severity, kind, state = m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED
+            text = f"DAMAGE detected t={t_usec / 1e6:.2f}s onset~{onset_usec / 1e6:.2f}s"
+            statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
+        elif d.status == Status.DISTURBANCE:
+            severity, kind, state = m.MAV_SEVERITY_WARNING, m.FTC_FAULT_KIND_DISTURBANCE, m.FTC_ALERT_STATE_RAISED
+            text = f"DISTURBANCE: no model fits t={t_usec / 1e6:.2f}s"
+            statistic, threshold = d.damaged_statistic, self.detector.decision.cfg.damaged_threshold
+        else:
+            severity, kind, state = m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED
+            text = f"HEALTHY again t={t_usec / 1e6:.2f}s"
+            statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
+        alert = Alert(time_usec=t_usec, onset_usec=onset_usec, alert_id=len(self.alerts) + 1, severity=severity,
+                      kind=kind, state=state, source="detector.damage", text=text, statistic=statistic,
+                      threshold=threshold)
+        self.alerts.append(alert)
+        log.warning("%s", text)
+        self.bus.put(keys.alerts(self.vid), messages.encode_alert(self.bus.codec, alert))
+
+    def _ack(self, t_usec: int) -> None:
+        self.bus.put(keys.progress(self.vid, "detector"), messages.encode_sample_ack(
+            self.bus.codec, SampleAck(t_usec, self.samples_received, self.samples_missed)))
+
+    def run(self) -> int:
+        idle_after_finish = 0
+        while not self.bus.stop_event.is_set():
+            try:
+                kind, msgs = self.inbox.get(timeout=0.2)
+            except queue.Empty:
+                if self.finished_at is not None:
+                    idle_after_finish += 1
+                    if idle_after_finish >= FINISH_GRACE_POLLS:   # aborted run: the rest never comes
+                        break
+                continue
+            try:
+                self._handle(kind, msgs)
+                self._process_ready()
+            except DecodeError as exc:
+                self.bus.codec.reject(exc.kind, exc.detail)
+            if self.finished_at is not None and self.next_time_usec > self.finished_at:
+                break
+        self._ack(self.next_time_usec - self.period)
+        log.info("detector done: %d samples, %d missed, %d alerts, rejections %s", self.samples_received,
+                 self.samples_missed, len(self.alerts), dict(self.bus.codec.rejections))
+        return 0

@@ -1,0 +1,60 @@
+"""`ftc`: the stack's command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ftc_stack import scenario as scenario_mod
+
+
+def _service_parser(sub, name: str, help_text: str, needs_op: bool = False):
+    p = sub.add_parser(name, help=help_text)
+    p.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO), help="scenario TOML file")
+    p.add_argument("--bus-config", default=None, help="bus config JSON (default: embedded loopback)")
+    p.add_argument("--log-level", default="info")
+    if needs_op:
+        p.add_argument("--operating-point", required=True, help="operating-point JSON from `ftc trim`")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ftc", description="Adaptive fault-tolerant flight stack (NASA GTM).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    up = sub.add_parser("up", help="start the four services as processes and fly a scenario")
+    up.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    up.add_argument("--out", default=None, help="run folder (default runs/<time>)")
+    up.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
+
+    _service_parser(sub, "plant", "plant service (clock master)")
+    _service_parser(sub, "fcc", "flight-control computer (discrete-time MRAC)", needs_op=True)
+    _service_parser(sub, "detector", "damage detector service", needs_op=True)
+    gs = _service_parser(sub, "ground", "ground station (Rerun, alerts)")
+    gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")
+    gs.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
+
+    trim = sub.add_parser("trim", help="write the operating-point file for a scenario's model and period")
+    trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    trim.add_argument("-o", "--output", required=True)
+
+    args = parser.parse_args(argv)
+    if args.command == "up":
+        from ftc_stack.launcher import up
+        return up(args)
+    if args.command == "trim":
+        from plant_service import trim as trim_mod
+        try:
+            sc = scenario_mod.load(args.scenario)
+        except scenario_mod.ScenarioError as exc:
+            print(f"ftc trim: {exc}", file=sys.stderr)
+            return 2
+        trim_mod.write(trim_mod.build_model(sc.model, sc.period_s), args.output)
+        print(f"operating point written to {args.output}")
+        return 0
+    from ftc_stack.services import run_service
+    return run_service({"ground": "ground_station"}.get(args.command, args.command), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""`ftc up`: the four services as separate OS processes on the embedded loopback bus.
+
+The plant is the hub (it listens on a free loopback port chosen here, so several stacks on one
+machine never cross-talk); the others connect to it. Ctrl-C or SIGTERM stops every child
+(SIGTERM, then SIGKILL after a grace period): no orphans.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ftc_bus import session
+from ftc_stack import scenario as scenario_mod
+
+GRACE_S = 5.0
+
+
+def free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Stack:
+    """The running processes of one stack; `stop()` is safe to call any number of times."""
+
+    def __init__(self, scenario_path: str, out_dir: Path, viewer: bool = False, hub: str | None = None,
+                 log_level: str = "info"):
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.scenario_path = str(self.out_dir / "scenario.toml")
+        shutil.copy(scenario_path, self.scenario_path)
+        self.op_path = str(self.out_dir / "operating_point.json")
+        self.hub = hub or f"tcp/127.0.0.1:{free_loopback_port()}"
+        self.viewer = viewer
+        self.log_level = log_level
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def _spawn(self, name: str, *args: str) -> None:
+        env = dict(os.environ, **{session.HUB_ENV: self.hub})
+        env.pop(session.CONFIG_ENV, None)
+        log = open(self.out_dir / f"{name}.log", "w")
+        cmd = [sys.executable, "-m", "ftc_stack.cli", name, "--scenario", self.scenario_path,
+               "--log-level", self.log_level, *args]
+        # stderr (logs) to a file per service; the ground station's stdout (alerts) to ours
+        self.procs[name] = subprocess.Popen(cmd, env=env, stderr=log,
+                                            stdout=None if name == "ground" else log,
+                                            stdin=subprocess.DEVNULL)
+
+    def start(self) -> None:
+        from plant_service import trim
+        sc = scenario_mod.load(self.scenario_path)
+        trim.write(trim.build_model(sc.model, sc.period_s), self.op_path)
+        ground_args = ["--out", str(self.out_dir)] + (["--viewer"] if self.viewer else [])
+        self._spawn("plant")
+        self._spawn("fcc", "--operating-point", self.op_path)
+        self._spawn("detector", "--operating-point", self.op_path)
+        self._spawn("ground", *ground_args)
+
+    def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
+        """Wait for the plant to finish the run and the others to follow; returns exit codes."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        order = ["plant", "ground", "detector", "fcc"]
+        for name in order:
+            proc = self.procs[name]
+            while proc.poll() is None:
+                if deadline is not None and time.monotonic() > deadline:
+                    self.stop()
+                    break
+                # a service that died early must not leave the plant waiting for its time-out
+                time.sleep(0.05)
+        return {name: p.poll() for name, p in self.procs.items()}
+
+    def stop(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        end = time.monotonic() + GRACE_S
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def up(args) -> int:
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    try:
+        scenario_mod.load(args.scenario)
+    except scenario_mod.ScenarioError as exc:
+        print(f"ftc up: {exc}", file=sys.stderr)
+        return 2
+    stack = Stack(args.scenario, out, viewer=args.viewer)
+    stopping = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stopping["signal"] = signum
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_signal)
+    print(f"ftc up: flying {args.scenario}; logs and recording in {out}/", flush=True)
+    try:
+        stack.start()
+        codes = stack.wait()
+    except KeyboardInterrupt:
+        print("\nftc up: stopping all services ...", flush=True)
+        stack.stop()
+        codes = {name: p.poll() for name, p in stack.procs.items()}
+    finally:
+        stack.stop()
+    summary_path = out / "summary.json"
+    if summary_path.exists():
+        summary = json.loads(summary_path.read_text())
+        print("\nAlert timeline (sim time):")
+        for a in summary["alerts"] or [{"time_s": float("nan"), "severity_name": "-", "source": "-",
+                                        "text": "(no alerts)"}]:
+            print(f"  t={a['time_s']:8.2f} s  {a['severity_name']:<8} {a['source']:<16} {a['text']}")
+        print(f"\nSamples recorded by the ground station: {summary['samples_received']}, "
+              f"missed: {summary['samples_missed']}; run {summary['run_state']}")
+    if not args.viewer:
+        print(f"Rerun recording: {out / 'flight.rrd'}  (view with: rerun {out / 'flight.rrd'})")
+    print(f"Service exit codes: {codes}")
+    return 0 if all(c == 0 for c in codes.values()) else 1

@@ -1,0 +1,81 @@
+"""The same cores as the services, stepped in one loop without the bus.
+
+With `through_codec=True` every state and command goes through the MAVLink encoding the services
+use (float32 fields, normalised surfaces), so the numbers equal a lockstep run over Zenoh.
+Used for calibration, unit-level checks of whole scenarios, and as the benchmark's baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from detector_service.core import DamageDetector
+from fcc_service.mrac import DiscreteMRAC
+from ftc_bus import messages
+from ftc_bus.codec import Codec
+from ftc_stack.scenario import Scenario
+from plant_service.core import PlantCore
+from plant_service.faults import FaultManager, ScheduledDamage
+from plant_service.trim import build_model, operating_point
+
+
+@dataclass
+class OfflineRun:
+    time_s: np.ndarray
+    y: np.ndarray            # outputs C x (absolute), rad
+    ym: np.ndarray           # reference outputs (absolute), rad
+    e: np.ndarray            # tracking error, rad
+    u: np.ndarray            # commands sent (absolute), deg
+    du_commanded: np.ndarray  # Θᵀω before any limit, deg
+    healthy_statistic: np.ndarray
+    damaged_statistic: np.ndarray
+    decisions: list           # (time_s, status name, onset_s)
+    theta_norm: np.ndarray
+
+
+def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
+    model = build_model(sc.model, sc.period_s)
+    op = operating_point(model)
+    plant = PlantCore(model, FaultManager(model.damage_cases,
+                                          [ScheduledDamage(int(round(d.at_s * 1e6)), d.case) for d in sc.damage]))
+    mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
+    det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
+    x0, u0, C = np.array(op["x0"]), np.array(op["u0"]), np.array(op["C"])
+    limits = op["design"]["surface_limits_deg"]
+    names = model.input_names
+    lower = np.array([limits[n][0] for n in names])
+    upper = np.array([limits[n][1] for n in names])
+    codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn")}
+    decisions = []
+    for k in range(sc.samples):
+        state = plant.sample()
+        if codec is not None:
+            state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
+        x = state.vector()
+        step = mrac.step(x - x0, sc.reference.at(k * sc.period_s))
+        u = np.clip(u0 + step.du, lower, upper)
+        if codec is not None:
+            cmd = messages.ActuatorCommand(state.time_usec, **dict(zip(names, map(float, u))))
+            cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
+            u = np.array([getattr(cmd, n) for n in names])
+        if det is not None:
+            out = det.step(x - x0, u - u0)
+            rows["j1"].append(out.decision.healthy_statistic)
+            rows["j2"].append(out.decision.damaged_statistic)
+            if out.decision.changed:
+                onset = out.decision.onset_sample
+                decisions.append((k * sc.period_s, out.decision.status.name,
+                                  None if onset is None else onset * sc.period_s))
+        rows["t"].append(k * sc.period_s)
+        rows["y"].append(C @ x)
+        rows["ym"].append(C @ x0 + step.ym)
+        rows["e"].append(step.e)
+        rows["u"].append(u)
+        rows["du"].append(step.du)
+        rows["tn"].append(mrac.parameter_norms()["theta_norm"])
+        plant.advance(u)
+    a = {k: np.array(v) for k, v in rows.items()}
+    return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"])

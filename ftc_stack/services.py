@@ -1,0 +1,83 @@
+"""Entry points of the four services: argument handling, bus setup, clean shutdown.
+
+Each service exits 0 on a completed run, 1 on an aborted run, 2 on a bad configuration (with a
+message naming the problem), and always undeclares its Zenoh entities and closes the session.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from ftc_bus import messages, session
+from ftc_bus.node import BusNode
+from ftc_stack import scenario as scenario_mod
+
+log = logging.getLogger("ftc")
+
+COMPONENTS = {"plant": messages.COMP_PLANT, "fcc": messages.COMP_FCC, "detector": messages.COMP_DETECTOR,
+              "ground_station": messages.COMP_GROUND_STATION}
+
+
+def _setup_logging(service: str, level: str) -> None:
+    logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO),
+                        format=f"%(asctime)s {service:<14} %(levelname)-7s %(message)s", stream=sys.stderr)
+
+
+def run_service(service: str, args) -> int:
+    _setup_logging(service, args.log_level)
+    try:
+        sc = scenario_mod.load(args.scenario)
+        bus_cfg = session.resolve(is_hub=(service == "plant"), config_path=args.bus_config)
+        op = None
+        if service in ("fcc", "detector"):
+            from plant_service import trim
+            op = trim.read(args.operating_point)
+    except (scenario_mod.ScenarioError, session.BusConfigError, ValueError) as exc:
+        print(f"ftc {service}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    system_id = messages.GROUND_STATION_SYSTEM_ID if service == "ground_station" else sc.vehicle_id
+    accept = {sc.vehicle_id} if service != "plant" else {sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID}
+    bus = BusNode(service, sc.vehicle_id, COMPONENTS[service], bus_cfg, accept_system_ids=accept,
+                  system_id=system_id)
+    try:
+        bus.install_signal_handlers()
+        try:
+            node = _build(service, sc, op, bus, args)
+        except ValueError as exc:   # includes DesignError: refuse to start, naming the condition
+            print(f"ftc {service}: refusing to start: {exc}", file=sys.stderr)
+            return 2
+        bus.declare_alive()          # after the subscribers: seeing the token means they exist
+        bus.start_heartbeat()
+        return _run(service, node, bus)
+    finally:
+        bus.close()
+
+
+def _build(service: str, sc, op, bus, args):
+    if service == "plant":
+        from plant_service.node import PlantNode
+        return PlantNode(sc, bus)
+    if service == "fcc":
+        from fcc_service.node import FccNode
+        return FccNode(sc, op, bus)
+    if service == "detector":
+        from detector_service.node import DetectorNode
+        return DetectorNode(sc, op, bus)
+    from ground_station.node import GroundStationNode, open_stream
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stream = open_stream(None if args.viewer else str(out_dir / "flight.rrd"), args.viewer)
+    return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True))
+
+
+def _run(service: str, node, bus) -> int:
+    if service == "fcc":
+        # The FCC works in its subscriber callback; here it only waits for the end of the run.
+        while not bus.stop_event.is_set() and not node.finished.wait(0.2):
+            pass
+        log.info("fcc done: %d samples missed, %d saturated, rejections %s", node.samples_missed,
+                 node.saturated_samples, dict(bus.codec.rejections))
+        return 0
+    return node.run()

@@ -1,0 +1,1 @@
+"""Ground station: Rerun telemetry, alert console, run summary."""

@@ -1,0 +1,139 @@
+"""Ground-station node: subscribes to ftc/<vid>/**, records telemetry to Rerun, prints every
+alert with its sim time, acknowledges state samples (it is a lockstep participant: it must see
+every one), and at the end of the run writes a summary and the telemetry arrays."""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import time
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from ftc_bus import keys, messages
+from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
+from ftc_bus.node import BusNode
+from ftc_stack.scenario import Scenario
+from ground_station.recorder import DETECTOR_SERIES, FCC_SERIES, STATE_SERIES, Recorder
+
+log = logging.getLogger("ground_station")
+
+FLUSH_EVERY_SAMPLES = 250
+ACK_EVERY_SAMPLES = 10
+STRAGGLER_WAIT_S = 1.0
+SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
+                  7: "DEBUG"}
+
+
+def open_stream(rrd_path: str | None, viewer: bool) -> rr.RecordingStream:
+    stream = rr.RecordingStream("ftc-stack")
+    if viewer:
+        stream.spawn()
+    else:
+        stream.save(rrd_path)
+    return stream
+
+
+class GroundStationNode:
+    def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
+                 print_alert=print):
+        self.sc = scenario
+        self.bus = bus
+        self.vid = scenario.vehicle_id
+        self.m = bus.codec.messages
+        self.recorder = Recorder(stream, self.vid)
+        self.stream = stream
+        self.out_dir = Path(out_dir)
+        self.print_alert = print_alert
+        self.period = scenario.period_usec
+        self.last_state_usec = -1
+        self.samples_received = 0
+        self.samples_missed = 0
+        self.last_sample_usec: int | None = None
+        self.finished: messages.RunStatus | None = None
+        self.alerts: list[dict] = []
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)))
+
+    def _on(self, key: str, msgs) -> None:
+        stream = key.rsplit("/", 2)[-2:]
+        producer, topic = stream[0], stream[1]
+        if producer == "plant" and topic == "state":
+            s = messages.decode_state(msgs)
+            self._count_state(s.time_usec)
+            self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
+        elif producer == "fcc" and topic == "status":
+            t, values = FCC_STATUS.decode(msgs)
+            self.recorder.add(t / 1e6, values, FCC_SERIES)
+        elif producer == "detector" and topic == "residuals":
+            t, values = DETECTOR_RESIDUALS.decode(msgs)
+            self.recorder.add(t / 1e6, values, DETECTOR_SERIES)
+        elif topic == "alerts":
+            self._on_alert(messages.decode_alert(msgs))
+        elif producer == "plant" and topic == "run":
+            status = messages.decode_run_status(msgs)
+            if status.samples_total:
+                self.last_sample_usec = (status.samples_total - 1) * status.period_usec
+            if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
+                self.finished = status
+        # other topics (actuators, heartbeats, progress, commands) are not recorded here
+
+    def _count_state(self, t_usec: int) -> None:
+        if self.last_state_usec >= 0 and t_usec > self.last_state_usec + self.period:
+            missed = (t_usec - self.last_state_usec) // self.period - 1
+            self.samples_missed += missed
+            self.bus.codec.reject("sample_lost", f"{missed} state samples before t={t_usec / 1e6:.3f} s")
+        self.last_state_usec = max(self.last_state_usec, t_usec)
+        self.samples_received += 1
+        if self.samples_received % FLUSH_EVERY_SAMPLES == 0:
+            self.recorder.flush()
+        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
+            self.bus.put(keys.progress(self.vid, "ground_station"), messages.encode_sample_ack(
+                self.bus.codec, SampleAck(t_usec, self.samples_received, self.samples_missed)))
+
+    def _on_alert(self, alert: messages.Alert) -> None:
+        entry = {"time_s": alert.time_usec / 1e6, "onset_s": alert.onset_usec / 1e6, "severity": alert.severity,
+                 "severity_name": SEVERITY_NAMES.get(alert.severity, str(alert.severity)), "kind": alert.kind,
+                 "state": alert.state, "source": alert.source, "text": alert.text,
+                 "statistic": alert.statistic, "threshold": alert.threshold}
+        self.alerts.append(entry)
+        self.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
+        self.print_alert(f"ALERT  t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "
+                         f"{alert.text}")
+
+    def run(self) -> int:
+        finished_wall = None
+        while not self.bus.stop_event.is_set():
+            try:
+                key, msgs = self.inbox.get(timeout=0.1)
+                self._on(key, msgs)
+            except queue.Empty:
+                pass
+            except DecodeError as exc:
+                self.bus.codec.reject(exc.kind, exc.detail)
+            if self.finished is not None:
+                finished_wall = finished_wall or time.monotonic()
+                if time.monotonic() - finished_wall > STRAGGLER_WAIT_S and self.inbox.empty():
+                    break
+        self.recorder.flush()
+        self.stream.flush()
+        return self.write_summary()
+
+    def write_summary(self) -> int:
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        arrays = self.recorder.arrays()
+        np.savez(self.out_dir / "telemetry.npz", **arrays)
+        run_state = None if self.finished is None else self.finished.state
+        summary = {"scenario": self.sc.name, "vehicle_id": self.vid, "samples_received": self.samples_received,
+                   "samples_missed": self.samples_missed, "alerts": self.alerts,
+                   "run_state": {self.m.FTC_RUN_STATE_FINISHED: "finished",
+                                 self.m.FTC_RUN_STATE_ABORTED: "aborted"}.get(run_state, "unknown"),
+                   "late_answers": None if self.finished is None else self.finished.late_answers,
+                   "rejections": dict(self.bus.codec.rejections)}
+        (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        log.info("ground station done: %d samples recorded, %d missed, %d alerts", self.samples_received,
+                 self.samples_missed, len(self.alerts))
+        return 0 if summary["run_state"] == "finished" else 1

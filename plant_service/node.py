@@ -1,0 +1,171 @@
+"""Plant node: the clock master. Publishes sample k, waits (lockstep) or paces (real time),
+applies the held command, and owns fault commands through the fault manager."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+
+import numpy as np
+
+from ftc_bus import keys, messages
+from ftc_bus.messages import Alert, Command, DecodeError, PlantState, RunStatus
+from ftc_bus.node import BusNode
+from ftc_stack.scenario import Scenario
+from plant_service.core import PlantCore
+from plant_service.faults import MAV_RESULT_UNSUPPORTED, FaultManager, ScheduledDamage
+from plant_service.trim import build_model
+
+log = logging.getLogger("plant")
+
+STARTUP_TIMEOUT_S = 60.0
+
+
+class ParticipantLost(RuntimeError):
+    pass
+
+
+class PlantNode:
+    def __init__(self, scenario: Scenario, bus: BusNode):
+        self.sc = scenario
+        self.bus = bus
+        self.vid = scenario.vehicle_id
+        model = build_model(scenario.model, scenario.period_s)
+        schedule = [ScheduledDamage(int(round(d.at_s * 1e6)), d.case) for d in scenario.damage]
+        self.core = PlantCore(model, FaultManager(model.damage_cases, schedule))
+        self.m = bus.codec.messages
+        self.input_names = model.input_names
+        self.late_answers = 0
+        self.alerts_sent = 0
+        self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
+        self._credit_changed = threading.Condition()
+        self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
+        for p in scenario.lockstep.participants:
+            bus.subscribe(keys.progress(self.vid, p), self._on_progress_of(p))
+        bus.subscribe(keys.command(self.vid, "plant"), self._on_command)
+
+    # -- bus callbacks ------------------------------------------------------------------------
+    def _on_progress_of(self, participant: str):
+        def on_progress(_key, msgs) -> None:
+            ack = messages.decode_sample_ack(msgs)
+            with self._credit_changed:
+                self._credit[participant] = max(self._credit[participant], ack.time_usec)
+                self._credit_changed.notify_all()
+        return on_progress
+
+    def _on_command(self, _key, msgs) -> None:
+        cmd = messages.decode_command(msgs)
+        if cmd.command == self.m.FTC_CMD_SET_DAMAGE:
+            case = cmd.params[0]
+            result = (self.core.faults.request_damage(int(case)) if float(case).is_integer()
+                      else MAV_RESULT_UNSUPPORTED)
+        else:
+            result = MAV_RESULT_UNSUPPORTED
+        self.bus.put(keys.command_ack(self.vid, "plant"),
+                     messages.encode_command_ack(self.bus.codec, cmd.command, result, messages.GROUND_STATION_SYSTEM_ID))
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _run_status(self, state: int, time_usec: int) -> None:
+        self.bus.put(keys.run_status(self.vid), messages.encode_run_status(self.bus.codec, RunStatus(
+            time_usec, self.core.period_usec, self.sc.samples, self.late_answers, state,
+            self.m.FTC_CLOCK_MODE_LOCKSTEP if self.sc.clock == "lockstep" else self.m.FTC_CLOCK_MODE_REALTIME)))
+
+    def _alert(self, kind: int, text: str, time_usec: int) -> None:
+        self.alerts_sent += 1
+        log.error(text)
+        self.bus.put(keys.alerts(self.vid, "plant"), messages.encode_alert(self.bus.codec, Alert(
+            time_usec=time_usec, onset_usec=time_usec, alert_id=self.alerts_sent,
+            severity=self.m.MAV_SEVERITY_CRITICAL, kind=kind, state=self.m.FTC_ALERT_STATE_RAISED,
+            source="plant", text=text)))
+
+    def wait_for_participants(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
+        needed = {"fcc", *self.sc.lockstep.participants}
+        deadline = time.monotonic() + timeout_s
+        while not self.bus.stop_event.is_set():
+            missing = needed - self.bus.participants_alive()
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise ParticipantLost(f"participants never came up: {sorted(missing)}")
+            time.sleep(0.05)
+
+    def _command_for(self, time_usec: int, timeout_s: float) -> np.ndarray | None:
+        """The command answering sample time_usec, or None at the time-out; stale ones dropped."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self.bus.stop_event.is_set():
+                return None
+            try:
+                _key, msgs = self._actuators.get(timeout=min(remaining, 0.2))
+            except queue.Empty:
+                continue
+            try:
+                cmd = messages.decode_actuators(msgs)
+            except DecodeError as exc:
+                self.bus.codec.reject(exc.kind, exc.detail)
+                continue
+            if cmd.time_usec == time_usec:
+                return np.array([getattr(cmd, name) for name in self.input_names])
+            if cmd.time_usec > time_usec:
+                self.bus.codec.reject("future_command", f"command for t={cmd.time_usec} us at t={time_usec} us")
+            # older: a late answer to a sample already integrated; dropped
+
+    def _wait_credit(self, time_usec: int, timeout_s: float) -> None:
+        """Block until every lockstep participant has acknowledged sample time_usec."""
+        deadline = time.monotonic() + timeout_s
+        with self._credit_changed:
+            while True:
+                behind = [p for p, t in self._credit.items() if t < time_usec]
+                if not behind:
+                    return
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or self.bus.stop_event.is_set():
+                    raise ParticipantLost(f"{', '.join(behind)} stopped acknowledging samples "
+                                          f"(waiting for t={time_usec / 1e6:.3f} s)")
+                self._credit_changed.wait(min(remaining, 0.2))
+
+    # -- the run ------------------------------------------------------------------------------
+    def run(self) -> int:
+        """Fly the scenario. Returns 0 when every sample was flown, 1 when the run was aborted."""
+        ls = self.sc.lockstep
+        lockstep = self.sc.clock == "lockstep"
+        period_s = self.sc.period_s
+        t_usec = 0
+        try:
+            self.wait_for_participants()
+            self._run_status(self.m.FTC_RUN_STATE_RUNNING, 0)
+            start = time.monotonic()
+            for k in range(self.sc.samples):
+                if self.bus.stop_event.is_set():
+                    raise ParticipantLost("stopped by signal")
+                state: PlantState = self.core.sample()
+                t_usec = state.time_usec
+                self.bus.put(keys.state(self.vid), messages.encode_state(self.bus.codec, state))
+                if lockstep:
+                    u = self._command_for(t_usec, ls.timeout_s)
+                    if u is None:
+                        raise ParticipantLost(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
+                                              f"within {ls.timeout_s} s")
+                    self._wait_credit(t_usec - ls.credit_window_samples * self.core.period_usec, ls.timeout_s)
+                else:
+                    deadline = start + (k + 1) * period_s
+                    u = self._command_for(t_usec, max(0.0, deadline - time.monotonic()))
+                    if u is None:
+                        self.late_answers += 1   # hold the previous command, as hardware would
+                self.core.advance(u)
+                if not lockstep:
+                    time.sleep(max(0.0, start + (k + 1) * period_s - time.monotonic()))
+            if lockstep:
+                self._wait_credit(t_usec, ls.timeout_s)
+            self._run_status(self.m.FTC_RUN_STATE_FINISHED, t_usec)
+            log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
+                     self.late_answers, dict(self.bus.codec.rejections))
+            return 0
+        except ParticipantLost as exc:
+            self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"LOCKSTEP ABORT: {exc}"[:50], t_usec)
+            log.error("run aborted: %s", exc)
+            self._run_status(self.m.FTC_RUN_STATE_ABORTED, t_usec)
+            return 1

@@ -1,0 +1,61 @@
+"""The plant's trim tool: writes the operating-point file, the one hand-over from the simulation
+side to the flight side (x0, u0, T, outputs, the nominal sampled model and its design information)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fcc_service import design
+from plant_service.linear_gtm import LinearGTM
+
+MODELS = {"linear": LinearGTM}
+
+
+def build_model(name: str, period_s: float):
+    try:
+        return MODELS[name](period_s)
+    except KeyError:
+        raise ValueError(f"unknown plant model {name!r}; known: {sorted(MODELS)}") from None
+
+
+def operating_point(model) -> dict:
+    op = model.operating_point()
+    A, B, C = (np.array(op[k]) for k in ("A", "B", "C"))
+    kp = design.high_frequency_gain(A, B, C)
+    op["design"] = {
+        "interactor": "diag{z + a_i}",
+        "relative_degrees": design.relative_degrees(A, B, C),
+        "kp_leading_minor_signs": design.leading_minor_signs(kp),
+        "surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]},
+    }
+    return op
+
+
+def write(model, path: str | Path) -> dict:
+    op = operating_point(model)
+    Path(path).write_text(json.dumps(op, indent=1))
+    return op
+
+
+class OperatingPointError(ValueError):
+    pass
+
+
+def read(path: str | Path) -> dict:
+    """Load and check an operating-point file; OperatingPointError names what is wrong."""
+    try:
+        op = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise OperatingPointError(f"cannot read operating point {path}: {exc}") from exc
+    for key in ("period_s", "x0", "u0", "A", "B", "C", "input_names", "design"):
+        if key not in op:
+            raise OperatingPointError(f"operating point {path}: field {key!r} missing")
+    n, m = len(op["x0"]), len(op["u0"])
+    if np.shape(op["A"]) != (n, n) or np.shape(op["B"]) != (n, m) or np.shape(op["C"])[1:] != (n,):
+        raise OperatingPointError(f"operating point {path}: A, B, C shapes do not match x0 ({n}) and u0 ({m})")
+    if not all(np.isfinite(np.array(op[k], dtype=float)).all() for k in ("x0", "u0", "A", "B", "C")):
+        raise OperatingPointError(f"operating point {path}: non-finite numbers")
+    return op
