@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -102,17 +102,32 @@ def _get(table: dict, key: str, kind, where: str, default=dataclasses.MISSING):
 
 
 def _dataclass_from(cls, table: dict, where: str, **fixed):
+    """Build a config dataclass from a TOML table, checking each value against the field's default:
+    numbers must be finite numbers, sequences must be lists of finite numbers (or of such lists)."""
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = set(table) - set(names) - set(fixed)
     if unknown:
         raise ScenarioError(f"{where}: unknown fields {sorted(unknown)}; known: {sorted(set(names) - set(fixed))}")
     values = dict(fixed)
     for key, raw in table.items():
-        values[key] = tuple(tuple(v) if isinstance(v, list) else v for v in raw) if isinstance(raw, list) else raw
+        default = names[key].default
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            values[key] = _get(table, key, float if isinstance(default, float) else int, where)
+        else:
+            values[key] = _numbers(raw, f"{where}.{key}")
     try:
         return cls(**values)
     except TypeError as exc:
         raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def _numbers(raw, where: str):
+    """A list (of lists) of finite numbers as nested tuples of floats."""
+    if isinstance(raw, list):
+        return tuple(_numbers(v, f"{where}[{i}]") for i, v in enumerate(raw))
+    if isinstance(raw, (int, float)) and not isinstance(raw, bool) and math.isfinite(raw):
+        return float(raw)
+    raise ScenarioError(f"{where}: expected a finite number or a list of them, got {raw!r}")
 
 
 def _reference(table: dict, n_outputs: int) -> Reference:

@@ -1,0 +1,144 @@
+"""MAVLink codec: round trips of every message the stack uses; malformed input never raises."""
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from ftc_bus import messages
+from ftc_bus.codec import Codec
+from ftc_bus.messages import (DETECTOR_RESIDUALS, FCC_STATUS, ActuatorCommand, Alert, Command, DecodeError,
+                              PlantState, RunStatus, SampleAck)
+
+
+@pytest.fixture
+def codec():
+    return Codec(1, messages.COMP_PLANT, accept_system_ids={1, 255})
+
+
+STATE = PlantState(time_usec=1_240_000, u_b_ftps=151.2, v_b_ftps=-0.8, w_b_ftps=7.7, p_radps=0.01,
+                   q_radps=-0.02, r_radps=0.003, phi_rad=-0.05, theta_rad=0.081, psi_rad=-0.12,
+                   north_ft=1234.5, east_ft=-22.0, down_ft=-3.0, airspeed_ftps=151.4, altitude_ft=803.0)
+
+
+def test_state_round_trip(codec):
+    got = messages.decode_state(codec.decode(messages.encode_state(codec, STATE)))
+    assert got.time_usec == STATE.time_usec
+    np.testing.assert_allclose(got.vector(), STATE.vector(), rtol=1e-6, atol=2e-6)
+    assert got.north_ft == pytest.approx(STATE.north_ft, rel=1e-6)
+    assert got.airspeed_ftps == pytest.approx(STATE.airspeed_ftps, abs=0.033)   # cm/s field
+    assert got.altitude_ft == pytest.approx(STATE.altitude_ft, abs=0.004)       # mm field
+
+
+def test_state_payload_must_be_complete(codec):
+    only_odometry = codec.encode(*codec.decode(messages.encode_state(codec, STATE))[:1])
+    with pytest.raises(DecodeError) as err:
+        messages.decode_state(codec.decode(only_odometry))
+    assert err.value.kind == "incomplete_state"
+
+
+def test_euler_quaternion_round_trip():
+    for phi, theta, psi in [(0.3, -0.2, 2.9), (-1.0, 0.7, -3.0), (0.0, 0.0, 0.0)]:
+        q = messages.euler_to_quaternion(phi, theta, psi)
+        assert sum(c * c for c in q) == pytest.approx(1.0)
+        assert messages.quaternion_to_euler(q) == pytest.approx((phi, theta, psi))
+
+
+def test_actuators_round_trip_and_scaling(codec):
+    cmd = ActuatorCommand(20_000, elevator_deg=-12.5, aileron_deg=3.0, rudder_deg=29.0, throttle_frac=0.6)
+    raw = codec.decode(messages.encode_actuators(codec, cmd, lockstep=True))
+    assert raw[0].controls[0] == pytest.approx(-12.5 / 30)
+    got = messages.decode_actuators(raw)
+    assert got.time_usec == 20_000
+    for name in ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac"):
+        assert getattr(got, name) == pytest.approx(getattr(cmd, name), rel=1e-6)
+
+
+def test_out_of_range_actuator_is_rejected(codec):
+    m = codec.messages
+    frame = codec.encode(m.MAVLink_hil_actuator_controls_message(0, [1.5] + [0.0] * 15, 0, 0))
+    with pytest.raises(DecodeError) as err:
+        messages.decode_actuators(codec.decode(frame))
+    assert err.value.kind == "out_of_range"
+
+
+def test_float_arrays_round_trip(codec):
+    for layout in (FCC_STATUS, DETECTOR_RESIDUALS):
+        values = {f: i * 0.25 - 1 for i, f in enumerate(layout.fields)}
+        t, got = layout.decode(codec.decode(layout.encode(codec, 60_000, values)))
+        assert t == 60_000
+        assert got == pytest.approx(values)
+
+
+def test_alert_round_trip(codec):
+    m = codec.messages
+    alert = Alert(time_usec=32_000_000, onset_usec=30_020_000, alert_id=7, severity=m.MAV_SEVERITY_CRITICAL,
+                  kind=m.FTC_FAULT_KIND_DAMAGE, state=m.FTC_ALERT_STATE_RAISED, source="detector.damage",
+                  text="DAMAGE detected t=32.00s", component=0, statistic=0.02, threshold=0.0046)
+    msgs = codec.decode(messages.encode_alert(codec, alert))
+    assert [x.get_type() for x in msgs] == ["STATUSTEXT", "FTC_ALERT"]
+    got = messages.decode_alert(msgs)
+    assert got.text == alert.text and got.source == alert.source
+    assert (got.time_usec, got.onset_usec, got.alert_id, got.severity, got.kind, got.state) == \
+           (alert.time_usec, alert.onset_usec, alert.alert_id, alert.severity, alert.kind, alert.state)
+    assert got.statistic == pytest.approx(0.02) and got.threshold == pytest.approx(0.0046)
+
+
+def test_bookkeeping_messages_round_trip(codec):
+    m = codec.messages
+    ack = SampleAck(1_000_000, 51, 2)
+    assert messages.decode_sample_ack(codec.decode(messages.encode_sample_ack(codec, ack))) == ack
+    status = RunStatus(3_000_000, 20_000, 4500, 3, m.FTC_RUN_STATE_FINISHED, m.FTC_CLOCK_MODE_LOCKSTEP)
+    assert messages.decode_run_status(codec.decode(messages.encode_run_status(codec, status))) == status
+    hb = codec.decode(messages.encode_heartbeat(codec, m.MAV_STATE_ACTIVE))
+    assert hb[0].get_type() == "HEARTBEAT" and hb[0].system_status == m.MAV_STATE_ACTIVE
+    cmd = Command(m.FTC_CMD_SET_DAMAGE, (1.0,) + (0.0,) * 6)
+    assert messages.decode_command(codec.decode(messages.encode_command(codec, 1, cmd))) == cmd
+    ackmsg = codec.decode(messages.encode_command_ack(codec, m.FTC_CMD_SET_DAMAGE, 0, 255))[0]
+    assert ackmsg.command == m.FTC_CMD_SET_DAMAGE and ackmsg.result == 0
+
+
+def _good_frame(codec):
+    return messages.encode_actuators(codec, ActuatorCommand(0, 1.0, 0.0, 2.0), True)
+
+
+def test_malformed_corpus_is_rejected_and_counted(codec):
+    good = _good_frame(codec)
+    bad_crc = bytearray(good)
+    bad_crc[-1] ^= 0xFF
+    unknown = bytearray(good)
+    unknown[7:10] = (60_000).to_bytes(3, "little")
+    wrong_sys = Codec(9, 1).encode(Codec(9, 1).messages.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3))
+    nan_frame = codec.encode(codec.messages.MAVLink_hil_actuator_controls_message(
+        0, [math.nan] + [0.0] * 15, 0, 0))
+    corpus = {
+        "truncated": [good[:5], good[:-3]],
+        "bad_crc": [bytes(bad_crc)],
+        "bad_magic": [b"\xfe" + good[1:], b"hello world", struct.pack("<d", 1.5)],
+        "unknown_id": [bytes(unknown)],
+        "wrong_system_id": [wrong_sys],
+        "non_finite": [nan_frame],
+    }
+    for kind, payloads in corpus.items():
+        before = codec.rejections[kind]
+        for payload in payloads:
+            assert codec.decode(payload) == []
+        assert codec.rejections[kind] == before + len(payloads), kind
+    # good frames after bad ones still decode (no parser state carried across payloads)
+    assert len(codec.decode(good)) == 1
+    assert codec.decode(b"") == []
+
+
+def test_random_garbage_never_raises(codec):
+    rng = np.random.default_rng(3)
+    good = _good_frame(codec)
+    for _ in range(2000):
+        n = int(rng.integers(0, 80))
+        payload = bytes(rng.integers(0, 256, n, dtype=np.uint8))
+        if rng.random() < 0.5:                       # mostly-valid frames with one flipped byte
+            payload = bytearray(good)
+            payload[int(rng.integers(0, len(payload)))] ^= int(rng.integers(1, 256))
+            payload = bytes(payload)
+        codec.decode(payload)                        # must not raise
+    assert sum(codec.rejections.values()) > 0

@@ -1,0 +1,100 @@
+"""The chapter-11 damage detector alone (no bus), on the shipped scenario's closed loop."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from detector_service.decision import DamageDecision, DecisionConfig, Status, calibrate_threshold
+from ftc_stack import offline
+from ftc_stack import scenario as scenario_mod
+
+SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+SETTLE = int(round(SC.detector.settle_s / SC.period_s))
+MAX_DELAY_S = 5.0      # documented detection delay bound (persistence 2 s + statistic rise)
+
+
+def healthy(sc):
+    return dataclasses.replace(sc, damage=(), duration_s=120.0)
+
+
+def test_shipped_threshold_is_the_documented_calibration():
+    run = offline.run(healthy(SC))
+    eta1 = calibrate_threshold(run.healthy_statistic, SETTLE, margin=2.0)
+    assert eta1 == pytest.approx(SC.detector.healthy_threshold, rel=0.05)
+
+
+def test_no_damage_decision_in_120_s_of_healthy_flight_with_another_reference():
+    """Calibrated on the shipped reference; checked on different excitation phases and amplitudes."""
+    ref = SC.reference
+    other = tuple((chan[0],) + tuple((0.8 * a, w, 0.0) for a, w, _ in chan[1:]) for chan in ref.sinusoids)
+    sc = healthy(dataclasses.replace(SC, reference=dataclasses.replace(ref, sinusoids=other)))
+    run = offline.run(sc)
+    assert run.decisions == []
+    assert run.healthy_statistic[SETTLE:].max() < SC.detector.healthy_threshold
+
+
+def test_damage_is_decided_within_the_documented_delay():
+    run = offline.run(dataclasses.replace(SC, duration_s=120.0))
+    damage_at = SC.damage[0].at_s
+    damaged = [d for d in run.decisions if d[1] == "DAMAGED"]
+    assert len(damaged) == 1 and len(run.decisions) == 1
+    t_decided, _, onset = damaged[0]
+    assert damage_at < t_decided <= damage_at + MAX_DELAY_S
+    assert abs(onset - damage_at) <= 0.1
+    # Prop. 11.3.2 / 11.3.3 pattern: after the transient the healthy model stays off, the coupled fits
+    tail = slice(int(60 / SC.period_s), None)
+    assert run.healthy_statistic[tail].min() > SC.detector.healthy_threshold
+    assert run.damaged_statistic[tail].max() < SC.detector.damaged_threshold
+
+
+def test_without_rich_excitation_the_healthy_model_absorbs_the_damage():
+    """Prop. 11.3.2 needs richness: with only the two manoeuvre sines J1 stays far lower."""
+    ref = SC.reference
+    poor = dataclasses.replace(ref, sinusoids=tuple(chan[:1] for chan in ref.sinusoids))
+    rich_run = offline.run(dataclasses.replace(SC, duration_s=90.0))
+    poor_run = offline.run(dataclasses.replace(SC, duration_s=90.0, reference=poor))
+    tail = slice(int(60 / SC.period_s), None)
+    assert np.median(poor_run.healthy_statistic[tail]) < 0.5 * np.median(rich_run.healthy_statistic[tail])
+
+
+def cfg(**kw):
+    base = dict(window_samples=5, persistence_samples=3, settle_samples=0, healthy_threshold=1.0,
+                damaged_threshold=1.0, hysteresis=0.5, quiet_samples=2)
+    base.update(kw)
+    return DecisionConfig(**base)
+
+
+def feed(decision, pairs):
+    return [decision.step(np.array([a]), np.array([b])) for a, b in pairs]
+
+
+def test_decision_rules_persistence_and_latching():
+    d = DamageDecision(cfg())
+    out = feed(d, [(0.1, 0.1)] * 5 + [(3.0, 0.1)] * 6)
+    changes = [(i, o.status) for i, o in enumerate(out) if o.changed]
+    assert changes and changes[0][1] == Status.DAMAGED
+    assert changes[0][0] - 5 >= 2                       # persistence held before declaring
+    assert out[changes[0][0]].onset_sample == 5        # first sample of the excursion
+    out = feed(d, [(3.0, 5.0)] * 10)                   # coupled model off after damage: stays latched
+    assert all(o.status == Status.DAMAGED for o in out) and not any(o.changed for o in out)
+
+
+def test_disturbance_blocks_a_damage_decision():
+    d = DamageDecision(cfg())
+    out = feed(d, [(3.0, 3.0)] * 10)
+    assert out[-1].status == Status.DISTURBANCE
+    assert all(o.status != Status.DAMAGED for o in out)
+
+
+def test_settling_inhibits_decisions():
+    d = DamageDecision(cfg(settle_samples=20))
+    out = feed(d, [(3.0, 0.1)] * 20)
+    assert all(not o.changed for o in out)
+
+
+def test_bad_decision_config_is_refused():
+    with pytest.raises(ValueError, match="threshold"):
+        cfg(healthy_threshold=0.0).validate()
+    with pytest.raises(ValueError, match="window_samples"):
+        cfg(window_samples=0).validate()

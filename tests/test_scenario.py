@@ -1,0 +1,59 @@
+"""Scenario and bus config files: a bad file gets an error that names the field."""
+
+import json
+
+import pytest
+
+from ftc_bus import session
+from ftc_stack import scenario as scenario_mod
+from tests.conftest import scenario_text
+
+
+def test_shipped_scenario_is_dissertation_case_one():
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+    assert sc.period_s == 0.02 and sc.damage[0].at_s == 30.0 and sc.damage[0].case == 1
+    r = sc.reference.at(12.34)
+    import math
+    excitation = [sum(a * math.sin(w * 12.34 + p) for a, w, p in chan[1:]) for chan in sc.reference.sinusoids]
+    assert r[0] - excitation[0] == pytest.approx(4 * math.pi / 180 * math.sin(0.1 * 12.34))
+    assert r[1] - excitation[1] == pytest.approx(-8 * math.pi / 180 * math.sin(0.15 * 12.34))
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"period_s": -0.02}, "scenario.period_s"),
+    ({"period_s": 0.0000005}, "scenario.period_s"),
+    ({"vehicle_id": 300}, "scenario.vehicle_id"),
+    ({"model": "boeing"}, "scenario.model"),
+    ({"clock": "sometimes"}, "scenario.clock"),
+    ({"duration_s": "long"}, "scenario.duration_s"),
+    ({"fcc__gamma_fraction": "high"}, "fcc"),
+])
+def test_bad_fields_are_named(overrides, field):
+    with pytest.raises(scenario_mod.ScenarioError, match=field.replace(".", r"\.")):
+        scenario_mod.parse(scenario_text(**overrides))
+
+
+def test_unknown_tables_and_fields_are_named():
+    with pytest.raises(scenario_mod.ScenarioError, match="unknown tables"):
+        scenario_mod.parse(scenario_text() + "\n[surprise]\nx = 1\n")
+    with pytest.raises(scenario_mod.ScenarioError, match="fcc: unknown fields"):
+        scenario_mod.parse(scenario_text().replace("[fcc]", "[fcc]\nwarp = 9"))
+    with pytest.raises(scenario_mod.ScenarioError, match=r"faults\[0\].at_s"):
+        scenario_mod.parse(scenario_text().replace("at_s = 30.0", "at_s = 900.0"))
+    with pytest.raises(scenario_mod.ScenarioError, match="line"):
+        scenario_mod.parse("[scenario\nname=")
+
+
+def test_bus_config_file(tmp_path):
+    good = tmp_path / "bus.json"
+    good.write_text(json.dumps({"mode": "client", "connect": ["tcp/10.0.0.1:7447"]}))
+    cfg = session.load(good)
+    assert cfg.mode == "client" and cfg.connect == ["tcp/10.0.0.1:7447"]
+    for bad, message in [({"mode": "boss"}, "mode"), ({"connect": ["nowhere"]}, "endpoint"),
+                         ({"colour": 1}, "unknown keys")]:
+        good.write_text(json.dumps(bad))
+        with pytest.raises(session.BusConfigError, match=message):
+            session.load(good)
+    good.write_text("{not json")
+    with pytest.raises(session.BusConfigError, match="cannot read"):
+        session.load(good)
