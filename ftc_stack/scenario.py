@@ -222,8 +222,26 @@ def load(path: str | Path) -> Scenario:
     return parse(text, str(path))
 
 
-def with_overrides(scenario: Scenario, **changes) -> Scenario:
-    return dataclasses.replace(scenario, **changes)
-
-
 DEFAULT_SCENARIO = Path(__file__).with_name("scenarios") / "case1_linear.toml"
+
+
+def variant_text(base: Path = None, **overrides) -> str:
+    """The text of a scenario file with fields replaced: `duration_s=20.0` for [scenario],
+    `lockstep__timeout_s=2.0` for another table (table__field)."""
+    lines = Path(base or DEFAULT_SCENARIO).read_text().splitlines()
+    out, section = [], None
+    for line in lines:
+        stripped = line.strip()
+        if stripped.startswith("["):
+            section = stripped
+        key = stripped.split("=", 1)[0].strip() if "=" in stripped else None
+        full = f"{section}.{key}"
+        replaced = False
+        for name, value in overrides.items():
+            table, field = name.split("__") if "__" in name else ("scenario", name)
+            if full == f"[{table}].{field}":
+                out.append(f"{field} = {value!r}".replace("'", '"'))
+                replaced = True
+        if not replaced:
+            out.append(line)
+    return "\n".join(out) + "\n"

@@ -3,6 +3,7 @@ applies the held command, and owns fault commands through the fault manager."""
 
 from __future__ import annotations
 
+import json
 import logging
 import queue
 import threading
@@ -38,6 +39,7 @@ class PlantNode:
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0
+        self.answer_latency_s: list[float] = []   # state published -> matching command received
         self.alerts_sent = 0
         self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
         self._credit_changed = threading.Condition()
@@ -127,6 +129,13 @@ class PlantNode:
                                           f"(waiting for t={time_usec / 1e6:.3f} s)")
                 self._credit_changed.wait(min(remaining, 0.2))
 
+    def stats(self, wall_s: float) -> dict:
+        lat = np.array(self.answer_latency_s) * 1e6
+        return {"samples": self.sc.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.sc.duration_s / wall_s,
+                "late_answers": self.late_answers,
+                "answer_latency_median_us": float(np.median(lat)) if lat.size else None,
+                "answer_latency_p99_us": float(np.percentile(lat, 99)) if lat.size else None}
+
     # -- the run ------------------------------------------------------------------------------
     def run(self) -> int:
         """Fly the scenario. Returns 0 when every sample was flown, 1 when the run was aborted."""
@@ -144,6 +153,7 @@ class PlantNode:
                 state: PlantState = self.core.sample()
                 t_usec = state.time_usec
                 self.bus.put(keys.state(self.vid), messages.encode_state(self.bus.codec, state))
+                published = time.perf_counter()
                 if lockstep:
                     u = self._command_for(t_usec, ls.timeout_s)
                     if u is None:
@@ -155,6 +165,8 @@ class PlantNode:
                     u = self._command_for(t_usec, max(0.0, deadline - time.monotonic()))
                     if u is None:
                         self.late_answers += 1   # hold the previous command, as hardware would
+                if u is not None:
+                    self.answer_latency_s.append(time.perf_counter() - published)
                 self.core.advance(u)
                 if not lockstep:
                     time.sleep(max(0.0, start + (k + 1) * period_s - time.monotonic()))
@@ -163,6 +175,7 @@ class PlantNode:
             self._run_status(self.m.FTC_RUN_STATE_FINISHED, t_usec)
             log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
                      self.late_answers, dict(self.bus.codec.rejections))
+            log.info("run stats %s", json.dumps(self.stats(time.monotonic() - start)))
             return 0
         except ParticipantLost as exc:
             self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"LOCKSTEP ABORT: {exc}"[:50], t_usec)

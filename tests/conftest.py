@@ -16,22 +16,5 @@ def _private_dialect_cache(tmp_path_factory):
 
 
 def scenario_text(**overrides) -> str:
-    """The shipped scenario with [scenario] fields replaced (e.g. duration_s=20.0)."""
-    from ftc_stack.scenario import DEFAULT_SCENARIO
-    lines = DEFAULT_SCENARIO.read_text().splitlines()
-    out, section = [], None
-    for line in lines:
-        stripped = line.strip()
-        if stripped.startswith("["):
-            section = stripped
-        key = stripped.split("=", 1)[0].strip() if "=" in stripped else None
-        full = f"{section}.{key}"
-        replaced = False
-        for name, value in overrides.items():
-            table, field = name.split("__") if "__" in name else ("scenario", name)
-            if full == f"[{table}].{field}":
-                out.append(f"{field} = {value!r}".replace("'", '"'))
-                replaced = True
-        if not replaced:
-            out.append(line)
-    return "\n".join(out) + "\n"
+    from ftc_stack.scenario import variant_text
+    return variant_text(**overrides)

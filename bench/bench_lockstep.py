@@ -1,0 +1,183 @@
+"""Lockstep speed and real-time latency of the four-process stack, against a bare Zenoh baseline.
+
+Measured in one run, on this machine:
+  1. floor: a bare Zenoh ping-pong between two Python processes (same embedded peer config,
+     payload the size of a state sample): round-trip median and p99;
+  2. cost per sample of each part, in-process: plant step, MRAC update, detector update, codec
+     (encode + decode of the state bundle and of the command), and one Zenoh hop (half the floor);
+  3. the full four-process loop in lockstep at T = 0.02 s: simulated seconds per wall second and
+     the lockstep cycle, as a ratio to the ping-pong round trip (goal: within 1.5x);
+  4. real time at 50 Hz for 60 s: FCC answer latency median and p99, deadline misses.
+
+    .venv/bin/python bench/bench_lockstep.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ftc_bus import messages, session  # noqa: E402
+from ftc_bus.codec import Codec  # noqa: E402
+from ftc_stack import offline, scenario as scenario_mod  # noqa: E402
+from ftc_stack.launcher import Stack, free_loopback_port  # noqa: E402
+
+
+def echo(hub: str) -> None:
+    """Child process: answer every ping with the same payload."""
+    s = session.open_session(session.embedded(is_hub=True, hub=hub))
+    pub = s.declare_publisher("bench/pong", express=True)
+    sub = s.declare_subscriber("bench/ping", lambda sample: pub.put(sample.payload))
+    try:
+        sys.stdin.read()          # until the parent closes our stdin
+    finally:
+        sub.undeclare()
+        pub.undeclare()
+        s.close()
+
+
+def ping_pong(n: int, payload: bytes) -> np.ndarray:
+    hub = f"tcp/127.0.0.1:{free_loopback_port()}"
+    child = subprocess.Popen([sys.executable, __file__, "--echo", hub], stdin=subprocess.PIPE)
+    s = session.open_session(session.embedded(is_hub=False, hub=hub))
+    q: queue.SimpleQueue = queue.SimpleQueue()
+    sub = s.declare_subscriber("bench/pong", lambda sample: q.put(None))
+    pub = s.declare_publisher("bench/ping", express=True)
+    rtt = []
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:          # wait for the route
+            pub.put(payload)
+            try:
+                q.get(timeout=0.2)
+                break
+            except queue.Empty:
+                pass
+        for i in range(n + 200):
+            t0 = time.perf_counter()
+            pub.put(payload)
+            q.get(timeout=5)
+            if i >= 200:
+                rtt.append(time.perf_counter() - t0)
+    finally:
+        sub.undeclare()
+        pub.undeclare()
+        s.close()
+        child.stdin.close()
+        child.wait(timeout=10)
+    return np.array(rtt) * 1e6
+
+
+def per_part_costs(sc) -> dict:
+    """Microseconds per sample of each pure part, stepping the real cores."""
+    from detector_service.core import DamageDetector
+    from fcc_service.mrac import DiscreteMRAC
+    from plant_service.core import PlantCore
+    from plant_service.faults import FaultManager
+    from plant_service.trim import build_model, operating_point
+
+    model = build_model(sc.model, sc.period_s)
+    op = operating_point(model)
+    plant = PlantCore(model, FaultManager(model.damage_cases))
+    mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
+    det = DamageDetector(op["A"], op["B"], sc.detector)
+    codec = Codec(1, messages.COMP_PLANT)
+    x0 = np.array(op["x0"])
+    n = 3000
+    cost = {k: 0.0 for k in ("plant_step", "mrac_update", "detector_update", "codec_state", "codec_command")}
+    for k in range(n):
+        t0 = time.perf_counter()
+        state = plant.sample()
+        t1 = time.perf_counter()
+        state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
+        t2 = time.perf_counter()
+        step = mrac.step(state.vector() - x0, sc.reference.at(k * sc.period_s))
+        t3 = time.perf_counter()
+        cmd = messages.ActuatorCommand(state.time_usec, elevator_deg=float(step.du[0]), rudder_deg=float(step.du[1]))
+        cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
+        t4 = time.perf_counter()
+        det.step(state.vector() - x0, step.du)
+        t5 = time.perf_counter()
+        plant.advance(np.array([cmd.elevator_deg, cmd.rudder_deg]))
+        t6 = time.perf_counter()
+        cost["plant_step"] += (t1 - t0) + (t6 - t5)
+        cost["codec_state"] += t2 - t1
+        cost["mrac_update"] += t3 - t2
+        cost["codec_command"] += t4 - t3
+        cost["detector_update"] += t5 - t4
+    return {k: v / n * 1e6 for k, v in cost.items()}
+
+
+def stack_stats(text: str) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.toml"
+        path.write_text(text)
+        stack = Stack(str(path), Path(tmp) / "run", log_level="info")
+        try:
+            stack.start()
+            codes = stack.wait(timeout_s=600)
+        finally:
+            stack.stop()
+        log = (Path(tmp) / "run" / "plant.log").read_text()
+        summary = json.loads((Path(tmp) / "run" / "summary.json").read_text())
+    match = re.search(r"run stats (\{.*\})", log)
+    if not match or any(codes.values()):
+        raise RuntimeError(f"stack run failed: exit codes {codes}\n{log[-2000:]}")
+    stats = json.loads(match.group(1))
+    stats["samples_missed_by_ground_station"] = summary["samples_missed"]
+    return stats
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--echo", help=argparse.SUPPRESS)
+    parser.add_argument("--quick", action="store_true", help="shorter runs (smoke test of the benchmark)")
+    args = parser.parse_args()
+    if args.echo:
+        echo(args.echo)
+        return 0
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+    state_payload = messages.encode_state(Codec(1, messages.COMP_PLANT), messages.PlantState.from_vector(0, [1.0] * 9))
+    rtt = ping_pong(1000 if args.quick else 5000, state_payload)
+    parts = per_part_costs(sc)
+    lock_s = 40.0 if args.quick else 90.0
+    lockstep = stack_stats(scenario_mod.variant_text(duration_s=lock_s))
+    lockstep_fcc_only = stack_stats(scenario_mod.variant_text(duration_s=lock_s, lockstep__participants=[]))
+    realtime = stack_stats(scenario_mod.variant_text(duration_s=40.0 if args.quick else 60.0, clock="realtime"))
+    rtt_median = float(np.median(rtt))
+    cycle_us = lockstep["wall_s"] / lockstep["samples"] * 1e6
+    cycle_fcc_only_us = lockstep_fcc_only["wall_s"] / lockstep_fcc_only["samples"] * 1e6
+    result = {
+        "zenoh_ping_pong_us": {"median": rtt_median, "p99": float(np.percentile(rtt, 99)),
+                               "payload_bytes": len(state_payload)},
+        "per_sample_cost_us": {**{k: round(v, 1) for k, v in parts.items()}, "zenoh_hop": round(rtt_median / 2, 1)},
+        "lockstep_four_processes": {"sim_s_per_wall_s": lockstep["sim_s_per_wall_s"], "cycle_us": cycle_us,
+                                    "cycle_over_round_trip": cycle_us / rtt_median,
+                                    "fcc_answer_median_us": lockstep["answer_latency_median_us"],
+                                    "samples_missed": lockstep["samples_missed_by_ground_station"]},
+        "lockstep_waiting_for_fcc_only": {"sim_s_per_wall_s": lockstep_fcc_only["sim_s_per_wall_s"],
+                                          "cycle_us": cycle_fcc_only_us,
+                                          "cycle_over_round_trip": cycle_fcc_only_us / rtt_median},
+        "realtime_50Hz": {"duration_s": realtime["samples"] * sc.period_s,
+                          "fcc_answer_latency_median_us": realtime["answer_latency_median_us"],
+                          "fcc_answer_latency_p99_us": realtime["answer_latency_p99_us"],
+                          "deadline_misses": realtime["late_answers"], "samples": realtime["samples"]},
+    }
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

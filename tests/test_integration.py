@@ -1,0 +1,165 @@
+"""The four services as real OS processes over a real Zenoh session on loopback (real MAVLink bytes).
+
+One lockstep run of the shipped scenario (90 s of sim time, wing-tip damage at 30 s) is checked
+for tracking, alerts, lost samples and the Rerun recording; a second run, with a hostile publisher
+spraying malformed frames on the vehicle's keys, must give identical numbers; a run whose FCC is
+killed must end with a time-out alert instead of a hang.
+"""
+
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from ftc_bus import keys, messages, session
+from ftc_bus.codec import Codec
+from ftc_stack import scenario as scenario_mod
+from ftc_stack.launcher import Stack
+from tests.conftest import scenario_text
+
+SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+AMPLITUDE_DEG = np.degrees(SC.reference.amplitude())
+TRANSIENT_S = (30.0, 60.0)     # documented transient window after the damage, excluded from the bound
+RUN_TIMEOUT_S = 240
+
+
+def run_stack(out_dir, scenario_path=None, during=None):
+    stack = Stack(str(scenario_path or scenario_mod.DEFAULT_SCENARIO), out_dir)
+    try:
+        stack.start()
+        if during is not None:
+            during(stack)
+        codes = stack.wait(timeout_s=RUN_TIMEOUT_S)
+    finally:
+        stack.stop()
+    summary = json.loads((out_dir / "summary.json").read_text())
+    telemetry = dict(np.load(out_dir / "telemetry.npz"))
+    return codes, summary, telemetry
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run1")
+    return (out,) + run_stack(out)
+
+
+def test_every_service_finished_and_no_sample_was_lost(first_run):
+    _, codes, summary, telemetry = first_run
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    assert summary["run_state"] == "finished"
+    assert summary["samples_received"] == SC.samples and summary["samples_missed"] == 0
+    # the detector saw every sample too: one residual per sample
+    assert len(telemetry["detector/healthy_statistic/t"]) == SC.samples
+    assert len(telemetry["outputs/theta_ref_deg/t"]) == SC.samples
+
+
+def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
+    _, _, summary, _ = first_run
+    m = Codec(1, 1).messages
+    alerts = summary["alerts"]
+    damage = [a for a in alerts if a["kind"] == m.FTC_FAULT_KIND_DAMAGE and a["state"] == m.FTC_ALERT_STATE_RAISED]
+    assert len(damage) == 1 and len(alerts) == 1
+    assert all(a["time_s"] > SC.damage[0].at_s for a in alerts)
+    assert damage[0]["time_s"] <= SC.damage[0].at_s + 5.0
+    assert damage[0]["severity"] == m.MAV_SEVERITY_CRITICAL
+
+
+def test_tracking_error_small_before_and_after_damage(first_run):
+    _, _, _, tm = first_run
+    for chan, amp in zip(("theta", "psi"), AMPLITUDE_DEG):
+        t, e = tm[f"tracking/e_{chan}_deg/t"], tm[f"tracking/e_{chan}_deg/v"]
+        before = (t >= 10.0) & (t < SC.damage[0].at_s)
+        after = t >= TRANSIENT_S[1]
+        assert np.sqrt(np.mean(e[before] ** 2)) < 0.01 * amp
+        assert np.sqrt(np.mean(e[after] ** 2)) < 0.01 * amp
+        assert np.abs(e[(t >= TRANSIENT_S[0]) & (t < TRANSIENT_S[1])]).max() < 0.05 * amp
+
+
+def test_rerun_recording_has_the_expected_entities(first_run):
+    import rerun.chunk as chunk
+    out, _, _, _ = first_run
+    store = chunk.RrdReader(str(out / "flight.rrd")).store()
+    schema = str(store.schema())
+    for entity in ("outputs/theta_deg", "outputs/theta_ref_deg", "outputs/psi_deg", "outputs/psi_ref_deg",
+                   "attitude/phi_deg", "surfaces/elevator_deg", "surfaces/rudder_deg",
+                   "detector/healthy_residual_norm", "detector/damaged_residual_norm", "alerts"):
+        assert f"Entity path: /vehicle/1/{entity}\n" in schema, entity
+    rows = sum(int(line.split("rows=")[1].split()[0]) for line in str(store.summary()).splitlines()
+               if line.startswith("/vehicle/1/outputs/theta_deg "))
+    assert rows == SC.samples
+    assert "TextLog:text" in schema
+
+
+def hostile_publisher(stack, stop: threading.Event, sent: list):
+    """Open a session to the stack's hub and spray malformed frames on the vehicle's keys."""
+    s = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
+    good = Codec(1, messages.COMP_PLANT)
+    wrong_sys = Codec(77, messages.COMP_PLANT)
+    state = messages.PlantState.from_vector(10**9, np.zeros(9))
+    corpus = [b"\x00garbage", b"\xfd\x09", messages.encode_state(wrong_sys, state),
+              messages.encode_state(good, state)[:-5],
+              good.encode(good.messages.MAVLink_hil_actuator_controls_message(0, [float("nan")] * 16, 0, 0))]
+    try:
+        while not stop.is_set():
+            for key in (keys.state(1), keys.actuators(1), keys.command(1, "plant"), keys.run_status(1)):
+                for payload in corpus:
+                    s.put(key, payload)
+                    sent.append(key)
+            time.sleep(0.05)
+    finally:
+        s.close()
+
+
+def test_identical_numbers_on_a_second_run_despite_malformed_frames(first_run, tmp_path):
+    _, _, summary1, tm1 = first_run
+    stop, sent = threading.Event(), []
+
+    def during(stack):
+        threading.Thread(target=hostile_publisher, args=(stack, stop, sent), daemon=True).start()
+
+    try:
+        codes, summary2, tm2 = run_stack(tmp_path, during=during)
+    finally:
+        stop.set()
+    assert len(sent) > 100
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    assert summary2["alerts"] == summary1["alerts"]
+    assert set(tm1) == set(tm2)
+    for name in tm1:
+        np.testing.assert_array_equal(tm1[name], tm2[name], err_msg=name)
+    assert summary2["samples_missed"] == 0
+    # the rejections were counted (and logged once per kind) by the services
+    assert sum(summary2["rejections"].values()) > 0
+    plant_log = (tmp_path / "plant.log").read_text()
+    assert "rejected input" in plant_log and "Traceback" not in plant_log
+
+
+def test_a_vanished_fcc_gives_a_time_out_alert_not_a_hang(tmp_path):
+    path = tmp_path / "long.toml"
+    path.write_text(scenario_text(duration_s=600.0, lockstep__timeout_s=2.0))
+    stack = Stack(str(path), tmp_path / "run")
+    seen = threading.Event()
+    watcher = None
+    try:
+        stack.start()
+        watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
+        sub = watcher.declare_subscriber(keys.state(1), lambda sample: seen.set())
+        assert seen.wait(60), "no state sample within 60 s"
+        os.kill(stack.procs["fcc"].pid, signal.SIGKILL)
+        t_kill = time.monotonic()
+        assert stack.procs["plant"].wait(timeout=30) == 1          # aborted, not hung
+        assert time.monotonic() - t_kill < 15
+        stack.procs["ground"].wait(timeout=30)
+        sub.undeclare()
+    finally:
+        if watcher is not None:
+            watcher.close()
+        stack.stop()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["run_state"] == "aborted"
+    assert any("LOCKSTEP ABORT" in a["text"] and "fcc" in a["text"] for a in summary["alerts"])
