@@ -106,7 +106,9 @@ def up(args) -> int:
         stopping["signal"] = signum
         raise KeyboardInterrupt
 
+    # Explicitly for both: a launcher started in the background inherits SIGINT ignored.
     signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     print(f"ftc up: flying {args.scenario}; logs and recording in {out}/", flush=True)
     try:
         stack.start()

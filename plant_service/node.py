@@ -39,6 +39,7 @@ class PlantNode:
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0
+        self.late_samples: list[int] = []
         self.answer_latency_s: list[float] = []   # state published -> matching command received
         self.alerts_sent = 0
         self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
@@ -132,7 +133,7 @@ class PlantNode:
     def stats(self, wall_s: float) -> dict:
         lat = np.array(self.answer_latency_s) * 1e6
         return {"samples": self.sc.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.sc.duration_s / wall_s,
-                "late_answers": self.late_answers,
+                "late_answers": self.late_answers, "first_late_samples": self.late_samples[:20],
                 "answer_latency_median_us": float(np.median(lat)) if lat.size else None,
                 "answer_latency_p99_us": float(np.percentile(lat, 99)) if lat.size else None}
 
@@ -165,6 +166,7 @@ class PlantNode:
                     u = self._command_for(t_usec, max(0.0, deadline - time.monotonic()))
                     if u is None:
                         self.late_answers += 1   # hold the previous command, as hardware would
+                        self.late_samples.append(k)
                 if u is not None:
                     self.answer_latency_s.append(time.perf_counter() - published)
                 self.core.advance(u)

@@ -163,3 +163,30 @@ def test_a_vanished_fcc_gives_a_time_out_alert_not_a_hang(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["run_state"] == "aborted"
     assert any("LOCKSTEP ABORT" in a["text"] and "fcc" in a["text"] for a in summary["alerts"])
+
+
+def test_ftc_up_stops_every_service_on_sigint(tmp_path):
+    """`ftc up` interrupted mid-run: every child ends, the recording made so far is kept."""
+    import subprocess
+    import sys
+    path = tmp_path / "long.toml"
+    path.write_text(scenario_text(duration_s=600.0))
+    out = tmp_path / "run"
+    launcher = subprocess.Popen([sys.executable, "-m", "ftc_stack.cli", "up", "--scenario", str(path),
+                                 "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "flight.rrd").exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(3.0)                                   # let samples flow
+        launcher.send_signal(signal.SIGINT)
+        output = launcher.communicate(timeout=30)[0].decode()
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert "stopping all services" in output
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    assert left == []                                     # no orphan service processes
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples_received"] > 0 and summary["samples_missed"] == 0
