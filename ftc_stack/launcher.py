@@ -129,6 +129,8 @@ def up(args) -> int:
         print(f"\nSamples recorded by the ground station: {summary['samples_received']}, "
               f"missed: {summary['samples_missed']}; run {summary['run_state']}")
     if not args.viewer:
-        print(f"Rerun recording: {out / 'flight.rrd'}  (view with: rerun {out / 'flight.rrd'})")
+        viewer = Path(sys.executable).parent / "rerun"
+        print(f"Rerun recording: {out / 'flight.rrd'}  (view with: {viewer if viewer.exists() else 'rerun'} "
+              f"{out / 'flight.rrd'})")
     print(f"Service exit codes: {codes}")
     return 0 if all(c == 0 for c in codes.values()) else 1
