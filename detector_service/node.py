@@ -1,4 +1,4 @@
-"""Detector node: pairs each state sample with the command that answered it, runs the damage
+"""Detector node: pairs each state sample with the surfaces the plant then held, runs the damage
 detector, publishes residuals every sample and an alert on every decision change, and tells the
 plant how far it has got (lockstep credit)."""
 
@@ -33,9 +33,8 @@ class DetectorNode:
         self.input_names = tuple(op["input_names"])
         self.detector = DamageDetector(op["A"], op["B"], scenario.detector)
         self.period = scenario.period_usec
-        self.states: dict[int, np.ndarray] = {}
-        self.commands: dict[int, np.ndarray] = {}
-        self.next_time_usec = 0
+        self._previous: messages.PlantState | None = None
+        self.newest_state_usec = -1
         self.samples_received = 0
         self.samples_missed = 0
         self.alerts: list[Alert] = []
@@ -43,48 +42,43 @@ class DetectorNode:
         self.last_sample_usec: int | None = None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.state(self.vid), lambda k, m: self.inbox.put(("state", m)))
-        bus.subscribe(keys.actuators(self.vid), lambda k, m: self.inbox.put(("cmd", m)))
         bus.subscribe(keys.run_status(self.vid), lambda k, m: self.inbox.put(("run", m)))
 
     def _handle(self, kind: str, msgs) -> None:
         if kind == "state":
-            s = messages.decode_state(msgs)
-            self.states[s.time_usec] = s.vector()
-        elif kind == "cmd":
-            c = messages.decode_actuators(msgs)
-            self.commands[c.time_usec] = np.array([getattr(c, n) for n in self.input_names])
-        else:
-            status = messages.decode_run_status(msgs)
-            if status.samples_total:
-                self.last_sample_usec = (status.samples_total - 1) * status.period_usec
-            if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
-                self.finished_at = status.time_usec
+            self._on_state(messages.decode_state(msgs))
+            return
+        status = messages.decode_run_status(msgs)
+        if status.samples_total:
+            self.last_sample_usec = (status.samples_total - 1) * status.period_usec
+        if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
+            self.finished_at = status.time_usec
 
-    def _process_ready(self) -> None:
-        # A sample is skipped (counted lost) only once a later sample is complete.
-        while True:
-            t = self.next_time_usec
-            if t in self.states and t in self.commands:
-                self._process(t, self.states.pop(t), self.commands.pop(t))
-                self.next_time_usec += self.period
-                continue
-            complete = [k for k in self.states if k > t and k in self.commands]
-            if not complete:
-                return
-            skip_to = min(complete)
-            missed = (skip_to - t) // self.period
+    def _on_state(self, state: messages.PlantState) -> None:
+        """x(k) is processed when x(k+1) arrives: that sample reports the surfaces the plant held
+        over [kT, (k+1)T) (position sensors), so a command the plant did not apply (a late answer
+        in real time) never enters the detector's regression."""
+        t = state.time_usec
+        if t <= self.newest_state_usec:
+            self.bus.codec.reject("stale_sample", f"t={t} us after t={self.newest_state_usec} us")
+            return
+        self.samples_received += 1
+        prev = self._previous
+        if prev is not None and t != prev.time_usec + self.period:
+            missed = (t - prev.time_usec) // self.period - 1
             self.samples_missed += missed
-            self.bus.codec.reject("sample_lost", f"{missed} samples before t={skip_to / 1e6:.3f} s")
-            self.next_time_usec = skip_to
-            for stale in [k for k in list(self.states) + list(self.commands) if k < skip_to]:
-                self.states.pop(stale, None)
-                self.commands.pop(stale, None)
+            self.bus.codec.reject("sample_lost", f"{missed} samples before t={t / 1e6:.3f} s")
+        elif prev is not None:
+            u = np.array([getattr(state, n) for n in self.input_names])
+            self._process(prev.time_usec, prev.vector(), u)
+        self._previous, self.newest_state_usec = state, t
+        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
+            self._ack(t)
 
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
         out = self.detector.step(x - self.x0, u - self.u0)
         d = out.decision
         cfg = self.detector.decision.cfg
-        self.samples_received += 1
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
             "healthy_residual_norm": float(np.linalg.norm(out.healthy_residual / self.detector.state_scale)),
             "damaged_residual_norm": float(np.linalg.norm(out.damaged_residual / self.detector.state_scale)),
@@ -95,8 +89,6 @@ class DetectorNode:
             "decision": int(d.status)}))
         if d.changed:
             self._alert(t_usec, d)
-        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
-            self._ack(t_usec)
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m
@@ -137,12 +129,11 @@ class DetectorNode:
                 continue
             try:
                 self._handle(kind, msgs)
-                self._process_ready()
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
-            if self.finished_at is not None and self.next_time_usec > self.finished_at:
+            if self.finished_at is not None and self.newest_state_usec >= self.finished_at:
                 break
-        self._ack(self.next_time_usec - self.period)
+        self._ack(self.newest_state_usec)
         log.info("detector done: %d samples, %d missed, %d alerts, rejections %s", self.samples_received,
                  self.samples_missed, len(self.alerts), dict(self.bus.codec.rejections))
         return 0

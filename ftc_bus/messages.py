@@ -12,6 +12,9 @@ deg); units on the wire are MAVLink's (SI, or as the message definition says).
 |                       |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
 |                       | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
 |                       |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
+|                       | ACTUATOR_OUTPUT_STATUS               | surfaces held over [(k-1)T, kT) (position sensors):    |
+|                       |                                      | actuator[0..3] = elevator, aileron, rudder [deg],      |
+|                       |                                      | throttle [0..1]                                        |
 | fcc/actuators         | HIL_ACTUATOR_CONTROLS                | elevator [deg] -> controls[0] / 30; aileron [deg] ->   |
 |                       |                                      | controls[1] / 20; rudder [deg] -> controls[2] / 30;    |
 |                       |                                      | throttle [0..1] -> controls[3]; |control| <= 1         |
@@ -95,6 +98,11 @@ class PlantState:
     down_ft: float = 0.0
     airspeed_ftps: float = 0.0
     altitude_ft: float = 0.0
+    # surface positions measured over the sample interval that ended at time_usec (trim at k = 0)
+    elevator_deg: float = 0.0
+    aileron_deg: float = 0.0
+    rudder_deg: float = 0.0
+    throttle_frac: float = 0.0
 
     def vector(self) -> np.ndarray:
         """The state in the dissertation's order STATE_ORDER (ft/s, rad/s, rad)."""
@@ -157,17 +165,20 @@ def encode_state(codec, state: PlantState) -> bytes:
         state.time_usec, q, state.p_radps, state.q_radps, state.r_radps,
         int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(state.altitude_ft * FT_TO_M * 1000.0)),
         int(v_ned_cms[0]), int(v_ned_cms[1]), int(v_ned_cms[2]), airspeed_cms, airspeed_cms, 0, 0, 0)
-    return codec.encode(odometry, hil)
+    surfaces = [state.elevator_deg, state.aileron_deg, state.rudder_deg, state.throttle_frac] + [0.0] * 28
+    servo = m.MAVLink_actuator_output_status_message(state.time_usec, 0b1111, surfaces)
+    return codec.encode(odometry, hil, servo)
 
 
 def decode_state(msgs) -> PlantState:
     """PlantState from the messages of one plant/state payload; DecodeError if incomplete."""
     by_type = _by_type(msgs)
-    odo, hil = by_type.get("ODOMETRY"), by_type.get("HIL_STATE_QUATERNION")
-    if odo is None or hil is None:
-        raise DecodeError("incomplete_state", f"need ODOMETRY and HIL_STATE_QUATERNION, got {sorted(by_type)}")
-    if odo.time_usec != hil.time_usec:
-        raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec} != {hil.time_usec}")
+    odo, hil, servo = (by_type.get(t) for t in ("ODOMETRY", "HIL_STATE_QUATERNION", "ACTUATOR_OUTPUT_STATUS"))
+    if odo is None or hil is None or servo is None:
+        raise DecodeError("incomplete_state", "need ODOMETRY, HIL_STATE_QUATERNION and ACTUATOR_OUTPUT_STATUS, "
+                                              f"got {sorted(by_type)}")
+    if not odo.time_usec == hil.time_usec == servo.time_usec:
+        raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec}, {hil.time_usec}, {servo.time_usec}")
     phi, theta, psi = quaternion_to_euler(odo.q)
     m_to_ft = 1.0 / FT_TO_M
     return PlantState(
@@ -176,7 +187,9 @@ def decode_state(msgs) -> PlantState:
         p_radps=odo.rollspeed, q_radps=odo.pitchspeed, r_radps=odo.yawspeed,
         phi_rad=phi, theta_rad=theta, psi_rad=psi,
         north_ft=odo.x * m_to_ft, east_ft=odo.y * m_to_ft, down_ft=odo.z * m_to_ft,
-        airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft)
+        airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft,
+        elevator_deg=servo.actuator[0], aileron_deg=servo.actuator[1], rudder_deg=servo.actuator[2],
+        throttle_frac=servo.actuator[3])
 
 
 # ---------------------------------------------------------------------------------------------

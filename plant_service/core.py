@@ -32,12 +32,14 @@ class PlantCore:
         return self.k * self.period_usec
 
     def sample(self) -> PlantState:
-        """Sensor readings at t = kT (faults due at kT applied first)."""
+        """Sensor readings at t = kT (faults due at kT applied first); the surface positions are
+        those held over [(k−1)T, kT)."""
         self.faults.at_sample(self.time_usec)
         airspeed = math.sqrt(self.x[0] ** 2 + self.x[1] ** 2 + self.x[4] ** 2)
         north, east, down = self.position_ned_ft
+        held = dict(zip(self.model.input_names, map(float, self.u_held)))   # surface position sensors
         return PlantState.from_vector(self.time_usec, self.x, north_ft=north, east_ft=east, down_ft=down,
-                                      airspeed_ftps=airspeed, altitude_ft=self._altitude0_ft - down)
+                                      airspeed_ftps=airspeed, altitude_ft=self._altitude0_ft - down, **held)
 
     def advance(self, u: np.ndarray | None = None) -> None:
         """Integrate one sample; u (model input order) is held, None holds the previous one."""

@@ -72,7 +72,7 @@ class PlantNode:
     # -- helpers ------------------------------------------------------------------------------
     def _run_status(self, state: int, time_usec: int) -> None:
         self.bus.put(keys.run_status(self.vid), messages.encode_run_status(self.bus.codec, RunStatus(
-            time_usec, self.core.period_usec, self.sc.samples, self.late_answers, state,
+            time_usec, self.core.period_usec, self.sc.samples + 1, self.late_answers, state,
             self.m.FTC_CLOCK_MODE_LOCKSTEP if self.sc.clock == "lockstep" else self.m.FTC_CLOCK_MODE_REALTIME)))
 
     def _alert(self, kind: int, text: str, time_usec: int) -> None:
@@ -148,12 +148,14 @@ class PlantNode:
             self.wait_for_participants()
             self._run_status(self.m.FTC_RUN_STATE_RUNNING, 0)
             start = time.monotonic()
-            for k in range(self.sc.samples):
+            for k in range(self.sc.samples + 1):
                 if self.bus.stop_event.is_set():
                     raise ParticipantLost("stopped by signal")
                 state: PlantState = self.core.sample()
                 t_usec = state.time_usec
                 self.bus.put(keys.state(self.vid), messages.encode_state(self.bus.codec, state))
+                if k == self.sc.samples:
+                    break   # t = duration: closes the run, reports the surfaces of the last interval
                 published = time.perf_counter()
                 if lockstep:
                     u = self._command_for(t_usec, ls.timeout_s)

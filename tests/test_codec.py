@@ -19,7 +19,8 @@ def codec():
 
 STATE = PlantState(time_usec=1_240_000, u_b_ftps=151.2, v_b_ftps=-0.8, w_b_ftps=7.7, p_radps=0.01,
                    q_radps=-0.02, r_radps=0.003, phi_rad=-0.05, theta_rad=0.081, psi_rad=-0.12,
-                   north_ft=1234.5, east_ft=-22.0, down_ft=-3.0, airspeed_ftps=151.4, altitude_ft=803.0)
+                   north_ft=1234.5, east_ft=-22.0, down_ft=-3.0, airspeed_ftps=151.4, altitude_ft=803.0,
+                   elevator_deg=-3.25, aileron_deg=1.5, rudder_deg=7.0, throttle_frac=0.55)
 
 
 def test_state_round_trip(codec):
@@ -29,6 +30,8 @@ def test_state_round_trip(codec):
     assert got.north_ft == pytest.approx(STATE.north_ft, rel=1e-6)
     assert got.airspeed_ftps == pytest.approx(STATE.airspeed_ftps, abs=0.033)   # cm/s field
     assert got.altitude_ft == pytest.approx(STATE.altitude_ft, abs=0.004)       # mm field
+    for name in ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac"):
+        assert getattr(got, name) == pytest.approx(getattr(STATE, name), rel=1e-6)
 
 
 def test_state_payload_must_be_complete(codec):

@@ -52,10 +52,11 @@ def test_every_service_finished_and_no_sample_was_lost(first_run):
     _, codes, summary, telemetry = first_run
     assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
     assert summary["run_state"] == "finished"
-    assert summary["samples_received"] == SC.samples and summary["samples_missed"] == 0
-    # the detector saw every sample too: one residual per sample
+    # states at t = 0, T, …, duration: samples + 1, the last one closing the final interval
+    assert summary["samples_received"] == SC.samples + 1 and summary["samples_missed"] == 0
+    # the detector saw every sample too: one residual per interval (x(k) with the surfaces held after it)
     assert len(telemetry["detector/healthy_statistic/t"]) == SC.samples
-    assert len(telemetry["outputs/theta_ref_deg/t"]) == SC.samples
+    assert len(telemetry["outputs/theta_ref_deg/t"]) == SC.samples + 1
 
 
 def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
@@ -91,7 +92,7 @@ def test_rerun_recording_has_the_expected_entities(first_run):
         assert f"Entity path: /vehicle/1/{entity}\n" in schema, entity
     rows = sum(int(line.split("rows=")[1].split()[0]) for line in str(store.summary()).splitlines()
                if line.startswith("/vehicle/1/outputs/theta_deg "))
-    assert rows == SC.samples
+    assert rows == SC.samples + 1
     assert "TextLog:text" in schema
 
 
