@@ -7,7 +7,8 @@ Measured in one run, on this machine:
      (encode + decode of the state bundle and of the command), and one Zenoh hop (half the floor);
   3. the full four-process loop in lockstep at T = 0.02 s: simulated seconds per wall second and
      the lockstep cycle, as a ratio to the ping-pong round trip (goal: within 1.5x);
-  4. real time at 50 Hz for 60 s: FCC answer latency median and p99, deadline misses.
+  4. real time at 50 Hz for 60 s: FCC answer latency median and p99, deadline misses; beside it
+     the same bare ping-pong paced at 50 Hz (idle between pings, as in real time): its own tail.
 
     .venv/bin/python bench/bench_lockstep.py [--quick]
 """
@@ -48,7 +49,9 @@ def echo(hub: str) -> None:
         s.close()
 
 
-def ping_pong(n: int, payload: bytes) -> np.ndarray:
+def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
+    """Round trips [µs] to an echo process; with period_s > 0, one ping per period (idle between,
+    as in real time), else back to back."""
     hub = f"tcp/127.0.0.1:{free_loopback_port()}"
     child = subprocess.Popen([sys.executable, __file__, "--echo", hub], stdin=subprocess.PIPE)
     s = session.open_session(session.embedded(is_hub=False, hub=hub))
@@ -65,12 +68,15 @@ def ping_pong(n: int, payload: bytes) -> np.ndarray:
                 break
             except queue.Empty:
                 pass
+        start = time.monotonic()
         for i in range(n + 200):
             t0 = time.perf_counter()
             pub.put(payload)
             q.get(timeout=5)
             if i >= 200:
                 rtt.append(time.perf_counter() - t0)
+            if period_s > 0:
+                time.sleep(max(0.0, start + (i + 1) * period_s - time.monotonic()))
     finally:
         sub.undeclare()
         pub.undeclare()
@@ -151,6 +157,7 @@ def main() -> int:
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
     state_payload = messages.encode_state(Codec(1, messages.COMP_PLANT), messages.PlantState.from_vector(0, [1.0] * 9))
     rtt = ping_pong(1000 if args.quick else 5000, state_payload)
+    rtt_idle = ping_pong(500 if args.quick else 3000, state_payload, period_s=sc.period_s)
     parts = per_part_costs(sc)
     lock_s = 40.0 if args.quick else 90.0
     lockstep = stack_stats(scenario_mod.variant_text(duration_s=lock_s))
@@ -170,6 +177,9 @@ def main() -> int:
         "lockstep_waiting_for_fcc_only": {"sim_s_per_wall_s": lockstep_fcc_only["sim_s_per_wall_s"],
                                           "cycle_us": cycle_fcc_only_us,
                                           "cycle_over_round_trip": cycle_fcc_only_us / rtt_median},
+        "zenoh_ping_pong_at_50Hz_us": {"median": float(np.median(rtt_idle)),
+                                       "p99": float(np.percentile(rtt_idle, 99)), "max": float(rtt_idle.max()),
+                                       "over_18ms": int((rtt_idle > 18_000).sum()), "pings": len(rtt_idle)},
         "realtime_50Hz": {"duration_s": realtime["samples"] * sc.period_s,
                           "fcc_answer_latency_median_us": realtime["answer_latency_median_us"],
                           "fcc_answer_latency_p99_us": realtime["answer_latency_p99_us"],

@@ -118,8 +118,10 @@ def _first_non_finite_field(msg) -> str | None:
         if name in allowed:
             continue
         value = getattr(msg, name)
-        values = value if isinstance(value, (list, tuple)) else (value,)
-        for v in values:
-            if isinstance(v, float) and not math.isfinite(v):
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                return name
+        elif isinstance(value, list) and value and isinstance(value[0], float):
+            if not all(map(math.isfinite, value)):
                 return name
     return None

@@ -52,14 +52,19 @@ class BusNode:
         self.publisher(key).put(payload)
 
     # -- subscribing --------------------------------------------------------------------------
-    def subscribe(self, key: str, handler: Callable[[str, list], None]) -> None:
-        """Call handler(key, decoded_messages) for every sample; bad input is counted, never raised."""
+    def subscribe(self, key: str, handler: Callable[[str, list], None],
+                  wanted: Callable[[str], bool] | None = None) -> None:
+        """Call handler(key, decoded_messages) for every sample (on a key that `wanted` accepts,
+        checked before any decoding); bad input is counted, never raised."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
+                sample_key = str(sample.key_expr)
+                if wanted is not None and not wanted(sample_key):
+                    return
                 msgs = self.codec.decode(sample.payload.to_bytes())
                 if msgs:
-                    handler(str(sample.key_expr), msgs)
+                    handler(sample_key, msgs)
             except DecodeError as exc:
                 self.codec.reject(exc.kind, exc.detail)
             except Exception as exc:  # a bug in a handler must not kill Zenoh's thread

@@ -56,11 +56,16 @@ class GroundStationNode:
         self.finished: messages.RunStatus | None = None
         self.alerts: list[dict] = []
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)))
+        bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
+
+    @staticmethod
+    def _records(key: str) -> bool:
+        """The streams this ground station records (others on ftc/<vid>/** are not even decoded)."""
+        producer, topic = key.rsplit("/", 2)[-2:]
+        return topic in ("state", "status", "residuals", "alerts", "run")
 
     def _on(self, key: str, msgs) -> None:
-        stream = key.rsplit("/", 2)[-2:]
-        producer, topic = stream[0], stream[1]
+        producer, topic = key.rsplit("/", 2)[-2:]
         if producer == "plant" and topic == "state":
             s = messages.decode_state(msgs)
             self._count_state(s.time_usec)
@@ -79,7 +84,6 @@ class GroundStationNode:
                 self.last_sample_usec = (status.samples_total - 1) * status.period_usec
             if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
                 self.finished = status
-        # other topics (actuators, heartbeats, progress, commands) are not recorded here
 
     def _count_state(self, t_usec: int) -> None:
         if self.last_state_usec >= 0 and t_usec > self.last_state_usec + self.period:
