@@ -37,6 +37,7 @@ class BusNode:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._heartbeat_thread: threading.Thread | None = None
         self._closed = False
+        self._put_lock = threading.Lock()
 
     # -- publishing ---------------------------------------------------------------------------
     def publisher(self, key: str) -> zenoh.Publisher:
@@ -49,7 +50,8 @@ class BusNode:
         return self._publishers[key]
 
     def put(self, key: str, payload: bytes) -> None:
-        self.publisher(key).put(payload)
+        with self._put_lock:
+            self.publisher(key).put(payload)
 
     # -- subscribing --------------------------------------------------------------------------
     def subscribe(self, key: str, handler: Callable[[str, list], None],
