@@ -66,8 +66,14 @@ class DetectorNode:
         prev = self._previous
         if prev is not None and t != prev.time_usec + self.period:
             missed = (t - prev.time_usec) // self.period - 1
+            first_loss = self.samples_missed == 0
             self.samples_missed += missed
             self.bus.codec.reject("sample_lost", f"{missed} samples before t={t / 1e6:.3f} s")
+            if first_loss and self.sc.clock == "lockstep":   # an error in lockstep; alerted once per run
+                m = self.m
+                self._publish(t, prev.time_usec + self.period, m.MAV_SEVERITY_ERROR, m.FTC_FAULT_KIND_SAMPLE_LOST,
+                              m.FTC_ALERT_STATE_RAISED, f"LOCKSTEP: {missed} samples lost before t={t / 1e6:.2f}s",
+                              float(missed), 0.0, source="detector")
         elif prev is not None:
             u = np.array([getattr(state, n) for n in self.input_names])
             self._process(prev.time_usec, prev.vector(), u)
@@ -105,9 +111,12 @@ class DetectorNode:
             severity, kind, state = m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED
             text = f"HEALTHY again t={t_usec / 1e6:.2f}s"
             statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
+        self._publish(t_usec, onset_usec, severity, kind, state, text, statistic, threshold)
+
+    def _publish(self, t_usec: int, onset_usec: int, severity: int, kind: int, state: int, text: str,
+                 statistic: float, threshold: float, source: str = "detector.damage") -> None:
         alert = Alert(time_usec=t_usec, onset_usec=onset_usec, alert_id=len(self.alerts) + 1, severity=severity,
-                      kind=kind, state=state, source="detector.damage", text=text, statistic=statistic,
-                      threshold=threshold)
+                      kind=kind, state=state, source=source, text=text, statistic=statistic, threshold=threshold)
         self.alerts.append(alert)
         log.warning("%s", text)
         self.bus.put(keys.alerts(self.vid), messages.encode_alert(self.bus.codec, alert))

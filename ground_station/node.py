@@ -88,8 +88,16 @@ class GroundStationNode:
     def _count_state(self, t_usec: int) -> None:
         if self.last_state_usec >= 0 and t_usec > self.last_state_usec + self.period:
             missed = (t_usec - self.last_state_usec) // self.period - 1
+            first_loss = self.samples_missed == 0
             self.samples_missed += missed
             self.bus.codec.reject("sample_lost", f"{missed} state samples before t={t_usec / 1e6:.3f} s")
+            if first_loss and self.sc.clock == "lockstep":   # an error in lockstep; alerted once per run
+                m = self.m
+                self._on_alert(messages.Alert(
+                    time_usec=t_usec, onset_usec=self.last_state_usec + self.period, alert_id=0,
+                    severity=m.MAV_SEVERITY_ERROR, kind=m.FTC_FAULT_KIND_SAMPLE_LOST, state=m.FTC_ALERT_STATE_RAISED,
+                    source="ground_station", text=f"LOCKSTEP: {missed} samples lost before t={t_usec / 1e6:.2f}s",
+                    statistic=float(missed)))
         self.last_state_usec = max(self.last_state_usec, t_usec)
         self.samples_received += 1
         if self.samples_received % FLUSH_EVERY_SAMPLES == 0:

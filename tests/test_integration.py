@@ -140,7 +140,8 @@ def test_identical_numbers_on_a_second_run_despite_malformed_frames(first_run, t
     assert "rejected input" in plant_log and "Traceback" not in plant_log
 
 
-def test_a_vanished_fcc_gives_a_time_out_alert_not_a_hang(tmp_path):
+@pytest.mark.parametrize("victim", ["fcc", "detector"])
+def test_a_vanished_participant_gives_a_time_out_alert_not_a_hang(tmp_path, victim):
     path = tmp_path / "long.toml"
     path.write_text(scenario_text(duration_s=600.0, lockstep__timeout_s=2.0))
     stack = Stack(str(path), tmp_path / "run")
@@ -151,7 +152,7 @@ def test_a_vanished_fcc_gives_a_time_out_alert_not_a_hang(tmp_path):
         watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
         sub = watcher.declare_subscriber(keys.state(1), lambda sample: seen.set())
         assert seen.wait(60), "no state sample within 60 s"
-        os.kill(stack.procs["fcc"].pid, signal.SIGKILL)
+        os.kill(stack.procs[victim].pid, signal.SIGKILL)
         t_kill = time.monotonic()
         assert stack.procs["plant"].wait(timeout=30) == 1          # aborted, not hung
         assert time.monotonic() - t_kill < 15
@@ -163,7 +164,7 @@ def test_a_vanished_fcc_gives_a_time_out_alert_not_a_hang(tmp_path):
         stack.stop()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["run_state"] == "aborted"
-    assert any("LOCKSTEP ABORT" in a["text"] and "fcc" in a["text"] for a in summary["alerts"])
+    assert any("LOCKSTEP ABORT" in a["text"] and victim in a["text"] for a in summary["alerts"])
 
 
 def test_ftc_up_stops_every_service_on_sigint(tmp_path):

@@ -1,0 +1,74 @@
+"""Node logic that needs no bus: sample bookkeeping, with a stand-in for BusNode (pure logic only)."""
+
+import numpy as np
+
+from detector_service.node import DetectorNode
+from ftc_bus import messages
+from ftc_bus.codec import Codec
+from ftc_stack import scenario as scenario_mod
+from ground_station.node import GroundStationNode
+from plant_service.trim import build_model, operating_point
+
+SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+OP = operating_point(build_model(SC.model, SC.period_s))
+
+
+class RecordingBus:
+    """Records what a node publishes, as decoded messages per key."""
+
+    def __init__(self):
+        self.codec = Codec(1, messages.COMP_DETECTOR)
+        self.published: list[tuple[str, list]] = []
+
+    def subscribe(self, *args, **kwargs):
+        pass
+
+    def put(self, key, payload):
+        self.published.append((key, self.codec.decode(payload)))
+
+
+class NullStream:
+    def set_time(self, *a, **k):
+        pass
+
+    def log(self, *a, **k):
+        pass
+
+    def send_columns(self, *a, **k):
+        pass
+
+
+def states(times_usec):
+    x0 = np.array(OP["x0"])
+    return [messages.PlantState.from_vector(t, x0, elevator_deg=0.5) for t in times_usec]
+
+
+def test_detector_pairs_each_state_with_the_surfaces_reported_next_and_alerts_a_lost_sample():
+    bus = RecordingBus()
+    node = DetectorNode(SC, OP, bus)
+    T = SC.period_usec
+    times = [0, T, 2 * T, 5 * T, 6 * T]             # 3T and 4T never arrive
+    for s in states(times):
+        node._on_state(s)
+    residuals = [msgs for key, msgs in bus.published if key.endswith("/residuals")]
+    assert len(residuals) == 3                        # pairs (0, T), (T, 2T), (5T, 6T)
+    assert node.samples_missed == 2
+    alerts = [messages.decode_alert(msgs) for key, msgs in bus.published if key.endswith("/alerts")]
+    assert len(alerts) == 1 and alerts[0].kind == bus.codec.messages.FTC_FAULT_KIND_SAMPLE_LOST
+    assert alerts[0].onset_usec == 3 * T
+    node._on_state(states([8 * T])[0])               # a second loss is counted, not alerted again
+    assert node.samples_missed == 3
+    assert len([k for k, _ in bus.published if k.endswith("/alerts")]) == 1
+    node._on_state(states([8 * T])[0])               # a repeated sample is rejected as stale
+    assert node.bus.codec.rejections["stale_sample"] == 1
+
+
+def test_ground_station_counts_and_alerts_lost_samples_once(tmp_path):
+    bus = RecordingBus()
+    printed = []
+    node = GroundStationNode(SC, bus, NullStream(), tmp_path, print_alert=printed.append)
+    T = SC.period_usec
+    for s in states([0, T, 4 * T, 5 * T, 9 * T]):
+        node._count_state(s.time_usec)
+    assert node.samples_received == 5 and node.samples_missed == 5
+    assert len(node.alerts) == 1 and "samples lost" in node.alerts[0]["text"] and len(printed) == 1
