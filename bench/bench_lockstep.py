@@ -156,12 +156,18 @@ def main() -> int:
         return 0
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
     state_payload = messages.encode_state(Codec(1, messages.COMP_PLANT), messages.PlantState.from_vector(0, [1.0] * 9))
+    progress = lambda text: print(f"bench: {text}", file=sys.stderr, flush=True)  # noqa: E731
+    progress("ping-pong back to back")
     rtt = ping_pong(1000 if args.quick else 5000, state_payload)
+    progress("ping-pong at 50 Hz")
     rtt_idle = ping_pong(500 if args.quick else 3000, state_payload, period_s=sc.period_s)
+    progress("per-part costs")
     parts = per_part_costs(sc)
+    progress("lockstep runs")
     lock_s = 40.0 if args.quick else 90.0
     lockstep = stack_stats(scenario_mod.variant_text(duration_s=lock_s))
     lockstep_fcc_only = stack_stats(scenario_mod.variant_text(duration_s=lock_s, lockstep__participants=[]))
+    progress("real-time run")
     realtime = stack_stats(scenario_mod.variant_text(duration_s=40.0 if args.quick else 60.0, clock="realtime"))
     rtt_median = float(np.median(rtt))
     cycle_us = lockstep["wall_s"] / lockstep["samples"] * 1e6

@@ -1,0 +1,41 @@
+"""Convert NASA's GTM T2 aerodynamic database (.mat) and parameters into the project's own copy.
+
+Run by a developer when the source data changes (the services never read ../shared):
+    .venv/bin/python tools/convert_gtm_data.py ../shared/gtm plant_service/gtm_data
+Every table becomes arrays "<table>/<field>" in one compressed .npz (numpy loads it in a few ms);
+the parameter JSON is copied byte for byte.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy.io as sio
+
+
+def _flatten(prefix: str, obj, out: dict) -> None:
+    if hasattr(obj, "_fieldnames"):
+        for name in obj._fieldnames:
+            _flatten(f"{prefix}/{name}", getattr(obj, name), out)
+    elif isinstance(obj, str) or (isinstance(obj, np.ndarray) and obj.dtype.kind in "OU"):
+        out[prefix] = np.asarray(obj, dtype=str)      # names and notes
+    else:
+        out[prefix] = np.asarray(obj, dtype=float)
+
+
+def convert(source: Path, target: Path) -> None:
+    raw = sio.loadmat(source / "T2_polynomial_aerodatabase.mat", squeeze_me=True, struct_as_record=False)
+    arrays: dict = {}
+    for name, value in raw.items():
+        if not name.startswith("__"):
+            _flatten(name, value, arrays)
+    target.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(target / "gtm_t2_aero.npz", **arrays)
+    shutil.copy(source / "gtm_t2_params.json", target / "gtm_t2_params.json")
+
+
+if __name__ == "__main__":
+    convert(Path(sys.argv[1]), Path(sys.argv[2]))
