@@ -46,6 +46,11 @@ def dcm_body_from_ned(phi: float, theta: float, psi: float) -> np.ndarray:
                      [cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth]])
 
 
+def cross(a, b) -> np.ndarray:
+    """a × b for 3-vectors (numpy's general np.cross costs ~25 µs a call; this ~2 µs)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _tensor(ixx, iyy, izz, ixz, iyz, ixy) -> np.ndarray:
     return np.array([[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]])
 
@@ -146,7 +151,7 @@ class GTM:
         qs = qbar * self.geo.S_ft2
         force = qs * c[[0, 1, 2]]
         moment = qs * np.array([self.geo.b_ft * c[3], self.geo.cbar_ft * c[4], self.geo.b_ft * c[5]])
-        moment = moment + np.cross(self.r_ref - r_cg, force)            # transfer to the CG (§5)
+        moment = moment + cross(self.r_ref - r_cg, force)            # transfer to the CG (§5)
         omega = np.array([p, q, r])
         h_rotor = np.zeros(3)
         for side, pos, axis in (("left", self.engine_pos[0], self.engine_axis[0]),
@@ -154,14 +159,14 @@ class GTM:
             n_pct = self.engine_rpm_pct(controls.get(f"throttle_{side}_pct", 0.0))
             thrust = self.engine_thrust_lbf(n_pct, atm, qbar) * axis
             force = force + thrust
-            moment = moment + np.cross(pos - r_cg, thrust)
+            moment = moment + cross(pos - r_cg, thrust)
             h_rotor = h_rotor + self.rotor_inertia * (2 * math.pi / 60) * 1230 * n_pct * axis
-        moment = moment + np.cross(omega, h_rotor)                       # sign as GTM_DesignSim (§6)
+        moment = moment + cross(omega, h_rotor)                       # sign as GTM_DesignSim (§6)
         dcm = dcm_body_from_ned(phi, theta, psi)
         force = force + dcm @ np.array([0.0, 0.0, mass * self.g])
         vel = np.array([u, v, w])
-        v_dot = force / mass - np.cross(omega, vel)
-        omega_dot = np.linalg.solve(inertia, moment - np.cross(omega, inertia @ omega))
+        v_dot = force / mass - cross(omega, vel)
+        omega_dot = np.linalg.solve(inertia, moment - cross(omega, inertia @ omega))
         sph, cph, tth, cth = math.sin(phi), math.cos(phi), math.tan(theta), math.cos(theta)
         euler_dot = [p + tth * (q * sph + r * cph), q * cph - r * sph, (q * sph + r * cph) / cth]
         v_ned = dcm.T @ vel

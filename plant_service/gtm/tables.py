@@ -7,7 +7,7 @@ or holds the edge value (`hold`, used for dC6_damage.bas, ddscale and the damage
 
 from __future__ import annotations
 
-from itertools import product
+from bisect import bisect_right
 
 import numpy as np
 
@@ -15,6 +15,7 @@ import numpy as np
 class Table:
     def __init__(self, axes: list[np.ndarray], data: np.ndarray, hold: bool = False, name: str = ""):
         self.axes = [np.asarray(a, dtype=float) for a in axes]
+        self._breakpoints = [a.tolist() for a in self.axes]    # bisect on lists: fast for short axes
         self.data = np.asarray(data, dtype=float)
         self.hold = hold
         self.name = name
@@ -27,19 +28,15 @@ class Table:
 
     def __call__(self, *point: float) -> np.ndarray:
         """Value at `point` (one coordinate per axis): the trailing dimension, interpolated."""
-        lower, weights = [], []
-        for a, x in zip(self.axes, point):
-            i = int(np.clip(np.searchsorted(a, x, side="right") - 1, 0, len(a) - 2))
+        index, weights = [], []
+        for a, x in zip(self._breakpoints, point):
+            i = min(max(bisect_right(a, x) - 1, 0), len(a) - 2)
             t = (x - a[i]) / (a[i + 1] - a[i])
             if self.hold:
                 t = min(max(t, 0.0), 1.0)
-            lower.append(i)
-            weights.append((1.0 - t, t))
-        out = 0.0
-        for corner in product((0, 1), repeat=len(self.axes)):
-            w = 1.0
-            for axis, c in enumerate(corner):
-                w *= weights[axis][c]
-            if w != 0.0:
-                out = out + w * self.data[tuple(i + c for i, c in zip(lower, corner))]
-        return np.asarray(out, dtype=float) * np.ones(self.data.shape[len(self.axes):])
+            index.append(slice(i, i + 2))
+            weights.append(t)
+        block = self.data[tuple(index)]            # the 2 × 2 × … cell around the point
+        for t in weights:                          # contract one axis at a time: (1 − t)·lo + t·hi
+            block = block[0] + t * (block[1] - block[0])
+        return block
