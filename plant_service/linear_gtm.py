@@ -24,6 +24,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
+from ftc_bus.messages import body_to_ned
+
 STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps",
                "phi_rad", "psi_rad")
 INPUT_NAMES = ("elevator_deg", "rudder_deg")
@@ -98,6 +100,11 @@ def discrete(damage_case: int, period_s: float) -> ContinuousModel:
     return ContinuousModel(phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m])
 
 
+def _ned_velocity(x: np.ndarray) -> np.ndarray:
+    # x in STATE_NAMES order: u=0, w=1, θ=3, v=4, φ=7, ψ=8
+    return body_to_ned(x[7], x[3], x[8], (x[0], x[4], x[1]))
+
+
 class LinearGTM:
     """The swappable aircraft model: step one sample with the input held (ZOH)."""
 
@@ -112,13 +119,23 @@ class LinearGTM:
         self.period_s = float(period_s)
 
     def initial_state(self) -> np.ndarray:
-        return X0.copy()
+        """The 9 states of (4.4.1) followed by a display-only NED position [ft]."""
+        return np.concatenate([X0, np.zeros(3)])
 
     def step(self, x: np.ndarray, u: np.ndarray, damage_case: int) -> np.ndarray:
         """x((k+1)T) from x(kT) and u held over [kT, (k+1)T) (absolute values)."""
         d = discrete(damage_case, self.period_s)
         # Δx(k+1) = Ad Δx(k) + Bd Δu(k) + fd
-        return X0 + d.A @ (x - X0) + d.B @ (u - U0) + d.f0
+        nxt = X0 + d.A @ (x[:9] - X0) + d.B @ (u - U0) + d.f0
+        # position (not part of the linear model): NED velocity at both ends, trapezoidal
+        position = x[9:] + 0.5 * (_ned_velocity(x) + _ned_velocity(nxt)) * self.period_s
+        return np.concatenate([nxt, position])
+
+    def sensors(self, x: np.ndarray) -> dict:
+        """What the sensors report (PlantState fields), ideal sensors."""
+        north, east, down = x[9:12]
+        return dict(zip(STATE_NAMES, map(float, x[:9])), north_ft=north, east_ft=east, down_ft=down,
+                    airspeed_ftps=float(np.sqrt(x[0] ** 2 + x[1] ** 2 + x[4] ** 2)), altitude_ft=-down)
 
     def operating_point(self) -> dict:
         """The hand-over to the flight side: x0, u0, outputs, and the nominal sampled model."""

@@ -27,7 +27,7 @@ def fly(damage_at_s, duration_s=120.0, config=None):
     errors, norms = [], []
     for k in range(int(round(duration_s / T))):
         t = k * T
-        step = ctl.step(x - lg.X0, case_one(t))
+        step = ctl.step(x[:9] - lg.X0, case_one(t))
         errors.append(step.e)
         norms.append(ctl.parameter_norms()["theta_norm"])
         x = model.step(x, lg.U0 + step.du, lg.WING_TIP_DAMAGE if damage_at_s is not None and t >= damage_at_s
@@ -60,7 +60,7 @@ def test_adaptation_is_what_tracks_after_damage():
     model = lg.LinearGTM(T)
     x, e_frozen = model.initial_state(), []
     for k in range(int(120 / T)):
-        step = frozen.step(x - lg.X0, case_one(k * T))
+        step = frozen.step(x[:9] - lg.X0, case_one(k * T))
         e_frozen.append(step.e)
         x = model.step(x, lg.U0 + step.du, lg.WING_TIP_DAMAGE if k * T >= 30 else lg.HEALTHY)
     assert np.all(rms(np.array(e_frozen)[-1500:]) > 10 * rms(errors[-1500:]))
