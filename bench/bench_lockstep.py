@@ -92,9 +92,9 @@ def per_part_costs(sc) -> dict:
     from fcc_service.mrac import DiscreteMRAC
     from plant_service.core import PlantCore
     from plant_service.faults import FaultManager
-    from plant_service.trim import build_model, operating_point
+    from plant_service.trim import model_for, operating_point
 
-    model = build_model(sc.model, sc.period_s)
+    model = model_for(sc)
     op = operating_point(model)
     plant = PlantCore(model, FaultManager(model.damage_cases))
     mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)

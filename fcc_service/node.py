@@ -28,6 +28,7 @@ class FccNode:
         self.x0 = np.array(op["x0"])
         self.u0 = np.array(op["u0"])
         self.input_names = tuple(op["input_names"])
+        self.trim_command = dict(op.get("trim_command", {}))   # inputs the FCC does not adapt stay at trim
         limits = op["design"].get("surface_limits_deg", {})
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
@@ -71,7 +72,8 @@ class FccNode:
             u_sent = np.clip(u, self.lower, self.upper)
             saturated = bool(np.any(u_sent != u))
             self.saturated_samples += saturated
-            cmd = ActuatorCommand(state.time_usec, **dict(zip(self.input_names, map(float, u_sent))))
+            cmd = ActuatorCommand(state.time_usec, **{**self.trim_command,
+                                                      **dict(zip(self.input_names, map(float, u_sent)))})
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
             self.bus.put(keys.actuators(self.vid), payload)
             self.last_time_usec, self.last_payload = state.time_usec, payload

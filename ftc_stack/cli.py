@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         except scenario_mod.ScenarioError as exc:
             print(f"ftc trim: {exc}", file=sys.stderr)
             return 2
-        trim_mod.write(trim_mod.build_model(sc.model, sc.period_s), args.output)
+        trim_mod.write(trim_mod.model_for(sc), args.output)
         print(f"operating point written to {args.output}")
         return 0
     from ftc_stack.services import run_service

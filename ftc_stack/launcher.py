@@ -58,7 +58,7 @@ class Stack:
     def start(self) -> None:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
-        trim.write(trim.build_model(sc.model, sc.period_s), self.op_path)
+        trim.write(trim.model_for(sc), self.op_path)
         ground_args = ["--out", str(self.out_dir)] + (["--viewer"] if self.viewer else [])
         self._spawn("plant")
         self._spawn("fcc", "--operating-point", self.op_path)

@@ -18,7 +18,7 @@ from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
 from plant_service.core import PlantCore
 from plant_service.faults import FaultManager, ScheduledDamage
-from plant_service.trim import build_model, operating_point
+from plant_service.trim import model_for, operating_point
 
 
 @dataclass
@@ -36,7 +36,7 @@ class OfflineRun:
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
-    model = build_model(sc.model, sc.period_s)
+    model = model_for(sc)
     op = operating_point(model)
     plant = PlantCore(model, FaultManager(model.damage_cases,
                                           [ScheduledDamage(int(round(d.at_s * 1e6)), d.case) for d in sc.damage]))
@@ -44,7 +44,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
     x0, u0, C = np.array(op["x0"]), np.array(op["u0"]), np.array(op["C"])
     limits = op["design"]["surface_limits_deg"]
-    names = model.input_names
+    names = op["input_names"]                       # what the FCC adapts; the rest stays at trim
+    trim_command = dict(op.get("trim_command", {}))
     lower = np.array([limits[n][0] for n in names])
     upper = np.array([limits[n][1] for n in names])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
@@ -57,10 +58,10 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         x = state.vector()
         step = mrac.step(x - x0, sc.reference.at(k * sc.period_s))
         u = np.clip(u0 + step.du, lower, upper)
+        cmd = messages.ActuatorCommand(state.time_usec, **{**trim_command, **dict(zip(names, map(float, u)))})
         if codec is not None:
-            cmd = messages.ActuatorCommand(state.time_usec, **dict(zip(names, map(float, u))))
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
-            u = np.array([getattr(cmd, n) for n in names])
+        u = np.array([getattr(cmd, n) for n in names])
         if det is not None:
             out = det.step(x - x0, u - u0)
             rows["j1"].append(out.decision.healthy_statistic)
@@ -76,6 +77,6 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["u"].append(u)
         rows["du"].append(step.du)
         rows["tn"].append(mrac.parameter_norms()["theta_norm"])
-        plant.advance(u)
+        plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
     a = {k: np.array(v) for k, v in rows.items()}
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"])

@@ -9,6 +9,8 @@ One file is read by every service; each takes its own table. Errors name the off
     [fcc]        MracConfig fields (fcc_service.mrac)
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
+    [plant]      model options: for "gtm" parameter_set ("v1308" | "2009"), eas_kts, altitude_ft,
+                 gamma_deg (the trim point), integration_step_s (a divisor of period_s)
 """
 
 from __future__ import annotations
@@ -24,7 +26,11 @@ import numpy as np
 from detector_service.core import DetectorConfig
 from fcc_service.mrac import MracConfig
 
-MODELS = ("linear",)
+MODELS = ("linear", "gtm")
+# [plant] options per model: name -> type (the nonlinear GTM's trim point and integration)
+PLANT_OPTIONS = {"linear": {},
+                 "gtm": {"parameter_set": str, "eas_kts": float, "altitude_ft": float, "gamma_deg": float,
+                         "integration_step_s": float}}
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 
@@ -75,6 +81,7 @@ class Scenario:
     fcc: MracConfig
     detector: DetectorConfig
     lockstep: Lockstep
+    plant: dict = dataclasses.field(default_factory=dict)
     path: str = ""
 
     @property
@@ -156,7 +163,7 @@ def parse(text: str, path: str = "<string>") -> Scenario:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
-    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep"}
+    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant"}
     if unknown:
         raise ScenarioError(f"{path}: unknown tables {sorted(unknown)}")
     s = raw.get("scenario")
@@ -210,8 +217,14 @@ def parse(text: str, path: str = "<string>") -> Scenario:
                         _get(ls, "timeout_s", float, "lockstep", 5.0))
     if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0:
         raise ScenarioError("lockstep: credit_window_samples must be >= 1 and timeout_s > 0")
+    plant_table = raw.get("plant", {})
+    allowed = PLANT_OPTIONS[model]
+    extra = set(plant_table) - set(allowed)
+    if extra:
+        raise ScenarioError(f"plant: unknown fields {sorted(extra)} for model {model!r}; known: {sorted(allowed)}")
+    plant = {key: _get(plant_table, key, kind, "plant") for key, kind in allowed.items() if key in plant_table}
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
-                    detector, lockstep, path)
+                    detector, lockstep, plant, path)
 
 
 def load(path: str | Path) -> Scenario:

@@ -19,7 +19,7 @@ class PlantCore:
         self.period_usec = int(round(model.period_s * 1e6))
         self.k = 0
         self.x = model.initial_state()
-        self.u_held = np.array(model.operating_point()["u0"], dtype=float)
+        self.u_held = np.array(model.u_trim, dtype=float)      # every plant input, at trim
 
     @property
     def time_usec(self) -> int:

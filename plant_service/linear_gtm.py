@@ -117,6 +117,7 @@ class LinearGTM:
         if not period_s > 0:
             raise ValueError(f"sample period must be > 0 s, got {period_s}")
         self.period_s = float(period_s)
+        self.u_trim = U0.copy()
 
     def initial_state(self) -> np.ndarray:
         """The 9 states of (4.4.1) followed by a display-only NED position [ft]."""

@@ -17,7 +17,7 @@ from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
 from plant_service.core import PlantCore
 from plant_service.faults import MAV_RESULT_UNSUPPORTED, FaultManager, ScheduledDamage
-from plant_service.trim import build_model
+from plant_service.trim import model_for
 
 log = logging.getLogger("plant")
 
@@ -33,7 +33,7 @@ class PlantNode:
         self.sc = scenario
         self.bus = bus
         self.vid = scenario.vehicle_id
-        model = build_model(scenario.model, scenario.period_s)
+        model = model_for(scenario)
         schedule = [ScheduledDamage(int(round(d.at_s * 1e6)), d.case) for d in scenario.damage]
         self.core = PlantCore(model, FaultManager(model.damage_cases, schedule))
         self.m = bus.codec.messages

@@ -9,16 +9,25 @@ from pathlib import Path
 import numpy as np
 
 from fcc_service import design
+from plant_service.gtm_plant import NonlinearGTM
 from plant_service.linear_gtm import LinearGTM
 
-MODELS = {"linear": LinearGTM}
+MODELS = {"linear": LinearGTM, "gtm": NonlinearGTM}
 
 
-def build_model(name: str, period_s: float):
+def build_model(name: str, period_s: float, **options):
+    """A plant model by scenario name; `options` are the scenario's [plant] table."""
+    if name not in MODELS:
+        raise ValueError(f"unknown plant model {name!r}; known: {sorted(MODELS)}")
     try:
-        return MODELS[name](period_s)
-    except KeyError:
-        raise ValueError(f"unknown plant model {name!r}; known: {sorted(MODELS)}") from None
+        return MODELS[name](period_s, **options)
+    except TypeError as exc:
+        raise ValueError(f"plant options for model {name!r}: {exc}") from None
+
+
+def model_for(scenario):
+    """The plant model a scenario flies."""
+    return build_model(scenario.model, scenario.period_s, **scenario.plant)
 
 
 def operating_point(model) -> dict:

@@ -192,3 +192,20 @@ def test_ftc_up_stops_every_service_on_sigint(tmp_path):
     assert left == []                                     # no orphan service processes
     summary = json.loads((out / "summary.json").read_text())
     assert summary["samples_received"] > 0 and summary["samples_missed"] == 0
+
+
+def test_the_plant_service_flies_the_nonlinear_gtm_through_wing_damage(tmp_path):
+    """§7.4.2 case I on the nonlinear GTM (ideal actuators) over the bus: tracks, banks hard at the damage."""
+    base = scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")
+    path = tmp_path / "gtm.toml"
+    path.write_text(scenario_mod.variant_text(base, duration_s=40.0))
+    codes, summary, tm = run_stack(tmp_path / "run", path)
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    assert summary["samples_received"] == 2001 and summary["samples_missed"] == 0
+    t, phi = tm["attitude/phi_deg/t"], tm["attitude/phi_deg/v"]
+    before, after = phi[t < 30.0], phi[(t > 30.0) & (t < 33.0)]
+    assert np.abs(before).max() < 10.0                        # rudder-only yaw manoeuvre banks a little
+    assert after.min() < -20.0 and after.min() < before.min() - 10.0     # the wing tip goes: rolls left
+    for chan, amp in (("theta", 4.0), ("psi", 8.0)):                 # reference amplitudes [deg]
+        te, e = tm[f"tracking/e_{chan}_deg/t"], tm[f"tracking/e_{chan}_deg/v"]
+        assert np.sqrt(np.mean(e[te >= 35.0] ** 2)) < 0.01 * amp

@@ -7,10 +7,10 @@ from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack import scenario as scenario_mod
 from ground_station.node import GroundStationNode
-from plant_service.trim import build_model, operating_point
+from plant_service.trim import model_for, operating_point
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
-OP = operating_point(build_model(SC.model, SC.period_s))
+OP = operating_point(model_for(SC))
 
 
 class RecordingBus:

@@ -18,7 +18,7 @@ from plant_service.gtm.model import GTM, atmosphere, dcm_body_from_ned
 KTS_TO_FTPS = 1.687800745
 
 
-class TrimError(RuntimeError):
+class TrimError(ValueError):
     pass
 
 

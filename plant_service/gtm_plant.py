@@ -1,0 +1,106 @@
+"""The nonlinear GTM T2 as a plant model: the swappable component the plant core drives.
+
+Integration: classical RK4 over steps that divide the sample period T, surfaces held over each
+sample (zero-order hold). Ideal actuators and sensors for now: the surface commanded is the surface
+flown, the state reported is the true state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plant_service.gtm import trim as gtm_trim
+from plant_service.gtm.model import GTM
+
+# Plant inputs (all of HIL_ACTUATOR_CONTROLS' surfaces) and the ones the chapter-7 FCC adapts.
+INPUT_NAMES = ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac")
+CONTROLLED_INPUTS = ("elevator_deg", "rudder_deg")
+# dissertation order [u w q θ v r p φ ψ] as indices into GTM's [u v w p q r lat lon h φ θ ψ]
+DISSERTATION_ORDER = [0, 2, 4, 10, 1, 5, 3, 9, 11]
+STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps",
+               "phi_rad", "psi_rad")
+
+
+class NonlinearGTM:
+    def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
+                 altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float = 0.01):
+        substeps = period_s / integration_step_s
+        if not period_s > 0 or abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+            raise ValueError(f"integration step {integration_step_s} s must divide the sample period {period_s} s")
+        self.period_s = float(period_s)
+        self.substeps = int(round(substeps))
+        self.gtm = GTM(parameter_set)
+        self.name = f"gtm-t2-{parameter_set}"
+        self.input_names = INPUT_NAMES
+        self.damage_cases = {c["case"]: c["name"] for c in self.gtm.params["damage_cases"]}
+        self.eas_kts, self.altitude_ft, self.gamma_deg = eas_kts, altitude_ft, gamma_deg
+        self.trim = gtm_trim.trim(self.gtm, eas_kts, altitude_ft, gamma_deg)
+        self.u_trim = np.array([self.trim.elevator_deg, self.trim.aileron_deg, self.trim.rudder_deg,
+                                self.trim.throttle_pct / 100.0])
+        self._op = None
+
+    def initial_state(self) -> np.ndarray:
+        return self.trim.x.copy()
+
+    @staticmethod
+    def controls(u: np.ndarray) -> dict:
+        elevator, aileron, rudder, throttle = u
+        return gtm_trim.grouped_controls(elevator, aileron, rudder, 100.0 * throttle)
+
+    def step(self, x: np.ndarray, u: np.ndarray, damage_case: int) -> np.ndarray:
+        """x((k+1)T) from x(kT), u held over the sample: RK4 with `substeps` steps."""
+        controls = self.controls(u)
+        f = lambda state: self.gtm.derivative(state, controls, damage_case)  # noqa: E731
+        h = self.period_s / self.substeps
+        for _ in range(self.substeps):
+            k1 = f(x)
+            k2 = f(x + 0.5 * h * k1)
+            k3 = f(x + 0.5 * h * k2)
+            k4 = f(x + h * k3)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    def sensors(self, x: np.ndarray) -> dict:
+        tas = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+        lat0, lon0 = self.trim.x[6], self.trim.x[7]
+        radius = self.gtm.earth_radius_ft + x[8]
+        return {**dict(zip(STATE_NAMES, map(float, x[DISSERTATION_ORDER]))),
+                "north_ft": (x[6] - lat0) * radius, "east_ft": (x[7] - lon0) * radius * math.cos(lat0),
+                "down_ft": -(x[8] - self.altitude_ft), "airspeed_ftps": tas, "altitude_ft": float(x[8])}
+
+    def discrete_jacobians(self, x0: np.ndarray, u0: np.ndarray, damage_case: int = 0, rel_step: float = 1e-5):
+        """"Discretise, then linearise" (§7.1–7.2): central differences of the one-step map x(k) → x(k+1)
+        at (x0, u0); A = ∂fd/∂x (7.2.7), B = ∂fd/∂u (7.2.8), f0 = fd(x0, u0) − x0 (7.2.9). Full state."""
+        n, m = len(x0), len(u0)
+        A, B = np.zeros((n, n)), np.zeros((n, m))
+        for j in range(n):
+            d = np.zeros(n)
+            d[j] = rel_step * max(1.0, abs(x0[j]))
+            A[:, j] = (self.step(x0 + d, u0, damage_case) - self.step(x0 - d, u0, damage_case)) / (2 * d[j])
+        for j in range(m):
+            d = np.zeros(m)
+            d[j] = rel_step * max(1.0, abs(u0[j]))
+            B[:, j] = (self.step(x0, u0 + d, damage_case) - self.step(x0, u0 - d, damage_case)) / (2 * d[j])
+        return A, B, self.step(x0, u0, damage_case) - x0
+
+    def operating_point(self) -> dict:
+        if self._op is None:
+            A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim)
+            cols = [INPUT_NAMES.index(name) for name in CONTROLLED_INPUTS]
+            i = DISSERTATION_ORDER
+            C = np.zeros((2, 9))
+            C[0, 3] = C[1, 8] = 1.0       # y = [θ, ψ] (§7.4.2)
+            self._op = {
+                "model": self.name, "period_s": self.period_s, "airspeed_kts_eas": self.eas_kts,
+                "altitude_ft": self.altitude_ft, "gamma_deg": self.gamma_deg,
+                "state_names": list(STATE_NAMES), "x0": self.trim.x[i].tolist(),
+                "input_names": list(CONTROLLED_INPUTS), "u0": self.u_trim[cols].tolist(),
+                "trim_command": dict(zip(INPUT_NAMES, self.u_trim.tolist())),
+                "output_names": ["theta_rad", "psi_rad"], "C": C.tolist(),
+                "A": A[np.ix_(i, i)].tolist(), "B": B[np.ix_(i, cols)].tolist(), "f0": f0[i].tolist(),
+                "source": f"trim of {self.name} at {self.eas_kts} kt EAS, {self.altitude_ft} ft, γ = "
+                          f"{self.gamma_deg}°, discretise-then-linearise at period_s (§7.1–7.2)",
+            }
+        return self._op

@@ -1,0 +1,76 @@
+"""The nonlinear GTM as the plant's model: ZOH sampling, discretise-then-linearise, hold at trim."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from fcc_service import design
+from plant_service.core import PlantCore
+from plant_service.faults import FaultManager
+from plant_service.gtm import trim as gtm_trim
+from plant_service.gtm_plant import INPUT_NAMES, NonlinearGTM
+from plant_service.trim import operating_point
+
+T = 0.02
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0)
+
+
+def test_discrete_linearization_at_equilibrium_is_the_zoh_of_the_continuous_one(plant):
+    """Prop. 7.2.1: at an equilibrium A = e^{Ac T}, B = ∫0^T e^{Ac τ} dτ Bc and f0 = 0 ((7.2.10)–(7.2.17)).
+
+    Equal to 1e-4 relative except for the roll row and the p, r columns: the rate-term blend
+    (AERO_MODEL.md §4) switches case as soon as p or r leaves 0 during the sample, so f is only
+    piecewise smooth at p = q = r = 0 and e.g. ṗ/r of the flow differs from e^{Ac T} by ~1 %.
+    """
+    x0, u0 = plant.trim.x, plant.u_trim
+    Ad, Bd, f0 = plant.discrete_jacobians(x0, u0)
+    groups = {name: {k: v for k, v in plant.controls(np.eye(4)[i] + 0 * u0).items() if v}
+              for i, name in enumerate(INPUT_NAMES)}
+    Ac, Bc, fc = gtm_trim.jacobians(plant.gtm, x0, plant.controls(u0), groups)
+    n, m = Bc.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = Ac, Bc
+    phi = expm(aug * T)
+    np.testing.assert_allclose(Ad, phi[:n, :n], rtol=0.02, atol=1e-4)
+    np.testing.assert_allclose(Bd, phi[:n, n:], rtol=0.02, atol=1e-4)
+    smooth_rows = [i for i in range(n) if i != 3]                     # away from the blend: tight
+    smooth_cols = [j for j in range(n) if j not in (3, 5)]            # not p, r
+    np.testing.assert_allclose(Ad[np.ix_(smooth_rows, smooth_cols)], phi[np.ix_(smooth_rows, smooth_cols)],
+                               rtol=1e-4, atol=1e-7)
+    # trimmed (residual < 1e-6), but climbing at γ = 1°: density falls over the sample, f0 is tiny, not 0
+    assert np.abs(fc[:6]).max() < 1e-6 and np.abs(f0[[0, 1, 2, 3, 4, 5, 9, 10]]).max() < 1e-5
+
+
+def test_operating_point_for_the_fcc(plant):
+    op = operating_point(plant)
+    assert op["design"]["relative_degrees"] == [1, 1]                     # Thm 7.2.1: ξm(z) = diag{z + ai}
+    kp = np.array(op["C"]) @ np.array(op["B"])
+    np.testing.assert_allclose(np.diag(kp), T ** 2 / 2 * np.array([-1.086, -0.596]), rtol=0.05)   # (7.4.5)
+    assert op["design"]["kp_leading_minor_signs"] == [-1, 1]
+    assert set(op["trim_command"]) == set(INPUT_NAMES) and 0 < op["trim_command"]["throttle_frac"] < 1
+
+
+def test_held_trim_stays_put_and_damage_pushes_it_away():
+    plant = NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=0.0)   # level
+    core = PlantCore(plant, FaultManager(plant.damage_cases))
+    start = core.sample().vector()
+    for _ in range(int(5 / T)):
+        core.sample()
+        core.advance()
+    drift = np.abs(core.sample().vector() - start)
+    assert drift[[3, 7]].max() < 1e-6 and drift[0] < 1e-4            # θ, φ [rad], u [ft/s]
+    damaged = PlantCore(plant, FaultManager(plant.damage_cases))
+    damaged.faults.request_damage(4)                                     # 25 % left wing off
+    for _ in range(int(1 / T)):
+        damaged.sample()                                                 # applies due faults, as the node does
+        damaged.advance()
+    assert damaged.sample().phi_rad < -0.1                              # rolls left (FEASIBILITY.md)
+
+
+def test_integration_step_must_divide_the_period():
+    with pytest.raises(ValueError, match="divide"):
+        NonlinearGTM(0.02, integration_step_s=0.015)
