@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ftc_stack import scenario as scenario_mod
 
@@ -38,10 +39,18 @@ def main(argv: list[str] | None = None) -> int:
     trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     trim.add_argument("-o", "--output", required=True)
 
+    lin = sub.add_parser("linearize", help="(A, B, f0) of the scenario's nonlinear model at its trim point")
+    lin.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    lin.add_argument("--damage", type=int, default=0, help="damage case (0 = healthy)")
+    lin.add_argument("--discrete", action="store_true", help="discretise, then linearise at the scenario's T")
+    lin.add_argument("-o", "--output", default=None, help="JSON file (default: print)")
+
     args = parser.parse_args(argv)
     if args.command == "up":
         from ftc_stack.launcher import up
         return up(args)
+    if args.command == "linearize":
+        return _linearize(args)
     if args.command == "trim":
         from plant_service import trim as trim_mod
         try:
@@ -49,11 +58,42 @@ def main(argv: list[str] | None = None) -> int:
         except scenario_mod.ScenarioError as exc:
             print(f"ftc trim: {exc}", file=sys.stderr)
             return 2
-        trim_mod.write(trim_mod.model_for(sc), args.output)
-        print(f"operating point written to {args.output}")
+        try:
+            op = trim_mod.write(trim_mod.model_for(sc), args.output)
+        except ValueError as exc:          # e.g. no trim below stall speed
+            print(f"ftc trim: {exc}", file=sys.stderr)
+            return 2
+        print(f"operating point written to {args.output}: x0 = {[round(v, 5) for v in op['x0']]}, "
+              f"u0 = {[round(v, 4) for v in op['u0']]} ({', '.join(op['input_names'])})")
         return 0
     from ftc_stack.services import run_service
     return run_service({"ground": "ground_station"}.get(args.command, args.command), args)
+
+
+def _linearize(args) -> int:
+    import json
+
+    import numpy as np
+
+    from plant_service import trim as trim_mod
+    try:
+        sc = scenario_mod.load(args.scenario)
+        model = trim_mod.model_for(sc)
+        if not hasattr(model, "linearize"):
+            raise ValueError(f"model {sc.model!r} is already linear: its (A, B) are dissertation (4.4.1)")
+        result = model.linearize(args.damage, args.discrete)
+    except (scenario_mod.ScenarioError, ValueError) as exc:
+        print(f"ftc linearize: {exc}", file=sys.stderr)
+        return 2
+    if args.output:
+        Path(args.output).write_text(json.dumps(result, indent=1))
+        print(f"linearization written to {args.output}")
+    else:
+        with np.printoptions(precision=4, suppress=True, linewidth=160):
+            print(f"states {result['state_names']}\ninputs {result['input_names']}")
+            for key in ("A", "B", "f0"):
+                print(f"{key} =\n{np.array(result[key])}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -85,6 +85,22 @@ class NonlinearGTM:
             B[:, j] = (self.step(x0, u0 + d, damage_case) - self.step(x0, u0 - d, damage_case)) / (2 * d[j])
         return A, B, self.step(x0, u0, damage_case) - x0
 
+    def linearize(self, damage_case: int = 0, discrete: bool = False) -> dict:
+        """(A, B, f0) at the trim point, dissertation state order, controlled inputs. Continuous:
+        f0 = f(x0, u0) (2.2.1); discrete: discretise, then linearise (7.2.7)–(7.2.9)."""
+        cols = [INPUT_NAMES.index(name) for name in CONTROLLED_INPUTS]
+        i = DISSERTATION_ORDER
+        if discrete:
+            A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim, damage_case)
+            B = B[:, cols]
+        else:
+            groups = {name: {k: v for k, v in self.controls(np.eye(4)[c]).items() if v}
+                      for name, c in zip(CONTROLLED_INPUTS, cols)}
+            A, B, f0 = gtm_trim.jacobians(self.gtm, self.trim.x, self.controls(self.u_trim), groups, damage_case)
+        return {"state_names": list(STATE_NAMES), "input_names": list(CONTROLLED_INPUTS),
+                "discrete": discrete, "period_s": self.period_s if discrete else None, "damage_case": damage_case,
+                "A": A[np.ix_(i, i)].tolist(), "B": B[i].tolist(), "f0": f0[i].tolist()}
+
     def operating_point(self) -> dict:
         if self._op is None:
             A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim)

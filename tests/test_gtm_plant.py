@@ -28,7 +28,7 @@ def test_discrete_linearization_at_equilibrium_is_the_zoh_of_the_continuous_one(
     """
     x0, u0 = plant.trim.x, plant.u_trim
     Ad, Bd, f0 = plant.discrete_jacobians(x0, u0)
-    groups = {name: {k: v for k, v in plant.controls(np.eye(4)[i] + 0 * u0).items() if v}
+    groups = {name: {k: v for k, v in plant.controls(np.eye(4)[i]).items() if v}
               for i, name in enumerate(INPUT_NAMES)}
     Ac, Bc, fc = gtm_trim.jacobians(plant.gtm, x0, plant.controls(u0), groups)
     n, m = Bc.shape
@@ -74,3 +74,27 @@ def test_held_trim_stays_put_and_damage_pushes_it_away():
 def test_integration_step_must_divide_the_period():
     with pytest.raises(ValueError, match="divide"):
         NonlinearGTM(0.02, integration_step_s=0.015)
+
+
+def test_free_rigid_body_conserves_energy_and_angular_momentum():
+    """Aerodynamics and thrust off: a tumbling body under gravity. Over 60 s of RK4 at 10 ms the
+    total energy and the inertial angular momentum are conserved to 1e-6 relative (documented bound)."""
+    from plant_service.gtm.model import GTM, dcm_body_from_ned
+    plant = NonlinearGTM(T, parameter_set="2009")
+    plant.gtm = GTM("2009", aerodynamics=False, thrust=False)
+    mass, _, inertia = plant.gtm.mass_properties()
+    x = plant.trim.x.copy()
+    x[3:6] = [0.8, -0.5, 1.2]                          # tumbling, rad/s
+    x[8] = 20000.0                                     # high enough not to hit the ground in 60 s
+
+    def invariants(state):
+        omega = state[3:6]
+        energy = 0.5 * mass * state[:3] @ state[:3] + 0.5 * omega @ inertia @ omega + mass * plant.gtm.g * state[8]
+        return energy, dcm_body_from_ned(*state[9:12]).T @ (inertia @ omega)
+
+    e0, h0 = invariants(x)
+    for _ in range(int(60 / T)):
+        x = plant.step(x, plant.u_trim, 0)
+    e1, h1 = invariants(x)
+    assert abs(e1 - e0) < 1e-6 * abs(e0)
+    assert np.linalg.norm(h1 - h0) < 1e-6 * np.linalg.norm(h0)

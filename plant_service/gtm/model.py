@@ -59,10 +59,12 @@ class GTM:
     """The aircraft. `parameter_set` "v1308" (GTM_DesignSim release, default) or "2009" (the older
     AirSTAR T2 mass properties and thrust table that the dissertation's linearization matches)."""
 
-    def __init__(self, parameter_set: str = "v1308", db: aero.AeroDatabase | None = None):
+    def __init__(self, parameter_set: str = "v1308", db: aero.AeroDatabase | None = None,
+                 aerodynamics: bool = True, thrust: bool = True):
         if parameter_set not in PARAMETER_SETS:
             raise ValueError(f"unknown GTM parameter set {parameter_set!r}; known {PARAMETER_SETS}")
         self.parameter_set = parameter_set
+        self.aerodynamics, self.thrust = aerodynamics, thrust    # off: a free rigid body (integrator checks)
         self.params = json.loads(PARAMS.read_text())
         self.db = db or aero.AeroDatabase()
         g = self.params["geometry"]
@@ -147,7 +149,8 @@ class GTM:
         mass, r_cg, inertia = self.mass_properties(damage_case, gear_down)
         tas, alpha, beta, qbar, _eas, atm = self.air_data(x)
         gains = {k: 0.0 for k in self.params["damage_cases"][damage_case - 1]["surface_gains_zero"]} if damage_case else None
-        c = aero.coefficients(self.db, self.geo, alpha, beta, p, q, r, tas, controls, damage_case, gains)
+        c = (aero.coefficients(self.db, self.geo, alpha, beta, p, q, r, tas, controls, damage_case, gains)
+             if self.aerodynamics else np.zeros(6))
         qs = qbar * self.geo.S_ft2
         force = qs * c[[0, 1, 2]]
         moment = qs * np.array([self.geo.b_ft * c[3], self.geo.cbar_ft * c[4], self.geo.b_ft * c[5]])
@@ -156,6 +159,8 @@ class GTM:
         h_rotor = np.zeros(3)
         for side, pos, axis in (("left", self.engine_pos[0], self.engine_axis[0]),
                                 ("right", self.engine_pos[1], self.engine_axis[1])):
+            if not self.thrust:
+                break
             n_pct = self.engine_rpm_pct(controls.get(f"throttle_{side}_pct", 0.0))
             thrust = self.engine_thrust_lbf(n_pct, atm, qbar) * axis
             force = force + thrust
