@@ -10,7 +10,8 @@ One file is read by every service; each takes its own table. Errors name the off
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
     [plant]      model options: for "gtm" parameter_set ("v1308" | "2009"), eas_kts, altitude_ft,
-                 gamma_deg (the trim point), integration_step_s (a divisor of period_s)
+                 gamma_deg (the trim point), integration_step_s (a divisor of period_s),
+                 ideal_actuators (default false: 5 Hz servos, rate/position limits, delays)
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ MODELS = ("linear", "gtm")
 # [plant] options per model: name -> type (the nonlinear GTM's trim point and integration)
 PLANT_OPTIONS = {"linear": {},
                  "gtm": {"parameter_set": str, "eas_kts": float, "altitude_ft": float, "gamma_deg": float,
-                         "integration_step_s": float}}
+                         "integration_step_s": float, "ideal_actuators": bool}}
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 

@@ -30,7 +30,8 @@ class PlantCore:
         those held over [(k−1)T, kT)."""
         self.faults.at_sample(self.time_usec)
         held = dict(zip(self.model.input_names, map(float, self.u_held)))   # surface position sensors
-        return PlantState(time_usec=self.time_usec, **self.model.sensors(self.x), **held)
+        # a model with surface position sensors of its own reports them; otherwise the held command
+        return PlantState(time_usec=self.time_usec, **{**held, **self.model.sensors(self.x)})
 
     def advance(self, u: np.ndarray | None = None) -> None:
         """Integrate one sample; u (model input order) is held, None holds the previous one."""

@@ -1,16 +1,24 @@
 """The nonlinear GTM T2 as a plant model: the swappable component the plant core drives.
 
-Integration: classical RK4 over steps that divide the sample period T, surfaces held over each
-sample (zero-order hold). Ideal actuators and sensors for now: the surface commanded is the surface
-flown, the state reported is the true state.
+Integration: classical RK4 over steps that divide the sample period T, commands held over each
+sample (zero-order hold). Two actuator models:
+- ideal (the dissertation's linearization bypasses actuators, §10 of AERO_MODEL.md): the surface
+  commanded is the surface flown; the state is the rigid body's 12 states;
+- realistic (default): 5 Hz servos with rate and position limits and the 5/10/15 ms command,
+  surface and sensor delays (plant_service.gtm.actuators), integration step 5 ms; the sensors
+  report the state and surfaces of 15 ms ago.
+Trim and linearization always use the ideal path (AERO_MODEL.md §10).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
+from plant_service.gtm import actuators
 from plant_service.gtm import trim as gtm_trim
 from plant_service.gtm.model import GTM
 
@@ -23,9 +31,22 @@ STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_ra
                "phi_rad", "psi_rad")
 
 
+@dataclass(frozen=True)
+class RealisticState:
+    """Plant state with realistic actuators: rigid body, servos, and the sensor delay line."""
+
+    rigid: np.ndarray
+    servos: actuators.ActuatorState
+    sensed: tuple            # (rigid state, servo positions) now and of the last sensor-delay steps, oldest first
+
+
 class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
-                 altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float = 0.01):
+                 altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
+                 ideal_actuators: bool = False):
+        self.ideal_actuators = bool(ideal_actuators)
+        if integration_step_s is None:
+            integration_step_s = 0.01 if self.ideal_actuators else 0.005
         substeps = period_s / integration_step_s
         if not period_s > 0 or abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ValueError(f"integration step {integration_step_s} s must divide the sample period {period_s} s")
@@ -40,29 +61,65 @@ class NonlinearGTM:
         self.u_trim = np.array([self.trim.elevator_deg, self.trim.aileron_deg, self.trim.rudder_deg,
                                 self.trim.throttle_pct / 100.0])
         self._op = None
+        self.actuators = None if self.ideal_actuators else actuators.spec(self.gtm.params, integration_step_s)
 
-    def initial_state(self) -> np.ndarray:
-        return self.trim.x.copy()
+    def initial_state(self):
+        if self.ideal_actuators:
+            return self.trim.x.copy()
+        surfaces = self._servo_commands(self.u_trim)
+        servos = actuators.initial(self.actuators, surfaces)
+        # the delay line holds now and the last sensor-delay steps: sensors read its oldest entry
+        return RealisticState(self.trim.x.copy(), servos,
+                              ((self.trim.x.copy(), servos.position),) * (self.actuators.sensor_delay_steps + 1))
+
+    def _servo_commands(self, u: np.ndarray) -> np.ndarray:
+        controls = self.controls(u)
+        return np.array([controls[name] for name in actuators.SERVO_SURFACES])
 
     @staticmethod
     def controls(u: np.ndarray) -> dict:
         elevator, aileron, rudder, throttle = u
         return gtm_trim.grouped_controls(elevator, aileron, rudder, 100.0 * throttle)
 
-    def step(self, x: np.ndarray, u: np.ndarray, damage_case: int) -> np.ndarray:
-        """x((k+1)T) from x(kT), u held over the sample: RK4 with `substeps` steps."""
-        controls = self.controls(u)
+    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int) -> np.ndarray:
+        """One integration step h with the controls held."""
         f = lambda state: self.gtm.derivative(state, controls, damage_case)  # noqa: E731
         h = self.period_s / self.substeps
-        for _ in range(self.substeps):
-            k1 = f(x)
-            k2 = f(x + 0.5 * h * k1)
-            k3 = f(x + 0.5 * h * k2)
-            k4 = f(x + h * k3)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    def sensors(self, x: np.ndarray) -> dict:
+    def step(self, x, u: np.ndarray, damage_case: int):
+        """State at (k+1)T from the state at kT with u held over the sample."""
+        if self.ideal_actuators:
+            controls = self.controls(u)
+            for _ in range(self.substeps):
+                x = self._rk4(x, controls, damage_case)
+            return x
+        controls = self.controls(u)
+        command = self._servo_commands(u)
+        rigid, servos, sensed = x.rigid, x.servos, deque(x.sensed)
+        for _ in range(self.substeps):
+            servos, surfaces = actuators.step(self.actuators, servos, command)
+            controls.update(zip(actuators.SERVO_SURFACES, surfaces))
+            rigid = self._rk4(rigid, controls, damage_case)
+            sensed.append((rigid, servos.position))
+            sensed.popleft()
+        return RealisticState(rigid, servos, tuple(sensed))
+
+    def sensors(self, x) -> dict:
+        if self.ideal_actuators:
+            return self._rigid_sensors(x)
+        rigid, position = x.sensed[0]                 # 15 ms ago
+        surf = dict(zip(actuators.SERVO_SURFACES, position))
+        return {**self._rigid_sensors(rigid),      # surface potentiometers: grouped as commanded
+                "elevator_deg": float(np.mean([surf[k] for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")])),
+                "aileron_deg": float((surf["AILR"] - surf["AILL"]) / 2),
+                "rudder_deg": float((surf["RUDU"] + surf["RUDL"]) / 2)}
+
+    def _rigid_sensors(self, x: np.ndarray) -> dict:
         tas = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
         lat0, lon0 = self.trim.x[6], self.trim.x[7]
         radius = self.gtm.earth_radius_ft + x[8]
@@ -72,18 +129,26 @@ class NonlinearGTM:
 
     def discrete_jacobians(self, x0: np.ndarray, u0: np.ndarray, damage_case: int = 0, rel_step: float = 1e-5):
         """"Discretise, then linearise" (§7.1–7.2): central differences of the one-step map x(k) → x(k+1)
-        at (x0, u0); A = ∂fd/∂x (7.2.7), B = ∂fd/∂u (7.2.8), f0 = fd(x0, u0) − x0 (7.2.9). Full state."""
+        at (x0, u0); A = ∂fd/∂x (7.2.7), B = ∂fd/∂u (7.2.8), f0 = fd(x0, u0) − x0 (7.2.9). Full rigid
+        state, ideal actuators (the linearization bypasses them, AERO_MODEL.md §10)."""
+
+        def one_step(x, u):
+            controls = self.controls(u)
+            for _ in range(self.substeps):
+                x = self._rk4(x, controls, damage_case)
+            return x
+
         n, m = len(x0), len(u0)
         A, B = np.zeros((n, n)), np.zeros((n, m))
         for j in range(n):
             d = np.zeros(n)
             d[j] = rel_step * max(1.0, abs(x0[j]))
-            A[:, j] = (self.step(x0 + d, u0, damage_case) - self.step(x0 - d, u0, damage_case)) / (2 * d[j])
+            A[:, j] = (one_step(x0 + d, u0) - one_step(x0 - d, u0)) / (2 * d[j])
         for j in range(m):
             d = np.zeros(m)
             d[j] = rel_step * max(1.0, abs(u0[j]))
-            B[:, j] = (self.step(x0, u0 + d, damage_case) - self.step(x0, u0 - d, damage_case)) / (2 * d[j])
-        return A, B, self.step(x0, u0, damage_case) - x0
+            B[:, j] = (one_step(x0, u0 + d) - one_step(x0, u0 - d)) / (2 * d[j])
+        return A, B, one_step(x0, u0) - x0
 
     def linearize(self, damage_case: int = 0, discrete: bool = False) -> dict:
         """(A, B, f0) at the trim point, dissertation state order, controlled inputs. Continuous:

@@ -80,7 +80,7 @@ def test_free_rigid_body_conserves_energy_and_angular_momentum():
     """Aerodynamics and thrust off: a tumbling body under gravity. Over 60 s of RK4 at 10 ms the
     total energy and the inertial angular momentum are conserved to 1e-6 relative (documented bound)."""
     from plant_service.gtm.model import GTM, dcm_body_from_ned
-    plant = NonlinearGTM(T, parameter_set="2009")
+    plant = NonlinearGTM(T, parameter_set="2009", ideal_actuators=True)
     plant.gtm = GTM("2009", aerodynamics=False, thrust=False)
     mass, _, inertia = plant.gtm.mass_properties()
     x = plant.trim.x.copy()
@@ -98,3 +98,49 @@ def test_free_rigid_body_conserves_energy_and_angular_momentum():
     e1, h1 = invariants(x)
     assert abs(e1 - e0) < 1e-6 * abs(e0)
     assert np.linalg.norm(h1 - h0) < 1e-6 * np.linalg.norm(h0)
+
+
+@pytest.fixture(scope="module")
+def realistic():
+    return NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=0.0)
+
+
+def test_realistic_actuators_rate_and_position_limits(realistic):
+    core = PlantCore(realistic, FaultManager(realistic.damage_cases))
+    trim_state = core.sample()
+    u = realistic.u_trim.copy()
+    u[0] = 29.0                                         # elevator: past its +20° limit
+    core.advance(u)
+    assert core.sample().elevator_deg == trim_state.elevator_deg      # sensed at 5 ms: command not yet there
+    core.advance(u)
+    moved = core.sample().elevator_deg - trim_state.elevator_deg
+    # sensed at 25 ms; moving since 5 ms (uplink delay) at the 300 °/s rate limit: 4 steps × 1.5°
+    assert moved == pytest.approx(4 * 300.0 * 0.005)
+    for _ in range(25):
+        core.advance(u)
+    assert core.sample().elevator_deg == pytest.approx(20.0)          # position limit
+
+
+def test_realistic_actuators_follow_a_5_hz_first_order_lag(realistic):
+    core = PlantCore(realistic, FaultManager(realistic.damage_cases))
+    start = core.sample().rudder_deg
+    u = realistic.u_trim.copy()
+    u[2] += 1.0                                         # 1° rudder step: far from the rate limit
+    response = []
+    for _ in range(10):
+        core.advance(u)
+        response.append(core.sample().rudder_deg - start)
+    # surfaces as sensed at kT: y(kT − 15 ms) with the command applied at 0 + 5 ms uplink delay
+    tau = 1 / (2 * np.pi * 5)
+    for k, value in enumerate(response, start=1):
+        elapsed = max(0.0, k * T - 0.015 - 0.005)
+        assert value == pytest.approx(1 - np.exp(-elapsed / tau), abs=0.02)
+
+
+def test_held_trim_with_realistic_actuators_stays_put(realistic):
+    core = PlantCore(realistic, FaultManager(realistic.damage_cases))
+    start = core.sample().vector()
+    for _ in range(int(2 / T)):
+        core.sample()
+        core.advance()
+    assert np.abs(core.sample().vector() - start)[[3, 7]].max() < 1e-6

@@ -1,0 +1,77 @@
+"""GTM surface actuators and loop delays (AERO_MODEL.md §7), sampled at the integration step h.
+
+Per surface: first-order servo ẏ = clamp(ω (cmd + bias − y), ±rate), y within its limits
+(ω = 2π·5 rad/s, 300 °/s). Sampled here as y ← clamp(y + clamp((1 − e^{−ωh})(cmd − y), ±rate·h))
+with the command held over each step (exact for the linear part, rate limit per step). Delays as
+whole integration steps: uplink command 5 ms, surface output 10 ms, sensor downlink 15 ms, so h
+must divide each (h = 5 ms). Biases are 0 (trim sets the surfaces directly, §10).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+SERVO_SURFACES = ("ELLOB", "ELLIB", "ELRIB", "ELROB", "AILL", "AILR", "RUDU", "RUDL")
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    alpha: np.ndarray           # 1 − e^{−ω h} per surface
+    rate_step: np.ndarray       # rate limit × h [deg]
+    lower: np.ndarray           # position limits [deg]
+    upper: np.ndarray
+    command_delay_steps: int
+    output_delay_steps: int
+    sensor_delay_steps: int
+
+
+def spec(params: dict, step_s: float) -> ActuatorSpec:
+    a = params["actuators"]
+    d = params["delays_and_filters"]
+
+    def steps(delay_s: float, what: str) -> int:
+        n = delay_s / step_s
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError(f"integration step {step_s} s must divide the {what} delay {delay_s} s "
+                             "for realistic actuators (use 0.005 s)")
+        return int(round(n))
+
+    omega = np.array([2 * math.pi * a[s]["freq_Hz"] for s in SERVO_SURFACES])
+    return ActuatorSpec(alpha=1 - np.exp(-omega * step_s),
+                        rate_step=np.array([a[s]["rate_limit_degps"] * step_s for s in SERVO_SURFACES]),
+                        lower=np.array([a[s]["pos_min_deg"] for s in SERVO_SURFACES]),
+                        upper=np.array([a[s]["pos_max_deg"] for s in SERVO_SURFACES]),
+                        command_delay_steps=steps(d["uplink_command_delay_s"], "uplink command"),
+                        output_delay_steps=steps(d["actuator_output_delay_s"], "surface output"),
+                        sensor_delay_steps=steps(d["downlink_sensor_delay_s"], "sensor downlink"))
+
+
+@dataclass(frozen=True)
+class ActuatorState:
+    position: np.ndarray             # servo outputs y [deg], SERVO_SURFACES order
+    commands: tuple                  # uplink delay line (oldest first)
+    outputs: tuple                   # surface-output delay line (oldest first)
+
+
+def initial(s: ActuatorSpec, command: np.ndarray) -> ActuatorState:
+    """At rest at `command` (trim): every delay line full of it."""
+    y = np.clip(np.asarray(command, dtype=float), s.lower, s.upper)
+    return ActuatorState(y, (y,) * s.command_delay_steps, (y,) * s.output_delay_steps)
+
+
+def step(s: ActuatorSpec, state: ActuatorState, command: np.ndarray) -> tuple[ActuatorState, np.ndarray]:
+    """One integration step: returns the new state and the surfaces the airframe sees now."""
+    commands = deque(state.commands)
+    commands.append(np.asarray(command, dtype=float))
+    delayed_command = commands.popleft() if s.command_delay_steps else commands.pop()
+    # y(k+1) = clamp(y + clamp((1 − e^{−ωh}) (cmd − y), ±rate·h), lower, upper)
+    move = np.clip(s.alpha * (delayed_command - state.position), -s.rate_step, s.rate_step)
+    y = np.clip(state.position + move, s.lower, s.upper)
+    outputs = deque(state.outputs)
+    outputs.append(y)
+    seen = outputs.popleft() if s.output_delay_steps else outputs.pop()
+    return ActuatorState(y, tuple(commands), tuple(outputs)), seen
