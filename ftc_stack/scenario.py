@@ -44,6 +44,18 @@ class ScenarioError(ValueError):
 class DamageEvent:
     case: int
     at_s: float
+    clear_s: float | None = None
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """An actuator failure (2.1.16) or sensor uncertainty (2.1.17) from `at_s`, cleared at `clear_s`."""
+
+    kind: str                 # "actuator" | "sensor"
+    target: str               # surface name (e.g. "ELLOB") or published channel (e.g. "theta_rad")
+    fault: object             # plant_service.faults.ActuatorFault | SensorFault
+    at_s: float
+    clear_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -83,6 +95,8 @@ class Scenario:
     detector: DetectorConfig
     lockstep: Lockstep
     plant: dict = dataclasses.field(default_factory=dict)
+    faults: tuple = ()                    # FaultEvent: actuator and sensor faults
+    seed: int = 0                         # sensor noise
     path: str = ""
 
     @property
@@ -159,6 +173,52 @@ def _reference(table: dict, n_outputs: int) -> Reference:
     return Reference(tuple(channels), tuple(offsets))
 
 
+SENSOR_FIELDS = {"gain": float, "bias": float, "signal_bias": float, "signal_freq_radps": float,
+                 "drift_per_s": float, "stuck": bool, "noise_std": float}
+
+
+def _faults(raw, duration_s: float):
+    """[[faults]]: kind = "damage" (case), "actuator" (surface, mode, value) or "sensor" (channel
+    and SENSOR_FIELDS); each with at_s and an optional clear_s."""
+    from plant_service.faults import ActuatorFault, SensorFault
+
+    if not isinstance(raw, list):
+        raise ScenarioError("faults: expected an array of tables [[faults]]")
+    damage, events = [], []
+    for i, f in enumerate(raw):
+        where = f"faults[{i}]"
+        kind = _get(f, "kind", str, where)
+        at_s = _get(f, "at_s", float, where)
+        clear_s = _get(f, "clear_s", float, where, None)
+        if not 0 <= at_s <= duration_s:
+            raise ScenarioError(f"{where}.at_s: must be within the run [0, {duration_s}] s, got {at_s}")
+        if clear_s is not None and not at_s < clear_s:
+            raise ScenarioError(f"{where}.clear_s: must come after at_s = {at_s}, got {clear_s}")
+        common = {"kind", "at_s", "clear_s"}
+        try:
+            if kind == "damage":
+                fields = common | {"case"}
+                damage.append(DamageEvent(_get(f, "case", int, where), at_s, clear_s))
+            elif kind == "actuator":
+                fields = common | {"surface", "mode", "value"}
+                fault = ActuatorFault(_get(f, "mode", str, where), _get(f, "value", float, where, 0.0))
+                events.append(FaultEvent(kind, _get(f, "surface", str, where), fault, at_s, clear_s))
+            elif kind == "sensor":
+                fields = common | {"channel"} | set(SENSOR_FIELDS)
+                values = {k: _get(f, k, t, where) for k, t in SENSOR_FIELDS.items() if k in f}
+                events.append(FaultEvent(kind, _get(f, "channel", str, where), SensorFault(**values), at_s, clear_s))
+            else:
+                raise ScenarioError(f"{where}.kind: must be damage, actuator or sensor, got {kind!r}")
+        except ValueError as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise ScenarioError(f"{where}: {exc}") from exc
+        extra = set(f) - fields
+        if extra:
+            raise ScenarioError(f"{where}: unknown fields {sorted(extra)} for kind {kind!r}")
+    return damage, events
+
+
 def parse(text: str, path: str = "<string>") -> Scenario:
     try:
         raw = tomllib.loads(text)
@@ -188,23 +248,11 @@ def parse(text: str, path: str = "<string>") -> Scenario:
     clock = _get(s, "clock", str, "scenario", "lockstep")
     if clock not in CLOCKS:
         raise ScenarioError(f"scenario.clock: must be one of {CLOCKS}, got {clock!r}")
-    extra = set(s) - {"name", "vehicle_id", "model", "period_s", "duration_s", "clock"}
+    extra = set(s) - {"name", "vehicle_id", "model", "period_s", "duration_s", "clock", "seed"}
     if extra:
         raise ScenarioError(f"scenario: unknown fields {sorted(extra)}")
 
-    damage = []
-    faults = raw.get("faults", [])
-    if not isinstance(faults, list):
-        raise ScenarioError("faults: expected an array of tables [[faults]]")
-    for i, f in enumerate(faults):
-        where = f"faults[{i}]"
-        kind = _get(f, "kind", str, where)
-        if kind != "damage":
-            raise ScenarioError(f"{where}.kind: only 'damage' is supported by this plant, got {kind!r}")
-        at_s = _get(f, "at_s", float, where)
-        if not 0 <= at_s <= duration_s:
-            raise ScenarioError(f"{where}.at_s: must be within the run [0, {duration_s}] s, got {at_s}")
-        damage.append(DamageEvent(_get(f, "case", int, where), at_s))
+    damage, events = _faults(raw.get("faults", []), duration_s)
 
     reference = _reference(raw.get("reference", {}), 2)
     fcc = _dataclass_from(MracConfig, raw.get("fcc", {}), "fcc")
@@ -225,7 +273,7 @@ def parse(text: str, path: str = "<string>") -> Scenario:
         raise ScenarioError(f"plant: unknown fields {sorted(extra)} for model {model!r}; known: {sorted(allowed)}")
     plant = {key: _get(plant_table, key, kind, "plant") for key, kind in allowed.items() if key in plant_table}
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
-                    detector, lockstep, plant, path)
+                    detector, lockstep, plant, tuple(events), _get(s, "seed", int, "scenario", 0), path)
 
 
 def load(path: str | Path) -> Scenario:

@@ -1,15 +1,26 @@
 """The fault manager: the one owner of the plant's fault state.
 
-Every way of changing a fault (a schedule in the scenario, a bus command) goes through here, and
-the model reads only `active_damage`. Changes take effect at a sample boundary, so a lockstep run
-is deterministic whatever the wall-clock timing of a command. As in PX4's failure-injection
-manager, the active fault set is republished only when it changes (`changed` flag).
+Every way of changing a fault (a schedule in the scenario, a bus command) goes through here; the
+model reads only `active` (an immutable ActiveFaults). Changes take effect at a sample boundary,
+so a lockstep run is deterministic whatever the wall-clock timing of a command. As in PX4's
+failure-injection manager, `active` is rebuilt only when something changes.
+
+Fault kinds (dissertation §2.1):
+- damage: a model damage case (0 = none);
+- actuator failure (2.1.16), per surface: u = (1 − σ) v + σ ū with
+  lock (ū = the position at onset), hard_over (ū = a position limit, value = +1 upper / −1 lower),
+  float (zero hinge moment: the surface trails at 0° in the local flow, reached with the servo's
+  own lag — the simple model chosen here), loss (effectiveness × value, 0 ≤ value < 1);
+- sensor uncertainty (2.1.17), per published channel: z = k·x + b + b_f·sin(ω t) + drift·t,
+  or stuck at the value at onset, plus white noise of a given σ (seeded).
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 
 log = logging.getLogger(__name__)
 
@@ -17,42 +28,132 @@ MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_DENIED = 2
 MAV_RESULT_UNSUPPORTED = 3
 
+ACTUATOR_MODES = ("lock", "hard_over", "float", "loss")
 
-@dataclass(order=True)
-class ScheduledDamage:
+
+@dataclass(frozen=True)
+class ActuatorFault:
+    mode: str
+    value: float = 0.0
+
+    def __post_init__(self):
+        if self.mode not in ACTUATOR_MODES:
+            raise ValueError(f"actuator failure mode must be one of {ACTUATOR_MODES}, got {self.mode!r}")
+        if self.mode == "loss" and not 0.0 <= self.value < 1.0:
+            raise ValueError(f"loss of effectiveness needs 0 <= remaining fraction < 1, got {self.value}")
+        if self.mode == "hard_over" and self.value not in (-1.0, 1.0):
+            raise ValueError(f"hard-over needs value +1 (upper limit) or -1 (lower limit), got {self.value}")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    gain: float = 1.0                 # k_s > 0
+    bias: float = 0.0                 # b, in the channel's unit
+    signal_bias: float = 0.0          # b_f, times the known signal sin(ω t)
+    signal_freq_radps: float = 0.0
+    drift_per_s: float = 0.0
+    stuck: bool = False
+    noise_std: float = 0.0
+
+    def __post_init__(self):
+        values = (self.gain, self.bias, self.signal_bias, self.signal_freq_radps, self.drift_per_s, self.noise_std)
+        if not all(math.isfinite(v) for v in values) or self.gain <= 0 or self.noise_std < 0:
+            raise ValueError(f"sensor fault needs finite values, gain > 0 and noise_std >= 0: {self}")
+
+
+@dataclass(frozen=True)
+class ActiveFaults:
+    damage_case: int = 0
+    actuators: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    sensors: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))   # channel -> (fault, onset_usec)
+
+
+NO_FAULTS = ActiveFaults()
+
+
+@dataclass(frozen=True, order=True)
+class ScheduledFault:
+    """At time_usec set (fault) or clear (fault None) one target: 'damage', an actuator surface
+    name, or a sensor channel (PlantState field)."""
+
     time_usec: int
-    case: int = field(compare=False)
+    kind: str = field(compare=False)              # "damage" | "actuator" | "sensor"
+    target: str = field(compare=False, default="")
+    fault: object = field(compare=False, default=None)
 
 
 class FaultManager:
-    def __init__(self, damage_cases: dict[int, str], schedule: list[ScheduledDamage] | None = None):
+    def __init__(self, damage_cases: dict[int, str], schedule: list[ScheduledFault] | None = None,
+                 actuator_names: tuple[str, ...] = (), sensor_channels: tuple[str, ...] = ()):
         self.damage_cases = dict(damage_cases)
-        self.active_damage = 0
-        self.history: list[tuple[int, int]] = []   # (time_usec, case) of every change
+        self.actuator_names = tuple(actuator_names)
+        self.sensor_channels = tuple(sensor_channels)
+        self.active = NO_FAULTS
+        self.history: list[tuple[int, str, str, object]] = []   # (time_usec, kind, target, fault) of every change
         self._schedule = sorted(schedule or [])
-        self._pending: list[int] = []
+        self._pending: list[ScheduledFault] = []
         for item in self._schedule:
-            if item.case != 0 and item.case not in self.damage_cases:
-                raise ValueError(f"scheduled damage case {item.case} is not supported by this model; "
-                                 f"known cases: {sorted(self.damage_cases)}")
+            problem = self._check(item)
+            if problem:
+                raise ValueError(f"scheduled fault at t={item.time_usec / 1e6} s: {problem}")
+
+    @property
+    def active_damage(self) -> int:
+        return self.active.damage_case
+
+    def _check(self, item: ScheduledFault) -> str | None:
+        if item.kind == "damage":
+            case = 0 if item.fault is None else item.fault
+            return None if case == 0 or case in self.damage_cases else \
+                f"damage case {case} is not supported by this model; known cases: {sorted(self.damage_cases)}"
+        if item.kind == "actuator":
+            return None if item.target in self.actuator_names else \
+                f"no actuator {item.target!r} in this model; known: {list(self.actuator_names)}"
+        if item.kind == "sensor":
+            return None if item.target in self.sensor_channels else \
+                f"no sensor channel {item.target!r}; known: {list(self.sensor_channels)}"
+        return f"unknown fault kind {item.kind!r}"
+
+    def request(self, item: ScheduledFault) -> int:
+        """A bus command: queue the change for the next sample boundary. Returns a MAV_RESULT."""
+        problem = self._check(item)
+        if problem:
+            log.warning("fault request refused: %s", problem)
+            return MAV_RESULT_UNSUPPORTED
+        self._pending.append(item)
+        return MAV_RESULT_ACCEPTED
 
     def request_damage(self, case: int) -> int:
-        """A bus command: queue the change for the next sample boundary. Returns a MAV_RESULT."""
-        if case != 0 and case not in self.damage_cases:
-            log.warning("damage case %s requested but not supported (known %s)", case, sorted(self.damage_cases))
-            return MAV_RESULT_UNSUPPORTED
-        self._pending.append(case)
-        return MAV_RESULT_ACCEPTED
+        return self.request(ScheduledFault(0, "damage", "damage", case))
+
+    def _apply(self, item: ScheduledFault, time_usec: int) -> None:
+        a = self.active
+        if item.kind == "damage":
+            a = replace(a, damage_case=int(item.fault or 0))
+        elif item.kind == "actuator":
+            actuators = dict(a.actuators)
+            if item.fault is None:
+                actuators.pop(item.target, None)
+            else:
+                actuators[item.target] = item.fault
+            a = replace(a, actuators=MappingProxyType(actuators))
+        else:
+            sensors = dict(a.sensors)
+            if item.fault is None:
+                sensors.pop(item.target, None)
+            else:
+                sensors[item.target] = (item.fault, time_usec)
+            a = replace(a, sensors=MappingProxyType(sensors))
+        if a != self.active:
+            self.active = a
+            self.history.append((time_usec, item.kind, item.target, item.fault))
+            log.info("t=%.3f s: %s %s -> %s", time_usec / 1e6, item.kind, item.target, item.fault)
 
     def at_sample(self, time_usec: int) -> bool:
         """Apply what is due at this sample boundary; True if the active fault set changed."""
-        before = self.active_damage
+        before = self.active
         while self._schedule and self._schedule[0].time_usec <= time_usec:
-            self.active_damage = self._schedule.pop(0).case
+            self._apply(self._schedule.pop(0), time_usec)
         while self._pending:
-            self.active_damage = self._pending.pop(0)
-        if self.active_damage != before:
-            self.history.append((time_usec, self.active_damage))
-            log.info("t=%.3f s: damage case %s -> %s", time_usec / 1e6, before, self.active_damage)
-            return True
-        return False
+            self._apply(self._pending.pop(0), time_usec)
+        return self.active is not before

@@ -3,7 +3,7 @@
 Integration: classical RK4 over steps that divide the sample period T, commands held over each
 sample (zero-order hold). Two actuator models:
 - ideal (the dissertation's linearization bypasses actuators, §10 of AERO_MODEL.md): the surface
-  commanded is the surface flown; the state is the rigid body's 12 states;
+  commanded is the surface flown (no lag, limits or delays);
 - realistic (default): 5 Hz servos with rate and position limits and the 5/10/15 ms command,
   surface and sensor delays (plant_service.gtm.actuators), integration step 5 ms; the sensors
   report the state and surfaces of 15 ms ago.
@@ -32,8 +32,8 @@ STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_ra
 
 
 @dataclass(frozen=True)
-class RealisticState:
-    """Plant state with realistic actuators: rigid body, servos, and the sensor delay line."""
+class GtmState:
+    """Plant state: rigid body, servos, and the sensor delay line."""
 
     rigid: np.ndarray
     servos: actuators.ActuatorState
@@ -61,15 +61,15 @@ class NonlinearGTM:
         self.u_trim = np.array([self.trim.elevator_deg, self.trim.aileron_deg, self.trim.rudder_deg,
                                 self.trim.throttle_pct / 100.0])
         self._op = None
-        self.actuators = None if self.ideal_actuators else actuators.spec(self.gtm.params, integration_step_s)
+        self.actuators = (actuators.ideal_spec() if self.ideal_actuators
+                          else actuators.spec(self.gtm.params, integration_step_s))
+        self.actuator_names = actuators.SERVO_SURFACES
 
-    def initial_state(self):
-        if self.ideal_actuators:
-            return self.trim.x.copy()
+    def initial_state(self) -> "GtmState":
         surfaces = self._servo_commands(self.u_trim)
         servos = actuators.initial(self.actuators, surfaces)
         # the delay line holds now and the last sensor-delay steps: sensors read its oldest entry
-        return RealisticState(self.trim.x.copy(), servos,
+        return GtmState(self.trim.x.copy(), servos,
                               ((self.trim.x.copy(), servos.position),) * (self.actuators.sensor_delay_steps + 1))
 
     def _servo_commands(self, u: np.ndarray) -> np.ndarray:
@@ -81,9 +81,9 @@ class NonlinearGTM:
         elevator, aileron, rudder, throttle = u
         return gtm_trim.grouped_controls(elevator, aileron, rudder, 100.0 * throttle)
 
-    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int) -> np.ndarray:
+    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int, gains: dict | None = None) -> np.ndarray:
         """One integration step h with the controls held."""
-        f = lambda state: self.gtm.derivative(state, controls, damage_case)  # noqa: E731
+        f = lambda state: self.gtm.derivative(state, controls, damage_case, gains)  # noqa: E731
         h = self.period_s / self.substeps
         k1 = f(x)
         k2 = f(x + 0.5 * h * k1)
@@ -91,27 +91,22 @@ class NonlinearGTM:
         k4 = f(x + h * k3)
         return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    def step(self, x, u: np.ndarray, damage_case: int):
-        """State at (k+1)T from the state at kT with u held over the sample."""
-        if self.ideal_actuators:
-            controls = self.controls(u)
-            for _ in range(self.substeps):
-                x = self._rk4(x, controls, damage_case)
-            return x
+    def step(self, x: "GtmState", u: np.ndarray, faults) -> "GtmState":
+        """State at (k+1)T from the state at kT with u held over the sample, under the active faults."""
         controls = self.controls(u)
         command = self._servo_commands(u)
+        failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
+        gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
         rigid, servos, sensed = x.rigid, x.servos, deque(x.sensed)
         for _ in range(self.substeps):
-            servos, surfaces = actuators.step(self.actuators, servos, command)
+            servos, surfaces = actuators.step(self.actuators, servos, command, failures)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
-            rigid = self._rk4(rigid, controls, damage_case)
+            rigid = self._rk4(rigid, controls, faults.damage_case, gains)
             sensed.append((rigid, servos.position))
             sensed.popleft()
-        return RealisticState(rigid, servos, tuple(sensed))
+        return GtmState(rigid, servos, tuple(sensed))
 
-    def sensors(self, x) -> dict:
-        if self.ideal_actuators:
-            return self._rigid_sensors(x)
+    def sensors(self, x: "GtmState") -> dict:
         rigid, position = x.sensed[0]                 # 15 ms ago
         surf = dict(zip(actuators.SERVO_SURFACES, position))
         return {**self._rigid_sensors(rigid),      # surface potentiometers: grouped as commanded

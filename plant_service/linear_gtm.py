@@ -112,6 +112,7 @@ class LinearGTM:
     state_names = STATE_NAMES
     input_names = INPUT_NAMES
     damage_cases = DAMAGE_CASES
+    actuator_names: tuple[str, ...] = ()
 
     def __init__(self, period_s: float):
         if not period_s > 0:
@@ -123,9 +124,10 @@ class LinearGTM:
         """The 9 states of (4.4.1) followed by a display-only NED position [ft]."""
         return np.concatenate([X0, np.zeros(3)])
 
-    def step(self, x: np.ndarray, u: np.ndarray, damage_case: int) -> np.ndarray:
-        """x((k+1)T) from x(kT) and u held over [kT, (k+1)T) (absolute values)."""
-        d = discrete(damage_case, self.period_s)
+    def step(self, x: np.ndarray, u: np.ndarray, faults) -> np.ndarray:
+        """x((k+1)T) from x(kT) and u held over [kT, (k+1)T) (absolute values); of the active
+        faults this model applies the damage case only (actuator_names is empty)."""
+        d = discrete(faults.damage_case, self.period_s)
         # Δx(k+1) = Ad Δx(k) + Bd Δu(k) + fd
         nxt = X0 + d.A @ (x[:9] - X0) + d.B @ (u - U0) + d.f0
         # position (not part of the linear model): NED velocity at both ends, trapezoidal

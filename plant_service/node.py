@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import queue
 import threading
 import time
@@ -15,9 +16,10 @@ from ftc_bus import keys, messages
 from ftc_bus.messages import Alert, Command, DecodeError, PlantState, RunStatus
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
+from plant_service import fault_commands
 from plant_service.core import PlantCore
-from plant_service.faults import MAV_RESULT_UNSUPPORTED, FaultManager, ScheduledDamage
-from plant_service.trim import model_for
+from plant_service.faults import MAV_RESULT_UNSUPPORTED
+from plant_service.trim import fault_manager_for, model_for
 
 log = logging.getLogger("plant")
 
@@ -34,8 +36,7 @@ class PlantNode:
         self.bus = bus
         self.vid = scenario.vehicle_id
         model = model_for(scenario)
-        schedule = [ScheduledDamage(int(round(d.at_s * 1e6)), d.case) for d in scenario.damage]
-        self.core = PlantCore(model, FaultManager(model.damage_cases, schedule))
+        self.core = PlantCore(model, fault_manager_for(scenario, model), seed=scenario.seed)
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0
@@ -60,12 +61,20 @@ class PlantNode:
 
     def _on_command(self, _key, msgs) -> None:
         cmd = messages.decode_command(msgs)
-        if cmd.command == self.m.FTC_CMD_SET_DAMAGE:
+        m = self.m
+        result = MAV_RESULT_UNSUPPORTED
+        if cmd.command == m.FTC_CMD_SET_DAMAGE:
             case = cmd.params[0]
-            result = (self.core.faults.request_damage(int(case)) if float(case).is_integer()
-                      else MAV_RESULT_UNSUPPORTED)
-        else:
-            result = MAV_RESULT_UNSUPPORTED
+            if math.isfinite(case) and float(case).is_integer():
+                result = self.core.faults.request_damage(int(case))
+        elif cmd.command == m.MAV_CMD_INJECT_FAILURE:
+            unit, failure_type, instance, value = cmd.params[:4]
+            try:
+                fault = fault_commands.translate(m, int(unit), int(failure_type), int(instance), value,
+                                                 tuple(getattr(self.core.model, "actuator_names", ())))
+                result = self.core.faults.request(fault)
+            except (fault_commands.Unsupported, ValueError, OverflowError) as exc:
+                log.warning("MAV_CMD_INJECT_FAILURE %s refused: %s", cmd.params[:4], exc)
         self.bus.put(keys.command_ack(self.vid, "plant"),
                      messages.encode_command_ack(self.bus.codec, cmd.command, result, messages.GROUND_STATION_SYSTEM_ID))
 

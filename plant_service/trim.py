@@ -30,6 +30,25 @@ def model_for(scenario):
     return build_model(scenario.model, scenario.period_s, **scenario.plant)
 
 
+def fault_manager_for(scenario, model):
+    """The plant's fault manager with the scenario's schedule (onsets and clears)."""
+    from ftc_bus.messages import PlantState
+    from plant_service.faults import FaultManager, ScheduledFault
+
+    usec = lambda s: int(round(s * 1e6))  # noqa: E731
+    schedule = []
+    for d in scenario.damage:
+        schedule.append(ScheduledFault(usec(d.at_s), "damage", "damage", d.case))
+        if d.clear_s is not None:
+            schedule.append(ScheduledFault(usec(d.clear_s), "damage", "damage", 0))
+    for e in scenario.faults:
+        schedule.append(ScheduledFault(usec(e.at_s), e.kind, e.target, e.fault))
+        if e.clear_s is not None:
+            schedule.append(ScheduledFault(usec(e.clear_s), e.kind, e.target, None))
+    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), channels)
+
+
 def operating_point(model) -> dict:
     op = model.operating_point()
     A, B, C = (np.array(op[k]) for k in ("A", "B", "C"))

@@ -1,12 +1,14 @@
 """The nonlinear GTM as the plant's model: ZOH sampling, discretise-then-linearise, hold at trim."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from fcc_service import design
 from plant_service.core import PlantCore
-from plant_service.faults import FaultManager
+from plant_service.faults import NO_FAULTS, FaultManager
 from plant_service.gtm import trim as gtm_trim
 from plant_service.gtm_plant import INPUT_NAMES, NonlinearGTM
 from plant_service.trim import operating_point
@@ -83,19 +85,20 @@ def test_free_rigid_body_conserves_energy_and_angular_momentum():
     plant = NonlinearGTM(T, parameter_set="2009", ideal_actuators=True)
     plant.gtm = GTM("2009", aerodynamics=False, thrust=False)
     mass, _, inertia = plant.gtm.mass_properties()
-    x = plant.trim.x.copy()
-    x[3:6] = [0.8, -0.5, 1.2]                          # tumbling, rad/s
-    x[8] = 20000.0                                     # high enough not to hit the ground in 60 s
+    rigid = plant.trim.x.copy()
+    rigid[3:6] = [0.8, -0.5, 1.2]                      # tumbling, rad/s
+    rigid[8] = 20000.0                                 # high enough not to hit the ground in 60 s
+    state = dataclasses.replace(plant.initial_state(), rigid=rigid)
 
     def invariants(state):
         omega = state[3:6]
         energy = 0.5 * mass * state[:3] @ state[:3] + 0.5 * omega @ inertia @ omega + mass * plant.gtm.g * state[8]
         return energy, dcm_body_from_ned(*state[9:12]).T @ (inertia @ omega)
 
-    e0, h0 = invariants(x)
+    e0, h0 = invariants(state.rigid)
     for _ in range(int(60 / T)):
-        x = plant.step(x, plant.u_trim, 0)
-    e1, h1 = invariants(x)
+        state = plant.step(state, plant.u_trim, NO_FAULTS)
+    e1, h1 = invariants(state.rigid)
     assert abs(e1 - e0) < 1e-6 * abs(e0)
     assert np.linalg.norm(h1 - h0) < 1e-6 * np.linalg.norm(h0)
 

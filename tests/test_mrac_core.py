@@ -8,6 +8,7 @@ import pytest
 from fcc_service import design
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm as lg
+from plant_service.faults import ActiveFaults
 
 T = 0.02
 NOMINAL = lg.discrete(lg.HEALTHY, T)
@@ -30,8 +31,8 @@ def fly(damage_at_s, duration_s=120.0, config=None):
         step = ctl.step(x[:9] - lg.X0, case_one(t))
         errors.append(step.e)
         norms.append(ctl.parameter_norms()["theta_norm"])
-        x = model.step(x, lg.U0 + step.du, lg.WING_TIP_DAMAGE if damage_at_s is not None and t >= damage_at_s
-                       else lg.HEALTHY)
+        x = model.step(x, lg.U0 + step.du, ActiveFaults(lg.WING_TIP_DAMAGE if damage_at_s is not None and t >= damage_at_s
+                                                      else lg.HEALTHY))
     return np.array(errors), np.array(norms), ctl
 
 
@@ -62,7 +63,7 @@ def test_adaptation_is_what_tracks_after_damage():
     for k in range(int(120 / T)):
         step = frozen.step(x[:9] - lg.X0, case_one(k * T))
         e_frozen.append(step.e)
-        x = model.step(x, lg.U0 + step.du, lg.WING_TIP_DAMAGE if k * T >= 30 else lg.HEALTHY)
+        x = model.step(x, lg.U0 + step.du, ActiveFaults(lg.WING_TIP_DAMAGE if k * T >= 30 else lg.HEALTHY))
     assert np.all(rms(np.array(e_frozen)[-1500:]) > 10 * rms(errors[-1500:]))
 
 

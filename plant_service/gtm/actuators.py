@@ -57,19 +57,40 @@ class ActuatorState:
     outputs: tuple                   # surface-output delay line (oldest first)
 
 
+def ideal_spec() -> ActuatorSpec:
+    """Ideal actuators (the dissertation's linearization bypasses them): the surface is the command."""
+    n = len(SERVO_SURFACES)
+    return ActuatorSpec(alpha=np.ones(n), rate_step=np.full(n, np.inf), lower=np.full(n, -np.inf),
+                        upper=np.full(n, np.inf), command_delay_steps=0, output_delay_steps=0, sensor_delay_steps=0)
+
+
 def initial(s: ActuatorSpec, command: np.ndarray) -> ActuatorState:
     """At rest at `command` (trim): every delay line full of it."""
     y = np.clip(np.asarray(command, dtype=float), s.lower, s.upper)
     return ActuatorState(y, (y,) * s.command_delay_steps, (y,) * s.output_delay_steps)
 
 
-def step(s: ActuatorSpec, state: ActuatorState, command: np.ndarray) -> tuple[ActuatorState, np.ndarray]:
-    """One integration step: returns the new state and the surfaces the airframe sees now."""
+def step(s: ActuatorSpec, state: ActuatorState, command: np.ndarray,
+         failures: dict | None = None) -> tuple[ActuatorState, np.ndarray]:
+    """One integration step: returns the new state and the surfaces the airframe sees now.
+    `failures` maps a surface name to its ActuatorFault ((2.1.16): lock, hard_over, float; a loss
+    of effectiveness acts on the aerodynamics, not here)."""
     commands = deque(state.commands)
     commands.append(np.asarray(command, dtype=float))
-    delayed_command = commands.popleft() if s.command_delay_steps else commands.pop()
-    # y(k+1) = clamp(y + clamp((1 − e^{−ωh}) (cmd − y), ±rate·h), lower, upper)
-    move = np.clip(s.alpha * (delayed_command - state.position), -s.rate_step, s.rate_step)
+    servo_input = (commands.popleft() if s.command_delay_steps else commands.pop()).copy()
+    frozen = np.zeros(len(SERVO_SURFACES), dtype=bool)
+    for name, fault in (failures or {}).items():
+        i = SERVO_SURFACES.index(name)
+        if fault.mode == "lock":
+            frozen[i] = True
+        elif fault.mode == "hard_over":
+            limit = s.upper[i] if fault.value > 0 else s.lower[i]
+            servo_input[i] = limit if np.isfinite(limit) else 30.0 * fault.value
+        elif fault.mode == "float":
+            servo_input[i] = 0.0
+    # y(k+1) = clamp(y + clamp((1 − e^{−ωh}) (cmd − y), ±rate·h), lower, upper); locked: y(k+1) = y(k)
+    move = np.clip(s.alpha * (servo_input - state.position), -s.rate_step, s.rate_step)
+    move[frozen] = 0.0
     y = np.clip(state.position + move, s.lower, s.upper)
     outputs = deque(state.outputs)
     outputs.append(y)

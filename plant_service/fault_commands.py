@@ -1,0 +1,67 @@
+"""MAV_CMD_INJECT_FAILURE → plant faults: the capability table (pure; the plant node answers with
+the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, never silently ignored.
+
+| FAILURE_UNIT (param1)         | instance (param3)                  | FAILURE_TYPE (param2) → fault                    |
+|-------------------------------|------------------------------------|--------------------------------------------------|
+| SYSTEM_SERVO                  | 1..8 = ELLOB ELLIB ELRIB ELROB     | OK: clear; STUCK: lock in place; WRONG: hard-over |
+|                               | AILL AILR RUDU RUDL                | (param4 ≥ 0 upper limit, < 0 lower); OFF: float;  |
+|                               |                                    | SLOW: loss of effectiveness, param4 = remaining   |
+| SENSOR_GYRO                   | 1..3 = p, q, r                     | OK: clear; STUCK: stuck; WRONG: bias = param4;    |
+| SENSOR_AIRSPEED / BARO / MAG  | any: airspeed / altitude / ψ       | GARBAGE: noise, σ = param4                        |
+"""
+
+from __future__ import annotations
+
+import math
+
+from plant_service.faults import ActuatorFault, ScheduledFault, SensorFault
+
+SENSOR_CHANNELS = {
+    "SENSOR_GYRO": ("p_radps", "q_radps", "r_radps"),
+    "SENSOR_AIRSPEED": ("airspeed_ftps",),
+    "SENSOR_BARO": ("altitude_ft",),
+    "SENSOR_MAG": ("psi_rad",),
+}
+
+
+class Unsupported(ValueError):
+    pass
+
+
+def translate(m, unit: int, failure_type: int, instance: int, value: float,
+              servo_names: tuple[str, ...]) -> ScheduledFault:
+    """The fault a command asks for; Unsupported (with the reason) when the plant cannot apply it."""
+    if not math.isfinite(value):
+        raise Unsupported("param4 must be finite")
+    if unit == m.FAILURE_UNIT_SYSTEM_SERVO:
+        if not 1 <= instance <= len(servo_names):
+            raise Unsupported(f"servo instance {instance}: this model has {len(servo_names)} servos")
+        surface = servo_names[instance - 1]
+        faults = {m.FAILURE_TYPE_OK: None,
+                  m.FAILURE_TYPE_STUCK: ActuatorFault("lock"),
+                  m.FAILURE_TYPE_WRONG: ActuatorFault("hard_over", 1.0 if value >= 0 else -1.0),
+                  m.FAILURE_TYPE_OFF: ActuatorFault("float")}
+        if failure_type == m.FAILURE_TYPE_SLOW:
+            try:
+                return ScheduledFault(0, "actuator", surface, ActuatorFault("loss", value))
+            except ValueError as exc:
+                raise Unsupported(str(exc)) from None
+        if failure_type not in faults:
+            raise Unsupported(f"failure type {failure_type} not supported for servos")
+        return ScheduledFault(0, "actuator", surface, faults[failure_type])
+    for name, channels in SENSOR_CHANNELS.items():
+        if unit == getattr(m, f"FAILURE_UNIT_{name}"):
+            channel = channels[instance - 1] if len(channels) > 1 and 1 <= instance <= len(channels) else \
+                channels[0] if len(channels) == 1 else None
+            if channel is None:
+                raise Unsupported(f"{name} instance {instance}: known 1..{len(channels)}")
+            faults = {m.FAILURE_TYPE_OK: None, m.FAILURE_TYPE_STUCK: SensorFault(stuck=True),
+                      m.FAILURE_TYPE_WRONG: SensorFault(bias=value)}
+            if failure_type == m.FAILURE_TYPE_GARBAGE:
+                if value < 0:
+                    raise Unsupported("noise σ (param4) must be >= 0")
+                return ScheduledFault(0, "sensor", channel, SensorFault(noise_std=value))
+            if failure_type not in faults:
+                raise Unsupported(f"failure type {failure_type} not supported for {name}")
+            return ScheduledFault(0, "sensor", channel, faults[failure_type])
+    raise Unsupported(f"failure unit {unit} is not simulated by this plant")

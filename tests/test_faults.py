@@ -1,0 +1,145 @@
+"""Each fault kind changes exactly what it should (GTM plant core, no bus)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ftc_bus import dialect
+from ftc_stack import scenario as scenario_mod
+from plant_service import fault_commands
+from plant_service.core import PlantCore
+from plant_service.faults import ActuatorFault, FaultManager, ScheduledFault, SensorFault
+from plant_service.gtm.actuators import SERVO_SURFACES
+from plant_service.gtm_plant import NonlinearGTM
+from plant_service.trim import fault_manager_for
+
+T = 0.02
+M = dialect.load()
+CHANNELS = ("theta_rad", "q_radps", "airspeed_ftps", "psi_rad", "p_radps", "r_radps", "altitude_ft")
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, altitude_ft=800.0)
+
+
+def core_with(plant, *faults, seed=0):
+    manager = FaultManager(plant.damage_cases, list(faults), SERVO_SURFACES, CHANNELS)
+    return PlantCore(plant, manager, seed=seed)
+
+
+def fly(core, u, seconds):
+    for _ in range(int(round(seconds / T))):
+        core.sample()
+        core.advance(u)
+
+
+def servo(core, name):
+    return core.x.servos.position[SERVO_SURFACES.index(name)]
+
+
+def test_locked_elevator_segment_no_longer_answers_commands(plant):
+    core = core_with(plant, ScheduledFault(0, "actuator", "ELLOB", ActuatorFault("lock")))
+    locked_at = servo(core, "ELLOB")
+    u = plant.u_trim.copy()
+    u[0] += 3.0
+    fly(core, u, 0.5)
+    assert servo(core, "ELLOB") == pytest.approx(locked_at)
+    assert servo(core, "ELLIB") == pytest.approx(plant.u_trim[0] + 3.0, abs=0.01)
+
+
+def test_hard_over_float_and_clear(plant):
+    core = core_with(plant, ScheduledFault(0, "actuator", "RUDU", ActuatorFault("hard_over", 1.0)),
+                     ScheduledFault(0, "actuator", "AILL", ActuatorFault("float")),
+                     ScheduledFault(int(0.6e6), "actuator", "RUDU", None))
+    u = plant.u_trim.copy()
+    u[1] = 5.0                                          # aileron: AILL commanded −5°
+    fly(core, u, 0.5)
+    assert servo(core, "RUDU") == pytest.approx(30.0) and servo(core, "RUDL") == pytest.approx(u[2], abs=0.01)
+    assert servo(core, "AILL") == pytest.approx(0.0, abs=0.01) and servo(core, "AILR") == pytest.approx(5.0, abs=0.01)
+    fly(core, u, 0.5)                                   # RUDU cleared at 0.6 s: back to the command
+    assert servo(core, "RUDU") == pytest.approx(u[2], abs=0.01)
+
+
+def test_loss_of_effectiveness_scales_the_surface_aerodynamics(plant):
+    x, controls = plant.trim.x, plant.controls(plant.u_trim)
+    more = dict(controls, ELROB=controls["ELROB"] + 2.0)
+    full = plant.gtm.derivative(x, more) - plant.gtm.derivative(x, controls)
+    half = plant.gtm.derivative(x, more, 0, {"ELROB": 0.5}) - plant.gtm.derivative(x, controls, 0, {"ELROB": 0.5})
+    np.testing.assert_allclose(half[4], 0.5 * full[4], rtol=1e-6)          # q̇ from that segment halves
+    assert abs(full[4]) > 1e-3
+
+
+def test_biased_pitch_sensor_is_off_by_the_bias_but_the_true_state_is_not(plant):
+    clean, biased = core_with(plant), core_with(plant, ScheduledFault(0, "sensor", "theta_rad", SensorFault(bias=0.01)))
+    for core in (clean, biased):
+        fly(core, plant.u_trim, 0.4)
+    assert biased.sample().theta_rad - clean.sample().theta_rad == pytest.approx(0.01, abs=1e-12)
+    np.testing.assert_array_equal(biased.x.rigid, clean.x.rigid)
+
+
+def test_sensor_gain_signal_drift_stuck_and_noise(plant):
+    t_on = int(0.2e6)
+    fault = SensorFault(gain=0.9, bias=0.2, signal_bias=0.05, signal_freq_radps=3.0, drift_per_s=0.1)
+    core = core_with(plant, ScheduledFault(t_on, "sensor", "q_radps", fault),
+                     ScheduledFault(t_on, "sensor", "airspeed_ftps", SensorFault(stuck=True)),
+                     ScheduledFault(0, "sensor", "psi_rad", SensorFault(noise_std=0.01)), seed=4)
+    u = plant.u_trim.copy()
+    u[0] -= 2.0                                         # pitch up: q and airspeed change
+    readings, truth, stuck_at = [], [], None
+    for k in range(60):
+        s = core.sample()
+        true_q = core.x.sensed[0][0][4]
+        if k * T * 1e6 >= t_on:
+            t = k * T
+            expected = 0.9 * true_q + 0.2 + 0.05 * np.sin(3.0 * t) + 0.1 * (t - t_on / 1e6)
+            assert s.q_radps == pytest.approx(expected, abs=1e-12)
+            stuck_at = s.airspeed_ftps if stuck_at is None else stuck_at
+            assert s.airspeed_ftps == stuck_at
+        readings.append(s.psi_rad)
+        truth.append(core.model.sensors(core.x)["psi_rad"])
+        core.advance(u)
+    noise = np.array(readings) - np.array(truth)
+    assert 0.005 < noise.std() < 0.02
+    again = core_with(plant, ScheduledFault(0, "sensor", "psi_rad", SensorFault(noise_std=0.01)), seed=4)
+    assert again.sample().psi_rad == readings[0]          # seeded: reproducible
+
+
+def test_unknown_targets_are_refused(plant):
+    with pytest.raises(ValueError, match="no actuator 'FLAP9'"):
+        core_with(plant, ScheduledFault(0, "actuator", "FLAP9", ActuatorFault("lock")))
+    manager = FaultManager(plant.damage_cases, [], SERVO_SURFACES, CHANNELS)
+    assert manager.request(ScheduledFault(0, "sensor", "warp_factor", SensorFault(bias=1.0))) == 3
+    with pytest.raises(ValueError, match="loss of effectiveness"):
+        ActuatorFault("loss", 1.5)
+
+
+def test_inject_failure_capability_table():
+    servo = lambda t, v=0.0: fault_commands.translate(M, M.FAILURE_UNIT_SYSTEM_SERVO, t, 1, v, SERVO_SURFACES)  # noqa: E731
+    assert servo(M.FAILURE_TYPE_STUCK).fault == ActuatorFault("lock") and servo(M.FAILURE_TYPE_STUCK).target == "ELLOB"
+    assert servo(M.FAILURE_TYPE_WRONG, -1).fault == ActuatorFault("hard_over", -1.0)
+    assert servo(M.FAILURE_TYPE_SLOW, 0.3).fault == ActuatorFault("loss", 0.3)
+    assert servo(M.FAILURE_TYPE_OK).fault is None
+    gyro = fault_commands.translate(M, M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_WRONG, 2, 0.05, SERVO_SURFACES)
+    assert gyro.target == "q_radps" and gyro.fault == SensorFault(bias=0.05)
+    for args in [(M.FAILURE_UNIT_SYSTEM_BATTERY, M.FAILURE_TYPE_OFF, 1), (M.FAILURE_UNIT_SYSTEM_SERVO, M.FAILURE_TYPE_STUCK, 9),
+                 (M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_DELAYED, 1)]:
+        with pytest.raises(fault_commands.Unsupported):
+            fault_commands.translate(M, *args, 0.0, SERVO_SURFACES)
+
+
+def test_scenario_fault_schedule():
+    text = scenario_mod.variant_text(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
+    text += ('\n[[faults]]\nkind = "actuator"\nsurface = "ELROB"\nmode = "hard_over"\nvalue = -1.0\nat_s = 10.0\n'
+             'clear_s = 12.0\n\n[[faults]]\nkind = "sensor"\nchannel = "theta_rad"\nbias = 0.01\nat_s = 5.0\n')
+    sc = scenario_mod.parse(text)
+    assert [e.target for e in sc.faults] == ["ELROB", "theta_rad"]
+    manager = fault_manager_for(sc, NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True))
+    manager.at_sample(int(11e6))
+    assert set(manager.active.actuators) == {"ELROB"} and set(manager.active.sensors) == {"theta_rad"}
+    manager.at_sample(int(12e6))
+    assert manager.active.actuators == {} and manager.active_damage == 0
+    bad = text.replace('mode = "hard_over"', 'mode = "explode"')
+    with pytest.raises(scenario_mod.ScenarioError, match=r"faults\[1\].*mode"):
+        scenario_mod.parse(bad)
