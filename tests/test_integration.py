@@ -209,3 +209,47 @@ def test_the_plant_service_flies_the_nonlinear_gtm_through_wing_damage(tmp_path)
     for chan, amp in (("theta", 4.0), ("psi", 8.0)):                 # reference amplitudes [deg]
         te, e = tm[f"tracking/e_{chan}_deg/t"], tm[f"tracking/e_{chan}_deg/v"]
         assert np.sqrt(np.mean(e[te >= 35.0] ** 2)) < 0.01 * amp
+
+
+def test_fault_injection_over_the_bus_is_acknowledged_and_takes_effect(tmp_path):
+    """MAV_CMD_INJECT_FAILURE on ftc/<vid>/cmd/plant: COMMAND_ACK for each; a gyro bias shows in q."""
+    import queue as queue_mod
+    base = scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")
+    path = tmp_path / "gtm.toml"
+    path.write_text(scenario_mod.variant_text(base, duration_s=600.0))
+    stack = Stack(str(path), tmp_path / "run")
+    gs = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION, accept_system_ids={1})
+    m = gs.messages
+    acks, q_seen = queue_mod.SimpleQueue(), []
+    watcher = None
+    try:
+        stack.start()
+        watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
+        subs = [watcher.declare_subscriber(keys.command_ack(1, "plant"),
+                                           lambda s: acks.put(gs.decode(s.payload.to_bytes())[0])),
+                watcher.declare_subscriber(keys.state(1), lambda s: q_seen.append(
+                    messages.decode_state(gs.decode(s.payload.to_bytes())).q_radps))]
+        deadline = time.monotonic() + 60
+        while not q_seen and time.monotonic() < deadline:
+            time.sleep(0.1)
+        requests = [(m.FAILURE_UNIT_SENSOR_GYRO, m.FAILURE_TYPE_WRONG, 2, 0.5, m.MAV_RESULT_ACCEPTED),
+                    (m.FAILURE_UNIT_SYSTEM_SERVO, m.FAILURE_TYPE_STUCK, 1, 0.0, m.MAV_RESULT_ACCEPTED),
+                    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_OFF, 1, 0.0, m.MAV_RESULT_UNSUPPORTED)]
+        results = []
+        for unit, ftype, instance, value, _ in requests:
+            n_before = len(q_seen)
+            watcher.put(keys.command(1, "plant"), messages.encode_command(
+                gs, 1, messages.Command(m.MAV_CMD_INJECT_FAILURE, (unit, ftype, instance, value, 0, 0, 0))))
+            ack = acks.get(timeout=10)
+            results.append((ack.command, ack.result))
+            if unit == m.FAILURE_UNIT_SENSOR_GYRO:
+                while len(q_seen) < n_before + 5:
+                    time.sleep(0.05)
+        for sub in subs:
+            sub.undeclare()
+    finally:
+        if watcher is not None:
+            watcher.close()
+        stack.stop()
+    assert results == [(m.MAV_CMD_INJECT_FAILURE, r[-1]) for r in requests]
+    assert max(q_seen) > 0.45                      # the published pitch rate carries the 0.5 rad/s bias
