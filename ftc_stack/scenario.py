@@ -173,14 +173,16 @@ def _reference(table: dict, n_outputs: int) -> Reference:
     return Reference(tuple(channels), tuple(offsets))
 
 
+WIND_FIELDS = ("north_ftps", "east_ftps", "down_ftps", "sigma_u_ftps", "sigma_v_ftps", "sigma_w_ftps",
+               "scale_length_ft")
 SENSOR_FIELDS = {"gain": float, "bias": float, "signal_bias": float, "signal_freq_radps": float,
                  "drift_per_s": float, "stuck": bool, "noise_std": float}
 
 
 def _faults(raw, duration_s: float):
-    """[[faults]]: kind = "damage" (case), "actuator" (surface, mode, value) or "sensor" (channel
-    and SENSOR_FIELDS); each with at_s and an optional clear_s."""
-    from plant_service.faults import ActuatorFault, SensorFault
+    """[[faults]]: kind = "damage" (case), "actuator" (surface, mode, value), "sensor" (channel
+    and SENSOR_FIELDS) or "wind" (WIND_FIELDS); each with at_s and an optional clear_s."""
+    from plant_service.faults import ActuatorFault, SensorFault, Wind
 
     if not isinstance(raw, list):
         raise ScenarioError("faults: expected an array of tables [[faults]]")
@@ -207,8 +209,12 @@ def _faults(raw, duration_s: float):
                 fields = common | {"channel"} | set(SENSOR_FIELDS)
                 values = {k: _get(f, k, t, where) for k, t in SENSOR_FIELDS.items() if k in f}
                 events.append(FaultEvent(kind, _get(f, "channel", str, where), SensorFault(**values), at_s, clear_s))
+            elif kind == "wind":
+                fields = common | set(WIND_FIELDS)
+                values = {k: _get(f, k, float, where) for k in WIND_FIELDS if k in f}
+                events.append(FaultEvent(kind, "air", Wind(**values), at_s, clear_s))
             else:
-                raise ScenarioError(f"{where}.kind: must be damage, actuator or sensor, got {kind!r}")
+                raise ScenarioError(f"{where}.kind: must be damage, actuator, sensor or wind, got {kind!r}")
         except ValueError as exc:
             if isinstance(exc, ScenarioError):
                 raise

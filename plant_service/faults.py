@@ -12,7 +12,8 @@ Fault kinds (dissertation §2.1):
   float (zero hinge moment: the surface trails at 0° in the local flow, reached with the servo's
   own lag — the simple model chosen here), loss (effectiveness × value, 0 ≤ value < 1);
 - sensor uncertainty (2.1.17), per published channel: z = k·x + b + b_f·sin(ω t) + drift·t,
-  or stuck at the value at onset, plus white noise of a given σ (seeded).
+  or stuck at the value at onset, plus white noise of a given σ (seeded);
+- wind: constant wind and turbulence (Wind), a disturbance rather than a fault.
 """
 
 from __future__ import annotations
@@ -62,8 +63,30 @@ class SensorFault:
 
 
 @dataclass(frozen=True)
+class Wind:
+    """Constant wind (NED, ft/s, the direction the air moves to) plus turbulence: each body-axis gust
+    component a first-order Gauss–Markov process (the Dryden u-spectrum shape, used for v and w too:
+    the simple model chosen here) with standard deviation sigma_* [ft/s] and scale length [ft]."""
+
+    north_ftps: float = 0.0
+    east_ftps: float = 0.0
+    down_ftps: float = 0.0
+    sigma_u_ftps: float = 0.0
+    sigma_v_ftps: float = 0.0
+    sigma_w_ftps: float = 0.0
+    scale_length_ft: float = 1750.0
+
+    def __post_init__(self):
+        values = (self.north_ftps, self.east_ftps, self.down_ftps, self.sigma_u_ftps, self.sigma_v_ftps,
+                  self.sigma_w_ftps, self.scale_length_ft)
+        if not all(math.isfinite(v) for v in values) or min(values[3:6]) < 0 or self.scale_length_ft <= 0:
+            raise ValueError(f"wind needs finite values, sigmas >= 0 and a positive scale length: {self}")
+
+
+@dataclass(frozen=True)
 class ActiveFaults:
     damage_case: int = 0
+    wind: Wind | None = None
     actuators: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     sensors: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))   # channel -> (fault, onset_usec)
 
@@ -84,8 +107,10 @@ class ScheduledFault:
 
 class FaultManager:
     def __init__(self, damage_cases: dict[int, str], schedule: list[ScheduledFault] | None = None,
-                 actuator_names: tuple[str, ...] = (), sensor_channels: tuple[str, ...] = ()):
+                 actuator_names: tuple[str, ...] = (), sensor_channels: tuple[str, ...] = (),
+                 supports_wind: bool = False):
         self.damage_cases = dict(damage_cases)
+        self.supports_wind = supports_wind
         self.actuator_names = tuple(actuator_names)
         self.sensor_channels = tuple(sensor_channels)
         self.active = NO_FAULTS
@@ -112,6 +137,8 @@ class FaultManager:
         if item.kind == "sensor":
             return None if item.target in self.sensor_channels else \
                 f"no sensor channel {item.target!r}; known: {list(self.sensor_channels)}"
+        if item.kind == "wind":
+            return None if self.supports_wind else "this model has no air data: wind is not simulated"
         return f"unknown fault kind {item.kind!r}"
 
     def request(self, item: ScheduledFault) -> int:
@@ -130,6 +157,8 @@ class FaultManager:
         a = self.active
         if item.kind == "damage":
             a = replace(a, damage_case=int(item.fault or 0))
+        elif item.kind == "wind":
+            a = replace(a, wind=item.fault)
         elif item.kind == "actuator":
             actuators = dict(a.actuators)
             if item.fault is None:

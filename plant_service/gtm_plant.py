@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from plant_service.gtm import actuators
 from plant_service.gtm import trim as gtm_trim
-from plant_service.gtm.model import GTM
+from plant_service.gtm.model import GTM, dcm_body_from_ned
 
 # Plant inputs (all of HIL_ACTUATOR_CONTROLS' surfaces) and the ones the chapter-7 FCC adapts.
 INPUT_NAMES = ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac")
@@ -37,14 +37,16 @@ class GtmState:
 
     rigid: np.ndarray
     servos: actuators.ActuatorState
-    sensed: tuple            # (rigid state, servo positions) now and of the last sensor-delay steps, oldest first
+    sensed: tuple            # (rigid state, servo positions, wind_body) now and of the last sensor-delay steps
+    gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis turbulence
 
 
 class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
                  altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
-                 ideal_actuators: bool = False):
+                 ideal_actuators: bool = False, seed: int = 0):
         self.ideal_actuators = bool(ideal_actuators)
+        self._rng = np.random.default_rng(seed)      # turbulence: the same run twice gives the same gusts
         if integration_step_s is None:
             integration_step_s = 0.01 if self.ideal_actuators else 0.005
         substeps = period_s / integration_step_s
@@ -64,13 +66,14 @@ class NonlinearGTM:
         self.actuators = (actuators.ideal_spec() if self.ideal_actuators
                           else actuators.spec(self.gtm.params, integration_step_s))
         self.actuator_names = actuators.SERVO_SURFACES
+        self.supports_wind = True
 
     def initial_state(self) -> "GtmState":
         surfaces = self._servo_commands(self.u_trim)
         servos = actuators.initial(self.actuators, surfaces)
         # the delay line holds now and the last sensor-delay steps: sensors read its oldest entry
         return GtmState(self.trim.x.copy(), servos,
-                              ((self.trim.x.copy(), servos.position),) * (self.actuators.sensor_delay_steps + 1))
+                        ((self.trim.x.copy(), servos.position, np.zeros(3)),) * (self.actuators.sensor_delay_steps + 1))
 
     def _servo_commands(self, u: np.ndarray) -> np.ndarray:
         controls = self.controls(u)
@@ -81,9 +84,10 @@ class NonlinearGTM:
         elevator, aileron, rudder, throttle = u
         return gtm_trim.grouped_controls(elevator, aileron, rudder, 100.0 * throttle)
 
-    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int, gains: dict | None = None) -> np.ndarray:
-        """One integration step h with the controls held."""
-        f = lambda state: self.gtm.derivative(state, controls, damage_case, gains)  # noqa: E731
+    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int, gains: dict | None = None,
+             wind_body=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """One integration step h with the controls and the wind held."""
+        f = lambda state: self.gtm.derivative(state, controls, damage_case, gains, wind_body)  # noqa: E731
         h = self.period_s / self.substeps
         k1 = f(x)
         k2 = f(x + 0.5 * h * k1)
@@ -97,25 +101,37 @@ class NonlinearGTM:
         command = self._servo_commands(u)
         failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
         gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
-        rigid, servos, sensed = x.rigid, x.servos, deque(x.sensed)
+        rigid, servos, sensed, gust = x.rigid, x.servos, deque(x.sensed), x.gust_ftps
+        h = self.period_s / self.substeps
         for _ in range(self.substeps):
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
-            rigid = self._rk4(rigid, controls, faults.damage_case, gains)
-            sensed.append((rigid, servos.position))
+            wind_body = np.zeros(3)
+            if faults.wind is not None:
+                gust = self._gust_step(gust, faults.wind, float(np.linalg.norm(rigid[:3])), h)
+                w = faults.wind
+                wind_body = dcm_body_from_ned(*rigid[9:12]) @ np.array([w.north_ftps, w.east_ftps, w.down_ftps]) + gust
+            rigid = self._rk4(rigid, controls, faults.damage_case, gains, wind_body)
+            sensed.append((rigid, servos.position, wind_body))
             sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed))
+        return GtmState(rigid, servos, tuple(sensed), gust)
+
+    def _gust_step(self, gust: np.ndarray, wind, speed_ftps: float, h: float) -> np.ndarray:
+        """g(k+1) = a g(k) + σ √(1 − a²) n(k), a = e^{−V h / L}: first-order Gauss–Markov gusts."""
+        a = math.exp(-max(speed_ftps, 1.0) * h / wind.scale_length_ft)
+        sigma = np.array([wind.sigma_u_ftps, wind.sigma_v_ftps, wind.sigma_w_ftps])
+        return a * gust + sigma * math.sqrt(1 - a * a) * self._rng.standard_normal(3)
 
     def sensors(self, x: "GtmState") -> dict:
-        rigid, position = x.sensed[0]                 # 15 ms ago
+        rigid, position, wind_body = x.sensed[0]      # 15 ms ago (realistic), or now (ideal)
         surf = dict(zip(actuators.SERVO_SURFACES, position))
-        return {**self._rigid_sensors(rigid),      # surface potentiometers: grouped as commanded
+        return {**self._rigid_sensors(rigid, wind_body),   # surface potentiometers: grouped as commanded
                 "elevator_deg": float(np.mean([surf[k] for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")])),
                 "aileron_deg": float((surf["AILR"] - surf["AILL"]) / 2),
                 "rudder_deg": float((surf["RUDU"] + surf["RUDL"]) / 2)}
 
-    def _rigid_sensors(self, x: np.ndarray) -> dict:
-        tas = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+    def _rigid_sensors(self, x: np.ndarray, wind_body=(0.0, 0.0, 0.0)) -> dict:
+        tas = float(np.linalg.norm(x[:3] - np.asarray(wind_body)))      # true airspeed
         lat0, lon0 = self.trim.x[6], self.trim.x[7]
         radius = self.gtm.earth_radius_ft + x[8]
         return {**dict(zip(STATE_NAMES, map(float, x[DISSERTATION_ORDER]))),

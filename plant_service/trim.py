@@ -27,7 +27,10 @@ def build_model(name: str, period_s: float, **options):
 
 def model_for(scenario):
     """The plant model a scenario flies."""
-    return build_model(scenario.model, scenario.period_s, **scenario.plant)
+    options = dict(scenario.plant)
+    if scenario.model == "gtm":
+        options["seed"] = scenario.seed
+    return build_model(scenario.model, scenario.period_s, **options)
 
 
 def fault_manager_for(scenario, model):
@@ -46,7 +49,8 @@ def fault_manager_for(scenario, model):
         if e.clear_s is not None:
             schedule.append(ScheduledFault(usec(e.clear_s), e.kind, e.target, None))
     channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
-    return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), channels)
+    return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), channels,
+                        supports_wind=getattr(model, "supports_wind", False))
 
 
 def operating_point(model) -> dict:

@@ -143,3 +143,31 @@ def test_scenario_fault_schedule():
     bad = text.replace('mode = "hard_over"', 'mode = "explode"')
     with pytest.raises(scenario_mod.ScenarioError, match=r"faults\[1\].*mode"):
         scenario_mod.parse(bad)
+
+
+def test_constant_headwind_raises_the_airspeed_reading_and_turbulence_is_seeded():
+    from plant_service.faults import Wind
+    plant = NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True, seed=7)   # heading east
+    core = PlantCore(plant, FaultManager(plant.damage_cases, [ScheduledFault(0, "wind", "air", Wind(east_ftps=-10.0))],
+                                         SERVO_SURFACES, CHANNELS, supports_wind=True))
+    calm = core.model.sensors(core.x)["airspeed_ftps"]
+    core.sample()
+    core.advance()
+    assert core.sample().airspeed_ftps == pytest.approx(calm + 10.0, abs=0.1)
+
+    def gusts(seed):
+        p = NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True, seed=seed)
+        c = PlantCore(p, FaultManager(p.damage_cases, [ScheduledFault(0, "wind", "air", Wind(sigma_w_ftps=3.0,
+                                                                                             scale_length_ft=150.0))],
+                                      SERVO_SURFACES, CHANNELS, supports_wind=True))
+        w = []
+        for _ in range(int(15 / T)):
+            c.sample()
+            c.advance()
+            w.append(c.x.gust_ftps[2])
+        return np.array(w)
+
+    first, again, other = gusts(1), gusts(1), gusts(2)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    assert 1.5 < first.std() < 4.5                   # σ_w = 3 ft/s over ~15 correlation times (L/V ≈ 1 s)

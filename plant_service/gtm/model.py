@@ -143,13 +143,14 @@ class GTM:
 
     # -- equations of motion (§9) -------------------------------------------------------------------
     def derivative(self, x: np.ndarray, controls: dict, damage_case: int = 0,
-                   surface_gains: dict | None = None) -> np.ndarray:
+                   surface_gains: dict | None = None, wind_body_ftps=(0.0, 0.0, 0.0)) -> np.ndarray:
         """ẋ for the 12-state rigid body; controls: surfaces [deg], 'throttle_left_pct', 'throttle_right_pct';
-        surface_gains: effectiveness per surface (loss-of-effectiveness failures), times the damage gains."""
+        surface_gains: effectiveness per surface (loss-of-effectiveness failures), times the damage gains;
+        wind_body_ftps: air velocity over the ground in body axes (steady wind and gusts)."""
         u, v, w, p, q, r, lat, lon, h, phi, theta, psi = x
         gear_down = controls.get("GEAR", 0.0) >= 0.5
         mass, r_cg, inertia = self.mass_properties(damage_case, gear_down)
-        tas, alpha, beta, qbar, _eas, atm = self.air_data(x)
+        tas, alpha, beta, qbar, _eas, atm = self.air_data(x, wind_body_ftps)
         gains = dict(surface_gains or {})
         if damage_case:
             gains.update({k: 0.0 for k in self.params["damage_cases"][damage_case - 1]["surface_gains_zero"]})
