@@ -1,7 +1,8 @@
 """The nonlinear GTM T2 as a plant model: the swappable component the plant core drives.
 
 Integration: classical RK4 over steps that divide the sample period T, commands held over each
-sample (zero-order hold). Two actuator models:
+sample (zero-order hold). The engines follow the throttle through their lag (AERO_MODEL.md §6).
+Two actuator models:
 - ideal (the dissertation's linearization bypasses actuators, §10 of AERO_MODEL.md): the surface
   commanded is the surface flown (no lag, limits or delays);
 - realistic (default): 5 Hz servos with rate and position limits and the 5/10/15 ms command,
@@ -17,6 +18,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import expm
 
 from plant_service.gtm import actuators
 from plant_service.gtm import trim as gtm_trim
@@ -39,6 +41,7 @@ class GtmState:
     servos: actuators.ActuatorState
     sensed: tuple            # (rigid state, servo positions, wind_body) now and of the last sensor-delay steps
     gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis turbulence
+    engine_lag: np.ndarray | None = None      # throttle lag states (both engines share the command)
 
 
 class NonlinearGTM:
@@ -67,13 +70,23 @@ class NonlinearGTM:
                           else actuators.spec(self.gtm.params, integration_step_s))
         self.actuator_names = actuators.SERVO_SURFACES
         self.supports_wind = True
+        # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
+        lag = self.gtm.params["engines"]["throttle_lag_state_space"]
+        a, b = np.array(lag["A"], dtype=float), np.array(lag["B"], dtype=float)
+        h = self.period_s / self.substeps
+        aug = np.zeros((3, 3))
+        aug[:2, :2], aug[:2, 2] = a, b
+        phi = expm(aug * h)
+        self._lag_a, self._lag_b, self._lag_c = phi[:2, :2], phi[:2, 2], np.array(lag["C"], dtype=float)
 
     def initial_state(self) -> "GtmState":
         surfaces = self._servo_commands(self.u_trim)
         servos = actuators.initial(self.actuators, surfaces)
         # the delay line holds now and the last sensor-delay steps: sensors read its oldest entry
+        throttle_pct = 100.0 * self.u_trim[3]
         return GtmState(self.trim.x.copy(), servos,
-                        ((self.trim.x.copy(), servos.position, np.zeros(3)),) * (self.actuators.sensor_delay_steps + 1))
+                        ((self.trim.x.copy(), servos.position, np.zeros(3)),) * (self.actuators.sensor_delay_steps + 1),
+                        engine_lag=np.array([0.0, throttle_pct / 0.7314]))      # steady state (unit DC gain)
 
     def _servo_commands(self, u: np.ndarray) -> np.ndarray:
         controls = self.controls(u)
@@ -101,11 +114,14 @@ class NonlinearGTM:
         command = self._servo_commands(u)
         failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
         gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
-        rigid, servos, sensed, gust = x.rigid, x.servos, deque(x.sensed), x.gust_ftps
+        rigid, servos, sensed, gust, lag = x.rigid, x.servos, deque(x.sensed), x.gust_ftps, x.engine_lag
         h = self.period_s / self.substeps
+        throttle_cmd_pct = 100.0 * u[3]
         for _ in range(self.substeps):
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
+            lag = self._lag_a @ lag + self._lag_b * throttle_cmd_pct
+            controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(self._lag_c @ lag)
             wind_body = np.zeros(3)
             if faults.wind is not None:
                 gust = self._gust_step(gust, faults.wind, float(np.linalg.norm(rigid[:3])), h)
@@ -114,7 +130,7 @@ class NonlinearGTM:
             rigid = self._rk4(rigid, controls, faults.damage_case, gains, wind_body)
             sensed.append((rigid, servos.position, wind_body))
             sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed), gust)
+        return GtmState(rigid, servos, tuple(sensed), gust, lag)
 
     def _gust_step(self, gust: np.ndarray, wind, speed_ftps: float, h: float) -> np.ndarray:
         """g(k+1) = a g(k) + σ √(1 − a²) n(k), a = e^{−V h / L}: first-order Gauss–Markov gusts."""

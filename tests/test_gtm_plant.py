@@ -147,3 +147,19 @@ def test_held_trim_with_realistic_actuators_stays_put(realistic):
         core.sample()
         core.advance()
     assert np.abs(core.sample().vector() - start)[[3, 7]].max() < 1e-6
+
+
+def test_engine_follows_the_throttle_through_its_lag(realistic):
+    core = PlantCore(realistic, FaultManager(realistic.damage_cases))
+    u = realistic.u_trim.copy()
+    u[3] += 0.2                                        # +20 % throttle step
+    lag = []
+    for _ in range(int(12 / T)):
+        core.advance(u)
+        lag.append(float(realistic._lag_c @ core.x.engine_lag))
+    from scipy import signal
+    t = np.arange(len(lag) + 1) * T                          # lsim starts at t[0]: include t = 0
+    _, unit_step = signal.step(signal.TransferFunction([-0.1474, 0.7314], [1, 1.336, 0.7314]), T=t)
+    expected = 100 * realistic.u_trim[3] + 20.0 * unit_step[1:]
+    np.testing.assert_allclose(lag, expected, atol=0.05)      # the spec's transfer function, to 0.05 %
+    assert lag[0] < 100 * realistic.u_trim[3]                # right-half-plane zero: it dips first
