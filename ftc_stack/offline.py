@@ -37,7 +37,8 @@ class OfflineRun:
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
     model = model_for(sc)
     op = operating_point(model)
-    plant = PlantCore(model, fault_manager_for(sc, model), seed=sc.seed)
+    plant = PlantCore(model, fault_manager_for(sc, model), seed=sc.seed,
+                      redundant_sensors=sc.redundant_sensors)
     mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
     det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
     x0, u0, C = np.array(op["x0"]), np.array(op["u0"]), np.array(op["C"])

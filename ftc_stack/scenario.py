@@ -9,6 +9,8 @@ One file is read by every service; each takes its own table. Errors name the off
     [fcc]        MracConfig fields (fcc_service.mrac)
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
+    [sensors]    redundant = {theta_rad = [0.5, 0.3, 0.2]}: redundant sensors "theta_rad#1".. with a
+                 weighted vote (each copy a fault target of its own)
     [plant]      model options: for "gtm" parameter_set ("v1308" | "2009"), eas_kts, altitude_ft,
                  gamma_deg (the trim point), integration_step_s (a divisor of period_s),
                  ideal_actuators (default false: 5 Hz servos, rate/position limits, delays)
@@ -96,6 +98,7 @@ class Scenario:
     lockstep: Lockstep
     plant: dict = dataclasses.field(default_factory=dict)
     faults: tuple = ()                    # FaultEvent: actuator and sensor faults
+    redundant_sensors: dict = dataclasses.field(default_factory=dict)   # channel -> vote weights
     seed: int = 0                         # sensor noise
     path: str = ""
 
@@ -230,7 +233,7 @@ def parse(text: str, path: str = "<string>") -> Scenario:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
-    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant"}
+    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors"}
     if unknown:
         raise ScenarioError(f"{path}: unknown tables {sorted(unknown)}")
     s = raw.get("scenario")
@@ -278,8 +281,15 @@ def parse(text: str, path: str = "<string>") -> Scenario:
     if extra:
         raise ScenarioError(f"plant: unknown fields {sorted(extra)} for model {model!r}; known: {sorted(allowed)}")
     plant = {key: _get(plant_table, key, kind, "plant") for key, kind in allowed.items() if key in plant_table}
+    redundant = raw.get("sensors", {}).get("redundant", {})
+    if not isinstance(redundant, dict) or set(raw.get("sensors", {})) - {"redundant"}:
+        raise ScenarioError("sensors: expected only `redundant = {channel = [weights], ...}`")
+    redundant = {c: _numbers(w, f"sensors.redundant.{c}") for c, w in redundant.items()}
+    for channel, weights in redundant.items():
+        if not isinstance(weights, tuple) or not weights or min(weights) <= 0 or abs(sum(weights) - 1) > 1e-9:
+            raise ScenarioError(f"sensors.redundant.{channel}: weights must be > 0 and sum to 1, got {weights}")
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
-                    detector, lockstep, plant, tuple(events), _get(s, "seed", int, "scenario", 0), path)
+                    detector, lockstep, plant, tuple(events), redundant, _get(s, "seed", int, "scenario", 0), path)
 
 
 def load(path: str | Path) -> Scenario:

@@ -36,7 +36,8 @@ class PlantNode:
         self.bus = bus
         self.vid = scenario.vehicle_id
         model = model_for(scenario)
-        self.core = PlantCore(model, fault_manager_for(scenario, model), seed=scenario.seed)
+        self.core = PlantCore(model, fault_manager_for(scenario, model), seed=scenario.seed,
+                              redundant_sensors=scenario.redundant_sensors)
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0

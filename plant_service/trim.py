@@ -49,6 +49,7 @@ def fault_manager_for(scenario, model):
         if e.clear_s is not None:
             schedule.append(ScheduledFault(usec(e.clear_s), e.kind, e.target, None))
     channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    channels += tuple(f"{c}#{i}" for c, w in scenario.redundant_sensors.items() for i in range(1, len(w) + 1))
     return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), channels,
                         supports_wind=getattr(model, "supports_wind", False))
 

@@ -171,3 +171,17 @@ def test_constant_headwind_raises_the_airspeed_reading_and_turbulence_is_seeded(
     np.testing.assert_array_equal(first, again)
     assert not np.array_equal(first, other)
     assert 1.5 < first.std() < 4.5                   # σ_w = 3 ft/s over ~15 correlation times (L/V ≈ 1 s)
+
+
+def test_redundant_sensors_vote_and_one_failed_copy_shifts_the_vote_by_its_weight(plant):
+    weights = (0.5, 0.3, 0.2)
+    channels = CHANNELS + ("theta_rad#1", "theta_rad#2", "theta_rad#3")
+    fault = ScheduledFault(0, "sensor", "theta_rad#2", SensorFault(bias=0.1))
+    voted = PlantCore(plant, FaultManager(plant.damage_cases, [fault], SERVO_SURFACES, channels),
+                      redundant_sensors={"theta_rad": weights})
+    clean = core_with(plant)
+    assert voted.sample().theta_rad - clean.sample().theta_rad == pytest.approx(0.3 * 0.1, abs=1e-12)
+    with pytest.raises(ValueError, match="sum to 1"):
+        PlantCore(plant, FaultManager(plant.damage_cases), redundant_sensors={"theta_rad": (0.5, 0.2)})
+    sc = scenario_mod.parse(scenario_mod.variant_text() + '\n[sensors]\nredundant = { theta_rad = [0.5, 0.3, 0.2] }\n')
+    assert sc.redundant_sensors == {"theta_rad": weights}
