@@ -1,0 +1,25 @@
+"""The benchmarks still run (short versions; no timing is asserted here, that is bench/'s job)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(script: str) -> dict:
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / script), "--quick"], capture_output=True, text=True,
+                         timeout=600, check=True).stdout
+    return json.loads(out[out.index("{"):])
+
+
+def test_plant_benchmark_runs():
+    result = run("bench_plant.py")
+    assert result["gtm_sim_s_per_wall_s"] > 0 and result["gtm_time_share_pct"]
+
+
+def test_lockstep_benchmark_runs():
+    result = run("bench_lockstep.py")
+    assert result["lockstep_four_processes"]["samples_missed"] == 0
+    assert result["realtime_50Hz"]["samples"] > 0 and result["zenoh_ping_pong_us"]["median"] > 0
