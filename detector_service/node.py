@@ -12,6 +12,7 @@ import numpy as np
 from detector_service.core import PHI_INDEX, DamageDetector
 from detector_service.decision import Status
 from ftc_bus import keys, messages
+from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
@@ -34,9 +35,7 @@ class DetectorNode:
         self.detector = DamageDetector(op["A"], op["B"], scenario.detector)
         self.period = scenario.period_usec
         self._previous: messages.PlantState | None = None
-        self.newest_state_usec = -1
-        self.samples_received = 0
-        self.samples_missed = 0
+        self.tracker = SampleTracker(self.period)
         self.alerts: list[Alert] = []
         self.finished_at: int | None = None
         self.last_sample_usec: int | None = None
@@ -59,26 +58,24 @@ class DetectorNode:
         over [kT, (k+1)T) (position sensors), so a command the plant did not apply (a late answer
         in real time) never enters the detector's regression."""
         t = state.time_usec
-        if t <= self.newest_state_usec:
-            self.bus.codec.reject("stale_sample", f"t={t} us after t={self.newest_state_usec} us")
+        newest = self.tracker.newest_usec
+        missed = self.tracker.observe(t)
+        if missed is None:
+            self.bus.codec.reject("stale_sample", f"t={t} us after t={newest} us")
             return
-        self.samples_received += 1
         prev = self._previous
-        if prev is not None and t != prev.time_usec + self.period:
-            missed = (t - prev.time_usec) // self.period - 1
-            first_loss = self.samples_missed == 0
-            self.samples_missed += missed
+        if missed:
             self.bus.codec.reject("sample_lost", f"{missed} samples before t={t / 1e6:.3f} s")
-            if first_loss and self.sc.clock == "lockstep":   # an error in lockstep; alerted once per run
+            if self.tracker.missed == missed and self.sc.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
-                self._publish(t, prev.time_usec + self.period, m.MAV_SEVERITY_ERROR, m.FTC_FAULT_KIND_SAMPLE_LOST,
-                              m.FTC_ALERT_STATE_RAISED, f"LOCKSTEP: {missed} samples lost before t={t / 1e6:.2f}s",
-                              float(missed), 0.0, source="detector")
+                self._publish(t, newest + self.period, m.MAV_SEVERITY_ERROR, m.FTC_FAULT_KIND_SAMPLE_LOST,
+                              m.FTC_ALERT_STATE_RAISED, SampleTracker.loss_text(missed, t), float(missed), 0.0,
+                              source="detector")
         elif prev is not None:
             u = np.array([getattr(state, n) for n in self.input_names])
             self._process(prev.time_usec, prev.vector(), u)
-        self._previous, self.newest_state_usec = state, t
-        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
+        self._previous = state
+        if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
             self._ack(t)
 
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
@@ -123,7 +120,7 @@ class DetectorNode:
 
     def _ack(self, t_usec: int) -> None:
         self.bus.put(keys.progress(self.vid, "detector"), messages.encode_sample_ack(
-            self.bus.codec, SampleAck(t_usec, self.samples_received, self.samples_missed)))
+            self.bus.codec, SampleAck(t_usec, self.tracker.received, self.tracker.missed)))
 
     def run(self) -> int:
         idle_after_finish = 0
@@ -140,9 +137,9 @@ class DetectorNode:
                 self._handle(kind, msgs)
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
-            if self.finished_at is not None and self.newest_state_usec >= self.finished_at:
+            if self.finished_at is not None and self.tracker.newest_usec >= self.finished_at:
                 break
-        self._ack(self.newest_state_usec)
-        log.info("detector done: %d samples, %d missed, %d alerts, rejections %s", self.samples_received,
-                 self.samples_missed, len(self.alerts), dict(self.bus.codec.rejections))
+        self._ack(self.tracker.newest_usec)
+        log.info("detector done: %d samples, %d missed, %d alerts, rejections %s", self.tracker.received,
+                 self.tracker.missed, len(self.alerts), dict(self.bus.codec.rejections))
         return 0

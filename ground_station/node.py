@@ -14,6 +14,7 @@ import numpy as np
 import rerun as rr
 
 from ftc_bus import keys, messages
+from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
@@ -49,9 +50,7 @@ class GroundStationNode:
         self.out_dir = Path(out_dir)
         self.print_alert = print_alert
         self.period = scenario.period_usec
-        self.last_state_usec = -1
-        self.samples_received = 0
-        self.samples_missed = 0
+        self.tracker = SampleTracker(self.period)
         self.last_sample_usec: int | None = None
         self.finished: messages.RunStatus | None = None
         self.alerts: list[dict] = []
@@ -68,8 +67,8 @@ class GroundStationNode:
         producer, topic = key.rsplit("/", 2)[-2:]
         if producer == "plant" and topic == "state":
             s = messages.decode_state(msgs)
-            self._count_state(s.time_usec)
-            self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
+            if self._count_state(s.time_usec):
+                self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
             self.recorder.add(t / 1e6, values, FCC_SERIES)
@@ -85,26 +84,35 @@ class GroundStationNode:
             if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
                 self.finished = status
 
-    def _count_state(self, t_usec: int) -> None:
-        if self.last_state_usec >= 0 and t_usec > self.last_state_usec + self.period:
-            missed = (t_usec - self.last_state_usec) // self.period - 1
-            first_loss = self.samples_missed == 0
-            self.samples_missed += missed
+    @property
+    def samples_received(self) -> int:
+        return self.tracker.received
+
+    @property
+    def samples_missed(self) -> int:
+        return self.tracker.missed
+
+    def _count_state(self, t_usec: int) -> bool:
+        """Count a state sample; False for a stale or repeated one (then not recorded)."""
+        newest = self.tracker.newest_usec
+        missed = self.tracker.observe(t_usec)
+        if missed is None:
+            self.bus.codec.reject("stale_sample", f"t={t_usec} us after t={newest} us")
+            return False
+        if missed:
             self.bus.codec.reject("sample_lost", f"{missed} state samples before t={t_usec / 1e6:.3f} s")
-            if first_loss and self.sc.clock == "lockstep":   # an error in lockstep; alerted once per run
+            if self.tracker.missed == missed and self.sc.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
                 self._on_alert(messages.Alert(
-                    time_usec=t_usec, onset_usec=self.last_state_usec + self.period, alert_id=0,
-                    severity=m.MAV_SEVERITY_ERROR, kind=m.FTC_FAULT_KIND_SAMPLE_LOST, state=m.FTC_ALERT_STATE_RAISED,
-                    source="ground_station", text=f"LOCKSTEP: {missed} samples lost before t={t_usec / 1e6:.2f}s",
-                    statistic=float(missed)))
-        self.last_state_usec = max(self.last_state_usec, t_usec)
-        self.samples_received += 1
-        if self.samples_received % FLUSH_EVERY_SAMPLES == 0:
+                    time_usec=t_usec, onset_usec=newest + self.period, alert_id=0, severity=m.MAV_SEVERITY_ERROR,
+                    kind=m.FTC_FAULT_KIND_SAMPLE_LOST, state=m.FTC_ALERT_STATE_RAISED, source="ground_station",
+                    text=SampleTracker.loss_text(missed, t_usec), statistic=float(missed)))
+        if self.tracker.received % FLUSH_EVERY_SAMPLES == 0:
             self.recorder.flush()
-        if self.samples_received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
+        if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
             self.bus.put(keys.progress(self.vid, "ground_station"), messages.encode_sample_ack(
-                self.bus.codec, SampleAck(t_usec, self.samples_received, self.samples_missed)))
+                self.bus.codec, SampleAck(t_usec, self.tracker.received, self.tracker.missed)))
+        return True
 
     def _on_alert(self, alert: messages.Alert) -> None:
         entry = {"time_s": alert.time_usec / 1e6, "onset_s": alert.onset_usec / 1e6, "severity": alert.severity,

@@ -52,12 +52,12 @@ def test_detector_pairs_each_state_with_the_surfaces_reported_next_and_alerts_a_
         node._on_state(s)
     residuals = [msgs for key, msgs in bus.published if key.endswith("/residuals")]
     assert len(residuals) == 3                        # pairs (0, T), (T, 2T), (5T, 6T)
-    assert node.samples_missed == 2
+    assert node.tracker.missed == 2
     alerts = [messages.decode_alert(msgs) for key, msgs in bus.published if key.endswith("/alerts")]
     assert len(alerts) == 1 and alerts[0].kind == bus.codec.messages.FTC_FAULT_KIND_SAMPLE_LOST
     assert alerts[0].onset_usec == 3 * T
     node._on_state(states([8 * T])[0])               # a second loss is counted, not alerted again
-    assert node.samples_missed == 3
+    assert node.tracker.missed == 3
     assert len([k for k, _ in bus.published if k.endswith("/alerts")]) == 1
     node._on_state(states([8 * T])[0])               # a repeated sample is rejected as stale
     assert node.bus.codec.rejections["stale_sample"] == 1
@@ -72,3 +72,4 @@ def test_ground_station_counts_and_alerts_lost_samples_once(tmp_path):
         node._count_state(s.time_usec)
     assert node.samples_received == 5 and node.samples_missed == 5
     assert len(node.alerts) == 1 and "samples lost" in node.alerts[0]["text"] and len(printed) == 1
+    assert node._count_state(9 * T) is False and node.samples_received == 5       # a repeat: not counted
