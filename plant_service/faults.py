@@ -13,7 +13,7 @@ Fault kinds (dissertation §2.1):
   own lag — the simple model chosen here), loss (effectiveness × value, 0 ≤ value < 1);
 - sensor uncertainty (2.1.17), per published channel: z = k·x + b + b_f·sin(ω t) + drift·t,
   or stuck at the value at onset, plus white noise of a given σ (seeded);
-- wind: constant wind and turbulence (Wind), a disturbance rather than a fault.
+- wind: constant wind and Dryden turbulence (Wind), a disturbance rather than a fault.
 """
 
 from __future__ import annotations
@@ -64,9 +64,8 @@ class SensorFault:
 
 @dataclass(frozen=True)
 class Wind:
-    """Constant wind (NED, ft/s, the direction the air moves to) plus turbulence: each body-axis gust
-    component a first-order Gauss–Markov process (the Dryden u-spectrum shape, used for v and w too:
-    the simple model chosen here) with standard deviation sigma_* [ft/s] and scale length [ft]."""
+    """Constant wind (NED, ft/s, the direction the air moves to) plus Dryden turbulence in body axes
+    (plant_service.gtm.turbulence) with standard deviations sigma_* [ft/s] and one scale length [ft]."""
 
     north_ftps: float = 0.0
     east_ftps: float = 0.0

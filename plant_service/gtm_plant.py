@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from plant_service.gtm import actuators
+from plant_service.gtm import actuators, turbulence
 from plant_service.gtm import trim as gtm_trim
 from plant_service.gtm.model import GTM, dcm_body_from_ned
 
@@ -40,7 +40,8 @@ class GtmState:
     rigid: np.ndarray
     servos: actuators.ActuatorState
     sensed: tuple            # (rigid state, servo positions, wind_body) now and of the last sensor-delay steps
-    gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis turbulence
+    turbulence: np.ndarray = field(default_factory=lambda: np.zeros(turbulence.N_STATES))   # Dryden filters
+    gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis gust velocity now
     engine_lag: np.ndarray | None = None      # throttle lag states (both engines share the command)
 
 
@@ -114,7 +115,8 @@ class NonlinearGTM:
         command = self._servo_commands(u)
         failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
         gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
-        rigid, servos, sensed, gust, lag = x.rigid, x.servos, deque(x.sensed), x.gust_ftps, x.engine_lag
+        rigid, servos, sensed, lag = x.rigid, x.servos, deque(x.sensed), x.engine_lag
+        filters, gust = x.turbulence, x.gust_ftps
         h = self.period_s / self.substeps
         throttle_cmd_pct = 100.0 * u[3]
         for _ in range(self.substeps):
@@ -124,19 +126,13 @@ class NonlinearGTM:
             controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(self._lag_c @ lag)
             wind_body = np.zeros(3)
             if faults.wind is not None:
-                gust = self._gust_step(gust, faults.wind, float(np.linalg.norm(rigid[:3])), h)
+                filters, gust = turbulence.step(filters, faults.wind, float(np.linalg.norm(rigid[:3])), h, self._rng)
                 w = faults.wind
                 wind_body = dcm_body_from_ned(*rigid[9:12]) @ np.array([w.north_ftps, w.east_ftps, w.down_ftps]) + gust
             rigid = self._rk4(rigid, controls, faults.damage_case, gains, wind_body)
             sensed.append((rigid, servos.position, wind_body))
             sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed), gust, lag)
-
-    def _gust_step(self, gust: np.ndarray, wind, speed_ftps: float, h: float) -> np.ndarray:
-        """g(k+1) = a g(k) + σ √(1 − a²) n(k), a = e^{−V h / L}: first-order Gauss–Markov gusts."""
-        a = math.exp(-max(speed_ftps, 1.0) * h / wind.scale_length_ft)
-        sigma = np.array([wind.sigma_u_ftps, wind.sigma_v_ftps, wind.sigma_w_ftps])
-        return a * gust + sigma * math.sqrt(1 - a * a) * self._rng.standard_normal(3)
+        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag)
 
     def sensors(self, x: "GtmState") -> dict:
         rigid, position, wind_body = x.sensed[0]      # 15 ms ago (realistic), or now (ideal)

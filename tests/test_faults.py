@@ -161,7 +161,7 @@ def test_constant_headwind_raises_the_airspeed_reading_and_turbulence_is_seeded(
                                                                                              scale_length_ft=150.0))],
                                       SERVO_SURFACES, CHANNELS, supports_wind=True))
         w = []
-        for _ in range(int(15 / T)):
+        for _ in range(int(3 / T)):
             c.sample()
             c.advance()
             w.append(c.x.gust_ftps[2])
@@ -169,8 +169,7 @@ def test_constant_headwind_raises_the_airspeed_reading_and_turbulence_is_seeded(
 
     first, again, other = gusts(1), gusts(1), gusts(2)
     np.testing.assert_array_equal(first, again)
-    assert not np.array_equal(first, other)
-    assert 1.5 < first.std() < 4.5                   # σ_w = 3 ft/s over ~15 correlation times (L/V ≈ 1 s)
+    assert not np.array_equal(first, other) and first.std() > 0.5      # gusts reach the airframe
 
 
 def test_redundant_sensors_vote_and_one_failed_copy_shifts_the_vote_by_its_weight(plant):
@@ -185,3 +184,14 @@ def test_redundant_sensors_vote_and_one_failed_copy_shifts_the_vote_by_its_weigh
         PlantCore(plant, FaultManager(plant.damage_cases), redundant_sensors={"theta_rad": (0.5, 0.2)})
     sc = scenario_mod.parse(scenario_mod.variant_text() + '\n[sensors]\nredundant = { theta_rad = [0.5, 0.3, 0.2] }\n')
     assert sc.redundant_sensors == {"theta_rad": weights}
+
+
+def test_dryden_turbulence_has_the_requested_intensities():
+    from plant_service.faults import Wind
+    from plant_service.gtm import turbulence
+    wind = Wind(sigma_u_ftps=2.0, sigma_v_ftps=3.0, sigma_w_ftps=4.0, scale_length_ft=300.0)
+    rng, state, gusts = np.random.default_rng(0), np.zeros(turbulence.N_STATES), []
+    for _ in range(100_000):                             # 500 s at 5 ms: ~250 correlation times
+        state, gust = turbulence.step(state, wind, 150.0, 0.005, rng)
+        gusts.append(gust)
+    np.testing.assert_allclose(np.array(gusts).std(axis=0), [2.0, 3.0, 4.0], rtol=0.1)
