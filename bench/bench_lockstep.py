@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from ftc_bus import messages, session  # noqa: E402
 from ftc_bus.codec import Codec  # noqa: E402
-from ftc_stack import offline, scenario as scenario_mod  # noqa: E402
+from ftc_stack import scenario as scenario_mod  # noqa: E402
 from ftc_stack.launcher import Stack, free_loopback_port  # noqa: E402
 
 

@@ -21,7 +21,7 @@ applied outside, by the node, and counted there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -8,6 +8,9 @@ the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, neve
 |                               |                                    | SLOW: loss of effectiveness, param4 = remaining   |
 | SENSOR_GYRO                   | 1..3 = p, q, r                     | OK: clear; STUCK: stuck; WRONG: bias = param4;    |
 | SENSOR_AIRSPEED / BARO / MAG  | any: airspeed / altitude / ψ       | GARBAGE: noise, σ = param4                        |
+
+Any published channel (θ, φ, body velocities, …) through the project command FTC_CMD_SET_SENSOR_FAULT
+(param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`.
 """
 
 from __future__ import annotations
@@ -65,3 +68,20 @@ def translate(m, unit: int, failure_type: int, instance: int, value: float,
                 raise Unsupported(f"failure type {failure_type} not supported for {name}")
             return ScheduledFault(0, "sensor", channel, faults[failure_type])
     raise Unsupported(f"failure unit {unit} is not simulated by this plant")
+
+
+def sensor_command(params, channels: tuple[str, ...]) -> ScheduledFault:
+    """FTC_CMD_SET_SENSOR_FAULT → the fault (None = clear when the parameters are the identity)."""
+    index, gain, bias, drift, noise, stuck = params[:6]
+    if not all(math.isfinite(v) for v in params[:6]):
+        raise Unsupported("parameters must be finite")
+    if not (float(index).is_integer() and 0 <= index < len(channels)):
+        raise Unsupported(f"channel index {index}: known 0..{len(channels) - 1}")
+    if (gain, bias, drift, noise, stuck) == (1.0, 0.0, 0.0, 0.0, 0.0):
+        fault = None
+    else:
+        try:
+            fault = SensorFault(gain=gain, bias=bias, drift_per_s=drift, noise_std=noise, stuck=bool(stuck))
+        except ValueError as exc:
+            raise Unsupported(str(exc)) from None
+    return ScheduledFault(0, "sensor", channels[int(index)], fault)

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ftc_bus import keys, messages
-from ftc_bus.messages import Alert, Command, DecodeError, PlantState, RunStatus
+from ftc_bus.messages import Alert, DecodeError, PlantState, RunStatus
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
 from plant_service import fault_commands
@@ -24,6 +24,7 @@ from plant_service.trim import fault_manager_for, model_for
 log = logging.getLogger("plant")
 
 STARTUP_TIMEOUT_S = 60.0
+PLANT_CHANNELS = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
 
 
 class ParticipantLost(RuntimeError):
@@ -68,6 +69,11 @@ class PlantNode:
             case = cmd.params[0]
             if math.isfinite(case) and float(case).is_integer():
                 result = self.core.faults.request_damage(int(case))
+        elif cmd.command == m.FTC_CMD_SET_SENSOR_FAULT:
+            try:
+                result = self.core.faults.request(fault_commands.sensor_command(cmd.params, PLANT_CHANNELS))
+            except fault_commands.Unsupported as exc:
+                log.warning("FTC_CMD_SET_SENSOR_FAULT %s refused: %s", cmd.params[:6], exc)
         elif cmd.command == m.MAV_CMD_INJECT_FAILURE:
             unit, failure_type, instance, value = cmd.params[:4]
             try:

@@ -1,6 +1,5 @@
 """Each fault kind changes exactly what it should (GTM plant core, no bus)."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -195,3 +194,15 @@ def test_dryden_turbulence_has_the_requested_intensities():
         state, gust = turbulence.step(state, wind, 150.0, 0.005, rng)
         gusts.append(gust)
     np.testing.assert_allclose(np.array(gusts).std(axis=0), [2.0, 3.0, 4.0], rtol=0.1)
+
+
+def test_sensor_fault_project_command():
+    from ftc_bus.messages import PlantState
+    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    theta = channels.index("theta_rad")
+    f = fault_commands.sensor_command((theta, 1.0, 0.02, 0.0, 0.0, 0.0, 0.0), channels)
+    assert f.target == "theta_rad" and f.fault == SensorFault(bias=0.02)
+    assert fault_commands.sensor_command((theta, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), channels).fault is None
+    for bad in [(99, 1, 0, 0, 0, 0, 0), (theta, -1.0, 0, 0, 0, 0, 0), (1.5, 1, 0, 0, 0, 0, 0)]:
+        with pytest.raises(fault_commands.Unsupported):
+            fault_commands.sensor_command(bad, channels)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from fcc_service import design
 from plant_service.core import PlantCore
 from plant_service.faults import NO_FAULTS, FaultManager
 from plant_service.gtm import trim as gtm_trim

@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 import pytest
-import zenoh
 
 from ftc_bus import keys, messages, session
 from ftc_bus.codec import Codec

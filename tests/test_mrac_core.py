@@ -1,6 +1,5 @@
 """The §7.3 MRAC core alone on the linearized GTM (no bus)."""
 
-import dataclasses
 
 import numpy as np
 import pytest

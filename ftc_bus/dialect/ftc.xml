@@ -38,6 +38,15 @@
         <description>Apply or clear a structural damage case in the plant.</description>
         <param index="1" label="Case">Damage case id (model specific; 0 clears all damage).</param>
       </entry>
+      <entry value="42701" name="FTC_CMD_SET_SENSOR_FAULT">
+        <description>Sensor uncertainty (2.1.17) on any published channel, z = gain·x + bias + drift·t (+ noise), or stuck; gain 1, bias 0, drift 0, noise 0, stuck 0 clears it.</description>
+        <param index="1" label="Channel">Index of the channel in the plant-state field order (ftc_bus.messages.PlantState, 0 = u_b_ftps).</param>
+        <param index="2" label="Gain">Sensor gain k_s (&gt; 0).</param>
+        <param index="3" label="Bias">Bias, in the channel's unit.</param>
+        <param index="4" label="Drift">Drift per second, in the channel's unit.</param>
+        <param index="5" label="Noise">White-noise standard deviation, in the channel's unit.</param>
+        <param index="6" label="Stuck">1: stuck at the value at onset.</param>
+      </entry>
     </enum>
   </enums>
   <messages>
