@@ -98,29 +98,38 @@ def coefficients(db: AeroDatabase, geo: Geometry, alpha_deg: float, beta_deg: fl
     s = {k: float(surfaces.get(k, 0.0)) for k in SURFACES}
     g = damage_gains or {}
     gain = lambda k: g.get(k, 1.0)  # noqa: E731
+    looked_up: dict = {}
+
+    def look(table, *point):
+        """Each distinct look-up once per evaluation (segments at equal deflections share it)."""
+        key = (table.name, point)
+        if key not in looked_up:
+            looked_up[key] = table(*point)
+        return looked_up[key]
+
     c = db.bas(al, be).copy()
     if damage_case:
         c += db.dmg_bas(al, be, damage_case)
     # ailerons: right looked up directly, left at −β and mirrored
-    c += gain("AILR") * db.ail(al, be, s["AILR"])
-    c += gain("AILL") * MIRROR * db.ail(al, -be, s["AILL"])
+    c += gain("AILR") * look(db.ail, al, be, s["AILR"])
+    c += gain("AILL") * MIRROR * look(db.ail, al, -be, s["AILL"])
     # spoilers (right wing table), inboard/outboard shares
     for side, sign, mirror in (("R", 1.0, 1.0), ("L", -1.0, MIRROR)):
         for seg, share in (("IB", SPOILER_IB), ("OB", SPOILER_OB)):
             name = f"SPL{side}{seg}"
-            c += gain(name) * share * mirror * db.spo(al, sign * be, s[name])
+            c += gain(name) * share * mirror * look(db.spo, al, sign * be, s[name])
     # rudder segments: table has negative deflections only
     for name, share in (("RUDU", RUDDER_UPPER), ("RUDL", RUDDER_LOWER)):
         d = s[name]
         sgn = -1.0 if d >= 0 else 1.0
-        t = db.rud(al, sgn * be, -abs(d)).copy()
+        t = look(db.rud, al, sgn * be, -abs(d)).copy()
         t[YLN] *= sgn
         c += gain(name) * share * t
     # stabilizer and elevator segments
-    e0 = db.ele(al, be, s["STAB"], 0.0)
+    e0 = look(db.ele, al, be, s["STAB"], 0.0)
     c[XZM] += gain("STAB") * e0
     for name, span in ELEVATOR_SPAN.items():
-        inc = 0.25 * (db.ele(al, be, s["STAB"], s[name]) - e0)        # [CX CZ Cm]
+        inc = 0.25 * (look(db.ele, al, be, s["STAB"], s[name]) - e0)        # [CX CZ Cm]
         seg = np.zeros(6)
         seg[XZM] = inc
         seg[3] += span * inc[1]
