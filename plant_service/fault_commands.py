@@ -3,9 +3,10 @@ the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, neve
 
 | FAILURE_UNIT (param1)         | instance (param3)                  | FAILURE_TYPE (param2) → fault                    |
 |-------------------------------|------------------------------------|--------------------------------------------------|
-| SYSTEM_SERVO                  | 1..8 = ELLOB ELLIB ELRIB ELROB     | OK: clear; STUCK: lock in place; WRONG: hard-over |
-|                               | AILL AILR RUDU RUDL                | (param4 ≥ 0 upper limit, < 0 lower); OFF: float;  |
-|                               |                                    | SLOW: loss of effectiveness, param4 = remaining   |
+| SYSTEM_SERVO                  | 1..16 = ELLOB ELLIB ELRIB ELROB    | OK: clear; STUCK: lock in place; WRONG: hard-over |
+|                               | AILL AILR RUDU RUDL SPLLIB SPLLOB  | (param4 ≥ 0 upper limit, < 0 lower); OFF: float;  |
+|                               | SPLRIB SPLROB FLAPLIB FLAPLOB      | SLOW: loss of effectiveness, param4 = remaining   |
+|                               | FLAPRIB FLAPROB (actuators.py)     |                                                   |
 | SENSOR_GYRO                   | 1..3 = p, q, r                     | OK: clear; STUCK: stuck; WRONG: bias = param4;    |
 | SENSOR_AIRSPEED / BARO / MAG  | any: airspeed / altitude / ψ       | GARBAGE: noise, σ = param4                        |
 

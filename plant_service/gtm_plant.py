@@ -91,7 +91,7 @@ class NonlinearGTM:
 
     def _servo_commands(self, u: np.ndarray) -> np.ndarray:
         controls = self.controls(u)
-        return np.array([controls[name] for name in actuators.SERVO_SURFACES])
+        return np.array([controls.get(name, 0.0) for name in actuators.SERVO_SURFACES])
 
     @staticmethod
     def controls(u: np.ndarray) -> dict:

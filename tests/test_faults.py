@@ -122,7 +122,7 @@ def test_inject_failure_capability_table():
     assert servo(M.FAILURE_TYPE_OK).fault is None
     gyro = fault_commands.translate(M, M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_WRONG, 2, 0.05, SERVO_SURFACES)
     assert gyro.target == "q_radps" and gyro.fault == SensorFault(bias=0.05)
-    for args in [(M.FAILURE_UNIT_SYSTEM_BATTERY, M.FAILURE_TYPE_OFF, 1), (M.FAILURE_UNIT_SYSTEM_SERVO, M.FAILURE_TYPE_STUCK, 9),
+    for args in [(M.FAILURE_UNIT_SYSTEM_BATTERY, M.FAILURE_TYPE_OFF, 1), (M.FAILURE_UNIT_SYSTEM_SERVO, M.FAILURE_TYPE_STUCK, 17),
                  (M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_DELAYED, 1)]:
         with pytest.raises(fault_commands.Unsupported):
             fault_commands.translate(M, *args, 0.0, SERVO_SURFACES)
@@ -206,3 +206,10 @@ def test_sensor_fault_project_command():
     for bad in [(99, 1, 0, 0, 0, 0, 0), (theta, -1.0, 0, 0, 0, 0, 0), (1.5, 1, 0, 0, 0, 0, 0)]:
         with pytest.raises(fault_commands.Unsupported):
             fault_commands.sensor_command(bad, channels)
+
+
+def test_spoiler_hard_over_deploys_it_and_rolls_the_aircraft(plant):
+    core = core_with(plant, ScheduledFault(0, "actuator", "SPLLOB", ActuatorFault("hard_over", 1.0)))
+    fly(core, plant.u_trim, 0.5)
+    assert servo(core, "SPLLOB") == pytest.approx(45.0) and servo(core, "SPLROB") == 0.0
+    assert core.sample().p_radps < -0.05            # left-wing spoiler up: rolls left

@@ -2,7 +2,7 @@
 
 Run by a developer when the source data changes (the services never read ../shared):
     .venv/bin/python tools/convert_gtm_data.py ../shared/gtm plant_service/gtm_data
-Every table becomes arrays "<table>/<field>" in one compressed .npz (numpy loads it in a few ms);
+Every table becomes arrays "<table>/<field>" in one uncompressed .npz (loads faster than the .mat);
 the parameter JSON is copied byte for byte.
 """
 
@@ -33,7 +33,7 @@ def convert(source: Path, target: Path) -> None:
         if not name.startswith("__"):
             _flatten(name, value, arrays)
     target.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(target / "gtm_t2_aero.npz", **arrays)
+    np.savez(target / "gtm_t2_aero.npz", **arrays)     # uncompressed: loads fastest
     shutil.copy(source / "gtm_t2_params.json", target / "gtm_t2_params.json")
 
 

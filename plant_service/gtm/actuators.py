@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SERVO_SURFACES = ("ELLOB", "ELLIB", "ELRIB", "ELROB", "AILL", "AILR", "RUDU", "RUDL")
+# every servoed aerodynamic surface (the stabilizer has no actuator); spoilers and flaps sit at 0
+# unless a failure moves them
+SERVO_SURFACES = ("ELLOB", "ELLIB", "ELRIB", "ELROB", "AILL", "AILR", "RUDU", "RUDL",
+                  "SPLLIB", "SPLLOB", "SPLRIB", "SPLROB", "FLAPLIB", "FLAPLOB", "FLAPRIB", "FLAPROB")
 
 
 @dataclass(frozen=True)
@@ -84,8 +87,9 @@ def step(s: ActuatorSpec, state: ActuatorState, command: np.ndarray,
         if fault.mode == "lock":
             frozen[i] = True
         elif fault.mode == "hard_over":
+            # a runaway: driven past the stop at the rate limit, held there by the position limit
             limit = s.upper[i] if fault.value > 0 else s.lower[i]
-            servo_input[i] = limit if np.isfinite(limit) else 30.0 * fault.value
+            servo_input[i] = limit + 1e3 * fault.value if np.isfinite(limit) else 30.0 * fault.value
         elif fault.mode == "float":
             servo_input[i] = 0.0
     # y(k+1) = clamp(y + clamp((1 − e^{−ωh}) (cmd − y), ±rate·h), lower, upper); locked: y(k+1) = y(k)
