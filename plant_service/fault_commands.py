@@ -12,13 +12,15 @@ the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, neve
 
 Any published channel (θ, φ, body velocities, …) through the project command FTC_CMD_SET_SENSOR_FAULT
 (param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`.
+Wind and turbulence through FTC_CMD_SET_WIND (NED wind, σ u v w, scale length; all zero clears):
+`wind_command`.
 """
 
 from __future__ import annotations
 
 import math
 
-from plant_service.faults import ActuatorFault, ScheduledFault, SensorFault
+from plant_service.faults import ActuatorFault, ScheduledFault, SensorFault, Wind
 
 SENSOR_CHANNELS = {
     "SENSOR_GYRO": ("p_radps", "q_radps", "r_radps"),
@@ -86,3 +88,18 @@ def sensor_command(params, channels: tuple[str, ...]) -> ScheduledFault:
         except ValueError as exc:
             raise Unsupported(str(exc)) from None
     return ScheduledFault(0, "sensor", channels[int(index)], fault)
+
+
+def wind_command(params) -> ScheduledFault:
+    """FTC_CMD_SET_WIND → the wind (None = clear when every parameter is 0)."""
+    values = tuple(params[:7])
+    if not all(math.isfinite(v) for v in values):
+        raise Unsupported("parameters must be finite")
+    if not any(values):
+        return ScheduledFault(0, "wind", "air", None)
+    north, east, down, su, sv, sw, length = values
+    try:
+        wind = Wind(north, east, down, su, sv, sw, length or Wind.scale_length_ft)
+    except ValueError as exc:
+        raise Unsupported(str(exc)) from None
+    return ScheduledFault(0, "wind", "air", wind)

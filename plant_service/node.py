@@ -74,6 +74,11 @@ class PlantNode:
                 result = self.core.faults.request(fault_commands.sensor_command(cmd.params, PLANT_CHANNELS))
             except fault_commands.Unsupported as exc:
                 log.warning("FTC_CMD_SET_SENSOR_FAULT %s refused: %s", cmd.params[:6], exc)
+        elif cmd.command == m.FTC_CMD_SET_WIND:
+            try:
+                result = self.core.faults.request(fault_commands.wind_command(cmd.params))
+            except fault_commands.Unsupported as exc:
+                log.warning("FTC_CMD_SET_WIND %s refused: %s", cmd.params, exc)
         elif cmd.command == m.MAV_CMD_INJECT_FAILURE:
             unit, failure_type, instance, value = cmd.params[:4]
             try:

@@ -213,3 +213,12 @@ def test_spoiler_hard_over_deploys_it_and_rolls_the_aircraft(plant):
     fly(core, plant.u_trim, 0.5)
     assert servo(core, "SPLLOB") == pytest.approx(45.0) and servo(core, "SPLROB") == 0.0
     assert core.sample().p_radps < -0.05            # left-wing spoiler up: rolls left
+
+
+def test_wind_project_command():
+    from plant_service.faults import Wind
+    f = fault_commands.wind_command((0.0, -10.0, 0.0, 1.0, 1.0, 2.0, 0.0))
+    assert f.kind == "wind" and f.fault == Wind(east_ftps=-10.0, sigma_u_ftps=1.0, sigma_v_ftps=1.0, sigma_w_ftps=2.0)
+    assert fault_commands.wind_command((0.0,) * 7).fault is None
+    with pytest.raises(fault_commands.Unsupported):
+        fault_commands.wind_command((0, 0, 0, -1.0, 0, 0, 0))

@@ -47,6 +47,16 @@
         <param index="5" label="Noise">White-noise standard deviation, in the channel's unit.</param>
         <param index="6" label="Stuck">1: stuck at the value at onset.</param>
       </entry>
+      <entry value="42702" name="FTC_CMD_SET_WIND">
+        <description>Constant wind and Dryden turbulence in the plant; all zero clears them.</description>
+        <param index="1" label="North" units="ft/s">Wind toward north.</param>
+        <param index="2" label="East" units="ft/s">Wind toward east.</param>
+        <param index="3" label="Down" units="ft/s">Wind downward.</param>
+        <param index="4" label="SigmaU" units="ft/s">Turbulence intensity, body x.</param>
+        <param index="5" label="SigmaV" units="ft/s">Turbulence intensity, body y.</param>
+        <param index="6" label="SigmaW" units="ft/s">Turbulence intensity, body z.</param>
+        <param index="7" label="Scale" units="ft">Dryden scale length (0: 1750 ft).</param>
+      </entry>
     </enum>
   </enums>
   <messages>
