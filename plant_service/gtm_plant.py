@@ -134,6 +134,16 @@ class NonlinearGTM:
             sensed.popleft()
         return GtmState(rigid, servos, tuple(sensed), filters, gust, lag)
 
+    def validity(self, x: "GtmState") -> str | None:
+        """Why the simulation is no longer trustworthy, or None: a non-finite state, or α/β outside
+        the aerodynamic database (−5..85°, ±45°), where the tables extrapolate (AERO_MODEL.md §11)."""
+        if not np.all(np.isfinite(x.rigid)):
+            return "diverged: non-finite state"
+        _tas, alpha, beta, *_ = self.gtm.air_data(x.rigid)
+        if not (-5.0 <= alpha <= 85.0 and -45.0 <= beta <= 45.0):
+            return f"aero tables extrapolated: alpha {alpha:.0f} deg, beta {beta:.0f} deg"
+        return None
+
     def sensors(self, x: "GtmState") -> dict:
         rigid, position, wind_body = x.sensed[0]      # 15 ms ago (realistic), or now (ideal)
         surf = dict(zip(actuators.SERVO_SURFACES, position))

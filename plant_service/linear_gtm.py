@@ -134,6 +134,10 @@ class LinearGTM:
         position = x[9:] + 0.5 * (_ned_velocity(x) + _ned_velocity(nxt)) * self.period_s
         return np.concatenate([nxt, position])
 
+    def validity(self, x: np.ndarray) -> str | None:
+        """A linear model is valid nowhere in particular; only a non-finite state is reported."""
+        return None if np.all(np.isfinite(x)) else "diverged: non-finite state"
+
     def sensors(self, x: np.ndarray) -> dict:
         """What the sensors report (PlantState fields), ideal sensors."""
         north, east, down = x[9:12]

@@ -27,8 +27,12 @@ STARTUP_TIMEOUT_S = 60.0
 PLANT_CHANNELS = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
 
 
-class ParticipantLost(RuntimeError):
-    pass
+class RunAborted(RuntimeError):
+    """Ends a run early; `kind` is the FTC_FAULT_KIND of the alert that says why."""
+
+    def __init__(self, message: str, kind: str = "PARTICIPANT_LOST"):
+        super().__init__(message)
+        self.kind = kind
 
 
 class PlantNode:
@@ -45,6 +49,7 @@ class PlantNode:
         self.late_samples: list[int] = []
         self.answer_latency_s: list[float] = []   # state published -> matching command received
         self.alerts_sent = 0
+        self._validity_alerted = False
         self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
         self._credit_changed = threading.Condition()
         self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
@@ -96,13 +101,25 @@ class PlantNode:
             time_usec, self.core.period_usec, self.sc.samples + 1, self.late_answers, state,
             self.m.FTC_CLOCK_MODE_LOCKSTEP if self.sc.clock == "lockstep" else self.m.FTC_CLOCK_MODE_REALTIME)))
 
-    def _alert(self, kind: int, text: str, time_usec: int) -> None:
+    def _alert(self, kind: int, text: str, time_usec: int, severity: int | None = None) -> None:
         self.alerts_sent += 1
         log.error(text)
         self.bus.put(keys.alerts(self.vid, "plant"), messages.encode_alert(self.bus.codec, Alert(
             time_usec=time_usec, onset_usec=time_usec, alert_id=self.alerts_sent,
-            severity=self.m.MAV_SEVERITY_CRITICAL, kind=kind, state=self.m.FTC_ALERT_STATE_RAISED,
-            source="plant", text=text)))
+            severity=self.m.MAV_SEVERITY_CRITICAL if severity is None else severity, kind=kind,
+            state=self.m.FTC_ALERT_STATE_RAISED, source="plant", text=text)))
+
+    def _check_validity(self, t_usec: int) -> None:
+        """Alert once when the model leaves its valid range; end the run if it diverged."""
+        problem = self.core.model.validity(self.core.x)
+        if problem is None:
+            return
+        if problem.startswith("diverged"):
+            raise RunAborted(f"plant {problem}", kind="SIMULATION_VALIDITY")
+        if not self._validity_alerted:
+            self._validity_alerted = True
+            self._alert(self.m.FTC_FAULT_KIND_SIMULATION_VALIDITY, f"SIM VALIDITY: {problem}"[:50], t_usec,
+                        self.m.MAV_SEVERITY_WARNING)
 
     def wait_for_participants(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
         needed = {"fcc", *self.sc.lockstep.participants}
@@ -112,7 +129,7 @@ class PlantNode:
             if not missing:
                 return
             if time.monotonic() > deadline:
-                raise ParticipantLost(f"participants never came up: {sorted(missing)}")
+                raise RunAborted(f"participants never came up: {sorted(missing)}")
             time.sleep(0.05)
 
     def _command_for(self, time_usec: int, timeout_s: float) -> np.ndarray | None:
@@ -147,7 +164,7 @@ class PlantNode:
                     return
                 remaining = deadline - time.monotonic()
                 if remaining <= 0 or self.bus.stop_event.is_set():
-                    raise ParticipantLost(f"{', '.join(behind)} stopped acknowledging samples "
+                    raise RunAborted(f"{', '.join(behind)} stopped acknowledging samples "
                                           f"(waiting for t={time_usec / 1e6:.3f} s)")
                 self._credit_changed.wait(min(remaining, 0.2))
 
@@ -171,7 +188,7 @@ class PlantNode:
             start = time.monotonic()
             for k in range(self.sc.samples + 1):
                 if self.bus.stop_event.is_set():
-                    raise ParticipantLost("stopped by signal")
+                    raise RunAborted("stopped by signal")
                 state: PlantState = self.core.sample()
                 t_usec = state.time_usec
                 self.bus.put(keys.state(self.vid), messages.encode_state(self.bus.codec, state))
@@ -181,7 +198,7 @@ class PlantNode:
                 if lockstep:
                     u = self._command_for(t_usec, ls.timeout_s)
                     if u is None:
-                        raise ParticipantLost(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
+                        raise RunAborted(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
                                               f"within {ls.timeout_s} s")
                     self._wait_credit(t_usec - ls.credit_window_samples * self.core.period_usec, ls.timeout_s)
                 else:
@@ -193,6 +210,7 @@ class PlantNode:
                 if u is not None:
                     self.answer_latency_s.append(time.perf_counter() - published)
                 self.core.advance(u)
+                self._check_validity(t_usec + self.core.period_usec)
                 if not lockstep:
                     time.sleep(max(0.0, start + (k + 1) * period_s - time.monotonic()))
             if lockstep:
@@ -202,8 +220,9 @@ class PlantNode:
                      self.late_answers, dict(self.bus.codec.rejections))
             log.info("run stats %s", json.dumps(self.stats(time.monotonic() - start)))
             return 0
-        except ParticipantLost as exc:
-            self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"LOCKSTEP ABORT: {exc}"[:50], t_usec)
+        except RunAborted as exc:
+            prefix = "LOCKSTEP ABORT" if exc.kind == "PARTICIPANT_LOST" else "RUN ABORT"
+            self._alert(getattr(self.m, f"FTC_FAULT_KIND_{exc.kind}"), f"{prefix}: {exc}"[:50], t_usec)
             log.error("run aborted: %s", exc)
             self._run_status(self.m.FTC_RUN_STATE_ABORTED, t_usec)
             return 1

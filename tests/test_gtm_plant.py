@@ -162,3 +162,15 @@ def test_engine_follows_the_throttle_through_its_lag(realistic):
     expected = 100 * realistic.u_trim[3] + 20.0 * unit_step[1:]
     np.testing.assert_allclose(lag, expected, atol=0.05)      # the spec's transfer function, to 0.05 %
     assert lag[0] < 100 * realistic.u_trim[3]                # right-half-plane zero: it dips first
+
+
+def test_validity_reports_extrapolated_tables_and_divergence(realistic):
+    x = realistic.initial_state()
+    assert realistic.validity(x) is None
+    steep = x.rigid.copy()
+    steep[0], steep[2] = 50.0, 100.0                     # α ≈ 63°: inside the tables
+    assert realistic.validity(dataclasses.replace(x, rigid=steep)) is None
+    steep[0], steep[2] = 10.0, -100.0                    # α ≈ −84°: extrapolated
+    assert "extrapolated" in realistic.validity(dataclasses.replace(x, rigid=steep))
+    steep[4] = np.nan
+    assert realistic.validity(dataclasses.replace(x, rigid=steep)).startswith("diverged")

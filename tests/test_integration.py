@@ -252,3 +252,18 @@ def test_fault_injection_over_the_bus_is_acknowledged_and_takes_effect(tmp_path)
         stack.stop()
     assert results == [(m.MAV_CMD_INJECT_FAILURE, r[-1]) for r in requests]
     assert max(q_seen) > 0.45                      # the published pitch rate carries the 0.5 rad/s bias
+
+
+def test_realistic_actuators_make_the_dissertation_configuration_depart_and_the_plant_says_so(tmp_path):
+    """FEASIBILITY.md row 2: y = [θ, ψ] with the GTM's 5 Hz servos and delays diverges at any gain.
+    The stack keeps running and the plant raises one simulation-validity alert when α leaves the tables."""
+    base = scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")
+    text = scenario_mod.variant_text(base, duration_s=3.0).replace("ideal_actuators = true", "ideal_actuators = false")
+    text = text.replace("integration_step_s = 0.01", "integration_step_s = 0.005").replace("at_s = 30.0", "at_s = 2.0")
+    path = tmp_path / "realistic.toml"
+    path.write_text(text)
+    codes, summary, tm = run_stack(tmp_path / "run", path)
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    validity = [a for a in summary["alerts"] if a["text"].startswith("SIM VALIDITY")]
+    assert len(validity) == 1 and validity[0]["time_s"] < 2.0
+    assert np.abs(tm["outputs/theta_deg/v"]).max() > 30.0          # it departed

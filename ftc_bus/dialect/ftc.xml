@@ -18,6 +18,7 @@
       <entry value="4" name="FTC_FAULT_KIND_ACTUATOR"><description>Actuator failure.</description></entry>
       <entry value="5" name="FTC_FAULT_KIND_PARTICIPANT_LOST"><description>A lockstep participant stopped answering.</description></entry>
       <entry value="6" name="FTC_FAULT_KIND_SAMPLE_LOST"><description>A sample that had to be seen was not.</description></entry>
+      <entry value="7" name="FTC_FAULT_KIND_SIMULATION_VALIDITY"><description>The plant left the range its model is valid in (e.g. aero tables extrapolated), or diverged.</description></entry>
     </enum>
     <enum name="FTC_ALERT_STATE">
       <entry value="1" name="FTC_ALERT_STATE_RAISED"><description>Condition became true.</description></entry>
