@@ -18,11 +18,11 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
 
 from plant_service.gtm import actuators, turbulence
 from plant_service.gtm import trim as gtm_trim
 from plant_service.gtm.model import GTM, dcm_body_from_ned
+from plant_service.sampling import zoh
 
 # Plant inputs (all of HIL_ACTUATOR_CONTROLS' surfaces) and the ones the chapter-7 FCC adapts.
 INPUT_NAMES = ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac")
@@ -73,12 +73,8 @@ class NonlinearGTM:
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
         lag = self.gtm.params["engines"]["throttle_lag_state_space"]
-        a, b = np.array(lag["A"], dtype=float), np.array(lag["B"], dtype=float)
-        h = self.period_s / self.substeps
-        aug = np.zeros((3, 3))
-        aug[:2, :2], aug[:2, 2] = a, b
-        phi = expm(aug * h)
-        self._lag_a, self._lag_b, self._lag_c = phi[:2, :2], phi[:2, 2], np.array(lag["C"], dtype=float)
+        self._lag_a, self._lag_b = zoh(lag["A"], lag["B"], self.period_s / self.substeps)
+        self._lag_c = np.array(lag["C"], dtype=float)
 
     def initial_state(self) -> "GtmState":
         surfaces = self._servo_commands(self.u_trim)

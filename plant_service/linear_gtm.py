@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm
 
 from ftc_bus.messages import body_to_ned
+from plant_service.sampling import zoh
 
 STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps",
                "phi_rad", "psi_rad")
@@ -91,13 +91,9 @@ def continuous(damage_case: int) -> ContinuousModel:
 def discrete(damage_case: int, period_s: float) -> ContinuousModel:
     """Exact zero-order-hold sampling of the continuous model, f0 treated as a held input."""
     c = continuous(damage_case)
-    n, m = c.B.shape
-    aug = np.zeros((n + m + 1, n + m + 1))
-    aug[:n, :n] = c.A
-    aug[:n, n:n + m] = c.B
-    aug[:n, n + m] = c.f0
-    phi = expm(aug * period_s)
-    return ContinuousModel(phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m])
+    m = c.B.shape[1]
+    ad, bd = zoh(c.A, np.column_stack([c.B, c.f0]), period_s)
+    return ContinuousModel(ad, bd[:, :m], bd[:, m])
 
 
 def _ned_velocity(x: np.ndarray) -> np.ndarray:

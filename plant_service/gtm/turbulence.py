@@ -14,7 +14,8 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm
+
+from plant_service.sampling import zoh
 
 N_STATES = 5     # u: 1, v: 2, w: 2
 
@@ -23,17 +24,9 @@ N_STATES = 5     # u: 1, v: 2, w: 2
 def _filters(tau: float, h: float):
     """Exact step matrices of the u filter and of the v/w filter for time constant τ (cached: τ
     is rounded to 1e-3 s by the caller, far below what changes the spectra)."""
-    au, bu = _discrete(np.array([[-1 / tau]]), np.array([1 / tau]), h)
-    a2, b2 = _discrete(np.array([[0.0, 1.0], [-1 / tau ** 2, -2 / tau]]), np.array([0.0, 1.0]), h)
+    au, bu = zoh(np.array([[-1 / tau]]), np.array([1 / tau]), h)
+    a2, b2 = zoh(np.array([[0.0, 1.0], [-1 / tau ** 2, -2 / tau]]), np.array([0.0, 1.0]), h)
     return au, bu, a2, b2
-
-
-def _discrete(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    n = a.shape[0]
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n], aug[:n, n] = a, b
-    phi = expm(aug * h)
-    return phi[:n, :n], phi[:n, n]
 
 
 def step(state: np.ndarray, wind, speed_ftps: float, h: float, rng: np.random.Generator):
