@@ -43,6 +43,9 @@ class MracConfig:
     Gamma: tuple[tuple[float, ...], ...] | None = None        # None: I
     Gamma_theta: float = 1.0                   # Γθi = Gamma_theta · I_{i−1}
     init_fraction: float = 0.8
+    adapt: bool = True                         # False: the fixed-gain baseline, Δu = Θ(0)ᵀω for ever
+                                               # (with init_fraction = 1, the nominal matching
+                                               # controller (7.3.2), (7.3.7)–(7.3.8))
 
 
 @dataclass
@@ -88,6 +91,7 @@ class DiscreteMRAC:
         _, S_nominal = design.lds(kp_nominal, self.Ds)
         design.check_gain_bounds(self.Gamma, self.Gamma_theta, self.Ds, S_nominal)
         self.nominal = nominal
+        self.adapt = bool(cfg.adapt)
 
         f = cfg.init_fraction
         self.Theta = f * nominal.theta                      # (n+M+1) × M
@@ -119,6 +123,9 @@ class DiscreteMRAC:
         # Δu(k) = Θᵀ(k) ω(k)                                                        (7.3.1)
         omega = np.concatenate([dx, r, [1.0]])
         du = self.Theta.T @ omega
+        if not self.adapt:
+            self._advance_filters(omega, du, r, e, ebar)
+            return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
         # θi(k+1) = θi(k) − Γθi εi ηi / m²                                           (7.3.22)
         for i in range(1, self.M):
             self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ ebar[:i] * epsilon[i] / m2
@@ -126,14 +133,17 @@ class DiscreteMRAC:
         self.Theta -= np.outer(self.zeta, self.Ds @ epsilon) / m2
         # Ψ(k+1) = Ψ(k) − Γ ε ξᵀ / m²                                                (7.3.24)
         self.Psi -= np.outer(self.Gamma @ epsilon, xi) / m2
-        # filter states to k+1: ζ(k+1) = −c ζ + ω, h[Θᵀω](k+1) = −c h[Θᵀω] + Δu, Δym(k+1) = −a Δym + r
+        self._advance_filters(omega, du, r, e, ebar)
+        return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
+
+    def _advance_filters(self, omega, du, r, e, ebar) -> None:
+        """Filter states to k+1: ζ(k+1) = −c ζ + ω, h[Θᵀω](k+1) = −c h[Θᵀω] + Δu, Δym(k+1) = −a Δym + r."""
         self.zeta = -self.c * self.zeta + omega
         self.phi = -self.c * self.phi + du
-        ym = self.ym
+        self.ym_prev = self.ym
         self.ym = -self.a * self.ym + r
         self.e_prev, self.ebar_prev = e, ebar
         self.k += 1
-        return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),

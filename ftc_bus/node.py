@@ -82,10 +82,18 @@ class BusNode:
         return q
 
     # -- liveness -----------------------------------------------------------------------------
-    def declare_alive(self) -> None:
-        """Liveliness token ftc/<vid>/alive/<service>; declare it after the subscribers."""
-        self._entities.append(self.session.liveliness().declare_token(
-            keys.liveliness(self.vehicle_id, self.service)))
+    def declare_alive(self, vehicle_id: int | None = None):
+        """Liveliness token ftc/<vid>/alive/<service>; declare it after the subscribers. Returned
+        for a node that serves several vehicles in turn (undeclare it with `undeclare`)."""
+        token = self.session.liveliness().declare_token(
+            keys.liveliness(self.vehicle_id if vehicle_id is None else vehicle_id, self.service))
+        self._entities.append(token)
+        return token
+
+    def undeclare(self, entity) -> None:
+        if entity in self._entities:
+            self._entities.remove(entity)
+            entity.undeclare()
 
     def start_heartbeat(self, period_s: float = 1.0) -> None:
         key = keys.heartbeat(self.vehicle_id, self.service)

@@ -28,6 +28,19 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--out", default=None, help="run folder (default runs/<time>)")
     up.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
 
+    camp = sub.add_parser("campaign", help="scripted fault campaigns")
+    camp_sub = camp.add_subparsers(dest="campaign_command", required=True)
+    run = camp_sub.add_parser("run", help="fly every scenario of a campaign file and write the report")
+    run.add_argument("file", help="campaign TOML file (see campaigns/example.toml)")
+    run.add_argument("--out", default=None, help="report folder (default runs/campaign-<name>-<time>)")
+    run.add_argument("--parallel", type=int, default=None, help="scenarios at once (default: the file's, "
+                                                                  "else the CPU cores)")
+    run.add_argument("--bus-config", default=None, help="fly on an existing bus (JSON bus config for the "
+                                                        "runner and every service) instead of its own router")
+    run.add_argument("--no-progress", action="store_true", help="no progress bars (one line per scenario)")
+    check = camp_sub.add_parser("check", help="validate a campaign file and list its scenarios")
+    check.add_argument("file")
+
     _service_parser(sub, "plant", "plant service (clock master)")
     _service_parser(sub, "fcc", "flight-control computer (discrete-time MRAC)", needs_op=True)
     _service_parser(sub, "detector", "damage detector service", needs_op=True)
@@ -46,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     lin.add_argument("-o", "--output", default=None, help="JSON file (default: print)")
 
     args = parser.parse_args(argv)
+    if args.command == "campaign":
+        from ftc_stack.campaign.cli import main as campaign_main
+        return campaign_main(args)
     if args.command == "up":
         from ftc_stack.launcher import up
         return up(args)

@@ -33,15 +33,21 @@ class Stack:
     """The running processes of one stack; `stop()` is safe to call any number of times."""
 
     def __init__(self, scenario_path: str, out_dir: Path, viewer: bool = False, hub: str | None = None,
-                 log_level: str = "info"):
+                 log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True):
+        """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
+        without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
+        station's alert lines to our stdout (else to its log)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.scenario_path = str(self.out_dir / "scenario.toml")
-        shutil.copy(scenario_path, self.scenario_path)
+        if Path(scenario_path).resolve() != Path(self.scenario_path).resolve():
+            shutil.copy(scenario_path, self.scenario_path)
         self.op_path = str(self.out_dir / "operating_point.json")
         self.hub = hub or f"tcp/127.0.0.1:{free_loopback_port()}"
         self.viewer = viewer
         self.log_level = log_level
+        self.bus_config = bus_config
+        self.echo_alerts = echo_alerts
         self.procs: dict[str, subprocess.Popen] = {}
 
     def _spawn(self, name: str, *args: str) -> None:
@@ -50,9 +56,11 @@ class Stack:
         log = open(self.out_dir / f"{name}.log", "w")
         cmd = [sys.executable, "-m", "ftc_stack.cli", name, "--scenario", self.scenario_path,
                "--log-level", self.log_level, *args]
+        if self.bus_config:
+            cmd += ["--bus-config", self.bus_config]
         # stderr (logs) to a file per service; the ground station's stdout (alerts) to ours
         self.procs[name] = subprocess.Popen(cmd, env=env, stderr=log,
-                                            stdout=None if name == "ground" else log,
+                                            stdout=None if name == "ground" and self.echo_alerts else log,
                                             stdin=subprocess.DEVNULL)
 
     def start(self) -> None:

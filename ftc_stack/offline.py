@@ -16,8 +16,7 @@ from fcc_service.mrac import DiscreteMRAC
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
-from plant_service.core import PlantCore
-from plant_service.trim import fault_manager_for, model_for, operating_point
+from plant_service.trim import model_for, operating_point, plant_core_for
 
 
 @dataclass
@@ -37,8 +36,7 @@ class OfflineRun:
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
     model = model_for(sc)
     op = operating_point(model)
-    plant = PlantCore(model, fault_manager_for(sc, model), seed=sc.seed,
-                      redundant_sensors=sc.redundant_sensors)
+    plant = plant_core_for(sc, model)
     mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
     det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
     x0, u0, C = np.array(op["x0"]), np.array(op["u0"]), np.array(op["C"])

@@ -4,13 +4,18 @@ One file is read by every service; each takes its own table. Errors name the off
 
     [scenario]   name, vehicle_id, model ("linear"), period_s, duration_s, clock ("lockstep" | "realtime")
     [[faults]]   kind = "damage", case (model specific), at_s
-    [reference]  per output channel, a list of sinusoids [amplitude_rad, frequency_radps, phase_rad]
-                 r_i(kT) = Σ A sin(ω kT + φ)  (+ offset_rad)
-    [fcc]        MracConfig fields (fcc_service.mrac)
+    [reference]  per output channel <ch> (theta, psi), all optional, summed:
+                 <ch> = [[amplitude_rad, frequency_radps, phase_rad], ...]   sinusoids (a sum for richness)
+                 <ch>_offset_rad = constant
+                 <ch>_steps = [[amplitude_rad, at_s], ...]
+                 <ch>_doublets = [[amplitude_rad, start_s, width_s], ...]   +A for width_s, then −A for width_s
+    [fcc]        MracConfig fields (fcc_service.mrac); adapt = false flies the fixed-gain baseline
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
     [sensors]    redundant = {theta_rad = [0.5, 0.3, 0.2]}: redundant sensors "theta_rad#1".. with a
-                 weighted vote (each copy a fault target of its own)
+                 weighted vote (each copy a fault target of its own);
+                 noise_std = {theta_rad = 1e-4, ...}: white measurement noise on published channels
+                 (in the channel's unit, seeded by scenario.seed), always on
     [plant]      model options: for "gtm" parameter_set ("v1308" | "2009"), eas_kts, altitude_ft,
                  gamma_deg (the trim point), integration_step_s (a divisor of period_s),
                  ideal_actuators (default false: 5 Hz servos, rate/position limits, delays)
@@ -36,6 +41,11 @@ PLANT_OPTIONS = {"linear": {},
                          "integration_step_s": float, "ideal_actuators": bool}}
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
+# A granting participant (the campaign runner) says how far the plant may go instead of what it has
+# seen: its credit window is 0, so it can hold the plant at a sample boundary to inject a fault.
+GRANTING_PARTICIPANTS = ("campaign",)
+KNOWN_PARTICIPANTS = LOCKSTEP_PARTICIPANTS + GRANTING_PARTICIPANTS
+REFERENCE_CHANNELS = ("theta", "psi")
 
 
 class ScenarioError(ValueError):
@@ -62,25 +72,40 @@ class FaultEvent:
 
 @dataclass(frozen=True)
 class Reference:
-    """r(kT) per output channel: offset + Σ amplitude·sin(frequency·t + phase), in rad."""
+    """r(kT) per output channel, in rad: offset + Σ A·sin(ω t + φ) + Σ steps + Σ doublets."""
 
     sinusoids: tuple[tuple[tuple[float, float, float], ...], ...]
     offsets: tuple[float, ...]
+    steps: tuple[tuple[tuple[float, float], ...], ...] = ()            # (amplitude_rad, at_s)
+    doublets: tuple[tuple[tuple[float, float, float], ...], ...] = ()  # (amplitude_rad, start_s, width_s)
 
     def at(self, t_s: float) -> np.ndarray:
+        n = len(self.offsets)
+        steps = self.steps or ((),) * n
+        doublets = self.doublets or ((),) * n
         return np.array([off + sum(a * math.sin(w * t_s + p) for a, w, p in chan)
-                         for chan, off in zip(self.sinusoids, self.offsets)])
+                         + sum(a for a, t0 in st if t_s >= t0)
+                         + sum(a if t0 <= t_s < t0 + w else -a if t0 + w <= t_s < t0 + 2 * w else 0.0
+                               for a, t0, w in db)
+                         for chan, off, st, db in zip(self.sinusoids, self.offsets, steps, doublets)])
 
     def amplitude(self) -> np.ndarray:
-        """Largest sinusoid amplitude per channel (the scale of '1 % of the reference')."""
-        return np.array([max((abs(a) for a, _, _ in chan), default=0.0) for chan in self.sinusoids])
+        """Largest component per channel (the scale of '1 % of the reference'): sinusoid, step or
+        doublet amplitude, or the constant offset."""
+        n = len(self.offsets)
+        return np.array([max([abs(a) for a, *_ in (*chan, *st, *db)] + [abs(off)])
+                         for chan, off, st, db in zip(self.sinusoids, self.offsets, self.steps or ((),) * n,
+                                                      self.doublets or ((),) * n)])
 
 
 @dataclass(frozen=True)
 class Lockstep:
     participants: tuple[str, ...] = LOCKSTEP_PARTICIPANTS
-    credit_window_samples: int = 50
+    credit_window_samples: int = 50       # for the acknowledging participants; granting ones use 0
     timeout_s: float = 5.0
+
+    def window_samples(self, participant: str) -> int:
+        return 0 if participant in GRANTING_PARTICIPANTS else self.credit_window_samples
 
 
 @dataclass(frozen=True)
@@ -99,6 +124,7 @@ class Scenario:
     plant: dict = dataclasses.field(default_factory=dict)
     faults: tuple = ()                    # FaultEvent: actuator and sensor faults
     redundant_sensors: dict = dataclasses.field(default_factory=dict)   # channel -> vote weights
+    sensor_noise: dict = dataclasses.field(default_factory=dict)        # channel -> σ (channel unit)
     seed: int = 0                         # sensor noise
     path: str = ""
 
@@ -136,10 +162,16 @@ def _dataclass_from(cls, table: dict, where: str, **fixed):
     values = dict(fixed)
     for key, raw in table.items():
         default = names[key].default
-        if isinstance(default, (int, float)) and not isinstance(default, bool):
+        if isinstance(default, bool):
+            values[key] = _get(table, key, bool, where)
+        elif isinstance(default, (int, float)):
             values[key] = _get(table, key, float if isinstance(default, float) else int, where)
         else:
             values[key] = _numbers(raw, f"{where}.{key}")
+    missing = [f.name for f in dataclasses.fields(cls) if f.name not in values
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ScenarioError(f"{where}: required fields missing: {', '.join(missing)}")
     try:
         return cls(**values)
     except TypeError as exc:
@@ -155,25 +187,38 @@ def _numbers(raw, where: str):
     raise ScenarioError(f"{where}: expected a finite number or a list of them, got {raw!r}")
 
 
+def _tuples(raw, where: str, fields: tuple[str, ...]) -> tuple:
+    """A list of [f1, f2, ...] lists of finite numbers, as tuples of floats."""
+    shape = f"[{', '.join(fields)}]"
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{where}: expected a list of {shape}, got {raw!r}")
+    out = []
+    for i, item in enumerate(raw):
+        if not (isinstance(item, list) and len(item) == len(fields)
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in item)):
+            raise ScenarioError(f"{where}[{i}]: expected {shape} (finite numbers), got {item!r}")
+        out.append(tuple(float(v) for v in item))
+    return tuple(out)
+
+
 def _reference(table: dict, n_outputs: int) -> Reference:
-    channels, offsets = [], []
-    for name in ("theta", "psi")[:n_outputs]:
-        raw = table.get(name, [])
-        if not isinstance(raw, list):
-            raise ScenarioError(f"reference.{name}: expected a list of [amplitude_rad, frequency_radps, phase_rad]")
-        chan = []
-        for i, item in enumerate(raw):
-            if not (isinstance(item, list) and len(item) == 3 and all(isinstance(v, (int, float)) for v in item)
-                    and all(math.isfinite(v) for v in item)):
-                raise ScenarioError(f"reference.{name}[{i}]: expected [amplitude_rad, frequency_radps, phase_rad], "
-                                    f"got {item!r}")
-            chan.append(tuple(float(v) for v in item))
-        channels.append(tuple(chan))
+    channels, offsets, steps, doublets = [], [], [], []
+    names = REFERENCE_CHANNELS[:n_outputs]
+    for name in names:
+        channels.append(_tuples(table.get(name, []), f"reference.{name}",
+                                ("amplitude_rad", "frequency_radps", "phase_rad")))
         offsets.append(_get(table, f"{name}_offset_rad", float, "reference", 0.0))
-    unknown = set(table) - {"theta", "psi", "theta_offset_rad", "psi_offset_rad"}
+        steps.append(_tuples(table.get(f"{name}_steps", []), f"reference.{name}_steps", ("amplitude_rad", "at_s")))
+        doublets.append(_tuples(table.get(f"{name}_doublets", []), f"reference.{name}_doublets",
+                                ("amplitude_rad", "start_s", "width_s")))
+        for i, (_, _, width) in enumerate(doublets[-1]):
+            if width <= 0:
+                raise ScenarioError(f"reference.{name}_doublets[{i}]: width_s must be > 0, got {width}")
+    known = {f"{n}{suffix}" for n in names for suffix in ("", "_offset_rad", "_steps", "_doublets")}
+    unknown = set(table) - known
     if unknown:
-        raise ScenarioError(f"reference: unknown fields {sorted(unknown)}")
-    return Reference(tuple(channels), tuple(offsets))
+        raise ScenarioError(f"reference: unknown fields {sorted(unknown)}; known: {sorted(known)}")
+    return Reference(tuple(channels), tuple(offsets), tuple(steps), tuple(doublets))
 
 
 WIND_FIELDS = ("north_ftps", "east_ftps", "down_ftps", "sigma_u_ftps", "sigma_v_ftps", "sigma_w_ftps",
@@ -228,12 +273,20 @@ def _faults(raw, duration_s: float):
     return damage, events
 
 
+TABLES = ("scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors")
+
+
 def parse(text: str, path: str = "<string>") -> Scenario:
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
-    unknown = set(raw) - {"scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors"}
+    return from_tables(raw, path)
+
+
+def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
+    """A scenario from already-parsed TOML tables (what `parse` reads, or what a campaign builds)."""
+    unknown = set(raw) - set(TABLES)
     if unknown:
         raise ScenarioError(f"{path}: unknown tables {sorted(unknown)}")
     s = raw.get("scenario")
@@ -268,9 +321,9 @@ def parse(text: str, path: str = "<string>") -> Scenario:
     detector = _dataclass_from(DetectorConfig, raw.get("detector", {}), "detector", period_s=period_s)
     ls = raw.get("lockstep", {})
     participants = tuple(_get(ls, "participants", list, "lockstep", list(LOCKSTEP_PARTICIPANTS)))
-    bad = set(participants) - set(LOCKSTEP_PARTICIPANTS)
+    bad = set(participants) - set(KNOWN_PARTICIPANTS)
     if bad:
-        raise ScenarioError(f"lockstep.participants: unknown services {sorted(bad)}; known {LOCKSTEP_PARTICIPANTS}")
+        raise ScenarioError(f"lockstep.participants: unknown services {sorted(bad)}; known {KNOWN_PARTICIPANTS}")
     lockstep = Lockstep(participants, _get(ls, "credit_window_samples", int, "lockstep", 50),
                         _get(ls, "timeout_s", float, "lockstep", 5.0))
     if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0:
@@ -281,15 +334,28 @@ def parse(text: str, path: str = "<string>") -> Scenario:
     if extra:
         raise ScenarioError(f"plant: unknown fields {sorted(extra)} for model {model!r}; known: {sorted(allowed)}")
     plant = {key: _get(plant_table, key, kind, "plant") for key, kind in allowed.items() if key in plant_table}
-    redundant = raw.get("sensors", {}).get("redundant", {})
-    if not isinstance(redundant, dict) or set(raw.get("sensors", {})) - {"redundant"}:
-        raise ScenarioError("sensors: expected only `redundant = {channel = [weights], ...}`")
-    redundant = {c: _numbers(w, f"sensors.redundant.{c}") for c, w in redundant.items()}
+    sensors = raw.get("sensors", {})
+    if not isinstance(sensors, dict) or set(sensors) - {"redundant", "noise_std"}:
+        raise ScenarioError("sensors: expected only `redundant = {channel = [weights], ...}` and "
+                            "`noise_std = {channel = sigma, ...}`")
+    redundant = _channel_table(sensors, "redundant")
     for channel, weights in redundant.items():
         if not isinstance(weights, tuple) or not weights or min(weights) <= 0 or abs(sum(weights) - 1) > 1e-9:
             raise ScenarioError(f"sensors.redundant.{channel}: weights must be > 0 and sum to 1, got {weights}")
+    noise = _channel_table(sensors, "noise_std")
+    for channel, sigma in noise.items():
+        if not isinstance(sigma, float) or sigma < 0:
+            raise ScenarioError(f"sensors.noise_std.{channel}: must be a number >= 0, got {sigma}")
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
-                    detector, lockstep, plant, tuple(events), redundant, _get(s, "seed", int, "scenario", 0), path)
+                    detector, lockstep, plant, tuple(events), redundant, noise, _get(s, "seed", int, "scenario", 0),
+                    path)
+
+
+def _channel_table(sensors: dict, name: str) -> dict:
+    table = sensors.get(name, {})
+    if not isinstance(table, dict):
+        raise ScenarioError(f"sensors.{name}: expected a table {{channel = ...}}")
+    return {c: _numbers(v, f"sensors.{name}.{c}") for c, v in table.items()}
 
 
 def load(path: str | Path) -> Scenario:

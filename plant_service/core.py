@@ -15,9 +15,11 @@ from plant_service.faults import FaultManager
 
 
 class PlantCore:
-    def __init__(self, model, faults: FaultManager, seed: int = 0, redundant_sensors: dict | None = None):
+    def __init__(self, model, faults: FaultManager, seed: int = 0, redundant_sensors: dict | None = None,
+                 sensor_noise: dict | None = None):
         """redundant_sensors: channel -> weights αi (> 0, Σ = 1) of its redundant sensors "channel#i",
-        fused as z = Σ αi zi (§2.1, Remark 12.1.1); each copy can fail on its own."""
+        fused as z = Σ αi zi (§2.1, Remark 12.1.1); each copy can fail on its own.
+        sensor_noise: channel -> σ of white measurement noise, always on (seeded)."""
         self.model = model
         self.faults = faults
         self.period_usec = int(round(model.period_s * 1e6))
@@ -30,6 +32,11 @@ class PlantCore:
         for channel, weights in self.redundant_sensors.items():
             if not weights or min(weights) <= 0 or abs(sum(weights) - 1.0) > 1e-9:
                 raise ValueError(f"redundant sensors of {channel}: weights must be > 0 and sum to 1, got {weights}")
+        self.sensor_noise = dict(sorted((sensor_noise or {}).items()))
+        channels = set(PlantState.__dataclass_fields__) - {"time_usec"}
+        unknown = set(self.sensor_noise) - channels
+        if unknown:
+            raise ValueError(f"sensor noise on unknown channels {sorted(unknown)}")
 
     @property
     def time_usec(self) -> int:
@@ -59,6 +66,8 @@ class PlantCore:
         for name in active:
             if name in readings:
                 readings[name] = self._measure(name, readings[name], t)
+        for name, sigma in self.sensor_noise.items():
+            readings[name] += sigma * self._rng.standard_normal()
         return readings
 
     def _measure(self, name: str, true: float, t: float) -> float:

@@ -13,7 +13,10 @@ the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, neve
 Any published channel (θ, φ, body velocities, …) through the project command FTC_CMD_SET_SENSOR_FAULT
 (param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`.
 Wind and turbulence through FTC_CMD_SET_WIND (NED wind, σ u v w, scale length; all zero clears):
-`wind_command`.
+`wind_command`. Damage through FTC_CMD_SET_DAMAGE (param1 case, 0 clears).
+
+`command_for` is the inverse, for operators' tools (the campaign runner): the command that sets or
+clears one fault, preferring MAV_CMD_INJECT_FAILURE wherever the table above can express it.
 """
 
 from __future__ import annotations
@@ -103,3 +106,54 @@ def wind_command(params) -> ScheduledFault:
     except ValueError as exc:
         raise Unsupported(str(exc)) from None
     return ScheduledFault(0, "wind", "air", wind)
+
+
+def command_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
+                sensor_channels: tuple[str, ...]) -> tuple[int, tuple[float, ...]]:
+    """(MAV_CMD, params) that make the plant set `fault` on `target` (fault None: clear it).
+    Unsupported when no command can say it (e.g. a sensor bias times a known signal)."""
+    if kind == "damage":
+        return m.FTC_CMD_SET_DAMAGE, (float(fault or 0),)
+    if kind == "wind":
+        if fault is None:
+            return m.FTC_CMD_SET_WIND, (0.0,) * 7
+        return m.FTC_CMD_SET_WIND, (fault.north_ftps, fault.east_ftps, fault.down_ftps, fault.sigma_u_ftps,
+                                    fault.sigma_v_ftps, fault.sigma_w_ftps, fault.scale_length_ft)
+    if kind == "actuator":
+        if target not in servo_names:
+            raise Unsupported(f"no servo {target!r}; known: {list(servo_names)}")
+        instance = float(servo_names.index(target) + 1)
+        unit = m.FAILURE_UNIT_SYSTEM_SERVO
+        if fault is None:
+            return m.MAV_CMD_INJECT_FAILURE, (unit, m.FAILURE_TYPE_OK, instance, 0.0)
+        failure_type, value = {"lock": (m.FAILURE_TYPE_STUCK, 0.0), "hard_over": (m.FAILURE_TYPE_WRONG, fault.value),
+                               "float": (m.FAILURE_TYPE_OFF, 0.0), "loss": (m.FAILURE_TYPE_SLOW, fault.value)}[fault.mode]
+        return m.MAV_CMD_INJECT_FAILURE, (unit, failure_type, instance, value)
+    if kind == "sensor":
+        return _sensor_command_for(m, target, fault, sensor_channels)
+    raise Unsupported(f"unknown fault kind {kind!r}")
+
+
+def _sensor_command_for(m, channel: str, fault, sensor_channels: tuple[str, ...]):
+    if fault is not None and fault.signal_bias:
+        raise Unsupported("a sensor bias times a known signal (signal_bias) has no bus command")
+    for unit_name, channels in SENSOR_CHANNELS.items():
+        if channel not in channels:
+            continue
+        unit, instance = getattr(m, f"FAILURE_UNIT_{unit_name}"), float(channels.index(channel) + 1)
+        simple = {SensorFault(): (m.FAILURE_TYPE_OK, 0.0), SensorFault(stuck=True): (m.FAILURE_TYPE_STUCK, 0.0)}
+        if fault is None:
+            return m.MAV_CMD_INJECT_FAILURE, (unit, m.FAILURE_TYPE_OK, instance, 0.0)
+        if fault in simple:
+            return m.MAV_CMD_INJECT_FAILURE, (unit, simple[fault][0], instance, 0.0)
+        if fault == SensorFault(bias=fault.bias):
+            return m.MAV_CMD_INJECT_FAILURE, (unit, m.FAILURE_TYPE_WRONG, instance, fault.bias)
+        if fault == SensorFault(noise_std=fault.noise_std):
+            return m.MAV_CMD_INJECT_FAILURE, (unit, m.FAILURE_TYPE_GARBAGE, instance, fault.noise_std)
+    if channel not in sensor_channels:
+        raise Unsupported(f"no sensor channel {channel!r}; known: {list(sensor_channels)}")
+    index = float(sensor_channels.index(channel))
+    if fault is None:
+        return m.FTC_CMD_SET_SENSOR_FAULT, (index, 1.0, 0.0, 0.0, 0.0, 0.0)
+    return m.FTC_CMD_SET_SENSOR_FAULT, (index, fault.gain, fault.bias, fault.drift_per_s, fault.noise_std,
+                                        float(fault.stuck))

@@ -17,14 +17,12 @@ from ftc_bus.messages import Alert, DecodeError, PlantState, RunStatus
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
 from plant_service import fault_commands
-from plant_service.core import PlantCore
 from plant_service.faults import MAV_RESULT_UNSUPPORTED
-from plant_service.trim import fault_manager_for, model_for
+from plant_service.trim import model_for, plant_core_for
 
 log = logging.getLogger("plant")
 
 STARTUP_TIMEOUT_S = 60.0
-PLANT_CHANNELS = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
 
 
 class RunAborted(RuntimeError):
@@ -41,8 +39,7 @@ class PlantNode:
         self.bus = bus
         self.vid = scenario.vehicle_id
         model = model_for(scenario)
-        self.core = PlantCore(model, fault_manager_for(scenario, model), seed=scenario.seed,
-                              redundant_sensors=scenario.redundant_sensors)
+        self.core = plant_core_for(scenario, model)
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0
@@ -76,7 +73,8 @@ class PlantNode:
                 result = self.core.faults.request_damage(int(case))
         elif cmd.command == m.FTC_CMD_SET_SENSOR_FAULT:
             try:
-                result = self.core.faults.request(fault_commands.sensor_command(cmd.params, PLANT_CHANNELS))
+                result = self.core.faults.request(fault_commands.sensor_command(cmd.params,
+                                                                                 self.core.faults.sensor_channels))
             except fault_commands.Unsupported as exc:
                 log.warning("FTC_CMD_SET_SENSOR_FAULT %s refused: %s", cmd.params[:6], exc)
         elif cmd.command == m.FTC_CMD_SET_WIND:
@@ -154,12 +152,15 @@ class PlantNode:
                 self.bus.codec.reject("future_command", f"command for t={cmd.time_usec} us at t={time_usec} us")
             # older: a late answer to a sample already integrated; dropped
 
-    def _wait_credit(self, time_usec: int, timeout_s: float) -> None:
-        """Block until every lockstep participant has acknowledged sample time_usec."""
+    def _wait_credit(self, time_usec: int, timeout_s: float, windowed: bool = True) -> None:
+        """Block until every lockstep participant has acknowledged sample time_usec, less its
+        credit window (0 for a granting participant) when `windowed`."""
         deadline = time.monotonic() + timeout_s
+        window = {p: self.sc.lockstep.window_samples(p) * self.core.period_usec if windowed else 0
+                  for p in self._credit}
         with self._credit_changed:
             while True:
-                behind = [p for p, t in self._credit.items() if t < time_usec]
+                behind = [p for p, t in self._credit.items() if t < time_usec - window[p]]
                 if not behind:
                     return
                 remaining = deadline - time.monotonic()
@@ -200,7 +201,7 @@ class PlantNode:
                     if u is None:
                         raise RunAborted(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
                                               f"within {ls.timeout_s} s")
-                    self._wait_credit(t_usec - ls.credit_window_samples * self.core.period_usec, ls.timeout_s)
+                    self._wait_credit(t_usec, ls.timeout_s)
                 else:
                     deadline = start + (k + 1) * period_s
                     u = self._command_for(t_usec, max(0.0, deadline - time.monotonic()))
@@ -214,7 +215,7 @@ class PlantNode:
                 if not lockstep:
                     time.sleep(max(0.0, start + (k + 1) * period_s - time.monotonic()))
             if lockstep:
-                self._wait_credit(t_usec, ls.timeout_s)
+                self._wait_credit(t_usec, ls.timeout_s, windowed=False)
             self._run_status(self.m.FTC_RUN_STATE_FINISHED, t_usec)
             log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
                      self.late_answers, dict(self.bus.codec.rejections))

@@ -33,9 +33,26 @@ def model_for(scenario):
     return build_model(scenario.model, scenario.period_s, **options)
 
 
+def sensor_channels(scenario) -> tuple[str, ...]:
+    """The fault targets among the sensors, in the order FTC_CMD_SET_SENSOR_FAULT indexes them:
+    the published channels, then each redundant copy "channel#i"."""
+    from ftc_bus.messages import PlantState
+
+    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    return channels + tuple(f"{c}#{i}" for c, w in scenario.redundant_sensors.items() for i in range(1, len(w) + 1))
+
+
+def plant_core_for(scenario, model=None):
+    """The plant core a scenario flies (its model, schedule, sensors and noise)."""
+    from plant_service.core import PlantCore
+
+    model = model or model_for(scenario)
+    return PlantCore(model, fault_manager_for(scenario, model), seed=scenario.seed,
+                     redundant_sensors=scenario.redundant_sensors, sensor_noise=scenario.sensor_noise)
+
+
 def fault_manager_for(scenario, model):
     """The plant's fault manager with the scenario's schedule (onsets and clears)."""
-    from ftc_bus.messages import PlantState
     from plant_service.faults import FaultManager, ScheduledFault
 
     usec = lambda s: int(round(s * 1e6))  # noqa: E731
@@ -48,9 +65,7 @@ def fault_manager_for(scenario, model):
         schedule.append(ScheduledFault(usec(e.at_s), e.kind, e.target, e.fault))
         if e.clear_s is not None:
             schedule.append(ScheduledFault(usec(e.clear_s), e.kind, e.target, None))
-    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
-    channels += tuple(f"{c}#{i}" for c, w in scenario.redundant_sensors.items() for i in range(1, len(w) + 1))
-    return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), channels,
+    return FaultManager(model.damage_cases, schedule, getattr(model, "actuator_names", ()), sensor_channels(scenario),
                         supports_wind=getattr(model, "supports_wind", False))
 
 

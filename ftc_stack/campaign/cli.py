@@ -1,0 +1,51 @@
+"""`ftc campaign run FILE` and `ftc campaign check FILE`. Exit codes: 0 every expectation met,
+1 an expectation failed or a scenario could not be flown, 2 a bad campaign file, 130 interrupted."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+
+from ftc_stack.campaign import report, spec
+
+
+def main(args) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s campaign %(levelname)-7s %(message)s")
+    try:
+        campaign = spec.load(args.file)
+    except spec.CampaignError as exc:
+        print(f"ftc campaign: {exc}", file=sys.stderr)
+        return 2
+    if args.campaign_command == "check":
+        print(f"{campaign.path}: campaign {campaign.name!r}, {len(campaign.scenarios)} scenarios, "
+              f"{campaign.parallel} at a time")
+        for cs in campaign.scenarios:
+            sc = cs.scenario
+            print(f"  {cs.index:3d} {cs.name:<48} {sc.model:<6} T={sc.period_s:g} s  {sc.duration_s:g} s  "
+                  f"{len(sc.damage) + len(sc.faults)} faults  {len(cs.expectations)} expectations")
+        return 0
+    from ftc_stack.campaign.runner import Campaign, slug
+
+    out = Path(args.out) if args.out else Path("runs") / f"campaign-{slug(campaign.name)}-{time.strftime('%Y%m%d-%H%M%S')}"
+    runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress)
+    print(f"ftc campaign: {len(campaign.scenarios)} scenarios from {campaign.path}, {runner.parallel} at a time; "
+          f"report in {out}/", flush=True)
+    start = time.monotonic()
+    results = runner.run()
+    rep = report.write(out, campaign, results, time.monotonic() - start, runner.parallel, runner.interrupted)
+    print("\n" + "\n".join(report.summary_rows(results)))
+    failed = [(r["name"], e["name"], e["expected"], e["actual"]) for r in results
+              for e in r.get("expectations", []) if not e["passed"]]
+    for name, exp, want, got in failed:
+        print(f"FAILED  {name}: {exp} (expected {want!r}, measured {got!r})")
+    for r in results:
+        if r.get("error"):
+            print(f"ERROR   {r['name']}: {r['error']}")
+    c = rep["counts"]
+    print(f"\n{c['passed']}/{len(results)} scenarios passed in {rep['timing']['wall_s']:.1f} s; "
+          f"report: {out / 'report.md'}")
+    if runner.interrupted:
+        return 130
+    return 0 if rep["passed"] else 1

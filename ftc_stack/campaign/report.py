@@ -1,0 +1,214 @@
+"""The campaign report: report.json (every metric and expectation), report.md (summary table,
+controller comparison, per-scenario plots) and one PNG per scenario (and per compared pair).
+
+report.json separates what a run measured (`metrics`, `expectations`: deterministic, equal for the
+same file and seed) from how the run went on this machine (`run`: vehicle id, wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ftc_stack.campaign import spec
+
+STATUS_ORDER = ("passed", "failed", "error", "interrupted", "not run")
+
+
+def _clean(value):
+    """JSON without NaN/inf (strict readers reject them): non-finite numbers as strings."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else str(float(value))
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def _fmt(value, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
+    return str(value)
+
+
+def _worst(d):
+    values = [v for v in (d or {}).values() if isinstance(v, (int, float))]
+    return max(values) if values else None
+
+
+def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: float, parallel: int,
+          interrupted: bool) -> dict:
+    out_dir = Path(out_dir)
+    counts = {s: sum(r["status"] == s for r in results) for s in STATUS_ORDER}
+    report = {"campaign": campaign.name, "description": campaign.description, "file": campaign.path,
+              "counts": counts, "passed": counts["passed"] == len(results), "interrupted": interrupted,
+              "timing": {"wall_s": wall_s, "parallel": parallel,
+                         "scenario_wall_s_sum": sum(r.get("run", {}).get("wall_s", 0.0) for r in results)},
+              "scenarios": results}
+    (out_dir / "report.json").write_text(json.dumps(_clean(report), indent=1, allow_nan=False))
+    for r in results:
+        if "metrics" in r:
+            plot_scenario(out_dir / r["dir"], r)
+    pairs = _pairs(results)
+    for entry, (a, f) in pairs.items():
+        plot_comparison(out_dir, entry, a, f)
+    (out_dir / "report.md").write_text(_markdown(report, pairs))
+    return report
+
+
+def _pairs(results: list[dict]) -> dict[str, tuple[dict, dict]]:
+    """Scenarios flown by both controllers, by entry name."""
+    by_entry: dict[str, dict[str, dict]] = {}
+    for r in results:
+        by_entry.setdefault(r["entry"], {})[r["controller"]] = r
+    return {e: (c["adaptive"], c["fixed"]) for e, c in by_entry.items()
+            if {"adaptive", "fixed"} <= set(c) and all("metrics" in r for r in c.values())}
+
+
+def summary_rows(results: list[dict]) -> list[str]:
+    head = ("| # | scenario | status | finished | RMS e after fault θ / ψ [deg] | peak surface Δ [deg] "
+            "| peak φ [deg] | detection delay [s] | false alarms | failed expectations |")
+    rows = [head, "|" + "|".join(["---"] * 10) + "|"]
+    for r in results:
+        m = r.get("metrics", {})
+        rms = m.get("tracking_rms_after_fault_deg", {})
+        failed = [e["name"] for e in r.get("expectations", []) if not e["passed"]]
+        rows.append(f"| {r['index']} | {r['name']} | {r['status']} | {_fmt(m.get('finished'))} "
+                    f"| {_fmt(rms.get('theta'))} / {_fmt(rms.get('psi'))} "
+                    f"| {_fmt(_worst(m.get('max_surface_deflection_deg')))} | {_fmt(m.get('max_bank_deg'))} "
+                    f"| {_fmt(m.get('detection_delay_s'))} | {_fmt(m.get('false_alarms'))} "
+                    f"| {', '.join(failed) or ('–' if not r.get('error') else r['error'])} |")
+    return rows
+
+
+def _markdown(report: dict, pairs: dict) -> str:
+    results = report["scenarios"]
+    c = report["counts"]
+    t = report["timing"]
+    lines = [f"# Campaign report: {report['campaign']}", "", report["description"] or "", "",
+             f"File `{report['file']}`: {len(results)} scenarios — " + ", ".join(f"{n} {s}" for s, n in c.items() if n)
+             + f". Wall time {t['wall_s']:.1f} s with {t['parallel']} at a time "
+               f"(sum of scenario wall times {t['scenario_wall_s_sum']:.1f} s)."
+             + (" **Interrupted**: the remaining scenarios were not flown." if report["interrupted"] else ""),
+             "", "## Summary", "", *summary_rows(results), ""]
+    if pairs:
+        lines += ["## Adaptive vs fixed-gain", "",
+                  "| scenario | RMS e after fault θ / ψ [deg], adaptive | fixed | peak surface Δ [deg], adaptive "
+                  "| fixed | peak φ [deg], adaptive | fixed |", "|" + "|".join(["---"] * 7) + "|"]
+        for entry, (a, f) in pairs.items():
+            ra, rf = (r["metrics"]["tracking_rms_after_fault_deg"] for r in (a, f))
+            lines.append(f"| {entry} | {_fmt(ra['theta'])} / {_fmt(ra['psi'])} | {_fmt(rf['theta'])} / {_fmt(rf['psi'])} "
+                         f"| {_fmt(_worst(a['metrics']['max_surface_deflection_deg']))} "
+                         f"| {_fmt(_worst(f['metrics']['max_surface_deflection_deg']))} "
+                         f"| {_fmt(a['metrics']['max_bank_deg'])} | {_fmt(f['metrics']['max_bank_deg'])} |")
+        lines.append("")
+        for entry in pairs:
+            lines += [f"![{entry}: adaptive vs fixed](compare-{_slug(entry)}.png)", ""]
+    lines += ["## Scenarios", ""]
+    for r in results:
+        lines += [f"### {r['index']}. {r['name']} — {r['status']}", ""]
+        if r.get("description"):
+            lines += [r["description"], ""]
+        if r.get("error"):
+            lines += [f"Error: {r['error']}", ""]
+        for inj in r.get("injections", []):
+            lines.append(f"- t = {inj['time_s']:.2f} s: {inj['what']} (command {inj['command']}, "
+                         f"result {inj['result']})")
+        if r.get("expectations"):
+            lines += ["", "| expectation | expected | measured | |", "|---|---|---|---|"]
+            for e in r["expectations"]:
+                lines.append(f"| {e['name']} | {_fmt(e['expected'])} | {_fmt(e['actual'])} "
+                             f"| {'pass' if e['passed'] else '**FAIL**'} |")
+        if "metrics" in r:
+            lines += ["", f"![{r['name']}]({r['dir']}/plot.png)", "",
+                      f"Rerun recording: `{r['dir']}/flight.rrd`"]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _slug(text: str) -> str:
+    from ftc_stack.campaign.runner import slug
+    return slug(text)
+
+
+def _load_telemetry(run_dir: Path) -> dict:
+    with np.load(run_dir / "telemetry.npz") as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def _marks(ax, r: dict) -> None:
+    for inj in r.get("injections", []):
+        ax.axvline(inj["time_s"], color="tab:red", ls="--", lw=0.8)
+    if r["metrics"].get("detection_time_s") is not None:
+        ax.axvline(r["metrics"]["detection_time_s"], color="tab:orange", ls=":", lw=1.2)
+
+
+def plot_scenario(run_dir: Path, r: dict) -> None:
+    """Outputs vs reference, surfaces, detector statistics with thresholds; fault onsets (red
+    dashed) and the detection time (orange dotted) marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tel = _load_telemetry(run_dir)
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    for ax, (y, ref, label) in zip(axes[:2], (("outputs/theta_deg", "outputs/theta_ref_deg", "θ [deg]"),
+                                              ("outputs/psi_deg", "outputs/psi_ref_deg", "ψ [deg]"))):
+        for key, style, name in ((y, "-", "measured"), (ref, "--", "reference")):
+            if f"{key}/t" in tel:
+                ax.plot(tel[f"{key}/t"], tel[f"{key}/v"], style, lw=1, label=name)
+        ax.set_ylabel(label)
+        ax.legend(loc="upper right", fontsize=8)
+    for key in ("surfaces/elevator_deg", "surfaces/rudder_deg", "attitude/phi_deg"):
+        if f"{key}/t" in tel:
+            axes[2].plot(tel[f"{key}/t"], tel[f"{key}/v"], lw=1, label=key.split("/")[-1])
+    axes[2].set_ylabel("surfaces, φ [deg]")
+    axes[2].legend(loc="upper right", fontsize=8)
+    for key, style in (("healthy_statistic", "-"), ("damaged_statistic", "-"), ("healthy_threshold", "--"),
+                       ("damaged_threshold", "--")):
+        full = f"detector/{key}"
+        if f"{full}/t" in tel and np.any(tel[f"{full}/v"] > 0):
+            axes[3].semilogy(tel[f"{full}/t"], np.maximum(tel[f"{full}/v"], 1e-12), style, lw=1, label=key)
+    axes[3].set_ylabel("detector statistic")
+    axes[3].legend(loc="upper right", fontsize=8)
+    axes[3].set_xlabel("sim time [s]")
+    for ax in axes:
+        _marks(ax, r)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{r['name']} — {r['status']}")
+    fig.tight_layout()
+    fig.savefig(run_dir / "plot.png", dpi=80)
+    plt.close(fig)
+
+
+def plot_comparison(out_dir: Path, entry: str, adaptive: dict, fixed: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for r, color in ((adaptive, "tab:blue"), (fixed, "tab:gray")):
+        tel = _load_telemetry(out_dir / r["dir"])
+        for ax, key in zip(axes, ("tracking/e_theta_deg", "tracking/e_psi_deg", "attitude/phi_deg")):
+            if f"{key}/t" in tel:
+                ax.plot(tel[f"{key}/t"], tel[f"{key}/v"], color=color, lw=1, label=r["controller"])
+    for ax, label in zip(axes, ("e θ [deg]", "e ψ [deg]", "φ [deg]")):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+        _marks(ax, adaptive)
+    axes[-1].set_xlabel("sim time [s]")
+    fig.suptitle(f"{entry}: adaptive vs fixed-gain")
+    fig.tight_layout()
+    fig.savefig(out_dir / f"compare-{_slug(entry)}.png", dpi=80)
+    plt.close(fig)

@@ -1,0 +1,300 @@
+"""Campaign files (TOML): defaults, a list of scenarios, and what each must achieve.
+
+    [campaign]    name, description, parallel (scenarios at once; default: CPU cores),
+                  controllers (default ["adaptive"]; "fixed" = the nominal matching gains held)
+    [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
+                  plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
+    [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
+                  merged key by key, arrays (faults, reference lists) replace the default's
+
+Scenario fields are those of a scenario file (ftc_stack.scenario); the runner sets vehicle_id and
+flies every scenario in lockstep. Expectations ([defaults.expect], [scenarios.expect]) are listed
+in EXPECTATIONS. Every error names the file, the line and the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ftc_stack import scenario as scenario_mod
+from ftc_stack.campaign import injection
+from ftc_stack.scenario import ScenarioError
+
+CONTROLLERS = ("adaptive", "fixed")
+# name -> (type, what it asks)
+EXPECTATIONS = {
+    "finished": (bool, "the run flew every sample (no abort)"),
+    "no_false_alarm": (bool, "no detector alert before the first fault onset (none at all without faults)"),
+    "no_alarm": (bool, "no detector alert during the whole run"),
+    "detected_within_s": (float, "a detector alert within this many seconds of the first fault onset"),
+    "isolated": (str, "the first detector alert after the onset names this fault kind (DAMAGE, ACTUATOR, "
+                      "SENSOR, ...), optionally with a component: \"ACTUATOR/ELLOB\""),
+    "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
+    "tracking_rms_after_fault_deg": (float, "RMS of each output's tracking error from the first onset <= this (deg)"),
+    "max_tracking_error_deg": (float, "peak |tracking error| of each output <= this (deg)"),
+    "surfaces_within_limits": (bool, "no surface command reached its position limit"),
+    "max_surface_deg": (float, "peak |surface deflection from trim| <= this (deg)"),
+    "max_bank_deg": (float, "peak |φ| <= this (deg)"),
+}
+SCENARIO_FIELDS = {"model", "period_s", "duration_s", "seed"}
+TABLES = {"plant", "reference", "fcc", "detector", "sensors", "lockstep", "faults", "expect"}
+ENTRY_FIELDS = {"name", "description", "controllers"}
+
+
+class CampaignError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Expectation:
+    name: str
+    value: object
+
+
+@dataclass(frozen=True)
+class CampaignScenario:
+    index: int                      # position in the campaign (flown in this order, reported so)
+    name: str                       # unique: "<entry name>" or "<entry name> [<controller>]"
+    entry: str                      # the [[scenarios]] name
+    controller: str
+    description: str
+    tables: dict                    # scenario-file tables, faults included (vehicle_id set by the runner)
+    scenario: scenario_mod.Scenario
+    expectations: tuple[Expectation, ...]
+
+
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    description: str
+    path: str
+    parallel: int
+    scenarios: tuple[CampaignScenario, ...]
+
+
+def key_lines(text: str) -> dict[tuple, int]:
+    """Line number of every table header and key in a TOML text, by path: ("scenarios", 3, "faults",
+    0, "at_s"). Enough of TOML for locating errors: headers, arrays of tables, dotted keys."""
+    lines: dict[tuple, int] = {}
+    counts: dict[tuple, int] = {}
+    table: tuple = ()
+
+    def resolve(parts: list[str], array: bool) -> tuple:
+        path: list = []
+        for i, part in enumerate(parts):
+            path.append(part)
+            key = tuple(path)
+            if array and i == len(parts) - 1:
+                counts[key] = counts.get(key, 0) + 1
+                path.append(counts[key] - 1)
+            elif key in counts:
+                path.append(counts[key] - 1)
+        return tuple(path)
+
+    def split(dotted: str) -> list[str]:
+        return [p.strip().strip('"\'') for p in dotted.split(".")]
+
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if m := re.match(r"^\[\[([^\[\]]+)\]\]", line):
+            table = resolve(split(m.group(1)), array=True)
+            lines[table] = number
+        elif m := re.match(r"^\[([^\[\]]+)\]", line):
+            table = resolve(split(m.group(1)), array=False)
+            lines[table] = number
+        elif m := re.match(r"^([A-Za-z0-9_\-\"'. ]+?)\s*=", line):
+            lines.setdefault(table + tuple(split(m.group(1))), number)
+    return lines
+
+
+def _path_of(message: str) -> tuple:
+    """The field path at the start of a scenario error: 'faults[0].at_s: ...' -> ("faults", 0, "at_s")."""
+    m = re.match(r"^([A-Za-z_]\w*(?:\[\d+\])*(?:\.[A-Za-z_#]\w*(?:\[\d+\])*)*):", message)
+    if not m:
+        return ()
+    path: list = []
+    for part in m.group(1).split("."):
+        name, *indices = re.split(r"[\[\]]+", part.strip("]"))
+        path.append(name)
+        path.extend(int(i) for i in indices if i)
+    return tuple(path)
+
+
+def _dotted(path: tuple) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
+    return out
+
+
+def _has(table, path: tuple) -> bool:
+    for p in path:
+        if isinstance(p, int):
+            if not isinstance(table, list) or p >= len(table):
+                return False
+        elif not isinstance(table, dict) or p not in table:
+            return False
+        table = table[p]
+    return True
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) \
+            else copy.deepcopy(value)
+    return out
+
+
+class _Locator:
+    """Turns a problem at a path of the campaign's tables into 'file:line: path: problem'."""
+
+    def __init__(self, path: str, text: str):
+        self.path = path
+        self.lines = key_lines(text)
+
+    def error(self, field: tuple, problem: str) -> CampaignError:
+        for n in range(len(field), -1, -1):
+            if field[:n] in self.lines:
+                return CampaignError(f"{self.path}:{self.lines[field[:n]]}: {_dotted(field)}: {problem}")
+        return CampaignError(f"{self.path}: {_dotted(field)}: {problem}" if field else f"{self.path}: {problem}")
+
+
+def _expectations(table, where: tuple, loc: _Locator) -> tuple[Expectation, ...]:
+    if not isinstance(table, dict):
+        raise loc.error(where, "expected a table of expectations")
+    out = []
+    for name, value in table.items():
+        if name not in EXPECTATIONS:
+            raise loc.error(where + (name,), f"unknown expectation; known: {sorted(EXPECTATIONS)}")
+        kind = EXPECTATIONS[name][0]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or (kind is float and not value >= 0):
+            raise loc.error(where + (name,), f"expected {kind.__name__}" + (" >= 0" if kind is float else "")
+                            + f", got {value!r}")
+        out.append(Expectation(name, value))
+    return tuple(out)
+
+
+def _scenario_tables(merged: dict, name: str) -> dict:
+    """Campaign fields (flattened) -> scenario-file tables."""
+    tables = {k: v for k, v in merged.items() if k in TABLES - {"expect"}}
+    tables["scenario"] = {"name": name, **{k: merged[k] for k in SCENARIO_FIELDS if k in merged}}
+    return tables
+
+
+def parse(text: str, path: str = "<campaign>") -> Campaign:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:   # its message names the line and column
+        raise CampaignError(f"{path}: {exc}") from exc
+    loc = _Locator(path, text)
+    unknown = set(raw) - {"campaign", "defaults", "scenarios"}
+    if unknown:
+        raise loc.error((sorted(unknown)[0],), "unknown table; known: campaign, defaults, scenarios")
+    head = raw.get("campaign", {})
+    if not isinstance(head, dict) or set(head) - {"name", "description", "parallel", "controllers"}:
+        raise loc.error(("campaign",), "expected a table with name, description, parallel, controllers")
+    name = head.get("name", Path(path).stem)
+    parallel = head.get("parallel", os.cpu_count() or 1)
+    if not isinstance(parallel, int) or isinstance(parallel, bool) or parallel < 1:
+        raise loc.error(("campaign", "parallel"), f"expected an integer >= 1, got {parallel!r}")
+    default_controllers = head.get("controllers", ["adaptive"])
+    _check_controllers(default_controllers, ("campaign", "controllers"), loc)
+    defaults = raw.get("defaults", {})
+    _check_fields(defaults, ("defaults",), loc, allow_entry=False)
+    entries = raw.get("scenarios")
+    if not isinstance(entries, list) or not entries:
+        raise loc.error(("scenarios",), "a campaign needs at least one [[scenarios]] entry")
+    scenarios, names = [], set()
+    for i, entry in enumerate(entries):
+        where = ("scenarios", i)
+        _check_fields(entry, where, loc, allow_entry=True)
+        if not isinstance(entry.get("name"), str) or not entry["name"]:
+            raise loc.error(where + ("name",), "every scenario needs a name (a non-empty string)")
+        if entry["name"] in names:
+            raise loc.error(where + ("name",), f"duplicate scenario name {entry['name']!r}")
+        names.add(entry["name"])
+        controllers = entry.get("controllers", default_controllers)
+        _check_controllers(controllers, where + ("controllers",), loc)
+        merged = _merge(defaults, {k: v for k, v in entry.items() if k not in ENTRY_FIELDS})
+        expectations = _expectations(merged.get("expect", {}),
+                                     where + ("expect",) if "expect" in entry else ("defaults", "expect"), loc)
+        for controller in controllers:
+            label = entry["name"] if len(controllers) == 1 else f"{entry['name']} [{controller}]"
+            tables = _scenario_tables(merged, label)
+            if controller == "fixed":
+                tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
+            sc = _validate(tables, entry, defaults, where, loc)
+            scenarios.append(CampaignScenario(len(scenarios), label, entry["name"], controller,
+                                              str(entry.get("description", "")), tables, sc, expectations))
+    if len(scenarios) > 254:
+        raise loc.error(("scenarios",), f"{len(scenarios)} scenarios: at most 254 (one MAVLink system id each)")
+    return Campaign(str(name), str(head.get("description", "")), path, parallel, tuple(scenarios))
+
+
+def _check_controllers(value, where: tuple, loc: _Locator) -> None:
+    if not (isinstance(value, list) and value and all(c in CONTROLLERS for c in value)
+            and len(set(value)) == len(value)):
+        raise loc.error(where, f"expected a list of distinct controllers from {list(CONTROLLERS)}, got {value!r}")
+
+
+def _check_fields(table, where: tuple, loc: _Locator, allow_entry: bool) -> None:
+    if not isinstance(table, dict):
+        raise loc.error(where, "expected a table")
+    known = SCENARIO_FIELDS | TABLES | (ENTRY_FIELDS if allow_entry else set())
+    for key in table:
+        if key not in known:
+            hint = " (the runner assigns it)" if key in ("vehicle_id", "clock") else ""
+            raise loc.error(where + (key,), f"unknown field{hint}; known: {sorted(known)}")
+
+
+@functools.lru_cache(maxsize=16)
+def _model(model: str, period_s: float, plant: tuple):
+    from plant_service import trim
+    return trim.build_model(model, period_s, **dict(plant))
+
+
+def check_model(sc: scenario_mod.Scenario):
+    """A plant model of the scenario's kind to check faults against (surfaces, damage cases, air
+    data): built once per kind, not per scenario."""
+    return _model(sc.model, sc.period_s, tuple(sorted(sc.plant.items())))
+
+
+def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Locator) -> scenario_mod.Scenario:
+    """The scenario these tables describe, with its faults checked against the model; errors are
+    traced back to the campaign line that set the offending field (the entry's, else the default)."""
+    from plant_service import trim
+    from plant_service.fault_commands import Unsupported
+
+    try:
+        sc = scenario_mod.from_tables(tables, loc.path)
+        if sc.faults or sc.damage:
+            model = check_model(sc)
+            trim.fault_manager_for(sc, model)
+            injection.schedule(sc, model)           # every fault must have a bus command
+    except (ScenarioError, Unsupported, ValueError) as exc:
+        field = _path_of(str(exc))
+        problem = str(exc)[len(_dotted(field)) + 2:] if field else str(exc)
+        if field[:1] == ("scenario",):
+            field = field[1:]
+        if not field and "scheduled fault" in str(exc):
+            field = ("faults",)
+        source = where + field if _has(entry, field) or not _has(defaults, field) else ("defaults",) + field
+        raise loc.error(source, problem) from exc
+    return sc
+
+
+def load(path: str | Path) -> Campaign:
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise CampaignError(f"cannot read campaign {path}: {exc}") from exc
+    return parse(text, str(path))
