@@ -160,9 +160,10 @@ class _Locator:
         self.lines = key_lines(text)
 
     def error(self, field: tuple, problem: str) -> CampaignError:
-        for n in range(len(field), -1, -1):
-            if field[:n] in self.lines:
-                return CampaignError(f"{self.path}:{self.lines[field[:n]]}: {_dotted(field)}: {problem}")
+        candidates = [field, field + (0,)] + [field[:n] for n in range(len(field) - 1, -1, -1)]
+        for prefix in candidates:      # the field, else the start of the array it names, else its table
+            if prefix in self.lines:
+                return CampaignError(f"{self.path}:{self.lines[prefix]}: {_dotted(field)}: {problem}")
         return CampaignError(f"{self.path}: {_dotted(field)}: {problem}" if field else f"{self.path}: {problem}")
 
 

@@ -1,0 +1,229 @@
+"""Campaign files, the bus commands they become, metrics and expectations (pure logic, no bus)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fcc_service.mrac import DiscreteMRAC, MracConfig
+from ftc_bus import dialect
+from ftc_stack import scenario as scenario_mod
+from ftc_stack.campaign import injection, metrics, spec
+from plant_service import fault_commands
+from plant_service.faults import ActuatorFault, SensorFault, Wind
+from plant_service.gtm.actuators import SERVO_SURFACES
+from plant_service.trim import operating_point
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "campaigns" / "example.toml"
+M = dialect.load()
+
+SMALL = """
+[campaign]
+name = "t"
+[defaults]
+model = "linear"
+period_s = 0.02
+duration_s = 10.0
+[defaults.detector]
+healthy_threshold = 0.0046
+damaged_threshold = 0.05
+[[scenarios]]
+name = "a"
+controllers = ["adaptive", "fixed"]
+[[scenarios.faults]]
+kind = "damage"
+case = 1
+at_s = 5.0
+[scenarios.expect]
+detected_within_s = 3
+[[scenarios]]
+name = "b"
+[[scenarios.faults]]
+kind = "sensor"
+channel = "theta_rad"
+bias = 0.01
+at_s = 2.0
+clear_s = 4.0
+"""
+
+
+def error_of(text: str) -> str:
+    with pytest.raises(spec.CampaignError) as exc:
+        spec.parse(text, "c.toml")
+    return str(exc.value)
+
+
+def test_shipped_campaigns_parse():
+    for path in sorted((ROOT / "campaigns").glob("*.toml")):
+        campaign = spec.load(path)
+        assert campaign.scenarios, path
+        assert len({cs.name for cs in campaign.scenarios}) == len(campaign.scenarios)
+
+
+def test_scenarios_merge_defaults_and_expand_controllers():
+    c = spec.parse(SMALL, "c.toml")
+    assert [cs.name for cs in c.scenarios] == ["a [adaptive]", "a [fixed]", "b"]
+    adaptive, fixed, b = c.scenarios
+    assert adaptive.scenario.fcc.adapt and not fixed.scenario.fcc.adapt
+    assert fixed.scenario.fcc.init_fraction == 1.0                  # the nominal matching gains
+    assert adaptive.scenario.detector.healthy_threshold == 0.0046    # from the defaults
+    assert [e.name for e in adaptive.expectations] == ["detected_within_s"]
+    assert b.scenario.faults[0].clear_s == 4.0
+
+
+@pytest.mark.parametrize("change, where", [
+    (("at_s = 5.0", "at_s = 50.0"), "c.toml:17: scenarios[0].faults[0].at_s: must be within the run"),
+    (("detected_within_s = 3", "detected_in = 3"), "c.toml:19: scenarios[0].expect.detected_in: unknown expectation"),
+    (("detected_within_s = 3", "detected_within_s = \"soon\""), "c.toml:19: scenarios[0].expect.detected_within_s: expected float"),
+    (("period_s = 0.02", "period_s = -1"), "c.toml:6: defaults.period_s: must be in (0, 1] s"),
+    (('controllers = ["adaptive", "fixed"]', 'controllers = ["pid"]'), "c.toml:13: scenarios[0].controllers:"),
+    (('name = "b"', 'name = "a"'), "c.toml:21: scenarios[1].name: duplicate scenario name"),
+    (('name = "b"', 'name = "b"\nvehicle_id = 3'), "c.toml:22: scenarios[1].vehicle_id: unknown field (the runner assigns it)"),
+    (("bias = 0.01", "signal_bias = 0.01"), "c.toml:22: scenarios[1].faults: sensor on theta_rad: a sensor bias times a known signal"),
+    (('channel = "theta_rad"', 'channel = "nose_cone"'), "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
+    (("case = 1", "case = 7"), "c.toml:14: scenarios[0].faults: scheduled fault at t=5.0 s: damage case 7"),
+    (("damaged_threshold = 0.05", "damaged_threshold = nan"), "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
+    (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""), "c.toml:23: scenarios[1].fcc.gamma:"),
+])
+def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):
+    old, new = change
+    assert old in SMALL
+    assert where in error_of(SMALL.replace(old, new, 1))
+
+
+def test_toml_syntax_errors_name_the_line():
+    assert "line 3" in error_of("[campaign]\nname = 'x'\nparallel = = 2\n")
+    assert "needs at least one [[scenarios]]" in error_of("[campaign]\nname = 'x'\n")
+
+
+def test_key_lines_follow_arrays_of_tables():
+    lines = spec.key_lines(SMALL)
+    assert lines[("scenarios", 1, "faults", 0, "channel")] == 24
+    assert lines[("scenarios", 0, "expect", "detected_within_s")] == 19
+    assert lines[("defaults", "detector", "healthy_threshold")] == 9
+
+
+def test_faults_become_the_commands_the_plant_translates_back():
+    """command_for is the inverse of the plant's command handling, for every kind of fault."""
+    channels = ("theta_rad", "q_radps", "p_radps", "r_radps", "airspeed_ftps", "altitude_ft", "psi_rad")
+    cases = [("actuator", "ELROB", ActuatorFault("lock")), ("actuator", "RUDU", ActuatorFault("hard_over", -1.0)),
+             ("actuator", "AILL", ActuatorFault("float")), ("actuator", "ELLIB", ActuatorFault("loss", 0.4)),
+             ("actuator", "ELLOB", None), ("sensor", "q_radps", SensorFault(bias=0.5)),
+             ("sensor", "airspeed_ftps", SensorFault(stuck=True)), ("sensor", "psi_rad", SensorFault(noise_std=0.01)),
+             ("sensor", "r_radps", None), ("sensor", "theta_rad", SensorFault(gain=1.1, bias=0.02, drift_per_s=0.001)),
+             ("sensor", "theta_rad", None), ("sensor", "p_radps", SensorFault(gain=0.5))]
+    for kind, target, fault in cases:
+        command, params = fault_commands.command_for(M, kind, target, fault, SERVO_SURFACES, channels)
+        p = [float(np.float32(v)) for v in params] + [0.0] * (7 - len(params))   # COMMAND_LONG carries float32
+        if command == M.MAV_CMD_INJECT_FAILURE:
+            back = fault_commands.translate(M, int(p[0]), int(p[1]), int(p[2]), p[3], SERVO_SURFACES)
+        else:
+            assert command == M.FTC_CMD_SET_SENSOR_FAULT
+            back = fault_commands.sensor_command(p, channels)
+        assert (back.kind, back.target) == (kind, target)
+        if fault is None:
+            assert back.fault is None
+        else:
+            for field in fault.__dataclass_fields__:
+                want, got = getattr(fault, field), getattr(back.fault, field)
+                assert got == (want if isinstance(want, (str, bool)) else pytest.approx(want, rel=1e-6)), (target, field)
+    wind = Wind(north_ftps=3.0, sigma_w_ftps=2.0)
+    command, params = fault_commands.command_for(M, "wind", "air", wind, SERVO_SURFACES, channels)
+    assert fault_commands.wind_command(params).fault == wind
+    assert fault_commands.wind_command(fault_commands.command_for(M, "wind", "air", None, (), ())[1]).fault is None
+
+
+def test_injections_are_due_at_sample_boundaries_in_time_order():
+    c = spec.parse(SMALL.replace("at_s = 2.0", "at_s = 2.011"), "c.toml")
+    b = c.scenarios[2]
+    items = injection.schedule(b.scenario, spec.check_model(b.scenario))
+    assert [(i.sample, i.what.split(":")[0]) for i in items] == [(101, "sensor theta_rad"), (200, "clear sensor theta_rad")]
+    assert items[0].command == M.FTC_CMD_SET_SENSOR_FAULT and items[0].time_s == pytest.approx(2.02)
+
+
+def test_reference_steps_and_doublets():
+    sc = scenario_mod.parse(scenario_mod.variant_text().replace(
+        "[reference]", "[reference]\ntheta_steps = [[0.1, 2.0]]\npsi_doublets = [[0.05, 1.0, 0.5]]\n"
+                       "psi_offset_rad = 0.01"))
+    ref = dataclasses_free_reference(sc.reference)
+    assert ref.at(1.99)[0] == pytest.approx(sc.reference.at(1.99)[0] - 0.0)
+    assert sc.reference.at(2.0)[0] - sc.reference.at(1.999999)[0] == pytest.approx(0.1, abs=1e-4)
+    d = sc.reference.at(1.2)[1] - ref.at(1.2)[1], sc.reference.at(1.7)[1] - ref.at(1.7)[1], \
+        sc.reference.at(2.1)[1] - ref.at(2.1)[1]
+    assert d == pytest.approx((0.05 + 0.01, -0.05 + 0.01, 0.01))
+    assert sc.reference.amplitude()[0] >= 0.1
+    with pytest.raises(scenario_mod.ScenarioError, match="width_s must be > 0"):
+        scenario_mod.parse(scenario_mod.variant_text().replace("[reference]", "[reference]\npsi_doublets = [[0.05, 1.0, 0]]"))
+
+
+def dataclasses_free_reference(ref):
+    """The same reference with only its sinusoids (no offsets, steps, doublets)."""
+    return scenario_mod.Reference(ref.sinusoids, (0.0,) * len(ref.offsets))
+
+
+def test_fixed_gain_baseline_never_adapts_and_starts_at_the_nominal_gains():
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+    from plant_service.linear_gtm import LinearGTM
+    op = operating_point(LinearGTM(sc.period_s))
+    signs = op["design"]["kp_leading_minor_signs"]
+    fixed = DiscreteMRAC(op["A"], op["B"], op["C"], signs, MracConfig(adapt=False, init_fraction=1.0))
+    adaptive = DiscreteMRAC(op["A"], op["B"], op["C"], signs, MracConfig(init_fraction=1.0))
+    theta0 = fixed.Theta.copy()
+    assert np.array_equal(theta0, fixed.nominal.theta)
+    rng = np.random.default_rng(1)
+    for k in range(200):
+        dx, r = rng.normal(size=9) * 0.01, rng.normal(size=2) * 0.01
+        a, f = adaptive.step(dx, r), fixed.step(dx, r)
+        assert np.array_equal(a.ym, f.ym)                    # the same reference model
+    assert np.array_equal(fixed.Theta, theta0)
+    assert not np.allclose(adaptive.Theta, theta0)
+
+
+def synthetic_run(detector_alerts=(), finished=True, e_after=0.1):
+    t = np.arange(0, 20, 0.02)
+    e = np.where(t >= 10, e_after, 0.01)
+    tel = {"tracking/e_theta_deg/t": t, "tracking/e_theta_deg/v": e,
+           "tracking/e_psi_deg/t": t, "tracking/e_psi_deg/v": -e / 2,
+           "surfaces/elevator_deg/t": t, "surfaces/elevator_deg/v": np.where(t > 15, 20.0, 1.0),
+           "surfaces/rudder_deg/t": t, "surfaces/rudder_deg/v": np.zeros_like(t),
+           "attitude/phi_deg/t": t, "attitude/phi_deg/v": np.sin(t) * 12}
+    alerts = [{"time_s": ts, "onset_s": ts - 1, "kind": kind, "component": comp, "state": 1,
+               "source": "detector.damage", "text": "x"} for ts, kind, comp in detector_alerts]
+    summary = {"run_state": "finished" if finished else "aborted", "samples_received": t.size,
+               "samples_missed": 0, "alerts": alerts}
+    op = {"input_names": ["elevator_deg", "rudder_deg"], "u0": [1.0, 0.0],
+          "design": {"surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]}}}
+    sc = spec.parse(SMALL.replace("at_s = 5.0", "at_s = 10.0"), "c.toml").scenarios[0].scenario
+    return metrics.compute(sc, tel, summary, op, SERVO_SURFACES, ("theta_rad",))
+
+
+def test_metrics_from_a_recording():
+    m = synthetic_run([(3.0, 1, 0), (12.5, 4, 2)])
+    assert m["first_fault_s"] == 10.0
+    assert m["tracking_rms_after_fault_deg"]["theta"] == pytest.approx(0.1)
+    assert m["tracking_rms_after_fault_deg"]["psi"] == pytest.approx(0.05)
+    assert 0.01 < m["tracking_rms_deg"]["theta"] < 0.1
+    assert m["max_surface_deflection_deg"]["elevator"] == pytest.approx(19.0)
+    assert m["surface_limit_samples"] == {"elevator": 249, "rudder": 0}
+    assert m["max_bank_deg"] == pytest.approx(12.0, rel=1e-3)
+    assert m["false_alarms"] == 1 and m["detector_alerts"] == 2
+    assert m["detection_delay_s"] == pytest.approx(2.5)
+    assert m["isolated"] == "ACTUATOR/ELLIB"          # component 2 = servo instance 2
+
+
+def test_expectations_pass_and_fail_on_the_numbers():
+    exp = lambda **kw: tuple(spec.Expectation(k, v) for k, v in kw.items())  # noqa: E731
+    good = synthetic_run([(11.0, 1, 0)], e_after=0.02)
+    results = metrics.evaluate(exp(finished=True, no_false_alarm=True, detected_within_s=2.0, isolated="DAMAGE",
+                                   tracking_rms_after_fault_deg=0.05, max_bank_deg=13.0), good)
+    assert all(r["passed"] for r in results), results
+    results = metrics.evaluate(exp(detected_within_s=0.5, isolated="ACTUATOR/ELLOB", tracking_rms_after_fault_deg=0.01,
+                                   surfaces_within_limits=True, max_surface_deg=10.0, no_alarm=True), good)
+    assert not any(r["passed"] for r in results), results
+    late = synthetic_run([(3.0, 1, 0)], finished=False)
+    results = metrics.evaluate(exp(finished=True, no_false_alarm=True, detected_within_s=100.0,
+                                   tracking_rms_deg=1.0), late)
+    assert [r["passed"] for r in results] == [False, False, False, False]
+    assert math.isnan(float("nan"))
