@@ -23,3 +23,8 @@ def test_lockstep_benchmark_runs():
     result = run("bench_lockstep.py")
     assert result["lockstep_four_processes"]["samples_missed"] == 0
     assert result["realtime_50Hz"]["samples"] > 0 and result["zenoh_ping_pong_us"]["median"] > 0
+
+
+def test_campaign_benchmark_runs():
+    result = run("bench_campaign.py")
+    assert result["same_numbers"] and [r["exit_code"] for r in result["runs"]] == [0, 0]

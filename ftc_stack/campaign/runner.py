@@ -201,7 +201,7 @@ class ScenarioRun:
                     break                                # the run ended early (aborted): nothing to inject
                 self._inject(item)
             self._grant(self.sc.samples * self.period_usec)
-            while self.stack.procs["plant"].poll() is None or any(p.poll() is None for p in self.stack.procs.values()):
+            while any(p.poll() is None for p in self.stack.procs.values()):   # the run, then the services' exit
                 if self.stop_event.is_set():
                     raise ScenarioFailed("stopped")
                 time.sleep(0.05)
