@@ -36,7 +36,9 @@ class MracConfig:
     Γ = I, Γθi = I, and Θ(0), Ψ(0), θi(0) = init_fraction × the nominal matching values.
     """
 
-    a: tuple[float, ...] = (0.0, 0.0)          # ξm(z) = diag{z + ai}; ai = 0 gives Wm = 1/z (7.4.7)
+    a: tuple[float, ...] = (0.0, 0.0)          # ξm(z) = diag{z + ai}; ai = 0 gives Wm = 1/z (7.4.7).
+                                               # Wm's DC gain is 1/(1 + ai): with ai ≠ 0, scale r by
+                                               # (1 + ai) for ym to settle at r's level
     c: float = 0.0                             # h(z) = 1/(z + c)
     gamma: tuple[float, ...] | None = None     # None: gamma_fraction / |Kp,ii| of the nominal model
     gamma_fraction: float = 0.8

@@ -11,17 +11,20 @@ the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, neve
 | SENSOR_AIRSPEED / BARO / MAG  | any: airspeed / altitude / ψ       | GARBAGE: noise, σ = param4                        |
 
 Any published channel (θ, φ, body velocities, …) through the project command FTC_CMD_SET_SENSOR_FAULT
-(param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`.
+(param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`;
+a bias times a known signal b_f sin(ω t) through FTC_CMD_SET_SENSOR_SIGNAL_BIAS (index, b_f, ω),
+added to what the channel already has: `signal_bias_command`.
 Wind and turbulence through FTC_CMD_SET_WIND (NED wind, σ u v w, scale length; all zero clears):
 `wind_command`. Damage through FTC_CMD_SET_DAMAGE (param1 case, 0 clears).
 
-`command_for` is the inverse, for operators' tools (the campaign runner): the command that sets or
-clears one fault, preferring MAV_CMD_INJECT_FAILURE wherever the table above can express it.
+`commands_for` is the inverse, for operators' tools (the campaign runner): the commands that set or
+clear one fault, preferring MAV_CMD_INJECT_FAILURE wherever the table above can express it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from plant_service.faults import ActuatorFault, ScheduledFault, SensorFault, Wind
 
@@ -93,6 +96,16 @@ def sensor_command(params, channels: tuple[str, ...]) -> ScheduledFault:
     return ScheduledFault(0, "sensor", channels[int(index)], fault)
 
 
+def signal_bias_command(params, channels: tuple[str, ...]) -> ScheduledFault:
+    """FTC_CMD_SET_SENSOR_SIGNAL_BIAS → (b_f, ω) for the channel's uncertainty (b_f = 0 removes it)."""
+    index, amplitude, frequency = params[:3]
+    if not all(math.isfinite(v) for v in params[:3]):
+        raise Unsupported("parameters must be finite")
+    if not (float(index).is_integer() and 0 <= index < len(channels)):
+        raise Unsupported(f"channel index {index}: known 0..{len(channels) - 1}")
+    return ScheduledFault(0, "sensor_signal", channels[int(index)], (float(amplitude), float(frequency)))
+
+
 def wind_command(params) -> ScheduledFault:
     """FTC_CMD_SET_WIND → the wind (None = clear when every parameter is 0)."""
     values = tuple(params[:7])
@@ -108,10 +121,23 @@ def wind_command(params) -> ScheduledFault:
     return ScheduledFault(0, "wind", "air", wind)
 
 
-def command_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
-                sensor_channels: tuple[str, ...]) -> tuple[int, tuple[float, ...]]:
-    """(MAV_CMD, params) that make the plant set `fault` on `target` (fault None: clear it).
-    Unsupported when no command can say it (e.g. a sensor bias times a known signal)."""
+def commands_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
+                 sensor_channels: tuple[str, ...]) -> list[tuple[int, tuple[float, ...]]]:
+    """The (MAV_CMD, params) to send, in order, to make the plant set `fault` on `target` (fault
+    None: clear it). Unsupported when no command can say it."""
+    if kind == "sensor" and fault is not None and fault.signal_bias:
+        if target not in sensor_channels:
+            raise Unsupported(f"no sensor channel {target!r}; known: {list(sensor_channels)}")
+        rest = replace(fault, signal_bias=0.0, signal_freq_radps=0.0)
+        signal = (m.FTC_CMD_SET_SENSOR_SIGNAL_BIAS,
+                  (float(sensor_channels.index(target)), fault.signal_bias, fault.signal_freq_radps))
+        return ([] if rest == SensorFault() else [_command_for(m, kind, target, rest, servo_names, sensor_channels)]) \
+            + [signal]
+    return [_command_for(m, kind, target, fault, servo_names, sensor_channels)]
+
+
+def _command_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
+                 sensor_channels: tuple[str, ...]) -> tuple[int, tuple[float, ...]]:
     if kind == "damage":
         return m.FTC_CMD_SET_DAMAGE, (float(fault or 0),)
     if kind == "wind":
@@ -135,8 +161,6 @@ def command_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
 
 
 def _sensor_command_for(m, channel: str, fault, sensor_channels: tuple[str, ...]):
-    if fault is not None and fault.signal_bias:
-        raise Unsupported("a sensor bias times a known signal (signal_bias) has no bus command")
     for unit_name, channels in SENSOR_CHANNELS.items():
         if channel not in channels:
             continue

@@ -99,7 +99,7 @@ class ScheduledFault:
     name, or a sensor channel (PlantState field)."""
 
     time_usec: int
-    kind: str = field(compare=False)              # "damage" | "actuator" | "sensor"
+    kind: str = field(compare=False)              # "damage" | "actuator" | "sensor" | "sensor_signal" | "wind"
     target: str = field(compare=False, default="")
     fault: object = field(compare=False, default=None)
 
@@ -133,7 +133,7 @@ class FaultManager:
         if item.kind == "actuator":
             return None if item.target in self.actuator_names else \
                 f"no actuator {item.target!r} in this model; known: {list(self.actuator_names)}"
-        if item.kind == "sensor":
+        if item.kind in ("sensor", "sensor_signal"):
             return None if item.target in self.sensor_channels else \
                 f"no sensor channel {item.target!r}; known: {list(self.sensor_channels)}"
         if item.kind == "wind":
@@ -167,10 +167,15 @@ class FaultManager:
             a = replace(a, actuators=MappingProxyType(actuators))
         else:
             sensors = dict(a.sensors)
-            if item.fault is None:
+            fault, onset_usec = item.fault, time_usec
+            if item.kind == "sensor_signal":      # (b_f, ω) onto the channel's uncertainty, the rest kept
+                current, onset_usec = sensors.get(item.target, (SensorFault(), time_usec))
+                fault = replace(current, signal_bias=item.fault[0], signal_freq_radps=item.fault[1])
+                fault = None if fault == SensorFault() else fault
+            if fault is None:
                 sensors.pop(item.target, None)
             else:
-                sensors[item.target] = (item.fault, time_usec)
+                sensors[item.target] = (fault, onset_usec)
             a = replace(a, sensors=MappingProxyType(sensors))
         if a != self.active:
             self.active = a

@@ -77,6 +77,12 @@ class PlantNode:
                                                                                  self.core.faults.sensor_channels))
             except fault_commands.Unsupported as exc:
                 log.warning("FTC_CMD_SET_SENSOR_FAULT %s refused: %s", cmd.params[:6], exc)
+        elif cmd.command == m.FTC_CMD_SET_SENSOR_SIGNAL_BIAS:
+            try:
+                result = self.core.faults.request(fault_commands.signal_bias_command(cmd.params,
+                                                                                      self.core.faults.sensor_channels))
+            except fault_commands.Unsupported as exc:
+                log.warning("FTC_CMD_SET_SENSOR_SIGNAL_BIAS %s refused: %s", cmd.params[:3], exc)
         elif cmd.command == m.FTC_CMD_SET_WIND:
             try:
                 result = self.core.faults.request(fault_commands.wind_command(cmd.params))

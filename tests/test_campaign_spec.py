@@ -81,7 +81,7 @@ def test_scenarios_merge_defaults_and_expand_controllers():
     (('controllers = ["adaptive", "fixed"]', 'controllers = ["pid"]'), "c.toml:13: scenarios[0].controllers:"),
     (('name = "b"', 'name = "a"'), "c.toml:21: scenarios[1].name: duplicate scenario name"),
     (('name = "b"', 'name = "b"\nvehicle_id = 3'), "c.toml:22: scenarios[1].vehicle_id: unknown field (the runner assigns it)"),
-    (("bias = 0.01", "signal_bias = 0.01"), "c.toml:22: scenarios[1].faults: sensor on theta_rad: a sensor bias times a known signal"),
+    (("bias = 0.01", "noise_std = -1.0"), "c.toml:22: scenarios[1].faults[0]: sensor fault needs finite values"),
     (('channel = "theta_rad"', 'channel = "nose_cone"'), "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
     (("case = 1", "case = 7"), "c.toml:14: scenarios[0].faults: scheduled fault at t=5.0 s: damage case 7"),
     (("damaged_threshold = 0.05", "damaged_threshold = nan"), "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
@@ -115,7 +115,7 @@ def test_faults_become_the_commands_the_plant_translates_back():
              ("sensor", "r_radps", None), ("sensor", "theta_rad", SensorFault(gain=1.1, bias=0.02, drift_per_s=0.001)),
              ("sensor", "theta_rad", None), ("sensor", "p_radps", SensorFault(gain=0.5))]
     for kind, target, fault in cases:
-        command, params = fault_commands.command_for(M, kind, target, fault, SERVO_SURFACES, channels)
+        [(command, params)] = fault_commands.commands_for(M, kind, target, fault, SERVO_SURFACES, channels)
         p = [float(np.float32(v)) for v in params] + [0.0] * (7 - len(params))   # COMMAND_LONG carries float32
         if command == M.MAV_CMD_INJECT_FAILURE:
             back = fault_commands.translate(M, int(p[0]), int(p[1]), int(p[2]), p[3], SERVO_SURFACES)
@@ -130,9 +130,33 @@ def test_faults_become_the_commands_the_plant_translates_back():
                 want, got = getattr(fault, field), getattr(back.fault, field)
                 assert got == (want if isinstance(want, (str, bool)) else pytest.approx(want, rel=1e-6)), (target, field)
     wind = Wind(north_ftps=3.0, sigma_w_ftps=2.0)
-    command, params = fault_commands.command_for(M, "wind", "air", wind, SERVO_SURFACES, channels)
+    [(command, params)] = fault_commands.commands_for(M, "wind", "air", wind, SERVO_SURFACES, channels)
     assert fault_commands.wind_command(params).fault == wind
-    assert fault_commands.wind_command(fault_commands.command_for(M, "wind", "air", None, (), ())[1]).fault is None
+    assert fault_commands.wind_command(fault_commands.commands_for(M, "wind", "air", None, (), ())[0][1]).fault is None
+
+
+def test_a_signal_bias_is_a_second_command_that_adds_to_the_channels_fault():
+    """(2.1.17) z = k x + b + b_f sin(ω t): FTC_CMD_SET_SENSOR_FAULT, then FTC_CMD_SET_SENSOR_SIGNAL_BIAS;
+    the fault manager composes them at the sample boundary into the scenario file's fault."""
+    from plant_service.faults import FaultManager
+    channels = ("w_b_ftps", "theta_rad")
+    fault = SensorFault(gain=1.2, bias=0.1, signal_bias=0.5, signal_freq_radps=2.0)
+    commands = fault_commands.commands_for(M, "sensor", "theta_rad", fault, (), channels)
+    assert [c for c, _ in commands] == [M.FTC_CMD_SET_SENSOR_FAULT, M.FTC_CMD_SET_SENSOR_SIGNAL_BIAS]
+    manager = FaultManager({}, sensor_channels=channels)
+    manager.request(fault_commands.sensor_command(list(commands[0][1]) + [0.0], channels))
+    manager.request(fault_commands.signal_bias_command(commands[1][1], channels))
+    manager.at_sample(20_000)
+    assert manager.active.sensors["theta_rad"] == (fault, 20_000)
+    only_signal = fault_commands.commands_for(M, "sensor", "w_b_ftps", SensorFault(signal_bias=1.0, signal_freq_radps=1.0),
+                                              (), channels)
+    assert [c for c, _ in only_signal] == [M.FTC_CMD_SET_SENSOR_SIGNAL_BIAS]
+    manager.request(fault_commands.signal_bias_command(only_signal[0][1], channels))
+    manager.request(fault_commands.signal_bias_command((0.0, 0.0, 0.0), channels))     # b_f = 0: removed again
+    manager.at_sample(40_000)
+    assert "w_b_ftps" not in manager.active.sensors and manager.active.sensors["theta_rad"][0] == fault
+    with pytest.raises(fault_commands.Unsupported):
+        fault_commands.signal_bias_command((7.0, 1.0, 1.0), channels)
 
 
 def test_injections_are_due_at_sample_boundaries_in_time_order():

@@ -58,6 +58,12 @@
         <param index="6" label="SigmaW" units="ft/s">Turbulence intensity, body z.</param>
         <param index="7" label="Scale" units="ft">Dryden scale length (0: 1750 ft).</param>
       </entry>
+      <entry value="42703" name="FTC_CMD_SET_SENSOR_SIGNAL_BIAS">
+        <description>Sensor bias times a known signal, b_f sin(w t) (dissertation (2.1.17), section 12.3), on one channel; keeps the channel's other uncertainty (send it first with FTC_CMD_SET_SENSOR_FAULT). b_f = 0 removes it.</description>
+        <param index="1" label="Channel">Index of the published channel (as FTC_CMD_SET_SENSOR_FAULT).</param>
+        <param index="2" label="Amplitude">b_f, in the channel's unit.</param>
+        <param index="3" label="Frequency" units="rad/s">w.</param>
+      </entry>
     </enum>
   </enums>
   <messages>

@@ -18,6 +18,9 @@ def main(args) -> int:
     except spec.CampaignError as exc:
         print(f"ftc campaign: {exc}", file=sys.stderr)
         return 2
+    if getattr(args, "parallel", None) is not None and args.parallel < 1:
+        print(f"ftc campaign: --parallel must be >= 1, got {args.parallel}", file=sys.stderr)
+        return 2
     if args.campaign_command == "check":
         print(f"{campaign.path}: campaign {campaign.name!r}, {len(campaign.scenarios)} scenarios, "
               f"{campaign.parallel} at a time")

@@ -40,9 +40,9 @@ def schedule(sc, model) -> list[Injection]:
     events += [(e.at_s, e.kind, e.target, e.fault) for e in sc.faults]
     events += [(e.clear_s, e.kind, e.target, None) for e in sc.faults if e.clear_s is not None]
     out = []
-    for i, (t_s, kind, target, fault) in enumerate(sorted(events, key=lambda ev: ev[0])):
+    for t_s, kind, target, fault in sorted(events, key=lambda ev: ev[0]):
         try:
-            command, params = fault_commands.command_for(m, kind, target, fault, servos, channels)
+            commands = fault_commands.commands_for(m, kind, target, fault, servos, channels)
         except fault_commands.Unsupported as exc:
             raise fault_commands.Unsupported(f"faults: {kind} on {target}: {exc}") from None
         if kind == "damage":
@@ -50,5 +50,7 @@ def schedule(sc, model) -> list[Injection]:
         else:
             what = f"{kind} {target}: {fault}" if fault is not None else f"clear {kind} {target}"
         k = _sample_at(t_s, sc.period_s)
-        out.append(Injection(k, k * sc.period_s, kind, target, what, command, params))
+        for i, (command, params) in enumerate(commands):
+            part = f" ({i + 1}/{len(commands)})" if len(commands) > 1 else ""
+            out.append(Injection(k, k * sc.period_s, kind, target, what + part, command, params))
     return out
