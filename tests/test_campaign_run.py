@@ -162,3 +162,42 @@ duration_s = 3000.0
     leftovers = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
     assert leftovers == [], f"orphan service processes {leftovers}"
     assert os.path.exists(out / "report.md")
+
+
+def test_a_campaign_flies_on_an_existing_bus_given_by_config(tmp_path):
+    """--bus-config: the runner and every service join a running Zenoh router instead of the
+    runner's own (here a router-mode session in another process, as zenohd would be)."""
+    from ftc_stack.launcher import free_loopback_port
+    endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
+    router = subprocess.Popen([sys.executable, "-c", (
+        "import json, sys, zenoh\n"
+        "c = zenoh.Config()\n"
+        "c.insert_json5('mode', '\"router\"')\n"
+        "c.insert_json5('scouting/multicast/enabled', 'false')\n"
+        f"c.insert_json5('listen/endpoints', json.dumps(['{endpoint}']))\n"
+        "s = zenoh.open(c)\n"
+        "print('up', flush=True)\n"
+        "sys.stdin.read()\n"
+        "s.close()\n")], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert router.stdout.readline().strip() == "up"
+        config = tmp_path / "bus.json"
+        config.write_text(json.dumps({"mode": "peer", "connect": [endpoint], "listen": ["tcp/127.0.0.1:0"]}))
+        path = tmp_path / "c.toml"
+        path.write_text(LINEAR.format(name="on-router", duration=4.0) + """
+[[scenarios]]
+name = "wing tip"
+[[scenarios.faults]]
+kind = "damage"
+case = 1
+at_s = 2.0
+""")
+        proc = campaign(path, "--out", tmp_path / "out", "--bus-config", config)
+    finally:
+        router.stdin.close()
+        router.wait(timeout=30)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    [scenario] = json.loads((tmp_path / "out" / "report.json").read_text())["scenarios"]
+    assert scenario["injections"][0]["result"] == M.MAV_RESULT_ACCEPTED
+    assert scenario["metrics"]["samples_recorded"] == 201
+    assert not (tmp_path / "out" / "bus.json").exists()          # no router of its own

@@ -73,6 +73,17 @@ def test_scenarios_merge_defaults_and_expand_controllers():
     assert b.scenario.faults[0].clear_s == 4.0
 
 
+def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables_merge():
+    text = SMALL.replace("[defaults.detector]", "[defaults.reference]\ntheta = [[0.1, 1.0, 0.0]]\n"
+                                                "[defaults.fcc]\ngamma_fraction = 0.3\n[defaults.detector]")
+    text = text.replace('name = "b"\n', 'name = "b"\n[scenarios.reference]\ntheta_steps = [[0.05, 1.0]]\n'
+                                         '[scenarios.fcc]\ninit_fraction = 0.9\n')
+    a, _, b = spec.parse(text, "c.toml").scenarios
+    assert a.scenario.reference.sinusoids[0] == ((0.1, 1.0, 0.0),)
+    assert b.scenario.reference.sinusoids[0] == () and b.scenario.reference.steps[0] == ((0.05, 1.0),)
+    assert (b.scenario.fcc.gamma_fraction, b.scenario.fcc.init_fraction) == (0.3, 0.9)
+
+
 @pytest.mark.parametrize("change, where", [
     (("at_s = 5.0", "at_s = 50.0"), "c.toml:17: scenarios[0].faults[0].at_s: must be within the run"),
     (("detected_within_s = 3", "detected_in = 3"), "c.toml:19: scenarios[0].expect.detected_in: unknown expectation"),

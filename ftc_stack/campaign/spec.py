@@ -5,7 +5,8 @@
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
-                  merged key by key, arrays (faults, reference lists) replace the default's
+                  merged key by key, except `reference` (one profile: a scenario's replaces the
+                  default's whole); arrays (faults) replace the default's
 
 Scenario fields are those of a scenario file (ftc_stack.scenario); the runner sets vehicle_id and
 flies every scenario in lockstep. Expectations ([defaults.expect], [scenarios.expect]) are listed
@@ -144,11 +145,15 @@ def _has(table, path: tuple) -> bool:
     return True
 
 
+REPLACED_TABLES = {"reference"}      # a reference profile is one thing: never a mix of two
+
+
 def _merge(base: dict, over: dict) -> dict:
+    """`over` on top of `base`: tables merged key by key (but REPLACED_TABLES and arrays replaced)."""
     out = copy.deepcopy(base)
     for key, value in over.items():
-        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) \
-            else copy.deepcopy(value)
+        mergeable = isinstance(value, dict) and isinstance(out.get(key), dict) and key not in REPLACED_TABLES
+        out[key] = _merge(out[key], value) if mergeable else copy.deepcopy(value)
     return out
 
 
