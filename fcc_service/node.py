@@ -38,7 +38,9 @@ class FccNode:
         self.last_payload = b""
         self.samples_missed = 0
         self.saturated_samples = 0
-        self.finished = threading.Event()
+        self.finished = threading.Event()        # the run ended and its last sample was answered
+        self.run_ended = threading.Event()       # the plant said FINISHED or ABORTED
+        self._final_usec: int | None = None
         self.lockstep = scenario.clock == "lockstep"
         self._lock = threading.Lock()
         bus.subscribe(keys.state(self.vid), self._on_state)
@@ -46,8 +48,15 @@ class FccNode:
 
     def _on_run_status(self, _key, msgs) -> None:
         status = messages.decode_run_status(msgs)
-        if status.state in (self.bus.codec.messages.FTC_RUN_STATE_FINISHED, self.bus.codec.messages.FTC_RUN_STATE_ABORTED):
-            self.finished.set()
+        m = self.bus.codec.messages
+        if status.state not in (m.FTC_RUN_STATE_FINISHED, m.FTC_RUN_STATE_ABORTED):
+            return
+        with self._lock:
+            self._final_usec = status.time_usec
+            self.run_ended.set()
+            # the closing sample may still be on its way (another key): finish once it is answered
+            if status.state == m.FTC_RUN_STATE_ABORTED or self.last_time_usec >= status.time_usec:
+                self.finished.set()
 
     def _on_state(self, _key, msgs) -> None:
         state = messages.decode_state(msgs)
@@ -76,7 +85,12 @@ class FccNode:
                                                       **dict(zip(self.input_names, map(float, u_sent)))})
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
             self.bus.put(keys.actuators(self.vid), payload)
+            self._publish_status(state, r, step, cmd)
             self.last_time_usec, self.last_payload = state.time_usec, payload
+            if self._final_usec is not None and state.time_usec >= self._final_usec:
+                self.finished.set()
+
+    def _publish_status(self, state, r, step, cmd) -> None:
         y0 = self.C @ self.x0
         ym_abs = y0 + step.ym
         y_abs = self.C @ state.vector()

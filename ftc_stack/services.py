@@ -15,6 +15,7 @@ from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 
 log = logging.getLogger("ftc")
+FCC_CLOSING_SAMPLE_WAIT_S = 2.0
 
 COMPONENTS = {"plant": messages.COMP_PLANT, "fcc": messages.COMP_FCC, "detector": messages.COMP_DETECTOR,
               "ground_station": messages.COMP_GROUND_STATION}
@@ -76,7 +77,9 @@ def _run(service: str, node, bus) -> int:
     if service == "fcc":
         # The FCC works in its subscriber callback; here it only waits for the end of the run.
         while not bus.stop_event.is_set() and not node.finished.wait(0.2):
-            pass
+            if node.run_ended.is_set():       # the closing sample gets a moment to arrive, no more
+                node.finished.wait(FCC_CLOSING_SAMPLE_WAIT_S)
+                break
         log.info("fcc done: %d samples missed, %d saturated, rejections %s", node.samples_missed,
                  node.saturated_samples, dict(bus.codec.rejections))
         return 0

@@ -24,7 +24,7 @@ log = logging.getLogger("ground_station")
 
 FLUSH_EVERY_SAMPLES = 250
 ACK_EVERY_SAMPLES = 10
-STRAGGLER_WAIT_S = 1.0
+STRAGGLER_WAIT_S = 1.0         # quiet time after the end of the run before the summary is written
 SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
                   7: "DEBUG"}
 
@@ -125,19 +125,20 @@ class GroundStationNode:
                          f"{alert.text}")
 
     def run(self) -> int:
-        finished_wall = None
+        last_arrival = time.monotonic()
         while not self.bus.stop_event.is_set():
             try:
                 key, msgs = self.inbox.get(timeout=0.1)
+                last_arrival = time.monotonic()
                 self._on(key, msgs)
             except queue.Empty:
                 pass
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
-            if self.finished is not None:
-                finished_wall = finished_wall or time.monotonic()
-                if time.monotonic() - finished_wall > STRAGGLER_WAIT_S and self.inbox.empty():
-                    break
+            # after the end of the run, stragglers (the last FCC status, alerts) until the bus is quiet
+            if self.finished is not None and time.monotonic() - last_arrival > STRAGGLER_WAIT_S \
+                    and self.inbox.empty():
+                break
         self.recorder.flush()
         self.stream.flush()
         return self.write_summary()
