@@ -336,7 +336,7 @@ class Progress:
             if bar is None:
                 bar = self.bars[index] = self._tqdm(total=100, desc=run.cs.name[:40], unit="%", leave=False,
                                                     position=1 + len(self.bars) % self.runner.parallel,
-                                                    bar_format="{desc:<40} {percentage:3.0f}%|{bar}| {postfix}")
+                                                    bar_format="{desc:<40} {percentage:3.0f}%|{bar}|{postfix}")
             bar.n = min(100, int(100 * run.progress))
             bar.set_postfix_str(f"t = {max(run.newest_usec, 0) / 1e6:.1f} / {run.sc.duration_s:g} s", refresh=False)
             bar.refresh()
