@@ -104,6 +104,16 @@ def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):
     assert where in error_of(SMALL.replace(old, new, 1))
 
 
+def test_expectations_for_one_controller_only():
+    text = SMALL.replace("detected_within_s = 3\n", "detected_within_s = 3\n[scenarios.expect.fixed]\n"
+                                                     "detected_within_s = 8\nmax_bank_deg = 40\n")
+    adaptive, fixed, _ = spec.parse(text, "c.toml").scenarios
+    assert [(e.name, e.value) for e in adaptive.expectations] == [("detected_within_s", 3.0)]
+    assert [(e.name, e.value) for e in fixed.expectations] == [("detected_within_s", 8.0), ("max_bank_deg", 40.0)]
+    assert "c.toml:22: scenarios[0].expect.fixed.bank: unknown expectation" in error_of(
+        text.replace("max_bank_deg = 40", "bank = 40"))
+
+
 def test_toml_syntax_errors_name_the_line():
     assert "line 3" in error_of("[campaign]\nname = 'x'\nparallel = = 2\n")
     assert "needs at least one [[scenarios]]" in error_of("[campaign]\nname = 'x'\n")

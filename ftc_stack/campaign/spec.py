@@ -9,8 +9,9 @@
                   default's whole); arrays (faults) replace the default's
 
 Scenario fields are those of a scenario file (ftc_stack.scenario); the runner sets vehicle_id and
-flies every scenario in lockstep. Expectations ([defaults.expect], [scenarios.expect]) are listed
-in EXPECTATIONS. Every error names the file, the line and the field.
+flies every scenario in lockstep. Expectations ([defaults.expect], [scenarios.expect], and for one
+controller only [scenarios.expect.adaptive] / [scenarios.expect.fixed]) are listed in
+EXPECTATIONS. Every error names the file, the line and the field.
 """
 
 from __future__ import annotations
@@ -172,18 +173,26 @@ class _Locator:
         return CampaignError(f"{self.path}: {_dotted(field)}: {problem}" if field else f"{self.path}: {problem}")
 
 
-def _expectations(table, where: tuple, loc: _Locator) -> tuple[Expectation, ...]:
+def _expectations(table, where: tuple, loc: _Locator, controller: str) -> tuple[Expectation, ...]:
+    """The expectations for one controller: the common ones, then its own sub-table
+    ([scenarios.expect.adaptive] / [scenarios.expect.fixed]) on top."""
     if not isinstance(table, dict):
         raise loc.error(where, "expected a table of expectations")
+    own = table.get(controller, {})
+    if not isinstance(own, dict):
+        raise loc.error(where + (controller,), "expected a table of expectations for this controller")
+    values = {k: (where + (k,), v) for k, v in table.items() if k not in CONTROLLERS}
+    values.update({k: (where + (controller, k), v) for k, v in own.items()})
     out = []
-    for name, value in table.items():
+    for name, (field, value) in values.items():
         if name not in EXPECTATIONS:
-            raise loc.error(where + (name,), f"unknown expectation; known: {sorted(EXPECTATIONS)}")
+            raise loc.error(field, f"unknown expectation; known: {sorted(EXPECTATIONS)} "
+                                   f"(and per-controller tables {list(CONTROLLERS)})")
         kind = EXPECTATIONS[name][0]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, kind) or (kind is float and not value >= 0):
-            raise loc.error(where + (name,), f"expected {kind.__name__}" + (" >= 0" if kind is float else "")
+            raise loc.error(field, f"expected {kind.__name__}" + (" >= 0" if kind is float else "")
                             + f", got {value!r}")
         out.append(Expectation(name, value))
     return tuple(out)
@@ -231,9 +240,9 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
         controllers = entry.get("controllers", default_controllers)
         _check_controllers(controllers, where + ("controllers",), loc)
         merged = _merge(defaults, {k: v for k, v in entry.items() if k not in ENTRY_FIELDS})
-        expectations = _expectations(merged.get("expect", {}),
-                                     where + ("expect",) if "expect" in entry else ("defaults", "expect"), loc)
+        expect_where = where + ("expect",) if "expect" in entry else ("defaults", "expect")
         for controller in controllers:
+            expectations = _expectations(merged.get("expect", {}), expect_where, loc, controller)
             label = entry["name"] if len(controllers) == 1 else f"{entry['name']} [{controller}]"
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
