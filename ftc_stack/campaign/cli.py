@@ -29,7 +29,8 @@ def main(args) -> int:
             print(f"  {cs.index:3d} {cs.name:<48} {sc.model:<6} T={sc.period_s:g} s  {sc.duration_s:g} s  "
                   f"{len(sc.damage) + len(sc.faults)} faults  {len(cs.expectations)} expectations")
         return 0
-    from ftc_stack.campaign.runner import Campaign, slug
+    from ftc_stack.campaign.report import slug
+    from ftc_stack.campaign.runner import Campaign
 
     out = Path(args.out) if args.out else Path("runs") / f"campaign-{slug(campaign.name)}-{time.strftime('%Y%m%d-%H%M%S')}"
     runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress)

@@ -10,16 +10,16 @@ import math
 
 import numpy as np
 
+from ftc_bus import dialect
 from ftc_stack.campaign.spec import Expectation
 
 FTPS_PER_KT = 1.6878098571
 OUTPUTS = {"theta": "tracking/e_theta_deg", "psi": "tracking/e_psi_deg"}
 SURFACES = {"elevator": ("surfaces/elevator_deg", "elevator_deg"), "rudder": ("surfaces/rudder_deg", "rudder_deg")}
 AT_LIMIT_DEG = 1e-3
-# FTC_FAULT_KIND values (ftc_bus/dialect/ftc.xml)
-FAULT_KINDS = {1: "DAMAGE", 2: "DISTURBANCE", 3: "SENSOR", 4: "ACTUATOR", 5: "PARTICIPANT_LOST", 6: "SAMPLE_LOST",
-               7: "SIMULATION_VALIDITY"}
-ALERT_RAISED = 1
+_M = dialect.load()
+FAULT_KINDS = {v: e.name.removeprefix("FTC_FAULT_KIND_") for v, e in _M.enums["FTC_FAULT_KIND"].items()}
+ALERT_RAISED = _M.FTC_ALERT_STATE_RAISED
 
 
 def _series(tel: dict, entity: str) -> tuple[np.ndarray, np.ndarray]:

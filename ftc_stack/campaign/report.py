@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -113,7 +114,7 @@ def _markdown(report: dict, pairs: dict) -> str:
                          f"| {_fmt(a['metrics']['max_bank_deg'])} | {_fmt(f['metrics']['max_bank_deg'])} |")
         lines.append("")
         for entry in pairs:
-            lines += [f"![{entry}: adaptive vs fixed](compare-{_slug(entry)}.png)", ""]
+            lines += [f"![{entry}: adaptive vs fixed](compare-{slug(entry)}.png)", ""]
     lines += ["## Scenarios", ""]
     for r in results:
         lines += [f"### {r['index']}. {r['name']} — {r['status']}", ""]
@@ -136,9 +137,17 @@ def _markdown(report: dict, pairs: dict) -> str:
     return "\n".join(lines)
 
 
-def _slug(text: str) -> str:
-    from ftc_stack.campaign.runner import slug
-    return slug(text)
+def slug(text: str) -> str:
+    """A file-name-safe form of a scenario name."""
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:60] or "scenario"
+
+
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (no display needed)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def _load_telemetry(run_dir: Path) -> dict:
@@ -156,10 +165,7 @@ def _marks(ax, r: dict) -> None:
 def plot_scenario(run_dir: Path, r: dict) -> None:
     """Outputs vs reference, surfaces, detector statistics with thresholds; fault onsets (red
     dashed) and the detection time (orange dotted) marked."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     tel = _load_telemetry(run_dir)
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     for ax, (y, ref, label) in zip(axes[:2], (("outputs/theta_deg", "outputs/theta_ref_deg", "θ [deg]"),
@@ -192,10 +198,7 @@ def plot_scenario(run_dir: Path, r: dict) -> None:
 
 
 def plot_comparison(out_dir: Path, entry: str, adaptive: dict, fixed: dict) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for r, color in ((adaptive, "tab:blue"), (fixed, "tab:gray")):
         tel = _load_telemetry(out_dir / r["dir"])
@@ -210,5 +213,5 @@ def plot_comparison(out_dir: Path, entry: str, adaptive: dict, fixed: dict) -> N
     axes[-1].set_xlabel("sim time [s]")
     fig.suptitle(f"{entry}: adaptive vs fixed-gain")
     fig.tight_layout()
-    fig.savefig(out_dir / f"compare-{_slug(entry)}.png", dpi=80)
+    fig.savefig(out_dir / f"compare-{slug(entry)}.png", dpi=80)
     plt.close(fig)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import logging
 import queue
-import re
 import signal
 import threading
 import time
@@ -31,6 +30,7 @@ from ftc_bus.messages import Command, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection, metrics, spec
+from ftc_stack.campaign.report import slug
 from ftc_stack.launcher import Stack, free_loopback_port
 
 log = logging.getLogger("campaign")
@@ -42,10 +42,6 @@ MAV_RESULT_ACCEPTED = 0
 
 class ScenarioFailed(RuntimeError):
     pass
-
-
-def slug(text: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:60] or "scenario"
 
 
 class CampaignBus:
