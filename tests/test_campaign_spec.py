@@ -114,6 +114,11 @@ def test_expectations_for_one_controller_only():
         text.replace("max_bank_deg = 40", "bank = 40"))
 
 
+def test_an_operating_point_without_trim_is_refused_before_flying():
+    text = EXAMPLE.read_text().replace("eas_kts = 90.0", "eas_kts = 20.0")
+    assert "no wings-level trim at 20.0 kt" in error_of(text)
+
+
 def test_toml_syntax_errors_name_the_line():
     assert "line 3" in error_of("[campaign]\nname = 'x'\nparallel = = 2\n")
     assert "needs at least one [[scenarios]]" in error_of("[campaign]\nname = 'x'\n")

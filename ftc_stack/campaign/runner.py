@@ -203,6 +203,9 @@ class ScenarioRun:
                 time.sleep(0.05)
         except ScenarioFailed as exc:
             error = str(exc)
+        except Exception as exc:        # anything else fails this scenario, never the campaign
+            log.exception("%s: could not be flown", self.cs.name)
+            error = f"{type(exc).__name__}: {exc}"
         finally:
             if self.stack is not None:
                 self.stack.stop()

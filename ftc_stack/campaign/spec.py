@@ -291,10 +291,9 @@ def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Loc
 
     try:
         sc = scenario_mod.from_tables(tables, loc.path)
-        if sc.faults or sc.damage:
-            model = check_model(sc)
-            trim.fault_manager_for(sc, model)
-            injection.schedule(sc, model)           # every fault must have a bus command
+        model = check_model(sc)                     # trims: an impossible operating point fails here
+        trim.fault_manager_for(sc, model)
+        injection.schedule(sc, model)               # every fault must have a bus command
     except (ScenarioError, Unsupported, ValueError) as exc:
         field = _path_of(str(exc))
         problem = str(exc)[len(_dotted(field)) + 2:] if field else str(exc)
