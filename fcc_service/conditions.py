@@ -1,0 +1,126 @@
+"""The design conditions of the §7.3 MRAC, checked on a sampled linear model (pure).
+
+For Δx(k+1) = A Δx(k) + B Δu(k) (+ f0), Δy = C Δx with M inputs and M outputs (dissertation §7.1):
+    (A1) every transmission zero of C(zI − A)⁻¹B lies inside the unit circle (minimum phase in
+         discrete time: the zeros become closed-loop poles under output matching);
+    (A2) (A, B) controllable and (A, C) observable (PBH test at each eigenvalue of A);
+    (A3) the interactor ξ(z) = diag{z^ρi} with the relative degrees ρi, and Kp (rows ci A^{ρi−1} B)
+         nonsingular; the §7.3 design needs every ρi = 1, so that Kp = CB (7.2.21), Thm 7.2.1;
+    (A4) the signs of the leading principal minors Δi of Kp are known: the same for every
+         damage case the controller must survive (Ds of (7.3.12) is chosen from them once).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg
+
+from fcc_service import design
+
+RANK_TOL = 1e-9          # relative to the largest singular value
+
+
+@dataclass
+class Conditions:
+    name: str
+    zeros: np.ndarray                       # finite transmission zeros (complex)
+    controllable: bool
+    observable: bool
+    relative_degrees: list[int]
+    kp: np.ndarray | None                   # None when a relative degree is undefined
+    minor_signs: list[int] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)   # each names its condition, "(A1): ..."
+
+    @property
+    def max_zero_modulus(self) -> float:
+        return float(np.max(np.abs(self.zeros))) if self.zeros.size else 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def transmission_zeros(A, B, C, D=None) -> np.ndarray:
+    """Finite z where [zI − A, −B; C, D] loses rank: the finite generalized eigenvalues of the
+    Rosenbrock pencil ([A, B; C, D], [I, 0; 0, 0]) (square systems)."""
+    A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+    n, m = B.shape
+    D = np.zeros((C.shape[0], m)) if D is None else np.asarray(D, dtype=float)
+    M = np.block([[A, B], [C, D]])
+    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((C.shape[0], n + m))]])
+    alpha, beta = linalg.eig(M, N, right=False, homogeneous_eigvals=True)
+    finite = np.abs(beta) > 1e-9 * np.maximum(np.abs(alpha), 1.0)
+    return np.sort_complex(alpha[finite] / beta[finite])
+
+
+def _full_rank(M: np.ndarray, rows: int) -> bool:
+    s = np.linalg.svd(M, compute_uv=False)
+    return bool(s.size >= rows and s[rows - 1] > RANK_TOL * s[0])
+
+
+def controllable(A, B) -> bool:
+    """PBH: rank [λI − A, B] = n at every eigenvalue λ of A."""
+    n = A.shape[0]
+    return all(_full_rank(np.hstack([lam * np.eye(n) - A, B]), n) for lam in np.linalg.eigvals(A))
+
+
+def observable(A, C) -> bool:
+    return controllable(A.T, C.T)
+
+
+def check(A, B, C, name: str = "model") -> Conditions:
+    A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+    problems = []
+    if B.shape[1] != C.shape[0]:
+        problems.append(f"(A3): {B.shape[1]} inputs for {C.shape[0]} outputs: the design needs a square plant")
+    zeros = transmission_zeros(A, B, C) if not problems else np.array([])
+    outside = zeros[np.abs(zeros) >= 1.0]
+    if outside.size:
+        problems.append(f"(A1): transmission zeros on or outside the unit circle: "
+                        f"{', '.join(f'{z:.4g}' for z in outside)}")
+    ctrb, obsv = controllable(A, B), observable(A, C)
+    if not ctrb:
+        problems.append("(A2): (A, B) is not controllable")
+    if not obsv:
+        problems.append("(A2): (A, C) is not observable")
+    degrees, kp, signs = [], None, []
+    try:
+        degrees = design.relative_degrees(A, B, C)
+        kp = np.array([C[i] @ np.linalg.matrix_power(A, d - 1) @ B for i, d in enumerate(degrees)])
+        design.high_frequency_gain(A, B, C)          # (A3): relative degrees 1 and Kp nonsingular
+        signs = design.leading_minor_signs(kp)       # (A4)
+    except design.DesignError as exc:
+        problems.append(str(exc))
+    return Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
+
+
+def check_cases(models: dict[str, tuple]) -> tuple[list[Conditions], list[str]]:
+    """Each (A, B, C) checked, and (A4) across them: the minor signs must agree with the first
+    (nominal) model's. Returns the reports and the cross-case problems."""
+    reports = [check(*abc, name=name) for name, abc in models.items()]
+    nominal = reports[0].minor_signs
+    disagree = [r.name for r in reports[1:] if r.minor_signs and r.minor_signs != nominal]
+    problems = [f"(A4): signs of the leading principal minors of Kp differ from the nominal {nominal} in: "
+                f"{', '.join(disagree)}"] if disagree else []
+    return reports, problems
+
+
+def require(A, B, C) -> None:
+    """Raise DesignError naming the first condition that fails (the FCC refuses to start)."""
+    report = check(A, B, C, "nominal")
+    if report.problems:
+        raise design.DesignError(report.problems[0])
+
+
+def table(reports: list[Conditions]) -> str:
+    """Markdown table: one row per model."""
+    rows = ["| model | max abs zero (A1) | zeros outside | ctrb / obsv (A2) | rel. degrees (A3) | Kp | minor signs (A4) | ok |",
+            "|---|---|---|---|---|---|---|---|"]
+    for r in reports:
+        kp = "–" if r.kp is None else "[" + "; ".join(" ".join(f"{v:.4g}" for v in row) for row in r.kp) + "]"
+        rows.append(f"| {r.name} | {r.max_zero_modulus:.4f} | {int(np.sum(np.abs(r.zeros) >= 1))} "
+                    f"| {'yes' if r.controllable else 'NO'} / {'yes' if r.observable else 'NO'} "
+                    f"| {r.relative_degrees} | {kp} | {r.minor_signs} | {'yes' if r.ok else 'NO'} |")
+    return "\n".join(rows)
