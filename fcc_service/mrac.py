@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import design
+from fcc_service import conditions, design
 
 
 @dataclass
@@ -76,6 +76,7 @@ class DiscreteMRAC:
         if not abs(self.c) < 1:
             raise design.DesignError(f"h(z) = 1/(z + c) needs |c| < 1, got {self.c}")
 
+        conditions.require(A, B, C)                 # (A1)-(A4) on the model it is given, or refuse
         kp_nominal = design.high_frequency_gain(A, B, C)
         nominal_signs = design.leading_minor_signs(kp_nominal)
         if nominal_signs != list(minor_signs):

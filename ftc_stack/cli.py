@@ -48,6 +48,13 @@ def main(argv: list[str] | None = None) -> int:
     gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")
     gs.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
 
+    chk = sub.add_parser("check", help="design conditions (A1)-(A4) of the FCC for a scenario's model, "
+                                       "nominal and every damage case, or for an operating-point file")
+    chk.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    chk.add_argument("--operating-point", default=None, help="check this file's nominal model instead")
+    chk.add_argument("--actuators", choices=("scenario", "ideal", "realistic"), default="scenario",
+                     help="sampled model with or without the servos and loop delays (default: as the scenario flies)")
+
     trim = sub.add_parser("trim", help="write the operating-point file for a scenario's model and period")
     trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     trim.add_argument("-o", "--output", required=True)
@@ -67,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         return up(args)
     if args.command == "linearize":
         return _linearize(args)
+    if args.command == "check":
+        return _check(args)
     if args.command == "trim":
         from plant_service import trim as trim_mod
         try:
@@ -110,6 +119,36 @@ def _linearize(args) -> int:
             for key in ("A", "B", "f0"):
                 print(f"{key} =\n{np.array(result[key])}")
     return 0
+
+
+def _check(args) -> int:
+    """Print the (A1)-(A4) table; exit 0 when every model satisfies them, 1 when one does not."""
+    import numpy as np
+
+    from fcc_service import conditions
+    from plant_service import trim as trim_mod
+    try:
+        if args.operating_point:
+            op = trim_mod.read(args.operating_point)
+            models = {"nominal": tuple(np.array(op[k]) for k in ("A", "B", "C"))}
+            label = f"operating point {args.operating_point}"
+        else:
+            sc = scenario_mod.load(args.scenario)
+            realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
+            models = trim_mod.design_models(sc, realistic)
+            label = f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}"
+    except (scenario_mod.ScenarioError, ValueError) as exc:
+        print(f"ftc check: {exc}", file=sys.stderr)
+        return 2
+    reports, cross = conditions.check_cases(models)
+    print(f"Design conditions of the §7.3 MRAC: {label}\n")
+    print(conditions.table(reports))
+    for r in reports:
+        for problem in r.problems:
+            print(f"  {r.name}: {problem}")
+    for problem in cross:
+        print(f"  {problem}")
+    return 0 if all(r.ok for r in reports) and not cross else 1
 
 
 if __name__ == "__main__":

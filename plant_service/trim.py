@@ -107,3 +107,43 @@ def read(path: str | Path) -> dict:
     if not all(np.isfinite(np.array(op[k], dtype=float)).all() for k in ("x0", "u0", "A", "B", "C")):
         raise OperatingPointError(f"operating point {path}: non-finite numbers")
     return op
+
+
+def design_models(scenario, realistic: bool | None = None) -> dict[str, tuple]:
+    """(A, B, C) of the sampled model the FCC would face, nominal and each damage case, for the
+    design-condition check. realistic (default: the scenario's actuators): the linearization seen
+    through the first-order servos and the whole loop delay (command + surface + sensor), exactly
+    ZOH-sampled (sampling.zoh_with_delay); the delays are moved to the input, which leaves the
+    input-output map, and so the conditions, unchanged. Otherwise the rigid sampled model."""
+    from plant_service import linear_gtm
+    from plant_service.sampling import with_servos, zoh_with_delay
+
+    model = model_for(scenario)
+    C = np.array(model.operating_point()["C"])
+    if realistic is None:
+        realistic = scenario.model == "gtm" and not getattr(model, "ideal_actuators", True)
+    out = {}
+    for case in [0] + sorted(model.damage_cases):
+        name = "nominal" if case == 0 else f"{case} {model.damage_cases[case]}"
+        if scenario.model == "linear":
+            cont = linear_gtm.continuous(case)
+            A, B = cont.A, cont.B
+            if not realistic:
+                sampled = linear_gtm.discrete(case, scenario.period_s)
+                out[name] = (sampled.A, sampled.B, C)
+                continue
+        else:
+            lin = model.linearize(case, discrete=not realistic)
+            A, B = np.array(lin["A"]), np.array(lin["B"])
+            if not realistic:
+                out[name] = (A, B, C)
+                continue
+        params = MODELS["gtm"](scenario.period_s, ideal_actuators=True).gtm.params if scenario.model == "linear" \
+            else model.gtm.params
+        omega = 2 * np.pi * params["actuators"]["ELLOB"]["freq_Hz"]
+        d = params["delays_and_filters"]
+        delay_s = d["uplink_command_delay_s"] + d["actuator_output_delay_s"] + d["downlink_sensor_delay_s"]
+        Aa, Ba = with_servos(A, B, omega)
+        Ad, Bd = zoh_with_delay(Aa, Ba, scenario.period_s, delay_s)
+        out[name] = (Ad, Bd, np.hstack([C, np.zeros((C.shape[0], Ad.shape[0] - C.shape[1]))]))
+    return out

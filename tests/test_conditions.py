@@ -1,0 +1,114 @@
+"""Design conditions (A1)-(A4) of the §7.3 MRAC, and the sampled models they are checked on."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fcc_service import conditions, design
+from fcc_service.mrac import DiscreteMRAC, MracConfig
+from ftc_stack import scenario as scenario_mod
+from plant_service import linear_gtm, trim
+from plant_service.sampling import zoh, zoh_with_delay
+
+ROOT = Path(__file__).resolve().parents[1]
+C_THETA_PSI = np.zeros((2, 9))
+C_THETA_PSI[0, 3] = C_THETA_PSI[1, 8] = 1.0
+
+
+def test_the_linear_gtm_satisfies_every_condition_with_the_printed_sampling_zeros():
+    """ALGORITHMS.md S11.5: at T = 0.02 s the ZOH sampling zeros are ≈ −0.988 and −0.969, all inside."""
+    for case in (0, 1):
+        m = linear_gtm.discrete(case, 0.02)
+        r = conditions.check(m.A, m.B, C_THETA_PSI)
+        assert r.ok and r.relative_degrees == [1, 1] and r.minor_signs == [-1, 1]
+        negative = sorted(z.real for z in r.zeros if z.real < 0)
+        assert negative == pytest.approx([-0.988, -0.97], abs=0.003)
+        assert r.max_zero_modulus < 1
+
+
+def test_zeros_are_those_of_a_known_transfer_function():
+    # G(z) = (z − 0.5)(z + 2) / ((z − 0.1)(z − 0.2)(z − 0.3)) in controllable canonical form
+    num = np.poly([0.5, -2.0])
+    den = np.poly([0.1, 0.2, 0.3])
+    A = np.array([[-den[1], -den[2], -den[3]], [1, 0, 0], [0, 1, 0]])
+    B = np.array([[1.0], [0], [0]])
+    C = np.array([num])
+    z = conditions.transmission_zeros(A, B, C)
+    assert sorted(z.real) == pytest.approx([-2.0, 0.5])
+    r = conditions.check(A, B, C)
+    assert any(p.startswith("(A1)") and "-2" in p for p in r.problems)
+
+
+def test_each_failing_condition_is_named():
+    m = linear_gtm.discrete(0, 0.02)
+    uncontrollable = np.block([[m.A, np.zeros((9, 1))], [np.zeros((1, 9)), np.array([[0.5]])]])
+    B = np.vstack([m.B, np.zeros((1, 2))])
+    C = np.hstack([C_THETA_PSI, np.zeros((2, 1))])
+    assert "(A2): (A, B) is not controllable" in conditions.check(uncontrollable, B, C).problems
+    driven_unseen = B.copy()
+    driven_unseen[9] = [1.0, 0.0]                  # the extra mode is driven, but nothing sees it
+    r = conditions.check(uncontrollable, driven_unseen, C)
+    assert r.controllable and "(A2): (A, C) is not observable" in r.problems
+    # relative degree 2: an output that does not see the input in one step
+    A2 = np.array([[1.0, 0.02], [0.0, 1.0]])
+    B2 = np.array([[0.0], [0.02]])
+    assert any("(A3)" in p and "[2]" in p for p in conditions.check(A2, B2, np.array([[1.0, 0.0]])).problems)
+    # (A4) across cases: a damage case that flips a minor's sign
+    flipped = (m.A, m.B @ np.diag([-1.0, 1.0]), C_THETA_PSI)
+    _, cross = conditions.check_cases({"nominal": (m.A, m.B, C_THETA_PSI), "flipped": flipped})
+    assert cross and "flipped" in cross[0] and cross[0].startswith("(A4)")
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.005, 0.02, 0.03, 0.047])
+def test_zoh_with_a_loop_delay_is_exact(delay_s):
+    """Against a fine simulation of ẋ = a x + b u(t − τ) with u held over each sample."""
+    a = np.array([[-1.0, 0.5], [0.0, -3.0]])
+    b = np.array([[0.0], [2.0]])
+    T, fine = 0.02, 400
+    A, B = zoh_with_delay(a, b, T, delay_s)
+    u = np.random.default_rng(0).normal(size=40)
+    ad, bd = zoh(a, b, T / fine)
+    x, z = np.zeros(2), np.zeros(A.shape[0])
+    for k in range(40):
+        for i in range(fine):
+            j = int(np.floor((k * T + i * T / fine - delay_s) / T + 1e-9))
+            x = ad @ x + bd[:, 0] * (u[j] if j >= 0 else 0.0)
+        z = A @ z + B[:, 0] * u[k]
+        assert np.allclose(z[:2], x, atol=1e-12)
+
+
+def test_the_realistic_gtm_breaks_a1_and_a3_as_the_feasibility_study_found():
+    """5 Hz servos and 30 ms of loop delay at T = 0.02 s: relative degree 2 and a zero far outside the
+    unit circle (FEASIBILITY.md: the dissertation's configuration diverges at any gain)."""
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
+    ideal, _ = conditions.check_cases(trim.design_models(sc, realistic=False))
+    realistic, _ = conditions.check_cases(trim.design_models(sc, realistic=True))
+    names = [r.name for r in ideal]
+    assert names[0] == "nominal" and len(names) == 7
+    ok = {r.name: r.ok for r in ideal}
+    assert ok["nominal"] and ok["4 Left Wingtip(25%) Off"] and not ok["1 Rudder Off"]   # no rudder: Kp singular
+    nominal = realistic[0]
+    assert nominal.relative_degrees == [2, 2] and nominal.max_zero_modulus > 10
+    assert any(p.startswith("(A1)") for p in nominal.problems)
+
+
+def test_the_fcc_refuses_a_model_that_breaks_a_condition():
+    m = linear_gtm.discrete(0, 0.02)
+    with pytest.raises(design.DesignError, match=r"\(A1\)"):
+        # a non-minimum-phase output: θ minus a multiple of its rate that puts a zero outside
+        C = C_THETA_PSI.copy()
+        C[0, 2] = -0.5
+        DiscreteMRAC(m.A, m.B, C, [-1, 1], MracConfig())
+
+
+def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ftc_stack.cli", "check", *a], capture_output=True,  # noqa: E731
+                                    text=True, cwd=ROOT, timeout=120)
+    good = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO))
+    assert good.returncode == 0 and "| nominal | 0.9988 |" in good.stdout
+    bad = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")), "--actuators", "realistic")
+    assert bad.returncode == 1 and "nominal: (A1): transmission zeros on or outside the unit circle" in bad.stdout
+    assert run("--operating-point", "/nonexistent.json").returncode == 2
