@@ -5,13 +5,15 @@ For Δx(k+1) = A Δx(k) + B Δu(k) (+ f0), Δy = C Δx with M inputs and M outpu
          discrete time: the zeros become closed-loop poles under output matching);
     (A2) (A, B) controllable and (A, C) observable (PBH test at each eigenvalue of A);
     (A3) the interactor ξ(z) = diag{z^ρi} with the relative degrees ρi, and Kp (rows ci A^{ρi−1} B)
-         nonsingular; the §7.3 design needs every ρi = 1, so that Kp = CB (7.2.21), Thm 7.2.1;
+         nonsingular; the FCC is built for one interactor degree (§7.3 as printed: every ρi = 1, so
+         that Kp = CB (7.2.21), Thm 7.2.1), so ρi must equal it;
     (A4) the signs of the leading principal minors Δi of Kp are known: the same for every
          damage case the controller must survive (Ds of (7.3.12) is chosen from them once).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,7 +72,28 @@ def observable(A, C) -> bool:
     return controllable(A.T, C.T)
 
 
-def check(A, B, C, name: str = "model") -> Conditions:
+def output_matrix(spec: str, state_names) -> np.ndarray:
+    """C from outputs written as linear combinations of states, one per `;`:
+    "theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps" (§2.1 allows any y = C x); plain decimal
+    coefficients."""
+    names = list(state_names)
+    rows = []
+    for output in spec.split(";"):
+        row = np.zeros(len(names))
+        for term in re.findall(r"[+-]?[^+-]+", output.replace(" ", "")):
+            sign = -1.0 if term.startswith("-") else 1.0
+            coef, _, name = term.lstrip("+-").rpartition("*")
+            if name not in names:
+                raise ValueError(f"output {output.strip()!r}: unknown state {name!r}; known: {names}")
+            try:
+                row[names.index(name)] += sign * (float(coef) if coef else 1.0)
+            except ValueError:
+                raise ValueError(f"output {output.strip()!r}: bad coefficient {coef!r}") from None
+        rows.append(row)
+    return np.array(rows)
+
+
+def check(A, B, C, name: str = "model", interactor_degree: int = 1) -> Conditions:
     A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
     problems = []
     if B.shape[1] != C.shape[0]:
@@ -89,17 +112,21 @@ def check(A, B, C, name: str = "model") -> Conditions:
     try:
         degrees = design.relative_degrees(A, B, C)
         kp = np.array([C[i] @ np.linalg.matrix_power(A, d - 1) @ B for i, d in enumerate(degrees)])
-        design.high_frequency_gain(A, B, C)          # (A3): relative degrees 1 and Kp nonsingular
-        signs = design.leading_minor_signs(kp)       # (A4)
+        if any(d != interactor_degree for d in degrees):
+            problems.append(f"(A3): relative degrees {degrees}, the FCC's interactor is diag{{z^{interactor_degree}}}")
+        if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
+            problems.append("(A3): Kp is singular")
+        else:
+            signs = design.leading_minor_signs(kp)   # (A4)
     except design.DesignError as exc:
         problems.append(str(exc))
     return Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
 
 
-def check_cases(models: dict[str, tuple]) -> tuple[list[Conditions], list[str]]:
+def check_cases(models: dict[str, tuple], interactor_degree: int = 1) -> tuple[list[Conditions], list[str]]:
     """Each (A, B, C) checked, and (A4) across them: the minor signs must agree with the first
     (nominal) model's. Returns the reports and the cross-case problems."""
-    reports = [check(*abc, name=name) for name, abc in models.items()]
+    reports = [check(*abc, name=name, interactor_degree=interactor_degree) for name, abc in models.items()]
     nominal = reports[0].minor_signs
     disagree = [r.name for r in reports[1:] if r.minor_signs and r.minor_signs != nominal]
     problems = [f"(A4): signs of the leading principal minors of Kp differ from the nominal {nominal} in: "

@@ -54,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     chk.add_argument("--operating-point", default=None, help="check this file's nominal model instead")
     chk.add_argument("--actuators", choices=("scenario", "ideal", "realistic"), default="scenario",
                      help="sampled model with or without the servos and loop delays (default: as the scenario flies)")
+    chk.add_argument("--outputs", default=None, help="outputs as combinations of states, e.g. "
+                                                     "'theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps' (default: the scenario's)")
+    chk.add_argument("--period", type=float, default=None, help="sample period T [s] (default: the scenario's)")
+    chk.add_argument("--interactor", type=int, default=1, help="interactor degree the FCC is built for (default 1)")
 
     trim = sub.add_parser("trim", help="write the operating-point file for a scenario's model and period")
     trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
@@ -123,6 +127,8 @@ def _linearize(args) -> int:
 
 def _check(args) -> int:
     """Print the (A1)-(A4) table; exit 0 when every model satisfies them, 1 when one does not."""
+    import dataclasses
+
     import numpy as np
 
     from fcc_service import conditions
@@ -134,13 +140,16 @@ def _check(args) -> int:
             label = f"operating point {args.operating_point}"
         else:
             sc = scenario_mod.load(args.scenario)
+            if args.period is not None:
+                sc = dataclasses.replace(sc, period_s=args.period)
             realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
-            models = trim_mod.design_models(sc, realistic)
-            label = f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}"
+            models = trim_mod.design_models(sc, realistic, args.outputs)
+            label = (f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}, "
+                     f"outputs {args.outputs or 'of the scenario'}, interactor degree {args.interactor}")
     except (scenario_mod.ScenarioError, ValueError) as exc:
         print(f"ftc check: {exc}", file=sys.stderr)
         return 2
-    reports, cross = conditions.check_cases(models)
+    reports, cross = conditions.check_cases(models, args.interactor)
     print(f"Design conditions of the §7.3 MRAC: {label}\n")
     print(conditions.table(reports))
     for r in reports:

@@ -109,7 +109,7 @@ def read(path: str | Path) -> dict:
     return op
 
 
-def design_models(scenario, realistic: bool | None = None) -> dict[str, tuple]:
+def design_models(scenario, realistic: bool | None = None, outputs: str | None = None) -> dict[str, tuple]:
     """(A, B, C) of the sampled model the FCC would face, nominal and each damage case, for the
     design-condition check. realistic (default: the scenario's actuators): the linearization seen
     through the first-order servos and the whole loop delay (command + surface + sensor), exactly
@@ -118,8 +118,11 @@ def design_models(scenario, realistic: bool | None = None) -> dict[str, tuple]:
     from plant_service import linear_gtm
     from plant_service.sampling import with_servos, zoh_with_delay
 
+    from fcc_service.conditions import output_matrix
+
     model = model_for(scenario)
-    C = np.array(model.operating_point()["C"])
+    op = model.operating_point()
+    C = output_matrix(outputs, op["state_names"]) if outputs else np.array(op["C"])
     if realistic is None:
         realistic = scenario.model == "gtm" and not getattr(model, "ideal_actuators", True)
     out = {}

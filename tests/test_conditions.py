@@ -112,3 +112,27 @@ def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
     bad = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")), "--actuators", "realistic")
     assert bad.returncode == 1 and "nominal: (A1): transmission zeros on or outside the unit circle" in bad.stdout
     assert run("--operating-point", "/nonexistent.json").returncode == 2
+
+
+def test_outputs_as_combinations_of_states():
+    names = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
+    C = conditions.output_matrix("theta_rad + 0.5*q_radps; psi_rad - 2*r_radps; -phi_rad", names)
+    assert C.shape == (3, 9)
+    assert (C[0, 3], C[0, 2], C[1, 8], C[1, 5], C[2, 7]) == (1.0, 0.5, 1.0, -2.0, -1.0)
+    assert np.count_nonzero(C) == 5
+    with pytest.raises(ValueError, match="unknown state 'alpha'"):
+        conditions.output_matrix("alpha", names)
+
+
+def test_blended_outputs_with_the_delay_a_whole_sample_satisfy_the_conditions_on_the_realistic_gtm():
+    """FEASIBILITY.md row 5 on the checker's evidence: y = [θ + 0.5q, ψ + 0.5r], servos and 30 ms of
+    delay at T = 0.03 s: relative degree 2 (interactor z²), zeros inside, Kp signs as nominal for
+    the damage cases that keep the rudder; rudder or tail off still fail."""
+    import dataclasses
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
+    sc = dataclasses.replace(sc, period_s=0.03)
+    models = trim.design_models(sc, realistic=True, outputs="theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps")
+    reports, cross = conditions.check_cases(models, interactor_degree=2)
+    ok = {r.name.split()[0]: r.ok for r in reports}
+    assert ok == {"nominal": True, "1": False, "2": False, "3": True, "4": True, "5": True, "6": True}
+    assert reports[0].relative_degrees == [2, 2] and reports[0].max_zero_modulus < 1 and not cross
