@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
                                                      "'theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps' (default: the scenario's)")
     chk.add_argument("--period", type=float, default=None, help="sample period T [s] (default: the scenario's)")
     chk.add_argument("--interactor", type=int, default=1, help="interactor degree the FCC is built for (default 1)")
+    chk.add_argument("--models", default=None, help="check the models of a JSON file instead: "
+                                                    '{"models": {name: {"A": .., "B": .., "C": ..}}} (first = nominal)')
+    chk.add_argument("--save", default=None, help="write the models checked to this JSON file (for --models)")
 
     trim = sub.add_parser("trim", help="write the operating-point file for a scenario's model and period")
     trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
@@ -125,9 +128,31 @@ def _linearize(args) -> int:
     return 0
 
 
+def _read_models(path: str) -> dict:
+    """{name: (A, B, C)} from a models file; ValueError names what is wrong."""
+    import json
+
+    import numpy as np
+    try:
+        raw = json.loads(Path(path).read_text())["models"]
+        models = {name: tuple(np.array(m[k], dtype=float) for k in ("A", "B", "C")) for name, m in raw.items()}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"cannot read models from {path}: {type(exc).__name__}: {exc}") from None
+    for name, (A, B, C) in models.items():
+        n = A.shape[0] if A.ndim == 2 else -1
+        if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or C.ndim != 2 or C.shape[1] != n:
+            raise ValueError(f"{path}: model {name!r}: A must be n×n, B n×m and C p×n")
+        if not all(np.isfinite(M).all() for M in (A, B, C)):
+            raise ValueError(f"{path}: model {name!r}: non-finite numbers")
+    if not models:
+        raise ValueError(f"{path}: no models")
+    return models
+
+
 def _check(args) -> int:
     """Print the (A1)-(A4) table; exit 0 when every model satisfies them, 1 when one does not."""
     import dataclasses
+    import json
 
     import numpy as np
 
@@ -138,6 +163,9 @@ def _check(args) -> int:
             op = trim_mod.read(args.operating_point)
             models = {"nominal": tuple(np.array(op[k]) for k in ("A", "B", "C"))}
             label = f"operating point {args.operating_point}"
+        elif args.models:
+            models = _read_models(args.models)
+            label = f"models of {args.models}"
         else:
             sc = scenario_mod.load(args.scenario)
             if args.period is not None:
@@ -149,6 +177,9 @@ def _check(args) -> int:
     except (scenario_mod.ScenarioError, ValueError) as exc:
         print(f"ftc check: {exc}", file=sys.stderr)
         return 2
+    if args.save:
+        Path(args.save).write_text(json.dumps({"models": {name: {"A": A.tolist(), "B": B.tolist(), "C": C.tolist()}
+                                                          for name, (A, B, C) in models.items()}}))
     reports, cross = conditions.check_cases(models, args.interactor)
     print(f"Design conditions of the §7.3 MRAC: {label}\n")
     print(conditions.table(reports))

@@ -114,6 +114,27 @@ def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
     assert run("--operating-point", "/nonexistent.json").returncode == 2
 
 
+def test_ftc_check_reads_any_linearization_from_a_models_file(tmp_path):
+    """--save writes the models checked; --models checks a file of them (any linearization)."""
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ftc_stack.cli", "check", *a], capture_output=True,  # noqa: E731
+                                    text=True, cwd=ROOT, timeout=120)
+    saved = tmp_path / "models.json"
+    first = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO), "--save", str(saved))
+    again = run("--models", str(saved))
+    assert first.returncode == again.returncode == 0
+    assert first.stdout.splitlines()[2:] == again.stdout.splitlines()[2:]          # the same table
+    import json
+    data = json.loads(saved.read_text())
+    data["models"]["nominal"]["C"][0][2] = -0.5                                    # a non-minimum-phase output
+    saved.write_text(json.dumps(data))
+    bad = run("--models", str(saved))
+    assert bad.returncode == 1 and "nominal: (A1)" in bad.stdout
+    data["models"]["nominal"]["A"] = [[1.0, 2.0]]
+    saved.write_text(json.dumps(data))
+    broken = run("--models", str(saved))
+    assert broken.returncode == 2 and "model 'nominal': A must be n×n" in broken.stderr
+
+
 def test_outputs_as_combinations_of_states():
     names = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
     C = conditions.output_matrix("theta_rad + 0.5*q_radps; psi_rad - 2*r_radps; -phi_rad", names)
