@@ -28,3 +28,8 @@ def test_lockstep_benchmark_runs():
 def test_campaign_benchmark_runs():
     result = run("bench_campaign.py")
     assert result["same_numbers"] and [r["exit_code"] for r in result["runs"]] == [0, 0]
+
+
+def test_mrac_benchmark_runs():
+    result = run("bench_mrac.py")
+    assert all(v["median_us"] > 0 for v in result.values()) and len(result) == 2
