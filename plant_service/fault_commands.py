@@ -79,6 +79,14 @@ def translate(m, unit: int, failure_type: int, instance: int, value: float,
     raise Unsupported(f"failure unit {unit} is not simulated by this plant")
 
 
+def damage_command(params) -> ScheduledFault:
+    """FTC_CMD_SET_DAMAGE → the damage case in param1 (0 clears it)."""
+    case = params[0]
+    if not (math.isfinite(case) and float(case).is_integer()):
+        raise Unsupported(f"damage case must be a whole number, got {case}")
+    return ScheduledFault(0, "damage", "damage", int(case))
+
+
 def sensor_command(params, channels: tuple[str, ...]) -> ScheduledFault:
     """FTC_CMD_SET_SENSOR_FAULT → the fault (None = clear when the parameters are the identity)."""
     index, gain, bias, drift, noise, stuck = params[:6]

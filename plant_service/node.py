@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import queue
 import threading
 import time
@@ -66,36 +65,22 @@ class PlantNode:
     def _on_command(self, _key, msgs) -> None:
         cmd = messages.decode_command(msgs)
         m = self.m
+        channels = self.core.faults.sensor_channels
+        servos = tuple(getattr(self.core.model, "actuator_names", ()))
+        translators = {   # command -> the fault it asks for (fault_commands; Unsupported when it cannot)
+            m.FTC_CMD_SET_DAMAGE: fault_commands.damage_command,
+            m.FTC_CMD_SET_SENSOR_FAULT: lambda p: fault_commands.sensor_command(p, channels),
+            m.FTC_CMD_SET_SENSOR_SIGNAL_BIAS: lambda p: fault_commands.signal_bias_command(p, channels),
+            m.FTC_CMD_SET_WIND: fault_commands.wind_command,
+            m.MAV_CMD_INJECT_FAILURE: lambda p: fault_commands.translate(m, int(p[0]), int(p[1]), int(p[2]), p[3],
+                                                                         servos),
+        }
         result = MAV_RESULT_UNSUPPORTED
-        if cmd.command == m.FTC_CMD_SET_DAMAGE:
-            case = cmd.params[0]
-            if math.isfinite(case) and float(case).is_integer():
-                result = self.core.faults.request_damage(int(case))
-        elif cmd.command == m.FTC_CMD_SET_SENSOR_FAULT:
+        if cmd.command in translators:
             try:
-                result = self.core.faults.request(fault_commands.sensor_command(cmd.params,
-                                                                                 self.core.faults.sensor_channels))
-            except fault_commands.Unsupported as exc:
-                log.warning("FTC_CMD_SET_SENSOR_FAULT %s refused: %s", cmd.params[:6], exc)
-        elif cmd.command == m.FTC_CMD_SET_SENSOR_SIGNAL_BIAS:
-            try:
-                result = self.core.faults.request(fault_commands.signal_bias_command(cmd.params,
-                                                                                      self.core.faults.sensor_channels))
-            except fault_commands.Unsupported as exc:
-                log.warning("FTC_CMD_SET_SENSOR_SIGNAL_BIAS %s refused: %s", cmd.params[:3], exc)
-        elif cmd.command == m.FTC_CMD_SET_WIND:
-            try:
-                result = self.core.faults.request(fault_commands.wind_command(cmd.params))
-            except fault_commands.Unsupported as exc:
-                log.warning("FTC_CMD_SET_WIND %s refused: %s", cmd.params, exc)
-        elif cmd.command == m.MAV_CMD_INJECT_FAILURE:
-            unit, failure_type, instance, value = cmd.params[:4]
-            try:
-                fault = fault_commands.translate(m, int(unit), int(failure_type), int(instance), value,
-                                                 tuple(getattr(self.core.model, "actuator_names", ())))
-                result = self.core.faults.request(fault)
-            except (fault_commands.Unsupported, ValueError, OverflowError) as exc:
-                log.warning("MAV_CMD_INJECT_FAILURE %s refused: %s", cmd.params[:4], exc)
+                result = self.core.faults.request(translators[cmd.command](cmd.params))
+            except (ValueError, OverflowError) as exc:     # Unsupported, or int() of a NaN/inf parameter
+                log.warning("command %d %s refused: %s", cmd.command, cmd.params, exc)
         self.bus.put(keys.command_ack(self.vid, "plant"),
                      messages.encode_command_ack(self.bus.codec, cmd.command, result, messages.GROUND_STATION_SYSTEM_ID))
 

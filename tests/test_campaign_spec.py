@@ -155,6 +155,11 @@ def test_faults_become_the_commands_the_plant_translates_back():
             for field in fault.__dataclass_fields__:
                 want, got = getattr(fault, field), getattr(back.fault, field)
                 assert got == (want if isinstance(want, (str, bool)) else pytest.approx(want, rel=1e-6)), (target, field)
+    for case in (4, None):
+        [(command, params)] = fault_commands.commands_for(M, "damage", "damage", case, (), ())
+        assert command == M.FTC_CMD_SET_DAMAGE and fault_commands.damage_command(params).fault == (case or 0)
+    with pytest.raises(fault_commands.Unsupported):
+        fault_commands.damage_command((float("nan"),))
     wind = Wind(north_ftps=3.0, sigma_w_ftps=2.0)
     [(command, params)] = fault_commands.commands_for(M, "wind", "air", wind, SERVO_SURFACES, channels)
     assert fault_commands.wind_command(params).fault == wind

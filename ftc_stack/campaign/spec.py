@@ -26,7 +26,6 @@ from pathlib import Path
 
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
-from ftc_stack.scenario import ScenarioError
 
 CONTROLLERS = ("adaptive", "fixed")
 # name -> (type, what it asks)
@@ -287,14 +286,13 @@ def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Loc
     """The scenario these tables describe, with its faults checked against the model; errors are
     traced back to the campaign line that set the offending field (the entry's, else the default)."""
     from plant_service import trim
-    from plant_service.fault_commands import Unsupported
 
     try:
         sc = scenario_mod.from_tables(tables, loc.path)
         model = check_model(sc)                     # trims: an impossible operating point fails here
         trim.fault_manager_for(sc, model)
         injection.schedule(sc, model)               # every fault must have a bus command
-    except (ScenarioError, Unsupported, ValueError) as exc:
+    except ValueError as exc:        # ScenarioError, fault_commands.Unsupported, a model's own refusal
         field = _path_of(str(exc))
         problem = str(exc)[len(_dotted(field)) + 2:] if field else str(exc)
         if field[:1] == ("scenario",):
