@@ -5,8 +5,9 @@ For Δx(k+1) = A Δx(k) + B Δu(k) (+ f0), Δy = C Δx with M inputs and M outpu
          discrete time: the zeros become closed-loop poles under output matching);
     (A2) (A, B) controllable and (A, C) observable (PBH test at each eigenvalue of A);
     (A3) the interactor ξ(z) = diag{z^ρi} with the relative degrees ρi, and Kp (rows ci A^{ρi−1} B)
-         nonsingular; the FCC is built for one interactor degree (§7.3 as printed: every ρi = 1, so
-         that Kp = CB (7.2.21), Thm 7.2.1), so ρi must equal it;
+         nonsingular; the FCC is built for one interactor degree ρ (§7.3 as printed: every ρi = 1,
+         so that Kp = CB (7.2.21), Thm 7.2.1; ρ = 2 with a one-sample loop delay in the model), so
+         every ρi must equal it;
     (A4) the signs of the leading principal minors Δi of Kp are known: the same for every
          damage case the controller must survive (Ds of (7.3.12) is chosen from them once).
 """
@@ -134,9 +135,9 @@ def check_cases(models: dict[str, tuple], interactor_degree: int = 1) -> tuple[l
     return reports, problems
 
 
-def require(A, B, C) -> None:
+def require(A, B, C, interactor_degree: int = 1) -> None:
     """Raise DesignError naming the first condition that fails (the FCC refuses to start)."""
-    report = check(A, B, C, "nominal")
+    report = check(A, B, C, "nominal", interactor_degree)
     if report.problems:
         raise design.DesignError(report.problems[0])
 

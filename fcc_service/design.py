@@ -32,13 +32,15 @@ def relative_degrees(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1
     return degrees
 
 
-def high_frequency_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """Kp for the diagonal first-order interactor ξm(z) = diag{z + ai}: Kp = CB (7.2.21), Thm 7.2.1."""
+def high_frequency_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, degree: int = 1) -> np.ndarray:
+    """Kp for the diagonal interactor ξm(z) = diag{z^{ρ−1}(z + ai)} of degree ρ: Kp = C A^{ρ−1} B.
+    ρ = 1 is §7.3 as printed (Kp = CB (7.2.21), Thm 7.2.1); ρ = 2 is the same plant seen through a
+    one-sample input delay (the delayed command a state of the design model, design.with_input_delay)."""
     degrees = relative_degrees(A, B, C)
-    if any(d != 1 for d in degrees):
-        raise DesignError(f"(A3): the sampled model has relative degrees {degrees}; the §7.3 design here "
-                          "needs ξm(z) = diag{z + ai} (all relative degrees 1, Thm 7.2.1)")
-    kp = C @ B
+    if any(d != degree for d in degrees):
+        raise DesignError(f"(A3): the sampled model has relative degrees {degrees}; the FCC's interactor is "
+                          f"diag{{z^{degree - 1}(z + ai)}} (all relative degrees {degree})")
+    kp = C @ np.linalg.matrix_power(A, degree - 1) @ B
     if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
         raise DesignError("(A3): Kp = CB is singular")
     return kp
@@ -92,18 +94,20 @@ class MatchingGains:
     kp: np.ndarray
 
 
-def matching_gains(A, B, C, a, Ds, f0=None) -> MatchingGains:
-    """Nominal gains for Wm(z) = diag{1/(z + ai)}.
+def matching_gains(A, B, C, a, Ds, f0=None, degree: int = 1) -> MatchingGains:
+    """Nominal gains for Wm(z) = diag{1/(z^{ρ−1}(z + ai))}.
 
-    k0iᵀ = −ci A − ai ci, K1*ᵀ = Kp⁻¹ K0, K2* = Kp⁻¹ (7.3.2) with (2.4.15)–(2.4.17) in discrete time;
-    K3* = −Kp⁻¹ ξm(1) d, d = C(I − A − B K1*ᵀ)⁻¹ f0 (7.3.7)–(7.3.8) (K1* read as K1*ᵀ, S12 A9).
+    k0iᵀ = −ci A^ρ − ai ci A^{ρ−1} (ρ = 1: −ci A − ai ci), K1*ᵀ = Kp⁻¹ K0, K2* = Kp⁻¹ (7.3.2) with
+    (2.4.15)–(2.4.17) in discrete time; K3* = −Kp⁻¹ ξm(1) d, d = C(I − A − B K1*ᵀ)⁻¹ f0
+    (7.3.7)–(7.3.8) (K1* read as K1*ᵀ, S12 A9).
     """
     A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
     a = np.asarray(a, dtype=float)
     n, M = A.shape[0], C.shape[0]
-    kp = high_frequency_gain(A, B, C)
+    kp = high_frequency_gain(A, B, C, degree)
     kp_inv = np.linalg.inv(kp)
-    K0 = -(C @ A) - a[:, None] * C
+    CA = C @ np.linalg.matrix_power(A, degree - 1)
+    K0 = -(CA @ A) - a[:, None] * CA
     K1T = kp_inv @ K0
     K2 = kp_inv
     f0 = np.zeros(n) if f0 is None else np.asarray(f0, dtype=float)
@@ -112,6 +116,25 @@ def matching_gains(A, B, C, a, Ds, f0=None) -> MatchingGains:
     theta = np.vstack([K1T.T, K2.T, K3[None, :]])
     Ls, S = lds(kp, Ds)
     return MatchingGains(theta=theta, psi=Ds @ S, theta_lower=np.linalg.inv(Ls) - np.eye(M), kp=kp)
+
+
+def with_input_delay(A, B, C, samples: int = 1):
+    """The sampled model seen through a whole-sample command delay: state [Δx(k); Δu(k−1); …;
+    Δu(k−d)], Δx(k+1) = A Δx(k) + B Δu(k−d). Each delay sample raises every relative degree by one
+    (so ξm gains a factor z per sample) and leaves Kp = C A^{ρ−1} B = C B and the zeros unchanged;
+    the delayed commands are states the FCC knows, so they enter its regressor ω."""
+    A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+    n, m = B.shape
+    if samples == 0:
+        return A, B, C
+    N = n + samples * m
+    Ad, Bd = np.zeros((N, N)), np.zeros((N, m))
+    Ad[:n, :n] = A
+    Ad[:n, N - m:] = B                      # the oldest delayed command acts on the plant
+    for j in range(1, samples):             # Δu(k−j) → Δu(k−j−1) slot
+        Ad[n + j * m:n + (j + 1) * m, n + (j - 1) * m:n + j * m] = np.eye(m)
+    Bd[n:n + m] = np.eye(m)
+    return Ad, Bd, np.hstack([C, np.zeros((C.shape[0], samples * m))])
 
 
 def check_gain_bounds(Gamma: np.ndarray, Gamma_theta: list[np.ndarray], Ds: np.ndarray,

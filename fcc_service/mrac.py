@@ -1,8 +1,10 @@
 """Discrete-time multivariable state-feedback MRAC, dissertation §7.3 (pure core, no I/O).
 
 Plant (7.1.5): Δx(k+1) = A Δx(k) + B Δu(k) + f0, Δy = C Δx; A, B, f0 unknown and piecewise
-constant (damage). Reference model (7.1.6): Δym = Wm(z)[r], Wm(z) = ξm(z)⁻¹ = diag{1/(z + ai)}.
-Filter h(z) = 1/(z + c), of the degree of ξm(z) (deg 1), |c| < 1.
+constant (damage). Reference model (7.1.6): Δym = Wm(z)[r], Wm(z) = ξm(z)⁻¹, with the interactor
+ξm(z) = diag{z^{ρ−1}(z + ai)} of degree ρ (§7.3 as printed: ρ = 1; ρ = 2 when a whole-sample loop
+delay is part of the design model, design.with_input_delay). Filter h(z) = 1/(z^{ρ−1}(z + c)), of the
+degree of ξm(z), |c| < 1, so that ξm(z)h(z) = diag{(z + ai)/(z + c)} for every ρ.
 
 Per sample k, in this order (ALGORITHMS.md S4.6; causal: everything uses data up to k):
     e(k)  = C Δx(k) − Δym(k)
@@ -17,6 +19,18 @@ Per sample k, in this order (ALGORITHMS.md S4.6; causal: everything uses data up
     m²(k) = 1 + ζᵀζ + ξᵀξ + Σ ηiᵀηi
 The adaptive law sees the *commanded* Δu (pitfall 2 of ALGORITHMS.md §0.1): any saturation is
 applied outside, by the node, and counted there.
+
+Robust modifications (the end of §7.3 names projection and switching σ; ALGORITHMS.md S4.7 gives
+the standard forms; all three are off by default, so the laws above are unchanged):
+- dead zone: no update while ‖ε(k)‖/m(k) ≤ dead_zone (noise and unmodelled dynamics below that
+  level cannot drive the parameters);
+- switching σ: each law gets −σs(k)·gain·(P(k) − P(0)) (for Θ the gain is |Ds| = diag{γi}: the leak
+  per sample is σs·γi, keep σ0·max γi well below 1) with σs = 0 while ‖P − P(0)‖ ≤ M0, rising
+  linearly to σ0 at 2 M0 (leakage towards the nominal design, not towards zero: P(0) is the
+  matching controller of the operating-point file);
+- projection: after each update Θ is pulled back onto the ball ‖Θ − Θ(0)‖_F ≤ projection_radius
+  (Θ* of every damage case the design should cover must lie inside), and the held rows of Θ onto
+  their design values (a projection onto the parameters the design treats as known).
 """
 
 from __future__ import annotations
@@ -48,6 +62,11 @@ class MracConfig:
     adapt: bool = True                         # False: the fixed-gain baseline, Δu = Θ(0)ᵀω for ever
                                                # (with init_fraction = 1, the nominal matching
                                                # controller (7.3.2), (7.3.7)–(7.3.8))
+    interactor_degree: int = 1                 # ρ of ξm(z) = diag{z^{ρ−1}(z + ai)}
+    dead_zone: float = 0.0                     # no update while ‖ε‖/m ≤ this (0: off)
+    sigma0: float = 0.0                        # switching-σ leakage at ‖P − P(0)‖ ≥ 2 M0 (0: off)
+    sigma_m0: float = 1.0                      # M0, on ‖P − P(0)‖_F of each of Θ, Ψ, θi (their units)
+    projection_radius: float = 0.0             # ‖Θ − Θ(0)‖_F ≤ this (Θ's units; 0: off)
 
 
 @dataclass
@@ -62,7 +81,10 @@ class MracStep:
 
 
 class DiscreteMRAC:
-    def __init__(self, A, B, C, minor_signs: list[int], config: MracConfig | None = None):
+    def __init__(self, A, B, C, minor_signs: list[int], config: MracConfig | None = None,
+                 held_rows: tuple[int, ...] = ()):
+        """held_rows: rows of Θ (entries of ω) held at Θ(0), a projection onto the parameters the
+        design knows (the controller holds the gains of the delayed commands this way)."""
         cfg = config or MracConfig()
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M = A.shape[0], C.shape[0]
@@ -76,8 +98,11 @@ class DiscreteMRAC:
         if not abs(self.c) < 1:
             raise design.DesignError(f"h(z) = 1/(z + c) needs |c| < 1, got {self.c}")
 
-        conditions.require(A, B, C)                 # (A1)-(A4) on the model it is given, or refuse
-        kp_nominal = design.high_frequency_gain(A, B, C)
+        self.degree = int(cfg.interactor_degree)
+        if self.degree < 1:
+            raise design.DesignError(f"interactor_degree must be >= 1, got {cfg.interactor_degree}")
+        conditions.require(A, B, C, self.degree)    # (A1)-(A4) on the model it is given, or refuse
+        kp_nominal = design.high_frequency_gain(A, B, C, self.degree)
         nominal_signs = design.leading_minor_signs(kp_nominal)
         if nominal_signs != list(minor_signs):
             raise design.DesignError(f"(A4): design info says the leading minors of Kp have signs {minor_signs}, "
@@ -90,23 +115,44 @@ class DiscreteMRAC:
         design.check_sign_assumption(self.Ds, list(minor_signs))
         self.Gamma = np.eye(self.M) if cfg.Gamma is None else np.asarray(cfg.Gamma, dtype=float)
         self.Gamma_theta = [cfg.Gamma_theta * np.eye(i - 1) for i in range(2, self.M + 1)]
-        nominal = design.matching_gains(A, B, C, self.a, self.Ds)
+        nominal = design.matching_gains(A, B, C, self.a, self.Ds, degree=self.degree)
         _, S_nominal = design.lds(kp_nominal, self.Ds)
         design.check_gain_bounds(self.Gamma, self.Gamma_theta, self.Ds, S_nominal)
         self.nominal = nominal
         self.adapt = bool(cfg.adapt)
+        if cfg.dead_zone < 0 or cfg.sigma0 < 0 or cfg.sigma_m0 <= 0 or cfg.projection_radius < 0:
+            raise design.DesignError("dead_zone, sigma0, projection_radius must be >= 0 and sigma_m0 > 0")
+        self.dead_zone, self.sigma0 = cfg.dead_zone, cfg.sigma0
+        self.updates_skipped = 0                            # samples inside the dead zone
 
         f = cfg.init_fraction
         self.Theta = f * nominal.theta                      # (n+M+1) × M
         self.Psi = f * nominal.psi                          # M × M
         self.theta_lower = f * nominal.theta_lower          # row i holds θiᵀ in columns < i
+        self.initial = (self.Theta.copy(), self.Psi.copy(), self.theta_lower.copy())
+        self.sigma_m0 = cfg.sigma_m0
+        self.projection_radius = cfg.projection_radius
+        self.held_rows = list(held_rows)
         dim_omega = self.n + self.M + 1
-        self.zeta = np.zeros(dim_omega)                     # ζ(k) = h(z)[ω](k)
-        self.phi = np.zeros(self.M)                         # h(z)[Θᵀω](k)
+        # h(z) = z^{−(ρ−1)} · 1/(z + c): the first-order filter states, then ρ − 1 samples of delay
+        self._zeta_line = [np.zeros(dim_omega) for _ in range(self.degree)]   # newest last
+        self._phi_line = [np.zeros(self.M) for _ in range(self.degree)]
+        self._r_line = [np.zeros(self.M) for _ in range(self.degree - 1)]    # r(k−ρ+1) … r(k−1)
         self.ym = np.zeros(self.M)                          # Δym(k)
+        self.ym_prev = self.ym
         self.e_prev = np.zeros(self.M)
         self.ebar_prev = np.zeros(self.M)
         self.k = 0
+
+    @property
+    def zeta(self) -> np.ndarray:
+        """ζ(k) = h(z)[ω](k)."""
+        return self._zeta_line[0]
+
+    @property
+    def phi(self) -> np.ndarray:
+        """h(z)[Θᵀω](k)."""
+        return self._phi_line[0]
 
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         """One sample: Δx(k), r(k) in; Δu(k) out; parameters advanced to k+1."""
@@ -126,25 +172,50 @@ class DiscreteMRAC:
         # Δu(k) = Θᵀ(k) ω(k)                                                        (7.3.1)
         omega = np.concatenate([dx, r, [1.0]])
         du = self.Theta.T @ omega
-        if not self.adapt:
-            self._advance_filters(omega, du, r, e, ebar)
-            return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
-        # θi(k+1) = θi(k) − Γθi εi ηi / m²                                           (7.3.22)
-        for i in range(1, self.M):
-            self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ ebar[:i] * epsilon[i] / m2
-        # Θᵀ(k+1) = Θᵀ(k) − Ds ε ζᵀ / m²                                            (7.3.23)
-        self.Theta -= np.outer(self.zeta, self.Ds @ epsilon) / m2
-        # Ψ(k+1) = Ψ(k) − Γ ε ξᵀ / m²                                                (7.3.24)
-        self.Psi -= np.outer(self.Gamma @ epsilon, xi) / m2
+        if self.adapt and np.sqrt(epsilon @ epsilon / m2) > self.dead_zone:
+            self._update(epsilon, ebar, xi, m2)
+        elif self.adapt:
+            self.updates_skipped += 1
         self._advance_filters(omega, du, r, e, ebar)
         return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
 
+    def _update(self, epsilon, ebar, xi, m2) -> None:
+        """The adaptive laws (7.3.22)–(7.3.24), each with switching-σ leakage when σ0 > 0, then the
+        projection of Θ when a radius is set."""
+        leak = [self._sigma(P, P0) * (P - P0) for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
+        # θi(k+1) = θi(k) − Γθi (εi ηi / m² + σs (θi − θi(0)))                       (7.3.22)
+        for i in range(1, self.M):
+            self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ (ebar[:i] * epsilon[i] / m2 + leak[2][i, :i])
+        # Θᵀ(k+1) = Θᵀ(k) − Ds ε ζᵀ / m² − σs |Ds| (Θ − Θ(0))ᵀ                       (7.3.23)
+        # (the leak takes the gain magnitudes γi, not the signs of Ds: those belong to the error term)
+        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0] @ np.abs(self.Ds)
+        # Ψ(k+1) = Ψ(k) − Γ (ε ξᵀ / m² + σs (Ψ − Ψ(0)))                             (7.3.24)
+        self.Psi -= self.Gamma @ (np.outer(epsilon, xi) / m2 + leak[1])
+        self.Theta[self.held_rows] = self.initial[0][self.held_rows]
+        if self.projection_radius > 0:
+            offset = self.Theta - self.initial[0]
+            norm = np.linalg.norm(offset)
+            if norm > self.projection_radius:
+                self.Theta = self.initial[0] + offset * (self.projection_radius / norm)
+
+    def _sigma(self, P, P0) -> float:
+        """Switching σ (ALGORITHMS.md S4.7): 0 inside M0, σ0(‖P − P0‖/M0 − 1) up to 2 M0, then σ0."""
+        if self.sigma0 == 0:
+            return 0.0
+        ratio = np.linalg.norm(P - P0) / self.sigma_m0
+        return 0.0 if ratio <= 1 else self.sigma0 * min(ratio - 1.0, 1.0)
+
     def _advance_filters(self, omega, du, r, e, ebar) -> None:
-        """Filter states to k+1: ζ(k+1) = −c ζ + ω, h[Θᵀω](k+1) = −c h[Θᵀω] + Δu, Δym(k+1) = −a Δym + r."""
-        self.zeta = -self.c * self.zeta + omega
-        self.phi = -self.c * self.phi + du
+        """Filter states to k+1: the first-order parts of h, then the ρ − 1 sample delay line
+        (ζ(k+1) = −c ζ + ω for ρ = 1); Δym(k+1) = −a Δym(k) + r(k − ρ + 1)."""
+        newest_zeta, newest_phi = self._zeta_line[-1], self._phi_line[-1]
+        self._zeta_line = self._zeta_line[1:] + [-self.c * newest_zeta + omega]
+        self._phi_line = self._phi_line[1:] + [-self.c * newest_phi + du]
+        r_delayed = r
+        if self._r_line:
+            r_delayed, self._r_line = self._r_line[0], self._r_line[1:] + [r]
         self.ym_prev = self.ym
-        self.ym = -self.a * self.ym + r
+        self.ym = -self.a * self.ym + r_delayed
         self.e_prev, self.ebar_prev = e, ebar
         self.k += 1
 

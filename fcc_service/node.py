@@ -8,7 +8,7 @@ import threading
 
 import numpy as np
 
-from fcc_service.mrac import DiscreteMRAC
+from fcc_service.controller import FlightController
 from ftc_bus import keys, messages
 from ftc_bus.messages import ActuatorCommand, FCC_STATUS
 from ftc_bus.node import BusNode
@@ -25,19 +25,10 @@ class FccNode:
         if abs(op["period_s"] - scenario.period_s) > 1e-12:
             raise ValueError(f"operating point was made for T = {op['period_s']} s, scenario flies "
                              f"T = {scenario.period_s} s")
-        self.x0 = np.array(op["x0"])
-        self.u0 = np.array(op["u0"])
-        self.input_names = tuple(op["input_names"])
-        self.trim_command = dict(op.get("trim_command", {}))   # inputs the FCC does not adapt stay at trim
-        limits = op["design"].get("surface_limits_deg", {})
-        self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
-        self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
-        self.mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], scenario.fcc)
-        self.C = np.array(op["C"])
+        self.controller = FlightController(op, scenario.loop, scenario.fcc)
         self.last_time_usec = -1
         self.last_payload = b""
         self.samples_missed = 0
-        self.saturated_samples = 0
         self.finished = threading.Event()        # the run ended and its last sample was answered
         self.run_ended = threading.Event()       # the plant said FINISHED or ABORTED
         self._final_usec: int | None = None
@@ -45,6 +36,10 @@ class FccNode:
         self._lock = threading.Lock()
         bus.subscribe(keys.state(self.vid), self._on_state)
         bus.subscribe(keys.run_status(self.vid), self._on_run_status)
+
+    @property
+    def saturated_samples(self) -> int:
+        return self.controller.saturated_samples
 
     def _on_run_status(self, _key, msgs) -> None:
         status = messages.decode_run_status(msgs)
@@ -74,15 +69,9 @@ class FccNode:
             if self.last_time_usec >= 0:
                 self.samples_missed += (state.time_usec - self.last_time_usec) // period - 1
             k = state.time_usec // period
-            dx = state.vector() - self.x0
             r = self.sc.reference.at(k * self.sc.period_s)
-            step = self.mrac.step(dx, r)
-            u = self.u0 + step.du
-            u_sent = np.clip(u, self.lower, self.upper)
-            saturated = bool(np.any(u_sent != u))
-            self.saturated_samples += saturated
-            cmd = ActuatorCommand(state.time_usec, **{**self.trim_command,
-                                                      **dict(zip(self.input_names, map(float, u_sent)))})
+            step = self.controller.step(state.vector(), r, state.airspeed_ftps)
+            cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
             self.bus.put(keys.actuators(self.vid), payload)
             self._publish_status(state, r, step, cmd)
@@ -91,12 +80,13 @@ class FccNode:
                 self.finished.set()
 
     def _publish_status(self, state, r, step, cmd) -> None:
-        y0 = self.C @ self.x0
-        ym_abs = y0 + step.ym
-        y_abs = self.C @ state.vector()
-        status = {"r1_rad": r[0], "r2_rad": r[1], "ym1_rad": ym_abs[0], "ym2_rad": ym_abs[1],
-                  "y1_rad": y_abs[0], "y2_rad": y_abs[1], "e1_rad": step.e[0], "e2_rad": step.e[1],
-                  "m2": step.m2, "epsilon_norm": float(np.linalg.norm(step.epsilon)),
-                  "elevator_deg": cmd.elevator_deg, "rudder_deg": cmd.rudder_deg,
-                  "saturated_samples": self.saturated_samples, **self.mrac.parameter_norms()}
+        status = {"m2": step.mrac.m2, "epsilon_norm": float(np.linalg.norm(step.mrac.epsilon)),
+                  "epsilon_over_m": float(np.linalg.norm(step.mrac.epsilon) / np.sqrt(step.mrac.m2)),
+                  "elevator_deg": cmd.elevator_deg, "aileron_deg": cmd.aileron_deg, "rudder_deg": cmd.rudder_deg,
+                  "throttle_frac": cmd.throttle_frac, "saturated_samples": self.controller.saturated_samples,
+                  "channels": len(r), "adapting": float(self.controller.mrac.adapt),
+                  **self.controller.parameter_norms()}
+        for i in range(len(r)):
+            status.update({f"r{i + 1}_rad": r[i], f"ym{i + 1}_rad": step.ym[i], f"y{i + 1}_rad": step.y[i],
+                           f"e{i + 1}_rad": step.mrac.e[i]})
         self.bus.put(keys.fcc_status(self.vid), FCC_STATUS.encode(self.bus.codec, state.time_usec, status))

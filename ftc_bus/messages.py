@@ -253,10 +253,13 @@ class FloatArrayLayout:
         raise DecodeError("unexpected_message", f"no DEBUG_FLOAT_ARRAY {self.name}")
 
 
+# channel i = the FCC's output i (1: pitch θ-like, 2: yaw ψ-like, 3: roll φ-like when configured)
 FCC_STATUS = FloatArrayLayout("FCC_STAT", 1, (
     "r1_rad", "r2_rad", "ym1_rad", "ym2_rad", "y1_rad", "y2_rad", "e1_rad", "e2_rad",
     "theta_norm", "psi_norm", "theta2_norm", "m2", "epsilon_norm",
-    "elevator_deg", "rudder_deg", "saturated_samples"))
+    "elevator_deg", "rudder_deg", "saturated_samples",
+    "r3_rad", "ym3_rad", "y3_rad", "e3_rad", "aileron_deg", "throttle_frac", "epsilon_over_m",
+    "channels", "adapting"))
 
 DETECTOR_RESIDUALS = FloatArrayLayout("DET_RESID", 2, (
     "healthy_residual_norm", "damaged_residual_norm", "healthy_statistic", "damaged_statistic",

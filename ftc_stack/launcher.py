@@ -88,11 +88,12 @@ class Stack:
         return {name: p.poll() for name, p in self.procs.items()}
 
     def stop(self) -> None:
-        for proc in self.procs.values():
+        procs = list(self.procs.values())
+        for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
         end = time.monotonic() + GRACE_S
-        for proc in self.procs.values():
+        for proc in procs:
             try:
                 proc.wait(timeout=max(0.1, end - time.monotonic()))
             except subprocess.TimeoutExpired:

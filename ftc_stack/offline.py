@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from detector_service.core import DamageDetector
-from fcc_service.mrac import DiscreteMRAC
+from fcc_service.controller import FlightController
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
@@ -37,14 +37,9 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     model = model_for(sc)
     op = operating_point(model)
     plant = plant_core_for(sc, model)
-    mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
+    controller = FlightController(op, sc.loop, sc.fcc)
     det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
-    x0, u0, C = np.array(op["x0"]), np.array(op["u0"]), np.array(op["C"])
-    limits = op["design"]["surface_limits_deg"]
-    names = op["input_names"]                       # what the FCC adapts; the rest stays at trim
-    trim_command = dict(op.get("trim_command", {}))
-    lower = np.array([limits[n][0] for n in names])
-    upper = np.array([limits[n][1] for n in names])
+    x0, u0 = np.array(op["x0"]), np.array(op["u0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
     rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn")}
     decisions = []
@@ -53,14 +48,13 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         if codec is not None:
             state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
         x = state.vector()
-        step = mrac.step(x - x0, sc.reference.at(k * sc.period_s))
-        u = np.clip(u0 + step.du, lower, upper)
-        cmd = messages.ActuatorCommand(state.time_usec, **{**trim_command, **dict(zip(names, map(float, u)))})
+        step = controller.step(x, sc.reference.at(k * sc.period_s), state.airspeed_ftps)
+        cmd = messages.ActuatorCommand(state.time_usec, **step.commands)
         if codec is not None:
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
-        u = np.array([getattr(cmd, n) for n in names])
-        if det is not None:
-            out = det.step(x - x0, u - u0)
+        u = np.array([getattr(cmd, n) for n in controller.input_names])
+        if det is not None:             # the detector's model has the operating point's inputs
+            out = det.step(x - x0, np.array([getattr(cmd, n) for n in op["input_names"]]) - u0)
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:
@@ -68,12 +62,12 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                 decisions.append((k * sc.period_s, out.decision.status.name,
                                   None if onset is None else onset * sc.period_s))
         rows["t"].append(k * sc.period_s)
-        rows["y"].append(C @ x)
-        rows["ym"].append(C @ x0 + step.ym)
-        rows["e"].append(step.e)
+        rows["y"].append(step.y)
+        rows["ym"].append(step.ym)
+        rows["e"].append(step.mrac.e)
         rows["u"].append(u)
-        rows["du"].append(step.du)
-        rows["tn"].append(mrac.parameter_norms()["theta_norm"])
+        rows["du"].append(step.mrac.du)
+        rows["tn"].append(controller.parameter_norms()["theta_norm"])
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
     a = {k: np.array(v) for k, v in rows.items()}
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"])

@@ -9,7 +9,10 @@ One file is read by every service; each takes its own table. Errors name the off
                  <ch>_offset_rad = constant
                  <ch>_steps = [[amplitude_rad, at_s], ...]
                  <ch>_doublets = [[amplitude_rad, start_s, width_s], ...]   +A for width_s, then −A for width_s
-    [fcc]        MracConfig fields (fcc_service.mrac); adapt = false flies the fixed-gain baseline
+    [fcc]        MracConfig fields (fcc_service.mrac; adapt = false flies the fixed-gain baseline)
+                 and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
+                 outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
+                 of theta, psi, phi), adapt_delay_gains, autothrottle_kp_per_ftps, autothrottle_ki_per_ft
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
     [sensors]    redundant = {theta_rad = [0.5, 0.3, 0.2]}: redundant sensors "theta_rad#1".. with a
@@ -32,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from detector_service.core import DetectorConfig
+from fcc_service.controller import LoopConfig
 from fcc_service.mrac import MracConfig
 
 MODELS = ("linear", "gtm")
@@ -45,7 +49,7 @@ LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 # seen: its credit window is 0, so it can hold the plant at a sample boundary to inject a fault.
 GRANTING_PARTICIPANTS = ("campaign",)
 KNOWN_PARTICIPANTS = LOCKSTEP_PARTICIPANTS + GRANTING_PARTICIPANTS
-REFERENCE_CHANNELS = ("theta", "psi")
+REFERENCE_CHANNELS = ("theta", "psi", "phi")     # the FCC's outputs 1, 2, 3, in this order
 
 
 class ScenarioError(ValueError):
@@ -127,6 +131,7 @@ class Scenario:
     sensor_noise: dict = dataclasses.field(default_factory=dict)        # channel -> σ (channel unit)
     seed: int = 0                         # sensor noise
     path: str = ""
+    loop: LoopConfig = LoopConfig()       # what the FCC drives and tracks ([fcc] too)
 
     @property
     def samples(self) -> int:
@@ -316,8 +321,10 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
 
     damage, events = _faults(raw.get("faults", []), duration_s)
 
-    reference = _reference(raw.get("reference", {}), 2)
-    fcc = _dataclass_from(MracConfig, raw.get("fcc", {}), "fcc")
+    fcc_table = dict(raw.get("fcc", {}))
+    loop = _loop_config({k: fcc_table.pop(k) for k in LOOP_FIELDS if k in fcc_table})
+    reference = _reference(raw.get("reference", {}), len(loop.outputs) or 2)
+    fcc = _dataclass_from(MracConfig, fcc_table, "fcc")
     detector = _dataclass_from(DetectorConfig, raw.get("detector", {}), "detector", period_s=period_s)
     ls = raw.get("lockstep", {})
     participants = tuple(_get(ls, "participants", list, "lockstep", list(LOCKSTEP_PARTICIPANTS)))
@@ -348,7 +355,34 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
             raise ScenarioError(f"sensors.noise_std.{channel}: must be a number >= 0, got {sigma}")
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
                     detector, lockstep, plant, tuple(events), redundant, noise, _get(s, "seed", int, "scenario", 0),
-                    path)
+                    path, loop)
+
+
+LOOP_FIELDS = tuple(f.name for f in dataclasses.fields(LoopConfig))
+
+
+def _loop_config(table: dict) -> LoopConfig:
+    values = {}
+    for key in ("inputs", "outputs"):
+        if key in table:
+            items = table[key]
+            if not isinstance(items, list) or not all(isinstance(v, str) for v in items):
+                raise ScenarioError(f"fcc.{key}: expected a list of strings, got {items!r}")
+            values[key] = tuple(items)
+    if "adapt_delay_gains" in table:
+        values["adapt_delay_gains"] = _get(table, "adapt_delay_gains", bool, "fcc")
+    for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft"):
+        if key in table:
+            values[key] = _get(table, key, float, "fcc")
+            if values[key] < 0:
+                raise ScenarioError(f"fcc.{key}: must be >= 0, got {values[key]}")
+    loop = LoopConfig(**values)
+    if loop.outputs and len(loop.outputs) > len(REFERENCE_CHANNELS):
+        raise ScenarioError(f"fcc.outputs: at most {len(REFERENCE_CHANNELS)} outputs, got {len(loop.outputs)}")
+    if loop.inputs and loop.outputs and len(loop.inputs) != len(loop.outputs):
+        raise ScenarioError(f"fcc: {len(loop.inputs)} inputs for {len(loop.outputs)} outputs; the design needs "
+                            "as many of each")
+    return loop
 
 
 def _channel_table(sensors: dict, name: str) -> dict:

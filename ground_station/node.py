@@ -18,7 +18,7 @@ from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
-from ground_station.recorder import DETECTOR_SERIES, FCC_SERIES, STATE_SERIES, Recorder
+from ground_station.recorder import DETECTOR_SERIES, FCC_ROLL_SERIES, FCC_SERIES, STATE_SERIES, Recorder
 
 log = logging.getLogger("ground_station")
 
@@ -71,7 +71,7 @@ class GroundStationNode:
                 self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
-            self.recorder.add(t / 1e6, values, FCC_SERIES)
+            self.recorder.add(t / 1e6, values, FCC_SERIES + (FCC_ROLL_SERIES if values.get("channels") == 3 else ()))
         elif producer == "detector" and topic == "residuals":
             t, values = DETECTOR_RESIDUALS.decode(msgs)
             self.recorder.add(t / 1e6, values, DETECTOR_SERIES)
@@ -129,8 +129,8 @@ class GroundStationNode:
         while not self.bus.stop_event.is_set():
             try:
                 key, msgs = self.inbox.get(timeout=0.1)
-                last_arrival = time.monotonic()
                 self._on(key, msgs)
+                last_arrival = time.monotonic()      # rejected input does not keep the run open
             except queue.Empty:
                 pass
             except DecodeError as exc:

@@ -21,7 +21,11 @@ STATE_SERIES = (("outputs/theta_deg", "theta_rad", math.degrees(1)), ("outputs/p
 FCC_SERIES = (("outputs/theta_ref_deg", "ym1_rad", math.degrees(1)), ("outputs/psi_ref_deg", "ym2_rad", math.degrees(1)),
               ("tracking/e_theta_deg", "e1_rad", math.degrees(1)), ("tracking/e_psi_deg", "e2_rad", math.degrees(1)),
               ("surfaces/elevator_deg", "elevator_deg", 1.0), ("surfaces/rudder_deg", "rudder_deg", 1.0),
-              ("fcc/theta_norm", "theta_norm", 1.0), ("fcc/psi_norm", "psi_norm", 1.0))
+              ("surfaces/aileron_deg", "aileron_deg", 1.0), ("surfaces/throttle_frac", "throttle_frac", 1.0),
+              ("fcc/theta_norm", "theta_norm", 1.0), ("fcc/psi_norm", "psi_norm", 1.0),
+              ("fcc/epsilon_over_m", "epsilon_over_m", 1.0), ("fcc/saturated_samples", "saturated_samples", 1.0))
+# the roll channel, when the FCC has one (status field channels = 3)
+FCC_ROLL_SERIES = (("outputs/phi_ref_deg", "ym3_rad", math.degrees(1)), ("tracking/e_phi_deg", "e3_rad", math.degrees(1)))
 DETECTOR_SERIES = (("detector/healthy_statistic", "healthy_statistic", 1.0),
                    ("detector/damaged_statistic", "damaged_statistic", 1.0),
                    ("detector/healthy_threshold", "healthy_threshold", 1.0),

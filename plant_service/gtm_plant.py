@@ -210,6 +210,8 @@ class NonlinearGTM:
                 "trim_command": dict(zip(INPUT_NAMES, self.u_trim.tolist())),
                 "output_names": ["theta_rad", "psi_rad"], "C": C.tolist(),
                 "A": A[np.ix_(i, i)].tolist(), "B": B[np.ix_(i, cols)].tolist(), "f0": f0[i].tolist(),
+                # every plant input's column, for an FCC configured with other inputs (aileron, throttle)
+                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES)},
                 "source": f"trim of {self.name} at {self.eas_kts} kt EAS, {self.altitude_ft} ft, γ = "
                           f"{self.gamma_deg}°, discretise-then-linearise at period_s (§7.1–7.2)",
             }

@@ -155,5 +155,6 @@ class LinearGTM:
             "C": OUTPUT_MATRIX.tolist(),
             "A": d.A.tolist(),
             "B": d.B.tolist(),
+            "B_by_input": {name: d.B[:, j].tolist() for j, name in enumerate(INPUT_NAMES)},
             "source": "dissertation (4.4.1), healthy (A1, B1), ZOH-sampled at period_s",
         }

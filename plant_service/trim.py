@@ -77,7 +77,8 @@ def operating_point(model) -> dict:
         "interactor": "diag{z + a_i}",
         "relative_degrees": design.relative_degrees(A, B, C),
         "kp_leading_minor_signs": design.leading_minor_signs(kp),
-        "surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]},
+        "surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "aileron_deg": [-20.0, 20.0],
+                               "rudder_deg": [-30.0, 30.0], "throttle_frac": [0.0, 1.0]},
     }
     return op
 

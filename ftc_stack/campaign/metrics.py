@@ -14,8 +14,11 @@ from ftc_bus import dialect
 from ftc_stack.campaign.spec import Expectation
 
 FTPS_PER_KT = 1.6878098571
-OUTPUTS = {"theta": "tracking/e_theta_deg", "psi": "tracking/e_psi_deg"}
-SURFACES = {"elevator": ("surfaces/elevator_deg", "elevator_deg"), "rudder": ("surfaces/rudder_deg", "rudder_deg")}
+# the FCC's outputs 1, 2, 3 (θ-like, ψ-like, φ-like; a channel the FCC does not have is absent)
+OUTPUTS = {"theta": "tracking/e_theta_deg", "psi": "tracking/e_psi_deg", "phi": "tracking/e_phi_deg"}
+SURFACES = {"elevator": ("surfaces/elevator_deg", "elevator_deg"), "aileron": ("surfaces/aileron_deg", "aileron_deg"),
+            "rudder": ("surfaces/rudder_deg", "rudder_deg")}
+LAST_WINDOW_S = 60.0
 AT_LIMIT_DEG = 1e-3
 _M = dialect.load()
 FAULT_KINDS = {v: e.name.removeprefix("FTC_FAULT_KIND_") for v, e in _M.enums["FTC_FAULT_KIND"].items()}
@@ -54,28 +57,47 @@ def compute(scenario, telemetry: dict, summary: dict, op: dict, servo_names=(), 
                "samples_recorded": summary.get("samples_received", 0),
                "samples_missed": summary.get("samples_missed", 0),
                "first_fault_s": onset}
-    rms, rms_after, peak = {}, {}, {}
+    tracking = {key: {} for key in ("tracking_rms_deg", "tracking_rms_before_fault_deg", "tracking_rms_after_fault_deg",
+                                    "tracking_rms_last_60s_deg", "max_tracking_error_deg",
+                                    "peak_transient_after_fault_deg")}
     for name, entity in OUTPUTS.items():
         t, e = _series(telemetry, entity)
-        rms[name] = _rms(e)
-        rms_after[name] = _rms(e[t >= (onset or 0.0)])
-        peak[name] = _peak(e)
-    m.update(tracking_rms_deg=rms, tracking_rms_after_fault_deg=rms_after, max_tracking_error_deg=peak)
-    trim = dict(zip(op["input_names"], op["u0"]))
+        if not t.size and name == "phi":
+            continue                                   # a two-channel FCC
+        after = t >= (onset if onset is not None else math.inf)
+        for key, values in (("tracking_rms_deg", e), ("tracking_rms_before_fault_deg", e[~after]),
+                            ("tracking_rms_after_fault_deg", e[t >= (onset or 0.0)]),
+                            ("tracking_rms_last_60s_deg", e[t >= t[-1] - LAST_WINDOW_S] if t.size else e)):
+            tracking[key][name] = _rms(values)
+        tracking["max_tracking_error_deg"][name] = _peak(e)
+        tracking["peak_transient_after_fault_deg"][name] = _peak(e[after])
+    m.update(tracking)
+    trim = {**op.get("trim_command", {}), **dict(zip(op["input_names"], op["u0"]))}
     limits = op["design"].get("surface_limits_deg", {})
-    deflection, at_limit = {}, {}
+    surface = {key: {} for key in ("max_surface_deflection_deg", "surface_limit_samples", "peak_surface_rate_degps",
+                                   "rms_surface_rate_degps", "command_tv_per_s_deg")}
     for name, (entity, input_name) in SURFACES.items():
-        _, u = _series(telemetry, entity)
-        deflection[name] = _peak(u - trim.get(input_name, 0.0)) if u.size else None
+        t, u = _series(telemetry, entity)
+        if not u.size:
+            continue
         lo, hi = limits.get(input_name, (-math.inf, math.inf))
-        at_limit[name] = int(np.sum((u <= lo + AT_LIMIT_DEG) | (u >= hi - AT_LIMIT_DEG)))
-    m.update(max_surface_deflection_deg=deflection, surface_limit_samples=at_limit)
+        rate = np.diff(u) / np.diff(t) if u.size > 1 else np.zeros(0)
+        duration = float(t[-1] - t[0]) if u.size > 1 else 0.0
+        surface["max_surface_deflection_deg"][name] = _peak(u - trim.get(input_name, 0.0))
+        surface["surface_limit_samples"][name] = int(np.sum((u <= lo + AT_LIMIT_DEG) | (u >= hi - AT_LIMIT_DEG)))
+        surface["peak_surface_rate_degps"][name] = _peak(rate)
+        surface["rms_surface_rate_degps"][name] = _rms(rate)
+        surface["command_tv_per_s_deg"][name] = float(np.abs(np.diff(u)).sum() / duration) if duration else None
+    m.update(surface)
     _, phi = _series(telemetry, "attitude/phi_deg")
     _, vt = _series(telemetry, "airspeed_ftps")
     _, theta_norm = _series(telemetry, "fcc/theta_norm")
+    v0 = float(np.linalg.norm([op["x0"][op["state_names"].index(n)] for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")])) \
+        if "state_names" in op else None
     m.update(max_bank_deg=_peak(phi),
              airspeed_kts_min=float(vt.min() / FTPS_PER_KT) if vt.size else None,
              airspeed_kts_max=float(vt.max() / FTPS_PER_KT) if vt.size else None,
+             max_airspeed_deviation_kts=float(np.max(np.abs(vt - v0)) / FTPS_PER_KT) if vt.size and v0 else None,
              theta_norm_final=float(theta_norm[-1]) if theta_norm.size else None)
     m.update(_alerts(summary.get("alerts", []), onset, servo_names, sensor_channels))
     return m
@@ -128,7 +150,7 @@ def _check(exp: Expectation, m: dict):
     if name == "isolated":
         got = m["isolated"]
         return got, got is not None and (got == want or ("/" not in want and got.split("/")[0] == want))
-    if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg"):
+    if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg", "tracking_rms_last_60s_deg"):
         worst = _worst(m[name])
         return worst, worst is not None and m["finished"] and worst <= want
     if name == "surfaces_within_limits":
@@ -139,4 +161,10 @@ def _check(exp: Expectation, m: dict):
         return worst, worst is not None and worst <= want
     if name == "max_bank_deg":
         return m["max_bank_deg"], m["max_bank_deg"] is not None and m["max_bank_deg"] <= want
+    if name == "max_command_tv_per_s":
+        worst = _worst(m["command_tv_per_s_deg"])
+        return worst, worst is not None and worst <= want
+    if name == "airspeed_within_kts":
+        dev = m["max_airspeed_deviation_kts"]
+        return dev, dev is not None and dev <= want
     raise ValueError(f"unknown expectation {name!r}")

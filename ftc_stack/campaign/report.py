@@ -56,11 +56,13 @@ def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: f
               "timing": {"wall_s": wall_s, "parallel": parallel,
                          "scenario_wall_s_sum": sum(r.get("run", {}).get("wall_s", 0.0) for r in results)},
               "scenarios": results}
+    pairs = _pairs(results)
+    report["comparison"] = {entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"])}
+                            for entry, (a, f) in pairs.items()}
     (out_dir / "report.json").write_text(json.dumps(_clean(report), indent=1, allow_nan=False))
     for r in results:
         if "metrics" in r:
             plot_scenario(out_dir / r["dir"], r)
-    pairs = _pairs(results)
     for entry, (a, f) in pairs.items():
         plot_comparison(out_dir, entry, a, f)
     (out_dir / "report.md").write_text(_markdown(report, pairs))
@@ -76,8 +78,20 @@ def _pairs(results: list[dict]) -> dict[str, tuple[dict, dict]]:
             if {"adaptive", "fixed"} <= set(c) and all("metrics" in r for r in c.values())}
 
 
+def _per_output(values: dict) -> str:
+    """θ / ψ (/ φ for a three-channel FCC) values of a per-output metric."""
+    return " / ".join(_fmt(values.get(name)) for name in ("theta", "psi", "phi") if name in values)
+
+
+def ratio_after_fault(adaptive: dict, fixed: dict) -> float | None:
+    """Worst over outputs of RMS e after the fault, adaptive / fixed-gain (< 1: adaptation helps)."""
+    ra, rf = adaptive["tracking_rms_after_fault_deg"], fixed["tracking_rms_after_fault_deg"]
+    ratios = [ra[k] / rf[k] for k in ra if ra.get(k) is not None and rf.get(k)]
+    return max(ratios) if ratios else None
+
+
 def summary_rows(results: list[dict]) -> list[str]:
-    head = ("| # | scenario | status | finished | RMS e after fault θ / ψ [deg] | peak surface Δ [deg] "
+    head = ("| # | scenario | status | finished | RMS e after fault θ / ψ (/ φ) [deg] | peak surface Δ [deg] "
             "| peak φ [deg] | detection delay [s] | false alarms | failed expectations |")
     rows = [head, "|" + "|".join(["---"] * 10) + "|"]
     for r in results:
@@ -85,7 +99,7 @@ def summary_rows(results: list[dict]) -> list[str]:
         rms = m.get("tracking_rms_after_fault_deg", {})
         failed = [e["name"] for e in r.get("expectations", []) if not e["passed"]]
         rows.append(f"| {r['index']} | {r['name']} | {r['status']} | {_fmt(m.get('finished'))} "
-                    f"| {_fmt(rms.get('theta'))} / {_fmt(rms.get('psi'))} "
+                    f"| {_per_output(rms)} "
                     f"| {_fmt(_worst(m.get('max_surface_deflection_deg')))} | {_fmt(m.get('max_bank_deg'))} "
                     f"| {_fmt(m.get('detection_delay_s'))} | {_fmt(m.get('false_alarms'))} "
                     f"| {', '.join(failed) or ('–' if not r.get('error') else r['error'])} |")
@@ -104,11 +118,13 @@ def _markdown(report: dict, pairs: dict) -> str:
              "", "## Summary", "", *summary_rows(results), ""]
     if pairs:
         lines += ["## Adaptive vs fixed-gain", "",
-                  "| scenario | RMS e after fault θ / ψ [deg], adaptive | fixed | peak surface Δ [deg], adaptive "
-                  "| fixed | peak φ [deg], adaptive | fixed |", "|" + "|".join(["---"] * 7) + "|"]
+                  "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed | worst ratio adaptive/fixed "
+                  "| peak surface Δ [deg], adaptive | fixed | peak φ [deg], adaptive | fixed |",
+                  "|" + "|".join(["---"] * 8) + "|"]
         for entry, (a, f) in pairs.items():
             ra, rf = (r["metrics"]["tracking_rms_after_fault_deg"] for r in (a, f))
-            lines.append(f"| {entry} | {_fmt(ra['theta'])} / {_fmt(ra['psi'])} | {_fmt(rf['theta'])} / {_fmt(rf['psi'])} "
+            lines.append(f"| {entry} | {_per_output(ra)} | {_per_output(rf)} "
+                         f"| {_fmt(ratio_after_fault(a['metrics'], f['metrics']))} "
                          f"| {_fmt(_worst(a['metrics']['max_surface_deflection_deg']))} "
                          f"| {_fmt(_worst(f['metrics']['max_surface_deflection_deg']))} "
                          f"| {_fmt(a['metrics']['max_bank_deg'])} | {_fmt(f['metrics']['max_bank_deg'])} |")
@@ -175,7 +191,7 @@ def plot_scenario(run_dir: Path, r: dict) -> None:
                 ax.plot(tel[f"{key}/t"], tel[f"{key}/v"], style, lw=1, label=name)
         ax.set_ylabel(label)
         ax.legend(loc="upper right", fontsize=8)
-    for key in ("surfaces/elevator_deg", "surfaces/rudder_deg", "attitude/phi_deg"):
+    for key in ("surfaces/elevator_deg", "surfaces/aileron_deg", "surfaces/rudder_deg", "attitude/phi_deg"):
         if f"{key}/t" in tel:
             axes[2].plot(tel[f"{key}/t"], tel[f"{key}/v"], lw=1, label=key.split("/")[-1])
     axes[2].set_ylabel("surfaces, φ [deg]")

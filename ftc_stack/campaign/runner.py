@@ -109,9 +109,9 @@ class ScenarioRun:
             self._seen.notify_all()
 
     def stop(self) -> None:
+        """Ask the scenario's thread to stop; it stops its own services (never two threads at once
+        on one stack, which may still be spawning them)."""
         self.stop_event.set()
-        if self.stack is not None:
-            self.stack.stop()
 
     # -- the services' scenario file: no faults (they come over the bus), this vehicle id -----
     def write_scenario(self) -> Path:

@@ -42,6 +42,10 @@ EXPECTATIONS = {
     "surfaces_within_limits": (bool, "no surface command reached its position limit"),
     "max_surface_deg": (float, "peak |surface deflection from trim| <= this (deg)"),
     "max_bank_deg": (float, "peak |φ| <= this (deg)"),
+    "tracking_rms_last_60s_deg": (float, "RMS of each output's tracking error over the last 60 s <= this (deg)"),
+    "max_command_tv_per_s": (float, "total variation per second of each surface command <= this (deg/s): "
+                                    "no sustained ringing"),
+    "airspeed_within_kts": (float, "|airspeed − trim airspeed| <= this throughout (kt)"),
 }
 SCENARIO_FIELDS = {"model", "period_s", "duration_s", "seed"}
 TABLES = {"plant", "reference", "fcc", "detector", "sensors", "lockstep", "faults", "expect"}

@@ -1,0 +1,112 @@
+"""The flight-control law around the MRAC core (pure, no I/O): which surfaces it drives, which
+outputs it tracks, the whole-sample loop delay it designs for, surface limits, and the autothrottle.
+
+Design model (from the operating-point file only; the FCC never sees the plant model):
+    A, the columns of B for the configured inputs (op["B_by_input"]), C from the configured outputs
+    (any linear combination of states, §2.1), then ρ − 1 samples of command delay appended
+    (design.with_input_delay), so the interactor is diag{z^{ρ−1}(z + ai)} and the delayed commands
+    Δu(k−1), …, Δu(k−ρ+1) (as sent, after the limits) are part of the regressor ω.
+    With adapt_delay_gains = false their gains stay at the design values: adapting them lets the
+    law try to invert the unmodelled 5 Hz servos, which on the realistic GTM started a 3-4 Hz
+    aileron limit cycle about 6 s after the wing-tip loss (the FCC issue's study in the README);
+    damage changes those entries of Θ* only through C·A·B-like products (a small error).
+Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
+    throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
+    V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcc_service import design
+from fcc_service.conditions import output_matrix
+from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """What the FCC closes the loop on ([fcc] fields besides MracConfig's)."""
+
+    inputs: tuple[str, ...] = ()               # surfaces the MRAC drives; (): the operating point's
+    outputs: tuple[str, ...] = ()              # "theta_rad + 0.5*q_radps", one per input; (): the op's C
+    adapt_delay_gains: bool = True             # False: the gains on Δu(k−1)… stay at their design values
+    autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
+    autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
+
+
+@dataclass
+class ControlStep:
+    commands: dict                             # input name -> value sent (deg, throttle fraction)
+    mrac: MracStep
+    y: np.ndarray                              # outputs C x (absolute)
+    ym: np.ndarray                             # reference-model outputs (absolute)
+    saturated: bool
+
+
+class FlightController:
+    def __init__(self, op: dict, loop: LoopConfig | None = None, mrac: MracConfig | None = None):
+        loop, mrac = loop or LoopConfig(), mrac or MracConfig()
+        self.period_s = float(op["period_s"])
+        self.input_names = tuple(loop.inputs or op["input_names"])
+        by_input = op.get("B_by_input") or dict(zip(op["input_names"], np.array(op["B"]).T.tolist()))
+        unknown = [n for n in self.input_names if n not in by_input]
+        if unknown or len(set(self.input_names)) != len(self.input_names):
+            raise design.DesignError(f"fcc.inputs: {list(self.input_names)} must be distinct plant inputs "
+                                     f"of the operating point, {sorted(by_input)}")
+        trim_command = dict(op.get("trim_command", {}))
+        self.trim_command = trim_command                       # inputs the FCC does not drive stay here
+        u0 = dict(zip(op["input_names"], op["u0"]))
+        self.u0 = np.array([u0.get(n, trim_command.get(n, 0.0)) for n in self.input_names])
+        self.x0 = np.array(op["x0"])
+        A = np.array(op["A"])
+        B = np.column_stack([by_input[n] for n in self.input_names])
+        self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
+        self.delay_samples = mrac.interactor_degree - 1
+        Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
+        kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
+        n, m = A.shape[0], len(self.input_names)
+        held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
+        self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held)
+        self.a = np.asarray(mrac.a)
+        limits = op["design"].get("surface_limits_deg", {})
+        self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
+        self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
+        self._delayed = [np.zeros(len(self.input_names)) for _ in range(self.delay_samples)]  # Δu(k−1) first
+        self.autothrottle = (loop.autothrottle_kp_per_ftps, loop.autothrottle_ki_per_ft)
+        if min(self.autothrottle) < 0:
+            raise design.DesignError(f"autothrottle gains must be >= 0, got {self.autothrottle}")
+        self.airspeed0_ftps = float(np.linalg.norm([self.x0[op["state_names"].index(n)]
+                                                    for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]))
+        self._speed_integral_ft = 0.0
+        self.saturated_samples = 0
+
+    def step(self, x: np.ndarray, r: np.ndarray, airspeed_ftps: float | None = None) -> ControlStep:
+        """One sample: the measured state x (absolute, dissertation order), r(k) in; commands out."""
+        dx = np.asarray(x, dtype=float) - self.x0
+        step = self.mrac.step(np.concatenate([dx, *self._delayed]), r)
+        u = self.u0 + step.du
+        u_sent = np.clip(u, self.lower, self.upper)
+        saturated = bool(np.any(u_sent != u))
+        self.saturated_samples += saturated
+        if self._delayed:
+            self._delayed = [u_sent - self.u0] + self._delayed[:-1]
+        commands = {**self.trim_command, **dict(zip(self.input_names, map(float, u_sent)))}
+        if any(self.autothrottle) and airspeed_ftps is not None and "throttle_frac" not in self.input_names:
+            commands["throttle_frac"] = self._throttle(airspeed_ftps)
+        y0 = self.C @ self.x0
+        return ControlStep(commands, step, self.C @ np.asarray(x, dtype=float), y0 + step.ym, saturated)
+
+    def _throttle(self, airspeed_ftps: float) -> float:
+        kp, ki = self.autothrottle
+        error = self.airspeed0_ftps - airspeed_ftps
+        trim = self.trim_command.get("throttle_frac", 0.0)
+        unclipped = trim + kp * error + ki * (self._speed_integral_ft + error * self.period_s)
+        if 0.0 < unclipped < 1.0:                  # anti-windup: integrate only when not saturated
+            self._speed_integral_ft += error * self.period_s
+        return float(np.clip(unclipped, 0.0, 1.0))
+
+    def parameter_norms(self) -> dict:
+        return self.mrac.parameter_norms()
