@@ -57,7 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     chk.add_argument("--outputs", default=None, help="outputs as combinations of states, e.g. "
                                                      "'theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps' (default: the scenario's)")
     chk.add_argument("--period", type=float, default=None, help="sample period T [s] (default: the scenario's)")
-    chk.add_argument("--interactor", type=int, default=1, help="interactor degree the FCC is built for (default 1)")
+    chk.add_argument("--inputs", default=None, help="comma-separated plant inputs, e.g. "
+                                                    "'elevator_deg,rudder_deg,aileron_deg' (default: the scenario's)")
+    chk.add_argument("--interactor", type=int, default=None,
+                     help="interactor degree the FCC is built for (default: the scenario's fcc.interactor_degree, else 1)")
     chk.add_argument("--models", default=None, help="check the models of a JSON file instead: "
                                                     '{"models": {name: {"A": .., "B": .., "C": ..}}} (first = nominal)')
     chk.add_argument("--save", default=None, help="write the models checked to this JSON file (for --models)")
@@ -171,7 +174,10 @@ def _check(args) -> int:
             if args.period is not None:
                 sc = dataclasses.replace(sc, period_s=args.period)
             realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
-            models = trim_mod.design_models(sc, realistic, args.outputs)
+            inputs = tuple(n.strip() for n in args.inputs.split(",")) if args.inputs else None
+            models = trim_mod.design_models(sc, realistic, args.outputs, inputs)
+            if args.interactor is None:
+                args.interactor = sc.fcc.interactor_degree
             label = (f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}, "
                      f"outputs {args.outputs or 'of the scenario'}, interactor degree {args.interactor}")
     except (scenario_mod.ScenarioError, ValueError) as exc:
@@ -180,6 +186,7 @@ def _check(args) -> int:
     if args.save:
         Path(args.save).write_text(json.dumps({"models": {name: {"A": A.tolist(), "B": B.tolist(), "C": C.tolist()}
                                                           for name, (A, B, C) in models.items()}}))
+    args.interactor = args.interactor or 1
     reports, cross = conditions.check_cases(models, args.interactor)
     print(f"Design conditions of the §7.3 MRAC: {label}\n")
     print(conditions.table(reports))

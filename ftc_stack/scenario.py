@@ -21,7 +21,8 @@ One file is read by every service; each takes its own table. Errors name the off
                  (in the channel's unit, seeded by scenario.seed), always on
     [plant]      model options: for "gtm" parameter_set ("v1308" | "2009"), eas_kts, altitude_ft,
                  gamma_deg (the trim point), integration_step_s (a divisor of period_s),
-                 ideal_actuators (default false: 5 Hz servos, rate/position limits, delays)
+                 ideal_actuators (default false: 5 Hz servos, rate/position limits, delays),
+                 delay_scale (default 1: multiplies the 5/10/15 ms loop delays)
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ MODELS = ("linear", "gtm")
 # [plant] options per model: name -> type (the nonlinear GTM's trim point and integration)
 PLANT_OPTIONS = {"linear": {},
                  "gtm": {"parameter_set": str, "eas_kts": float, "altitude_ft": float, "gamma_deg": float,
-                         "integration_step_s": float, "ideal_actuators": bool}}
+                         "integration_step_s": float, "ideal_actuators": bool, "delay_scale": float}}
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 # A granting participant (the campaign runner) says how far the plant may go instead of what it has

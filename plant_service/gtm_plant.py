@@ -48,7 +48,7 @@ class GtmState:
 class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
                  altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
-                 ideal_actuators: bool = False, seed: int = 0):
+                 ideal_actuators: bool = False, seed: int = 0, delay_scale: float = 1.0):
         self.ideal_actuators = bool(ideal_actuators)
         self._rng = np.random.default_rng(seed)      # turbulence: the same run twice gives the same gusts
         if integration_step_s is None:
@@ -68,7 +68,8 @@ class NonlinearGTM:
                                 self.trim.throttle_pct / 100.0])
         self._op = None
         self.actuators = (actuators.ideal_spec() if self.ideal_actuators
-                          else actuators.spec(self.gtm.params, integration_step_s))
+                          else actuators.spec(self.gtm.params, integration_step_s, delay_scale))
+        self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
@@ -179,19 +180,23 @@ class NonlinearGTM:
             B[:, j] = (one_step(x0, u0 + d) - one_step(x0, u0 - d)) / (2 * d[j])
         return A, B, one_step(x0, u0) - x0
 
-    def linearize(self, damage_case: int = 0, discrete: bool = False) -> dict:
-        """(A, B, f0) at the trim point, dissertation state order, controlled inputs. Continuous:
-        f0 = f(x0, u0) (2.2.1); discrete: discretise, then linearise (7.2.7)–(7.2.9)."""
-        cols = [INPUT_NAMES.index(name) for name in CONTROLLED_INPUTS]
+    def linearize(self, damage_case: int = 0, discrete: bool = False, inputs=CONTROLLED_INPUTS) -> dict:
+        """(A, B, f0) at the trim point, dissertation state order, the given inputs (default: the
+        chapter-7 FCC's). Continuous: f0 = f(x0, u0) (2.2.1); discrete: discretise, then linearise
+        (7.2.7)–(7.2.9)."""
+        unknown = set(inputs) - set(INPUT_NAMES)
+        if unknown:
+            raise ValueError(f"unknown inputs {sorted(unknown)}; the GTM's are {INPUT_NAMES}")
+        cols = [INPUT_NAMES.index(name) for name in inputs]
         i = DISSERTATION_ORDER
         if discrete:
             A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim, damage_case)
             B = B[:, cols]
         else:
             groups = {name: {k: v for k, v in self.controls(np.eye(4)[c]).items() if v}
-                      for name, c in zip(CONTROLLED_INPUTS, cols)}
+                      for name, c in zip(inputs, cols)}
             A, B, f0 = gtm_trim.jacobians(self.gtm, self.trim.x, self.controls(self.u_trim), groups, damage_case)
-        return {"state_names": list(STATE_NAMES), "input_names": list(CONTROLLED_INPUTS),
+        return {"state_names": list(STATE_NAMES), "input_names": list(inputs),
                 "discrete": discrete, "period_s": self.period_s if discrete else None, "damage_case": damage_case,
                 "A": A[np.ix_(i, i)].tolist(), "B": B[i].tolist(), "f0": f0[i].tolist()}
 

@@ -110,9 +110,12 @@ def read(path: str | Path) -> dict:
     return op
 
 
-def design_models(scenario, realistic: bool | None = None, outputs: str | None = None) -> dict[str, tuple]:
+def design_models(scenario, realistic: bool | None = None, outputs: str | None = None,
+                  inputs: tuple[str, ...] | None = None) -> dict[str, tuple]:
     """(A, B, C) of the sampled model the FCC would face, nominal and each damage case, for the
-    design-condition check. realistic (default: the scenario's actuators): the linearization seen
+    design-condition check. outputs and inputs default to the scenario's FCC configuration
+    ([fcc] outputs / inputs, else y = [θ, ψ] and elevator, rudder).
+    realistic (default: the scenario's actuators): the linearization seen
     through the first-order servos and the whole loop delay (command + surface + sensor), exactly
     ZOH-sampled (sampling.zoh_with_delay); the delays are moved to the input, which leaves the
     input-output map, and so the conditions, unchanged. Otherwise the rigid sampled model."""
@@ -123,7 +126,11 @@ def design_models(scenario, realistic: bool | None = None, outputs: str | None =
 
     model = model_for(scenario)
     op = model.operating_point()
+    outputs = outputs or "; ".join(scenario.loop.outputs)
+    inputs = tuple(inputs or scenario.loop.inputs or op["input_names"])
     C = output_matrix(outputs, op["state_names"]) if outputs else np.array(op["C"])
+    if scenario.model == "linear" and inputs != tuple(op["input_names"]):
+        raise ValueError(f"the linear model's inputs are {op['input_names']}, not {list(inputs)}")
     if realistic is None:
         realistic = scenario.model == "gtm" and not getattr(model, "ideal_actuators", True)
     out = {}
@@ -137,7 +144,7 @@ def design_models(scenario, realistic: bool | None = None, outputs: str | None =
                 out[name] = (sampled.A, sampled.B, C)
                 continue
         else:
-            lin = model.linearize(case, discrete=not realistic)
+            lin = model.linearize(case, discrete=not realistic, inputs=inputs)
             A, B = np.array(lin["A"]), np.array(lin["B"])
             if not realistic:
                 out[name] = (A, B, C)
@@ -146,7 +153,8 @@ def design_models(scenario, realistic: bool | None = None, outputs: str | None =
             else model.gtm.params
         omega = 2 * np.pi * params["actuators"]["ELLOB"]["freq_Hz"]
         d = params["delays_and_filters"]
-        delay_s = d["uplink_command_delay_s"] + d["actuator_output_delay_s"] + d["downlink_sensor_delay_s"]
+        delay_s = (d["uplink_command_delay_s"] + d["actuator_output_delay_s"] + d["downlink_sensor_delay_s"]) \
+            * getattr(model, "delay_scale", 1.0)
         Aa, Ba = with_servos(A, B, omega)
         Ad, Bd = zoh_with_delay(Aa, Ba, scenario.period_s, delay_s)
         out[name] = (Ad, Bd, np.hstack([C, np.zeros((C.shape[0], Ad.shape[0] - C.shape[1]))]))

@@ -106,6 +106,28 @@ def summary_rows(results: list[dict]) -> list[str]:
     return rows
 
 
+def control_rows(results: list[dict]) -> list[str]:
+    """Per scenario: tracking RMS before / after the fault, peak transient after it, peak bank,
+    surface rates and total variation per second of each command (θ / ψ (/ φ); elevator / aileron
+    / rudder)."""
+    head = ("| # | scenario | RMS e before fault [deg] | RMS e after fault [deg] | peak e after fault [deg] "
+            "| peak φ [deg] | peak surface rate [deg/s] e / a / r | RMS surface rate [deg/s] "
+            "| TV per s [deg/s] | airspeed dev. [kt] |")
+    rows = [head, "|" + "|".join(["---"] * 10) + "|"]
+    for r in results:
+        m = r.get("metrics")
+        if not m:
+            continue
+        surfaces = lambda key: " / ".join(_fmt(m.get(key, {}).get(n), 2)   # noqa: E731
+                                          for n in ("elevator", "aileron", "rudder"))
+        rows.append(f"| {r['index']} | {r['name']} | {_per_output(m.get('tracking_rms_before_fault_deg', {}))} "
+                    f"| {_per_output(m.get('tracking_rms_after_fault_deg', {}))} "
+                    f"| {_per_output(m.get('peak_transient_after_fault_deg', {}))} | {_fmt(m.get('max_bank_deg'))} "
+                    f"| {surfaces('peak_surface_rate_degps')} | {surfaces('rms_surface_rate_degps')} "
+                    f"| {surfaces('command_tv_per_s_deg')} | {_fmt(m.get('max_airspeed_deviation_kts'))} |")
+    return rows
+
+
 def _markdown(report: dict, pairs: dict) -> str:
     results = report["scenarios"]
     c = report["counts"]
@@ -115,7 +137,8 @@ def _markdown(report: dict, pairs: dict) -> str:
              + f". Wall time {t['wall_s']:.1f} s with {t['parallel']} at a time "
                f"(sum of scenario wall times {t['scenario_wall_s_sum']:.1f} s)."
              + (" **Interrupted**: the remaining scenarios were not flown." if report["interrupted"] else ""),
-             "", "## Summary", "", *summary_rows(results), ""]
+             "", "## Summary", "", *summary_rows(results), "",
+             "## Control metrics", "", *control_rows(results), ""]
     if pairs:
         lines += ["## Adaptive vs fixed-gain", "",
                   "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed | worst ratio adaptive/fixed "

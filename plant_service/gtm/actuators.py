@@ -32,15 +32,21 @@ class ActuatorSpec:
     sensor_delay_steps: int
 
 
-def spec(params: dict, step_s: float) -> ActuatorSpec:
+def spec(params: dict, step_s: float, delay_scale: float = 1.0) -> ActuatorSpec:
+    """delay_scale multiplies the three loop delays (a robustness study: the FCC was designed for
+    the nominal ones); each scaled delay must be a whole number of integration steps."""
     a = params["actuators"]
     d = params["delays_and_filters"]
+    if not delay_scale >= 0:
+        raise ValueError(f"delay_scale must be >= 0, got {delay_scale}")
 
     def steps(delay_s: float, what: str) -> int:
+        delay_s = delay_s * delay_scale
         n = delay_s / step_s
         if abs(n - round(n)) > 1e-9:
-            raise ValueError(f"integration step {step_s} s must divide the {what} delay {delay_s} s "
-                             "for realistic actuators (use 0.005 s)")
+            raise ValueError(f"integration step {step_s} s must divide the {what} delay {delay_s:.6g} s "
+                             "for realistic actuators (0.005 s for the nominal delays; 0.00125 s with "
+                             "delay_scale 0.75 or 1.25)")
         return int(round(n))
 
     omega = np.array([2 * math.pi * a[s]["freq_Hz"] for s in SERVO_SURFACES])
