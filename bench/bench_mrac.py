@@ -3,6 +3,9 @@ and three channels, on the sampled linear GTM (two channels: elevator/rudder →
 same model with the aileron added as a third input and φ as a third output (a §7.3 design of the
 same structure; the numbers of the third channel are illustrative, its dimensions are real).
 
+Also the `flight` configuration's whole control law on the nonlinear GTM (three channels,
+interactor 2) and the cost of the FCC's per-sample checkpoint.
+
     .venv/bin/python bench/bench_mrac.py [--quick]
 """
 
@@ -46,12 +49,49 @@ def cost_us(A, B, C, samples: int) -> dict:
     return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
 
 
+def flight_costs_us(samples: int, tmp_dir: str) -> dict:
+    """The `flight` configuration's whole control law (FlightController.step: three channels,
+    interactor 2, autothrottle) on the nonlinear GTM's operating point, and one checkpoint save."""
+    from pathlib import Path
+
+    from fcc_service import checkpoint
+    from fcc_service.controller import FlightController
+    from ftc_stack import scenario as scenario_mod
+    from plant_service.trim import model_for, operating_point
+
+    sc = scenario_mod.load(Path(__file__).resolve().parents[1] / "ftc_stack" / "scenarios" / "flight_gtm.toml")
+    op = operating_point(model_for(sc))
+    ctl = FlightController(op, sc.loop, sc.fcc)
+    rng = np.random.default_rng(0)
+    x0 = np.array(op["x0"])
+    step_times, save_times = [], []
+    path = Path(tmp_dir) / "checkpoint.pkl"
+    for k in range(samples):
+        x = x0 + rng.normal(size=x0.size) * 1e-3
+        t0 = time.perf_counter()
+        ctl.step(x, rng.normal(size=3) * 1e-3, ctl.airspeed0_ftps)
+        t1 = time.perf_counter()
+        checkpoint.save(path, "bench", {"controller": ctl})
+        t2 = time.perf_counter()
+        step_times.append(t1 - t0)
+        save_times.append(t2 - t1)
+    cut = samples // 10
+    return {name: {"median_us": float(np.median(np.array(v[cut:]) * 1e6)),
+                   "p99_us": float(np.percentile(np.array(v[cut:]) * 1e6, 99))}
+            for name, v in (("flight control law, three channels, interactor 2", step_times),
+                            ("checkpoint save (pickle + atomic rename)", save_times))}
+
+
 def main() -> None:
+    import tempfile
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     samples = 500 if args.quick else 20000
     result = {name: cost_us(*abc, samples) for name, abc in models().items()}
+    with tempfile.TemporaryDirectory() as tmp:
+        result.update(flight_costs_us(samples // 4, tmp))
     print(json.dumps(result, indent=1))
 
 

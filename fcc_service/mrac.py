@@ -113,6 +113,7 @@ class DiscreteMRAC:
             raise design.DesignError(f"γi must be {self.M} positive numbers, got {gamma.tolist()}")
         self.Ds = np.diag(np.array(design.ds_signs(list(minor_signs))) * gamma)
         design.check_sign_assumption(self.Ds, list(minor_signs))
+        self.Ds_design = self.Ds.copy()
         self.Gamma = np.eye(self.M) if cfg.Gamma is None else np.asarray(cfg.Gamma, dtype=float)
         self.Gamma_theta = [cfg.Gamma_theta * np.eye(i - 1) for i in range(2, self.M + 1)]
         nominal = design.matching_gains(A, B, C, self.a, self.Ds, degree=self.degree)

@@ -1,5 +1,10 @@
 """FCC node: answers every state sample with an actuator command, computed in the subscriber's
-callback (the lockstep critical path), then publishes its status (reference, error, parameters)."""
+callback (the lockstep critical path), then publishes its status (reference, error, parameters).
+
+Operator interface (requests on ftc/<vid>/cmd/fcc): the MAVLink parameter protocol over
+fcc_service.parameters (answers PARAM_VALUE on ftc/<vid>/fcc/params), and SET_ATTITUDE_TARGET as
+the reference when FTC_REF_SRC = 1. With a checkpoint path the adaptive state is saved after every
+sample; `resume` starts from it (a restarted FCC answers the plant's repeated state)."""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ import threading
 
 import numpy as np
 
+from fcc_service import checkpoint, parameters
 from fcc_service.controller import FlightController
 from ftc_bus import keys, messages
 from ftc_bus.messages import ActuatorCommand, FCC_STATUS
@@ -18,24 +24,43 @@ log = logging.getLogger("fcc")
 
 
 class FccNode:
-    def __init__(self, scenario: Scenario, op: dict, bus: BusNode):
+    def __init__(self, scenario: Scenario, op: dict, bus: BusNode, checkpoint_path: str | None = None,
+                 resume: bool = False):
         self.sc = scenario
         self.bus = bus
         self.vid = scenario.vehicle_id
         if abs(op["period_s"] - scenario.period_s) > 1e-12:
             raise ValueError(f"operating point was made for T = {op['period_s']} s, scenario flies "
                              f"T = {scenario.period_s} s")
+        self.x0, self.state_names = np.array(op["x0"]), list(op["state_names"])
         self.controller = FlightController(op, scenario.loop, scenario.fcc)
         self.last_time_usec = -1
         self.last_payload = b""
         self.samples_missed = 0
+        self.checkpoint_path = checkpoint_path
+        self._fingerprint = checkpoint.fingerprint(op, scenario.fcc, scenario.loop, scenario.reference)
+        if resume:
+            if not checkpoint_path:
+                raise ValueError("resume needs a checkpoint path")
+            saved = checkpoint.load(checkpoint_path, self._fingerprint)     # CheckpointError: a ValueError
+            self.controller = saved["controller"]
+            self.last_time_usec, self.last_payload = saved["last_time_usec"], saved["last_payload"]
+            self.samples_missed = saved["samples_missed"]
+            log.info("resumed from %s at t=%.3f s", checkpoint_path, self.last_time_usec / 1e6)
+        self.params = parameters.Parameters(self.controller)
+        if resume:
+            for name, value in saved["parameters"].items():
+                self.params.set(name, value)
+        self.setpoint = np.zeros(len(scenario.reference.offsets))   # r from SET_ATTITUDE_TARGET (Δ, rad)
         self.finished = threading.Event()        # the run ended and its last sample was answered
         self.run_ended = threading.Event()       # the plant said FINISHED or ABORTED
         self._final_usec: int | None = None
         self.lockstep = scenario.clock == "lockstep"
         self._lock = threading.Lock()
         bus.subscribe(keys.state(self.vid), self._on_state)
+        bus.subscribe(keys.state_repeat(self.vid), self._on_state)
         bus.subscribe(keys.run_status(self.vid), self._on_run_status)
+        bus.subscribe(keys.command(self.vid, "fcc"), self._on_request)
 
     @property
     def saturated_samples(self) -> int:
@@ -69,15 +94,58 @@ class FccNode:
             if self.last_time_usec >= 0:
                 self.samples_missed += (state.time_usec - self.last_time_usec) // period - 1
             k = state.time_usec // period
-            r = self.sc.reference.at(k * self.sc.period_s)
+            r = (self.setpoint.copy() if self.params.reference_source == parameters.REFERENCE_SETPOINT
+                 else self.sc.reference.at(k * self.sc.period_s))
             step = self.controller.step(state.vector(), r, state.airspeed_ftps)
             cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
+            self.last_time_usec, self.last_payload = state.time_usec, payload
+            if self.checkpoint_path:        # before the answer: the file is never behind the plant
+                checkpoint.save(self.checkpoint_path, self._fingerprint, {
+                    "controller": self.controller, "last_time_usec": self.last_time_usec,
+                    "last_payload": payload, "samples_missed": self.samples_missed,
+                    "parameters": {n: self.params.get(n) for n in self.params.names}})
             self.bus.put(keys.actuators(self.vid), payload)
             self._publish_status(state, r, step, cmd)
-            self.last_time_usec, self.last_payload = state.time_usec, payload
             if self._final_usec is not None and state.time_usec >= self._final_usec:
                 self.finished.set()
+
+    def _on_request(self, _key, msgs) -> None:
+        """Parameter protocol and setpoints from the operator."""
+        with self._lock:
+            for msg in msgs:
+                kind = msg.get_type()
+                if kind == "PARAM_REQUEST_LIST":
+                    for name in self.params.names:
+                        self._param_value(name)
+                elif kind == "PARAM_REQUEST_READ":
+                    name = messages.char_field(msg.param_id) if msg.param_index < 0 else \
+                        (self.params.names[msg.param_index] if msg.param_index < len(self.params.names) else "")
+                    if name in self.params.table:
+                        self._param_value(name)
+                    else:
+                        self.bus.codec.reject("unknown_parameter", f"PARAM_REQUEST_READ {name or msg.param_index}")
+                elif kind == "PARAM_SET":
+                    name = messages.char_field(msg.param_id)
+                    refused = self.params.set(name, msg.param_value)
+                    if refused:
+                        self.bus.codec.reject("param_refused", refused)
+                    else:
+                        log.info("parameter %s = %g", name, msg.param_value)
+                    if name in self.params.table:
+                        self._param_value(name)          # the value in effect, changed or not
+                elif kind == "SET_ATTITUDE_TARGET":
+                    self.setpoint = parameters.attitude_reference(list(msg.q), self.x0, self.state_names,
+                                                                  len(self.setpoint))
+                else:
+                    self.bus.codec.reject("unexpected_message", f"{kind} on the FCC's command key")
+
+    def _param_value(self, name: str) -> None:
+        names = self.params.names
+        m = self.bus.codec.messages
+        msg = m.MAVLink_param_value_message(name.encode(), self.params.get(name), m.MAV_PARAM_TYPE_REAL32,
+                                            len(names), names.index(name))
+        self.bus.put(keys.fcc_params(self.vid), self.bus.codec.encode(msg))
 
     def _publish_status(self, state, r, step, cmd) -> None:
         status = {"m2": step.mrac.m2, "epsilon_norm": float(np.linalg.norm(step.mrac.epsilon)),
@@ -90,3 +158,4 @@ class FccNode:
             status.update({f"r{i + 1}_rad": r[i], f"ym{i + 1}_rad": step.ym[i], f"y{i + 1}_rad": step.y[i],
                            f"e{i + 1}_rad": step.mrac.e[i]})
         self.bus.put(keys.fcc_status(self.vid), FCC_STATUS.encode(self.bus.codec, state.time_usec, status))
+

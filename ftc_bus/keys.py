@@ -21,6 +21,17 @@ def state(vehicle_id: int) -> str:
     return f"{ROOT}/{_vid(vehicle_id)}/plant/state"
 
 
+def state_repeat(vehicle_id: int) -> str:
+    """The state the plant waits on, repeated while the FCC does not answer (for a restarted FCC;
+    nobody else listens, so the sample is not seen twice)."""
+    return f"{ROOT}/{_vid(vehicle_id)}/plant/state_repeat"
+
+
+def fcc_params(vehicle_id: int) -> str:
+    """PARAM_VALUE answers of the FCC's parameter protocol (requests go to command(vid, "fcc"))."""
+    return f"{ROOT}/{_vid(vehicle_id)}/fcc/params"
+
+
 def run_status(vehicle_id: int) -> str:
     return f"{ROOT}/{_vid(vehicle_id)}/plant/run"
 

@@ -301,11 +301,12 @@ def decode_alert(msgs) -> Alert:
         raise DecodeError("unexpected_message", "no FTC_ALERT")
     text = by_type["STATUSTEXT"].text if "STATUSTEXT" in by_type else ""
     return Alert(time_usec=a.time_usec, onset_usec=a.onset_usec, alert_id=a.alert_id, severity=a.severity,
-                 kind=a.kind, state=a.state, source=_text(a.source), text=_text(text), component=a.component,
+                 kind=a.kind, state=a.state, source=char_field(a.source), text=char_field(text), component=a.component,
                  statistic=a.statistic, threshold=a.threshold)
 
 
-def _text(value) -> str:
+def char_field(value) -> str:
+    """A MAVLink char[] field as str (pymavlink gives bytes or str), up to the first NUL."""
     if isinstance(value, bytes):
         value = value.decode("utf-8", "replace")
     return value.split("\x00", 1)[0]

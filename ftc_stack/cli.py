@@ -42,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("file")
 
     _service_parser(sub, "plant", "plant service (clock master)")
-    _service_parser(sub, "fcc", "flight-control computer (discrete-time MRAC)", needs_op=True)
+    fcc = _service_parser(sub, "fcc", "flight-control computer (discrete-time MRAC)", needs_op=True)
+    fcc.add_argument("--checkpoint", default=None, help="save the adaptive state here after every sample")
+    fcc.add_argument("--resume", action="store_true", help="start from --checkpoint (a restarted FCC)")
     _service_parser(sub, "detector", "damage detector service", needs_op=True)
     gs = _service_parser(sub, "ground", "ground station (Rerun, alerts)")
     gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")

@@ -33,10 +33,12 @@ class Stack:
     """The running processes of one stack; `stop()` is safe to call any number of times."""
 
     def __init__(self, scenario_path: str, out_dir: Path, viewer: bool = False, hub: str | None = None,
-                 log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True):
+                 log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
+                 fcc_checkpoint: bool = False):
         """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
         without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
-        station's alert lines to our stdout (else to its log)."""
+        station's alert lines to our stdout (else to its log). fcc_checkpoint: the FCC saves its
+        adaptive state (fcc_checkpoint.pkl in the run folder), so `restart_fcc` can resume it."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.scenario_path = str(self.out_dir / "scenario.toml")
@@ -49,11 +51,14 @@ class Stack:
         self.bus_config = bus_config
         self.echo_alerts = echo_alerts
         self.procs: dict[str, subprocess.Popen] = {}
+        self.fcc_args = ["--operating-point", self.op_path]
+        if fcc_checkpoint:
+            self.fcc_args += ["--checkpoint", str(self.out_dir / "fcc_checkpoint.pkl")]
 
     def _spawn(self, name: str, *args: str) -> None:
         env = dict(os.environ, **{session.HUB_ENV: self.hub})
         env.pop(session.CONFIG_ENV, None)
-        log = open(self.out_dir / f"{name}.log", "w")
+        log = open(self.out_dir / f"{name}.log", "a" if name in self.procs else "w")   # a restart appends
         cmd = [sys.executable, "-m", "ftc_stack.cli", name, "--scenario", self.scenario_path,
                "--log-level", self.log_level, *args]
         if self.bus_config:
@@ -69,9 +74,19 @@ class Stack:
         trim.write(trim.model_for(sc), self.op_path)
         ground_args = ["--out", str(self.out_dir)] + (["--viewer"] if self.viewer else [])
         self._spawn("plant")
-        self._spawn("fcc", "--operating-point", self.op_path)
+        self._spawn("fcc", *self.fcc_args)
         self._spawn("detector", "--operating-point", self.op_path)
         self._spawn("ground", *ground_args)
+
+    def restart_fcc(self) -> None:
+        """Kill the FCC (SIGKILL: no goodbye) and start it again from its checkpoint; the plant,
+        waiting in lockstep, repeats the pending state until the new FCC answers."""
+        if "--checkpoint" not in self.fcc_args:
+            raise ValueError("restart_fcc needs a stack started with fcc_checkpoint=True")
+        old = self.procs["fcc"]
+        old.kill()
+        old.wait()
+        self._spawn("fcc", *self.fcc_args, "--resume")
 
     def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
         """Wait for the plant to finish the run and the others to follow; returns exit codes."""

@@ -39,7 +39,8 @@ def run_service(service: str, args) -> int:
         print(f"ftc {service}: configuration error: {exc}", file=sys.stderr)
         return 2
     system_id = messages.GROUND_STATION_SYSTEM_ID if service == "ground_station" else sc.vehicle_id
-    accept = {sc.vehicle_id} if service != "plant" else {sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID}
+    # the plant and the FCC take commands from the ground station (or the campaign runner)
+    accept = {sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID} if service in ("plant", "fcc") else {sc.vehicle_id}
     bus = BusNode(service, sc.vehicle_id, COMPONENTS[service], bus_cfg, accept_system_ids=accept,
                   system_id=system_id)
     try:
@@ -62,7 +63,7 @@ def _build(service: str, sc, op, bus, args):
         return PlantNode(sc, bus)
     if service == "fcc":
         from fcc_service.node import FccNode
-        return FccNode(sc, op, bus)
+        return FccNode(sc, op, bus, checkpoint_path=args.checkpoint, resume=args.resume)
     if service == "detector":
         from detector_service.node import DetectorNode
         return DetectorNode(sc, op, bus)

@@ -22,6 +22,7 @@ from plant_service.trim import model_for, plant_core_for
 log = logging.getLogger("plant")
 
 STARTUP_TIMEOUT_S = 60.0
+STATE_REPEAT_S = 0.5           # lockstep: the pending state again on state_repeat after this long without an answer
 
 
 class RunAborted(RuntimeError):
@@ -121,13 +122,19 @@ class PlantNode:
                 raise RunAborted(f"participants never came up: {sorted(missing)}")
             time.sleep(0.05)
 
-    def _command_for(self, time_usec: int, timeout_s: float) -> np.ndarray | None:
-        """The command answering sample time_usec, or None at the time-out; stale ones dropped."""
+    def _command_for(self, time_usec: int, timeout_s: float, repeat: bytes | None = None) -> np.ndarray | None:
+        """The command answering sample time_usec, or None at the time-out; stale ones dropped.
+        repeat: the state payload, put again on state_repeat every STATE_REPEAT_S without an answer
+        (a restarted FCC resumes on it)."""
         deadline = time.monotonic() + timeout_s
+        next_repeat = time.monotonic() + STATE_REPEAT_S
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0 or self.bus.stop_event.is_set():
                 return None
+            if repeat is not None and time.monotonic() >= next_repeat:
+                self.bus.put(keys.state_repeat(self.vid), repeat)
+                next_repeat += STATE_REPEAT_S
             try:
                 _key, msgs = self._actuators.get(timeout=min(remaining, 0.2))
             except queue.Empty:
@@ -183,12 +190,13 @@ class PlantNode:
                     raise RunAborted("stopped by signal")
                 state: PlantState = self.core.sample()
                 t_usec = state.time_usec
-                self.bus.put(keys.state(self.vid), messages.encode_state(self.bus.codec, state))
+                payload = messages.encode_state(self.bus.codec, state)
+                self.bus.put(keys.state(self.vid), payload)
                 if k == self.sc.samples:
                     break   # t = duration: closes the run, reports the surfaces of the last interval
                 published = time.perf_counter()
                 if lockstep:
-                    u = self._command_for(t_usec, ls.timeout_s)
+                    u = self._command_for(t_usec, ls.timeout_s, repeat=payload)
                     if u is None:
                         raise RunAborted(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
                                               f"within {ls.timeout_s} s")

@@ -1,0 +1,102 @@
+"""The FCC's tunables as MAVLink parameters (pure: names, ranges, get and set on a controller).
+
+Served over the MAVLink parameter protocol by the node (PARAM_REQUEST_LIST / PARAM_REQUEST_READ /
+PARAM_SET → PARAM_VALUE). A value out of range or not finite is refused: the parameter keeps its
+value, and the reply says so by carrying it. Only changes that keep the §7.3 bounds are offered:
+FTC_GAMMA_SCL scales Ds down (0 < s ≤ 1 keeps 0 < Ds S Ds < 2I, (7.3.23)); the gains themselves,
+the reference model and the design model are fixed for a run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from fcc_service.controller import FlightController
+
+REFERENCE_PROFILE, REFERENCE_SETPOINT = 0, 1       # FTC_REF_SRC: the scenario's profile | the bus setpoint
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str                                      # ≤ 16 characters (MAVLink param_id)
+    low: float
+    high: float
+    doc: str
+    get: Callable[[], float]
+    set: Callable[[float], None]
+    integer: bool = False
+
+
+class Parameters:
+    def __init__(self, controller: FlightController):
+        self.controller = controller
+        self.reference_source = REFERENCE_PROFILE
+        mrac = controller.mrac
+        ds0 = mrac.Ds_design                               # the design's Ds (FTC_GAMMA_SCL scales it)
+        self._gamma_scale = 1.0
+
+        def set_gamma_scale(v: float) -> None:
+            self._gamma_scale = v
+            mrac.Ds = ds0 * v
+
+        def set_autothrottle(i: int) -> Callable[[float], None]:
+            def setter(v: float) -> None:
+                gains = list(controller.autothrottle)
+                gains[i] = v
+                controller.autothrottle = tuple(gains)
+            return setter
+
+        def set_source(v: float) -> None:
+            self.reference_source = int(v)
+
+        self.table = {p.name: p for p in (
+            Param("FTC_ADAPT", 0, 1, "1: adaptive laws engaged; 0: parameters held where they are",
+                  lambda: float(mrac.adapt), lambda v: setattr(mrac, "adapt", bool(v)), integer=True),
+            Param("FTC_GAMMA_SCL", 1e-3, 1.0, "scale of the adaptation gains Ds (≤ 1 keeps Ds S Ds < 2I)",
+                  lambda: self._gamma_scale, set_gamma_scale),
+            Param("FTC_DEADZONE", 0.0, 1.0, "dead zone on ‖ε‖/m (0: off)",
+                  lambda: mrac.dead_zone, lambda v: setattr(mrac, "dead_zone", v)),
+            Param("FTC_SIGMA0", 0.0, 1.0, "switching-σ leakage σ0 (0: off)",
+                  lambda: mrac.sigma0, lambda v: setattr(mrac, "sigma0", v)),
+            Param("FTC_AT_KP", 0.0, 1.0, "autothrottle: throttle fraction per ft/s of airspeed error",
+                  lambda: controller.autothrottle[0], set_autothrottle(0)),
+            Param("FTC_AT_KI", 0.0, 1.0, "autothrottle: throttle fraction per ft of integrated error",
+                  lambda: controller.autothrottle[1], set_autothrottle(1)),
+            Param("FTC_REF_SRC", 0, 1, "reference: 0 the scenario's profile, 1 the bus setpoint "
+                                       "(SET_ATTITUDE_TARGET)", lambda: float(self.reference_source), set_source,
+                  integer=True),
+        )}
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.table)
+
+    def get(self, name: str) -> float:
+        return float(self.table[name].get())
+
+    def set(self, name: str, value: float) -> str | None:
+        """Apply a value; returns None, or why it was refused (the parameter is then unchanged)."""
+        if name not in self.table:
+            return f"unknown parameter {name!r}; known: {self.names}"
+        p = self.table[name]
+        if not math.isfinite(value) or not p.low <= value <= p.high:
+            return f"{name} = {value} outside [{p.low}, {p.high}]"
+        if p.integer and value != round(value):
+            return f"{name} takes whole numbers, got {value}"
+        p.set(float(value))
+        return None
+
+
+def attitude_reference(q, x0: np.ndarray, state_names, channels: int) -> np.ndarray:
+    """r (rad, Δ from trim) per reference channel (θ, ψ, φ order) from a SET_ATTITUDE_TARGET
+    quaternion [w, x, y, z]; the heading difference wrapped to (−π, π]."""
+    from ftc_bus.messages import quaternion_to_euler
+
+    phi, theta, psi = quaternion_to_euler(q)
+    trim = {n: x0[state_names.index(n)] for n in ("phi_rad", "theta_rad", "psi_rad")}
+    dpsi = (psi - trim["psi_rad"] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([theta - trim["theta_rad"], dpsi, phi - trim["phi_rad"]][:channels])

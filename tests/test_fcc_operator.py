@@ -1,0 +1,177 @@
+"""The FCC's operator interface: MAVLink parameters, the bus setpoint, and the checkpoint that lets
+a killed FCC resume (units on the pure parts; one multi-process run over Zenoh)."""
+
+import json
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from fcc_service import checkpoint, parameters
+from fcc_service.controller import FlightController
+from fcc_service.mrac import MracConfig
+from ftc_bus import keys, messages, session
+from ftc_bus.codec import Codec
+from ftc_stack.launcher import Stack
+from plant_service.linear_gtm import LinearGTM
+
+OP = LinearGTM(0.02).operating_point()
+OP["design"] = {"surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]}}
+
+
+def controller():
+    return FlightController(OP, None, MracConfig(gamma_fraction=0.3))
+
+
+def test_parameters_set_get_and_refuse():
+    ctl = controller()
+    p = parameters.Parameters(ctl)
+    assert set(p.names) >= {"FTC_ADAPT", "FTC_GAMMA_SCL", "FTC_DEADZONE", "FTC_SIGMA0", "FTC_REF_SRC"}
+    assert all(len(n) <= 16 for n in p.names)
+    assert p.set("FTC_ADAPT", 0.0) is None and ctl.mrac.adapt is False
+    assert p.set("FTC_GAMMA_SCL", 0.5) is None
+    assert np.allclose(ctl.mrac.Ds, 0.5 * ctl.mrac.Ds_design)
+    for name, value, why in (("FTC_GAMMA_SCL", 1.5, "outside"), ("FTC_GAMMA_SCL", math.nan, "outside"),
+                             ("FTC_ADAPT", 0.5, "whole numbers"), ("FTC_NOPE", 1.0, "unknown parameter")):
+        assert why in p.set(name, value)
+    assert p.get("FTC_GAMMA_SCL") == 0.5 and np.allclose(ctl.mrac.Ds, 0.5 * ctl.mrac.Ds_design)   # unchanged
+
+
+def test_attitude_setpoint_is_a_reference_from_trim():
+    x0 = np.array(OP["x0"])
+    names = OP["state_names"]
+    trim = {n: x0[names.index(n)] for n in ("phi_rad", "theta_rad", "psi_rad")}
+    q = messages.euler_to_quaternion(trim["phi_rad"] + 0.01, trim["theta_rad"] + 0.03, trim["psi_rad"] - 0.05)
+    r = parameters.attitude_reference(q, x0, names, 3)
+    assert np.allclose(r, [0.03, -0.05, 0.01], atol=1e-9)
+
+
+def test_checkpoint_round_trip_and_refusals(tmp_path):
+    ctl = controller()
+    for k in range(50):
+        ctl.step(np.array(OP["x0"]) + 1e-3 * np.sin(k), np.array([0.01, -0.02]))
+    print_ = checkpoint.fingerprint(OP, MracConfig())
+    path = tmp_path / "cp.pkl"
+    checkpoint.save(path, print_, {"controller": ctl, "last_time_usec": 980000})
+    saved = checkpoint.load(path, print_)
+    assert saved["last_time_usec"] == 980000
+    assert np.array_equal(saved["controller"].mrac.Theta, ctl.mrac.Theta)
+    a = saved["controller"].step(np.array(OP["x0"]), np.zeros(2))
+    b = ctl.step(np.array(OP["x0"]), np.zeros(2))
+    assert np.array_equal(a.mrac.du, b.mrac.du)                      # resumes exactly
+    with pytest.raises(checkpoint.CheckpointError, match="another configuration"):
+        checkpoint.load(path, checkpoint.fingerprint(OP, MracConfig(gamma_fraction=0.2)))
+    (tmp_path / "bad.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable"):
+        checkpoint.load(tmp_path / "bad.pkl", print_)
+    with pytest.raises(checkpoint.CheckpointError, match="no checkpoint"):
+        checkpoint.load(tmp_path / "none.pkl", print_)
+
+
+SCENARIO = """
+[scenario]
+name = "operator"
+model = "linear"
+period_s = 0.02
+duration_s = 40.0
+[reference]
+theta = [[0.0698, 0.1, 0.0]]
+psi = [[-0.1396, 0.15, 0.0]]
+[fcc]
+gamma_fraction = 0.3
+[detector]
+healthy_threshold = 1.0
+damaged_threshold = 1.0
+[lockstep]
+timeout_s = 30.0
+"""
+
+
+class Operator:
+    """A ground-station-side session: sends to the FCC, collects PARAM_VALUE and FCC status."""
+
+    def __init__(self, hub: str):
+        self.session = session.open_session(session.embedded(is_hub=False, hub=hub))
+        self.codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
+        self.values, self.status = [], {}
+        self.lock = threading.Lock()
+        self.subs = [self.session.declare_subscriber(keys.fcc_params(1), self._on_param),
+                     self.session.declare_subscriber(keys.fcc_status(1), self._on_status)]
+
+    def _on_param(self, sample):
+        for msg in self.codec.decode(sample.payload.to_bytes()):
+            with self.lock:
+                self.values.append((messages.char_field(msg.param_id), msg.param_value))
+
+    def _on_status(self, sample):
+        t, values = messages.FCC_STATUS.decode(self.codec.decode(sample.payload.to_bytes()))
+        with self.lock:
+            self.status = {"t": t / 1e6, **values}
+
+    def send(self, msg):
+        self.session.put(keys.command(1, "fcc"), self.codec.encode(msg))
+
+    def wait_for(self, predicate, what: str, timeout_s=60.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if predicate(self):
+                    return
+            time.sleep(0.02)
+        raise AssertionError(f"timed out waiting for {what}; status {self.status}, values {self.values[-5:]}")
+
+    def close(self):
+        for s in self.subs:
+            s.undeclare()
+        self.session.close()
+
+
+def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
+    path = tmp_path / "operator.toml"
+    path.write_text(SCENARIO)
+    stack = Stack(str(path), tmp_path / "run", fcc_checkpoint=True)
+    op = None
+    try:
+        stack.start()
+        op = Operator(stack.hub)
+        m = op.codec.messages
+        op.wait_for(lambda o: o.status.get("t", 0) >= 3.0, "3 s of flight")
+        op.send(m.MAVLink_param_request_list_message(1, 1))
+        op.wait_for(lambda o: len(o.values) >= 7, "the parameter list")
+        assert {n for n, _ in op.values} >= {"FTC_ADAPT", "FTC_DEADZONE", "FTC_REF_SRC"}
+        op.send(m.MAVLink_param_set_message(1, 1, b"FTC_GAMMA_SCL", 7.0, m.MAV_PARAM_TYPE_REAL32))
+        op.wait_for(lambda o: ("FTC_GAMMA_SCL", 1.0) in o.values, "the refused value echoed unchanged")
+        op.send(m.MAVLink_param_set_message(1, 1, b"FTC_DEADZONE", 1e-9, m.MAV_PARAM_TYPE_REAL32))
+        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone set")
+
+        op.wait_for(lambda o: o.status.get("t", 0) >= 10.0, "10 s of flight")
+        restart_t = op.status["t"]
+        stack.restart_fcc()                                  # SIGKILL, then a new process with --resume
+        op.values.clear()
+        op.wait_for(lambda o: o.status.get("t", 0) >= restart_t + 3.0, "flight after the restart")
+        op.send(m.MAVLink_param_request_read_message(1, 1, b"FTC_DEADZONE", -1))
+        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone kept")
+
+        x0, names = np.array(OP["x0"]), OP["state_names"]
+        q = messages.euler_to_quaternion(x0[names.index("phi_rad")], x0[names.index("theta_rad")] + 0.035,
+                                         x0[names.index("psi_rad")])
+        op.send(m.MAVLink_set_attitude_target_message(0, 1, 1, 0, q, 0, 0, 0, 0))
+        op.send(m.MAVLink_param_set_message(1, 1, b"FTC_REF_SRC", 1.0, m.MAV_PARAM_TYPE_REAL32))
+        op.wait_for(lambda o: abs(o.status.get("r1_rad", 0) - 0.035) < 1e-6, "the setpoint as reference")
+        codes = stack.wait(timeout_s=300)
+    finally:
+        if op is not None:
+            op.close()
+        stack.stop()
+    assert codes["plant"] == 0 and codes["fcc"] == 0, codes
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"
+    tel = dict(np.load(tmp_path / "run" / "telemetry.npz"))
+    t, e = tel["tracking/e_theta_deg/t"], np.abs(tel["tracking/e_theta_deg/v"])
+    startup = e[t < 2.0].max()
+    after_restart = e[(t >= restart_t) & (t < restart_t + 2.0)].max()
+    assert after_restart <= startup
+    assert np.all(np.diff(t) > 0) and t.size == int(40.0 / 0.02) + 1       # every status, once
+    assert "resumed from" in (tmp_path / "run" / "fcc.log").read_text()
