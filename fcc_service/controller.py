@@ -33,6 +33,7 @@ class LoopConfig:
     inputs: tuple[str, ...] = ()               # surfaces the MRAC drives; (): the operating point's
     outputs: tuple[str, ...] = ()              # "theta_rad + 0.5*q_radps", one per input; (): the op's C
     adapt_delay_gains: bool = True             # False: the gains on Δu(k−1)… stay at their design values
+    reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
 
@@ -71,6 +72,8 @@ class FlightController:
         held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
         self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held)
         self.a = np.asarray(mrac.a)
+        # Wm(1) = 1/(1 + ai): with ai ≠ 0 the reference model's DC gain is not one (MracConfig.a)
+        self.reference_gain = 1.0 + self.a if loop.reference_unit_dc_gain else None
         limits = op["design"].get("surface_limits_deg", {})
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
@@ -86,6 +89,8 @@ class FlightController:
     def step(self, x: np.ndarray, r: np.ndarray, airspeed_ftps: float | None = None) -> ControlStep:
         """One sample: the measured state x (absolute, dissertation order), r(k) in; commands out."""
         dx = np.asarray(x, dtype=float) - self.x0
+        if self.reference_gain is not None:
+            r = self.reference_gain * np.asarray(r, dtype=float)
         step = self.mrac.step(np.concatenate([dx, *self._delayed]), r)
         u = self.u0 + step.du
         u_sent = np.clip(u, self.lower, self.upper)

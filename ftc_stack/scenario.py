@@ -12,7 +12,8 @@ One file is read by every service; each takes its own table. Errors name the off
     [fcc]        MracConfig fields (fcc_service.mrac; adapt = false flies the fixed-gain baseline)
                  and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
-                 of theta, psi, phi), adapt_delay_gains, autothrottle_kp_per_ftps, autothrottle_ki_per_ft
+                 of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
+                 autothrottle_ki_per_ft
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
     [sensors]    redundant = {theta_rad = [0.5, 0.3, 0.2]}: redundant sensors "theta_rad#1".. with a
@@ -370,8 +371,9 @@ def _loop_config(table: dict) -> LoopConfig:
             if not isinstance(items, list) or not all(isinstance(v, str) for v in items):
                 raise ScenarioError(f"fcc.{key}: expected a list of strings, got {items!r}")
             values[key] = tuple(items)
-    if "adapt_delay_gains" in table:
-        values["adapt_delay_gains"] = _get(table, "adapt_delay_gains", bool, "fcc")
+    for key in ("adapt_delay_gains", "reference_unit_dc_gain"):
+        if key in table:
+            values[key] = _get(table, key, bool, "fcc")
     for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft"):
         if key in table:
             values[key] = _get(table, key, float, "fcc")
