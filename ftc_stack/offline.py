@@ -31,6 +31,7 @@ class OfflineRun:
     damaged_statistic: np.ndarray
     decisions: list           # (time_s, status name, onset_s)
     theta_norm: np.ndarray
+    airspeed_ftps: np.ndarray
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -41,7 +42,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
     x0, u0 = np.array(op["x0"]), np.array(op["u0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
-    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn")}
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v")}
     decisions = []
     for k in range(sc.samples):
         state = plant.sample()
@@ -68,6 +69,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["u"].append(u)
         rows["du"].append(step.mrac.du)
         rows["tn"].append(controller.parameter_norms()["theta_norm"])
+        rows["v"].append(state.airspeed_ftps)
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
     a = {k: np.array(v) for k, v in rows.items()}
-    return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"])
+    return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"])
