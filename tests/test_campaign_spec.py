@@ -282,3 +282,11 @@ def test_expectations_pass_and_fail_on_the_numbers():
                                    tracking_rms_deg=1.0), late)
     assert [r["passed"] for r in results] == [False, False, False, False]
     assert math.isnan(float("nan"))
+
+
+def test_adaptive_over_fixed_ratios():
+    from ftc_stack.campaign.report import ratio_after_fault, vector_ratio_after_fault
+    adaptive = {"tracking_rms_after_fault_deg": {"theta": 0.3, "psi": 0.04, "phi": None}}
+    fixed = {"tracking_rms_after_fault_deg": {"theta": 3.0, "psi": 0.05, "phi": 0.1}}
+    assert ratio_after_fault(adaptive, fixed) == pytest.approx(0.8)          # the worst output: ψ
+    assert vector_ratio_after_fault(adaptive, fixed) == pytest.approx((0.3**2 + 0.04**2) ** 0.5 / (3.0**2 + 0.05**2) ** 0.5)

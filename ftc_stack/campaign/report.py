@@ -57,7 +57,8 @@ def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: f
                          "scenario_wall_s_sum": sum(r.get("run", {}).get("wall_s", 0.0) for r in results)},
               "scenarios": results}
     pairs = _pairs(results)
-    report["comparison"] = {entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"])}
+    report["comparison"] = {entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"]),
+                                    "rms_after_fault_ratio_error_vector": vector_ratio_after_fault(a["metrics"], f["metrics"])}
                             for entry, (a, f) in pairs.items()}
     (out_dir / "report.json").write_text(json.dumps(_clean(report), indent=1, allow_nan=False))
     for r in results:
@@ -88,6 +89,14 @@ def ratio_after_fault(adaptive: dict, fixed: dict) -> float | None:
     ra, rf = adaptive["tracking_rms_after_fault_deg"], fixed["tracking_rms_after_fault_deg"]
     ratios = [ra[k] / rf[k] for k in ra if ra.get(k) is not None and rf.get(k)]
     return max(ratios) if ratios else None
+
+
+def vector_ratio_after_fault(adaptive: dict, fixed: dict) -> float | None:
+    """RMS of the whole error vector after the fault (all outputs together), adaptive / fixed-gain."""
+    ra, rf = adaptive["tracking_rms_after_fault_deg"], fixed["tracking_rms_after_fault_deg"]
+    keys = [k for k in ra if ra.get(k) is not None and rf.get(k) is not None]
+    den = sum(rf[k] ** 2 for k in keys)
+    return (sum(ra[k] ** 2 for k in keys) / den) ** 0.5 if keys and den > 0 else None
 
 
 def summary_rows(results: list[dict]) -> list[str]:
@@ -141,13 +150,14 @@ def _markdown(report: dict, pairs: dict) -> str:
              "## Control metrics", "", *control_rows(results), ""]
     if pairs:
         lines += ["## Adaptive vs fixed-gain", "",
-                  "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed | worst ratio adaptive/fixed "
+                  "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed | ratio adaptive/fixed: worst output, error vector "
                   "| peak surface Δ [deg], adaptive | fixed | peak φ [deg], adaptive | fixed |",
                   "|" + "|".join(["---"] * 8) + "|"]
         for entry, (a, f) in pairs.items():
             ra, rf = (r["metrics"]["tracking_rms_after_fault_deg"] for r in (a, f))
             lines.append(f"| {entry} | {_per_output(ra)} | {_per_output(rf)} "
-                         f"| {_fmt(ratio_after_fault(a['metrics'], f['metrics']))} "
+                         f"| {_fmt(ratio_after_fault(a['metrics'], f['metrics']))}, "
+                         f"{_fmt(vector_ratio_after_fault(a['metrics'], f['metrics']))} "
                          f"| {_fmt(_worst(a['metrics']['max_surface_deflection_deg']))} "
                          f"| {_fmt(_worst(f['metrics']['max_surface_deflection_deg']))} "
                          f"| {_fmt(a['metrics']['max_bank_deg'])} | {_fmt(f['metrics']['max_bank_deg'])} |")
