@@ -275,7 +275,9 @@ class Campaign:
 
     def run(self) -> list[dict]:
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        # both stop the campaign the same way; SIGINT explicitly too, since a process started in
+        # the background inherits SIGINT ignored and would never see its Ctrl-C
+        previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
         bus = CampaignBus(self.out_dir, self.bus_config)
         progress = Progress(self.campaign, self, self.show_progress)
         results: dict[int, dict] = {}
@@ -301,7 +303,8 @@ class Campaign:
             pool.shutdown(wait=True)
             progress.close()
             bus.close()
-            signal.signal(signal.SIGTERM, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         return [results[cs.index] for cs in self.campaign.scenarios]
 
 
