@@ -52,6 +52,9 @@ class FccNode:
             for name, value in saved["parameters"].items():
                 self.params.set(name, value)
         self.setpoint = np.zeros(len(scenario.reference.offsets))   # r from SET_ATTITUDE_TARGET (Δ, rad)
+        # a resumed FCC repeats its last status when the plant next speaks to it: it may not have gone
+        # out before the kill (the ground station drops it if it had)
+        self._repeat_status = saved["last_status"] if resume else None
         self.finished = threading.Event()        # the run ended and its last sample was answered
         self.run_ended = threading.Event()       # the plant said FINISHED or ABORTED
         self._final_usec: int | None = None
@@ -81,6 +84,9 @@ class FccNode:
     def _on_state(self, _key, msgs) -> None:
         state = messages.decode_state(msgs)
         with self._lock:
+            if self._repeat_status is not None:
+                self.bus.put(keys.fcc_status(self.vid), self._repeat_status)
+                self._repeat_status = None
             if state.time_usec == self.last_time_usec:      # the plant asked again: same answer
                 self.bus.put(keys.actuators(self.vid), self.last_payload)
                 return
@@ -99,14 +105,15 @@ class FccNode:
             step = self.controller.step(state.vector(), r, state.airspeed_ftps)
             cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
+            status = self._status_payload(state, r, step, cmd)
             self.last_time_usec, self.last_payload = state.time_usec, payload
             if self.checkpoint_path:        # before the answer: the file is never behind the plant
                 checkpoint.save(self.checkpoint_path, self._fingerprint, {
                     "controller": self.controller, "last_time_usec": self.last_time_usec,
-                    "last_payload": payload, "samples_missed": self.samples_missed,
+                    "last_payload": payload, "last_status": status, "samples_missed": self.samples_missed,
                     "parameters": {n: self.params.get(n) for n in self.params.names}})
             self.bus.put(keys.actuators(self.vid), payload)
-            self._publish_status(state, r, step, cmd)
+            self.bus.put(keys.fcc_status(self.vid), status)
             if self._final_usec is not None and state.time_usec >= self._final_usec:
                 self.finished.set()
 
@@ -147,7 +154,7 @@ class FccNode:
                                             len(names), names.index(name))
         self.bus.put(keys.fcc_params(self.vid), self.bus.codec.encode(msg))
 
-    def _publish_status(self, state, r, step, cmd) -> None:
+    def _status_payload(self, state, r, step, cmd) -> bytes:
         status = {"m2": step.mrac.m2, "epsilon_norm": float(np.linalg.norm(step.mrac.epsilon)),
                   "epsilon_over_m": float(np.linalg.norm(step.mrac.epsilon) / np.sqrt(step.mrac.m2)),
                   "elevator_deg": cmd.elevator_deg, "aileron_deg": cmd.aileron_deg, "rudder_deg": cmd.rudder_deg,
@@ -157,5 +164,5 @@ class FccNode:
         for i in range(len(r)):
             status.update({f"r{i + 1}_rad": r[i], f"ym{i + 1}_rad": step.ym[i], f"y{i + 1}_rad": step.y[i],
                            f"e{i + 1}_rad": step.mrac.e[i]})
-        self.bus.put(keys.fcc_status(self.vid), FCC_STATUS.encode(self.bus.codec, state.time_usec, status))
+        return FCC_STATUS.encode(self.bus.codec, state.time_usec, status)
 

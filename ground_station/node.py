@@ -53,6 +53,7 @@ class GroundStationNode:
         self.tracker = SampleTracker(self.period)
         self.last_sample_usec: int | None = None
         self.finished: messages.RunStatus | None = None
+        self.last_fcc_status_usec = -1
         self.alerts: list[dict] = []
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
@@ -71,6 +72,10 @@ class GroundStationNode:
                 self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
+            if t <= self.last_fcc_status_usec:       # a resumed FCC repeats its last status
+                self.bus.codec.reject("stale_status", f"FCC status t={t} us after t={self.last_fcc_status_usec} us")
+                return
+            self.last_fcc_status_usec = t
             self.recorder.add(t / 1e6, values, FCC_SERIES + (FCC_ROLL_SERIES if values.get("channels") == 3 else ()))
         elif producer == "detector" and topic == "residuals":
             t, values = DETECTOR_RESIDUALS.decode(msgs)
