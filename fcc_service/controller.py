@@ -65,6 +65,7 @@ class FlightController:
         A = np.array(op["A"])
         B = np.column_stack([by_input[n] for n in self.input_names])
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
+        self.y0 = self.C @ self.x0                               # outputs at trim
         self.delay_samples = mrac.interactor_degree - 1
         Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
         kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
@@ -101,8 +102,7 @@ class FlightController:
         commands = {**self.trim_command, **dict(zip(self.input_names, map(float, u_sent)))}
         if any(self.autothrottle) and airspeed_ftps is not None and "throttle_frac" not in self.input_names:
             commands["throttle_frac"] = self._throttle(airspeed_ftps)
-        y0 = self.C @ self.x0
-        return ControlStep(commands, step, self.C @ np.asarray(x, dtype=float), y0 + step.ym, saturated)
+        return ControlStep(commands, step, self.C @ np.asarray(x, dtype=float), self.y0 + step.ym, saturated)
 
     def _throttle(self, airspeed_ftps: float) -> float:
         kp, ki = self.autothrottle

@@ -183,16 +183,20 @@ class DiscreteMRAC:
     def _update(self, epsilon, ebar, xi, m2) -> None:
         """The adaptive laws (7.3.22)–(7.3.24), each with switching-σ leakage when σ0 > 0, then the
         projection of Θ when a radius is set."""
-        leak = [self._sigma(P, P0) * (P - P0) for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
+        leak = ([self._sigma(P, P0) * (P - P0) for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
+                if self.sigma0 > 0 else (0.0, 0.0, np.zeros_like(self.theta_lower)))
         # θi(k+1) = θi(k) − Γθi (εi ηi / m² + σs (θi − θi(0)))                       (7.3.22)
         for i in range(1, self.M):
             self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ (ebar[:i] * epsilon[i] / m2 + leak[2][i, :i])
         # Θᵀ(k+1) = Θᵀ(k) − Ds ε ζᵀ / m² − σs |Ds| (Θ − Θ(0))ᵀ                       (7.3.23)
         # (the leak takes the gain magnitudes γi, not the signs of Ds: those belong to the error term)
-        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0] @ np.abs(self.Ds)
+        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2
+        if self.sigma0 > 0:
+            self.Theta -= leak[0] @ np.abs(self.Ds)
         # Ψ(k+1) = Ψ(k) − Γ (ε ξᵀ / m² + σs (Ψ − Ψ(0)))                             (7.3.24)
         self.Psi -= self.Gamma @ (np.outer(epsilon, xi) / m2 + leak[1])
-        self.Theta[self.held_rows] = self.initial[0][self.held_rows]
+        if self.held_rows:
+            self.Theta[self.held_rows] = self.initial[0][self.held_rows]
         if self.projection_radius > 0:
             offset = self.Theta - self.initial[0]
             norm = np.linalg.norm(offset)
