@@ -142,8 +142,11 @@ class FccNode:
                     if name in self.params.table:
                         self._param_value(name)          # the value in effect, changed or not
                 elif kind == "SET_ATTITUDE_TARGET":
-                    self.setpoint = parameters.attitude_reference(list(msg.q), self.x0, self.state_names,
-                                                                  len(self.setpoint))
+                    try:
+                        self.setpoint = parameters.attitude_reference(list(msg.q), self.x0, self.state_names,
+                                                                      len(self.setpoint))
+                    except ValueError as exc:                # the previous setpoint stays
+                        self.bus.codec.reject("setpoint_refused", str(exc))
                 else:
                     self.bus.codec.reject("unexpected_message", f"{kind} on the FCC's command key")
 

@@ -91,12 +91,23 @@ class Parameters:
         return None
 
 
+MAX_SETPOINT_OFFSET_RAD = math.radians(30.0)       # the MRAC works around a linearization: larger offsets refused
+
+
 def attitude_reference(q, x0: np.ndarray, state_names, channels: int) -> np.ndarray:
     """r (rad, Δ from trim) per reference channel (θ, ψ, φ order) from a SET_ATTITUDE_TARGET
-    quaternion [w, x, y, z]; the heading difference wrapped to (−π, π]."""
+    quaternion [w, x, y, z]; the heading difference wrapped to (−π, π]. ValueError for a quaternion
+    that is not a unit one, or an attitude more than MAX_SETPOINT_OFFSET_RAD from trim."""
     from ftc_bus.messages import quaternion_to_euler
 
+    norm = math.sqrt(sum(float(v) ** 2 for v in q))
+    if not abs(norm - 1.0) < 1e-3:
+        raise ValueError(f"attitude quaternion {list(q)} is not a unit quaternion (norm {norm:.4g})")
     phi, theta, psi = quaternion_to_euler(q)
     trim = {n: x0[state_names.index(n)] for n in ("phi_rad", "theta_rad", "psi_rad")}
     dpsi = (psi - trim["psi_rad"] + math.pi) % (2 * math.pi) - math.pi
-    return np.array([theta - trim["theta_rad"], dpsi, phi - trim["phi_rad"]][:channels])
+    r = np.array([theta - trim["theta_rad"], dpsi, phi - trim["phi_rad"]][:channels])
+    if np.abs(r).max() > MAX_SETPOINT_OFFSET_RAD:
+        raise ValueError(f"attitude setpoint {np.degrees(r).round(1).tolist()} deg from trim is beyond "
+                         f"±{math.degrees(MAX_SETPOINT_OFFSET_RAD):.0f} deg")
+    return r

@@ -46,6 +46,11 @@ def test_attitude_setpoint_is_a_reference_from_trim():
     q = messages.euler_to_quaternion(trim["phi_rad"] + 0.01, trim["theta_rad"] + 0.03, trim["psi_rad"] - 0.05)
     r = parameters.attitude_reference(q, x0, names, 3)
     assert np.allclose(r, [0.03, -0.05, 0.01], atol=1e-9)
+    with pytest.raises(ValueError, match="not a unit quaternion"):
+        parameters.attitude_reference((0.0, 0.0, 0.0, 0.0), x0, names, 3)
+    far = messages.euler_to_quaternion(trim["phi_rad"], trim["theta_rad"] + math.radians(40), trim["psi_rad"])
+    with pytest.raises(ValueError, match="beyond"):
+        parameters.attitude_reference(far, x0, names, 3)
 
 
 def test_checkpoint_round_trip_and_refusals(tmp_path):
@@ -157,6 +162,7 @@ def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
         x0, names = np.array(OP["x0"]), OP["state_names"]
         q = messages.euler_to_quaternion(x0[names.index("phi_rad")], x0[names.index("theta_rad")] + 0.035,
                                          x0[names.index("psi_rad")])
+        op.send(m.MAVLink_set_attitude_target_message(0, 1, 1, 0, [0.0, 0.0, 0.0, 0.0], 0, 0, 0, 0))   # refused
         op.send(m.MAVLink_set_attitude_target_message(0, 1, 1, 0, q, 0, 0, 0, 0))
         op.send(m.MAVLink_param_set_message(1, 1, b"FTC_REF_SRC", 1.0, m.MAV_PARAM_TYPE_REAL32))
         op.wait_for(lambda o: abs(o.status.get("r1_rad", 0) - 0.035) < 1e-6, "the setpoint as reference")
@@ -174,4 +180,5 @@ def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
     after_restart = e[(t >= restart_t) & (t < restart_t + 2.0)].max()
     assert after_restart <= startup
     assert np.all(np.diff(t) > 0) and t.size == int(40.0 / 0.02) + 1       # every status, once
-    assert "resumed from" in (tmp_path / "run" / "fcc.log").read_text()
+    fcc_log = (tmp_path / "run" / "fcc.log").read_text()
+    assert "resumed from" in fcc_log and "setpoint_refused" in fcc_log and "Traceback" not in fcc_log
