@@ -24,10 +24,13 @@ Robust modifications (the end of §7.3 names projection and switching σ; ALGORI
 the standard forms; all three are off by default, so the laws above are unchanged):
 - dead zone: no update while ‖ε(k)‖/m(k) ≤ dead_zone (noise and unmodelled dynamics below that
   level cannot drive the parameters);
-- switching σ: each law gets −σs(k)·gain·(P(k) − P(0)) (for Θ the gain is |Ds| = diag{γi}: the leak
-  per sample is σs·γi, keep σ0·max γi well below 1) with σs = 0 while ‖P − P(0)‖ ≤ M0, rising
-  linearly to σ0 at 2 M0 (leakage towards the nominal design, not towards zero: P(0) is the
-  matching controller of the operating-point file);
+- switching σ, per channel: channel i's parameters (column i of Θ, row i of Ψ, θi) get
+  −σs,i(k)·gain·(P(k) − P(0)) (for Θ the gain is |Ds| = diag{γi}: the leak per sample is σs,i·γi,
+  keep σ0·max γi well below 1), σs,i = 0 while the deviation of that piece ‖P − P(0)‖ ≤ M0,i,
+  rising linearly to σ0 at 2 M0,i (leakage towards the nominal design, not towards zero: P(0) is
+  the matching controller of the operating-point file). Per channel because one M0 on the whole
+  of Θ cannot fit every damage case: the channel the damage hits needs a large ‖ΔΘ‖, the others
+  only drift (README, robust options);
 - projection: after each update Θ is pulled back onto the ball ‖Θ − Θ(0)‖_F ≤ projection_radius
   (Θ* of every damage case the design should cover must lie inside), and the held rows of Θ onto
   their design values (a projection onto the parameters the design treats as known).
@@ -65,7 +68,8 @@ class MracConfig:
     interactor_degree: int = 1                 # ρ of ξm(z) = diag{z^{ρ−1}(z + ai)}
     dead_zone: float = 0.0                     # no update while ‖ε‖/m ≤ this (0: off)
     sigma0: float = 0.0                        # switching-σ leakage at ‖P − P(0)‖ ≥ 2 M0 (0: off)
-    sigma_m0: float = 1.0                      # M0, on ‖P − P(0)‖_F of each of Θ, Ψ, θi (their units)
+    sigma_m0: float | tuple[float, ...] | None = None   # M0,i per channel (one number: every channel;
+                                               # None: 1), on the deviation of each of its pieces
     projection_radius: float = 0.0             # ‖Θ − Θ(0)‖_F ≤ this (Θ's units; 0: off)
 
 
@@ -121,7 +125,10 @@ class DiscreteMRAC:
         design.check_gain_bounds(self.Gamma, self.Gamma_theta, self.Ds, S_nominal)
         self.nominal = nominal
         self.adapt = bool(cfg.adapt)
-        if cfg.dead_zone < 0 or cfg.sigma0 < 0 or cfg.sigma_m0 <= 0 or cfg.projection_radius < 0:
+        m0 = np.asarray(1.0 if cfg.sigma_m0 is None else cfg.sigma_m0, dtype=float)
+        if m0.ndim > 1 or m0.size not in (1, self.M):
+            raise design.DesignError(f"sigma_m0 must be one number or {self.M}, got {cfg.sigma_m0}")
+        if cfg.dead_zone < 0 or cfg.sigma0 < 0 or np.any(m0 <= 0) or cfg.projection_radius < 0:
             raise design.DesignError("dead_zone, sigma0, projection_radius must be >= 0 and sigma_m0 > 0")
         self.dead_zone, self.sigma0 = cfg.dead_zone, cfg.sigma0
         self.updates_skipped = 0                            # samples inside the dead zone
@@ -131,7 +138,7 @@ class DiscreteMRAC:
         self.Psi = f * nominal.psi                          # M × M
         self.theta_lower = f * nominal.theta_lower          # row i holds θiᵀ in columns < i
         self.initial = (self.Theta.copy(), self.Psi.copy(), self.theta_lower.copy())
-        self.sigma_m0 = cfg.sigma_m0
+        self.sigma_m0 = np.broadcast_to(m0, (self.M,)).copy()
         self.projection_radius = cfg.projection_radius
         self.held_rows = list(held_rows)
         dim_omega = self.n + self.M + 1
@@ -183,16 +190,19 @@ class DiscreteMRAC:
     def _update(self, epsilon, ebar, xi, m2) -> None:
         """The adaptive laws (7.3.22)–(7.3.24), each with switching-σ leakage when σ0 > 0, then the
         projection of Θ when a radius is set."""
-        leak = ([self._sigma(P, P0) * (P - P0) for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
-                if self.sigma0 > 0 else (0.0, 0.0, np.zeros_like(self.theta_lower)))
+        if self.sigma0 > 0:     # per channel: column i of Θ, row i of Ψ and of θ (lower rows)
+            offsets = [P - P0 for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
+            leak = (offsets[0] * (self._sigma(offsets[0], axis=0) * np.abs(np.diag(self.Ds))),
+                    self._sigma(offsets[1], axis=1)[:, None] * offsets[1],
+                    self._sigma(offsets[2], axis=1)[:, None] * offsets[2])
+        else:
+            leak = (0.0, 0.0, np.zeros_like(self.theta_lower))
         # θi(k+1) = θi(k) − Γθi (εi ηi / m² + σs (θi − θi(0)))                       (7.3.22)
         for i in range(1, self.M):
             self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ (ebar[:i] * epsilon[i] / m2 + leak[2][i, :i])
         # Θᵀ(k+1) = Θᵀ(k) − Ds ε ζᵀ / m² − σs |Ds| (Θ − Θ(0))ᵀ                       (7.3.23)
         # (the leak takes the gain magnitudes γi, not the signs of Ds: those belong to the error term)
-        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2
-        if self.sigma0 > 0:
-            self.Theta -= leak[0] @ np.abs(self.Ds)
+        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0]
         # Ψ(k+1) = Ψ(k) − Γ (ε ξᵀ / m² + σs (Ψ − Ψ(0)))                             (7.3.24)
         self.Psi -= self.Gamma @ (np.outer(epsilon, xi) / m2 + leak[1])
         if self.held_rows:
@@ -203,12 +213,12 @@ class DiscreteMRAC:
             if norm > self.projection_radius:
                 self.Theta = self.initial[0] + offset * (self.projection_radius / norm)
 
-    def _sigma(self, P, P0) -> float:
-        """Switching σ (ALGORITHMS.md S4.7): 0 inside M0, σ0(‖P − P0‖/M0 − 1) up to 2 M0, then σ0."""
-        if self.sigma0 == 0:
-            return 0.0
-        ratio = np.linalg.norm(P - P0) / self.sigma_m0
-        return 0.0 if ratio <= 1 else self.sigma0 * min(ratio - 1.0, 1.0)
+    def _sigma(self, offset, axis: int) -> np.ndarray:
+        """Switching σ per channel (ALGORITHMS.md S4.7): σs,i = 0 while the norm of channel i's slice
+        of offset = P − P(0) (axis 0: columns, 1: rows) is within M0,i, σ0(‖·‖/M0,i − 1) up to 2 M0,i,
+        then σ0."""
+        ratio = np.linalg.norm(offset, axis=axis) / self.sigma_m0
+        return self.sigma0 * np.clip(ratio - 1.0, 0.0, 1.0)
 
     def _advance_filters(self, omega, du, r, e, ebar) -> None:
         """Filter states to k+1: the first-order parts of h, then the ρ − 1 sample delay line

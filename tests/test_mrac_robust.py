@@ -108,7 +108,24 @@ def test_switching_sigma_bounds_noise_driven_drift():
     leaky_total = np.linalg.norm(leaky.Theta - leaky.initial[0])
     assert plain_total > 0.5                      # the noise does move the plain laws' Θ
     assert leaky_total < 0.5 * plain_total
-    assert leaky._sigma(leaky.Theta, leaky.initial[0]) <= sigma0
+    assert np.all(leaky._sigma(leaky.Theta - leaky.initial[0], axis=0) <= sigma0)
+
+
+def test_switching_sigma_is_per_channel():
+    """M0 per channel: a small M0 on channel 1 holds its column of Θ, an M0 far above the drift on
+    channel 2 leaves its column exactly where the plain laws take it while channel 1 stays put
+    (the leak of one channel does not touch another's parameters)."""
+    noisy = dict(duration_s=30.0, damage_at_s=1e9, noise_std=2e-3)
+    base = dict(interactor_degree=2, gamma_fraction=0.3, init_fraction=1.0)
+    plain = fly_delayed(MracConfig(**base), True, **noisy)[2]
+    sigma0 = 0.01 / np.abs(np.diag(plain.Ds)).max()
+    mixed = fly_delayed(MracConfig(**base, sigma0=sigma0, sigma_m0=(0.05, 1e6)), True, **noisy)[2]
+    drift = lambda ctl: np.linalg.norm(ctl.Theta - ctl.initial[0], axis=0)  # noqa: E731
+    assert drift(plain)[0] > 0.2
+    assert drift(mixed)[0] < 0.5 * drift(plain)[0]
+    assert drift(mixed)[1] > 0.5 * drift(plain)[1] > 0
+    with pytest.raises(design.DesignError, match="sigma_m0 must be one number or 2"):
+        DiscreteMRAC(*design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1), [-1, 1], MracConfig(**base, sigma0=1e-3, sigma_m0=(1.0, 1.0, 1.0)))
 
 
 def test_projection_keeps_theta_inside_its_ball():
