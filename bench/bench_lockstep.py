@@ -98,7 +98,7 @@ def per_part_costs(sc) -> dict:
     op = operating_point(model)
     plant = PlantCore(model, FaultManager(model.damage_cases))
     mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
-    det = DamageDetector(op["A"], op["B"], sc.detector)
+    det = DamageDetector(op, sc.detector)
     codec = Codec(1, messages.COMP_PLANT)
     x0 = np.array(op["x0"])
     n = 3000

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from detector_service import estimators
 from detector_service.decision import DamageDecision, Decision, DecisionConfig
+from plant_service.trim import input_columns
 
-# Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the elevator, lateral-directional
-# [v, r, p, φ, ψ] with the rudder (indices in the dissertation's state order).
-GTM_BLOCKS = (([0, 1, 2, 3], [0]), ([4, 5, 6, 7, 8], [1]))
+# Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the longitudinal inputs (elevator;
+# throttle when the detector regresses on it), lateral-directional [v, r, p, φ, ψ] with the others
+# (rudder; aileron) (indices in the dissertation's state order).
+LONGITUDINAL_STATES, LATERAL_STATES = [0, 1, 2, 3], [4, 5, 6, 7, 8]
+LONGITUDINAL_INPUTS = ("elevator_deg", "throttle_frac")
 PHI_INDEX = 7   # the text plots the 8th residual component, Δφ (Figs 11.2, 11.5, ...)
 
 
@@ -31,10 +34,18 @@ class DetectorConfig:
     # residual scaling S and regressor scaling Γ = μ / scale²
     state_scale: tuple[float, ...] = (10.0, 0.7, 0.008, 0.03, 1.1, 0.014, 0.09, 0.08, 0.085)
     input_scale: tuple[float, ...] = (0.37, 0.65)
-    blocks: tuple = field(default=GTM_BLOCKS)
+    # the inputs regressed on, as measured by the surface position sensors (§11.1 manipulates the
+    # elevator and the rudder; a loop that also drives aileron and throttle needs them here)
+    inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.period_s)))
+
+    def blocks(self) -> list[tuple[list[int], list[int]]]:
+        """The healthy model's (states, inputs) blocks (11.2.5), inputs by their index in `inputs`."""
+        longitudinal = [i for i, n in enumerate(self.inputs) if n in LONGITUDINAL_INPUTS]
+        lateral = [i for i, n in enumerate(self.inputs) if n not in LONGITUDINAL_INPUTS]
+        return [(LONGITUDINAL_STATES, longitudinal), (LATERAL_STATES, lateral)]
 
 
 @dataclass
@@ -67,13 +78,19 @@ class HighPass:
 
 
 class DamageDetector:
-    def __init__(self, A_nominal, B_nominal, config: DetectorConfig):
-        A, B = np.asarray(A_nominal, dtype=float), np.asarray(B_nominal, dtype=float)
+    def __init__(self, op: dict, config: DetectorConfig):
+        """op: the operating point (A, and the columns of B for config.inputs); ValueError for a
+        configuration that does not fit it."""
+        A = np.asarray(op["A"], dtype=float)
+        B, self.u0 = input_columns(op, config.inputs)
         self.cfg = config
         self.state_scale = np.asarray(config.state_scale, dtype=float)
         if self.state_scale.shape != (A.shape[0],) or np.any(self.state_scale <= 0):
             raise ValueError(f"state_scale needs {A.shape[0]} positive values, got {config.state_scale}")
-        self.healthy = estimators.healthy_model(A, B, [tuple(b) for b in config.blocks], self.state_scale,
+        if len(config.input_scale) != B.shape[1] or min(config.input_scale) <= 0:
+            raise ValueError(f"input_scale needs {B.shape[1]} positive values (one per input of "
+                             f"{list(config.inputs)}), got {config.input_scale}")
+        self.healthy = estimators.healthy_model(A, B, config.blocks(), self.state_scale,
                                                 config.input_scale, config.am, config.mu)
         self.damaged = estimators.damaged_model(A, B, self.state_scale, config.input_scale, config.am, config.mu)
         n, m = B.shape

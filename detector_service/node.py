@@ -30,9 +30,9 @@ class DetectorNode:
         self.vid = scenario.vehicle_id
         self.m = bus.codec.messages
         self.x0 = np.array(op["x0"])
-        self.u0 = np.array(op["u0"])
-        self.input_names = tuple(op["input_names"])
-        self.detector = DamageDetector(op["A"], op["B"], scenario.detector)
+        self.detector = DamageDetector(op, scenario.detector)    # ValueError: config does not fit op
+        self.u0 = self.detector.u0
+        self.input_names = tuple(scenario.detector.inputs)
         self.period = scenario.period_usec
         self._previous: messages.PlantState | None = None
         self.tracker = SampleTracker(self.period)

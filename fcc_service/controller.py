@@ -24,6 +24,7 @@ import numpy as np
 from fcc_service import design
 from fcc_service.conditions import output_matrix
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
+from plant_service.trim import input_columns
 
 
 @dataclass(frozen=True)
@@ -52,18 +53,13 @@ class FlightController:
         loop, mrac = loop or LoopConfig(), mrac or MracConfig()
         self.period_s = float(op["period_s"])
         self.input_names = tuple(loop.inputs or op["input_names"])
-        by_input = op.get("B_by_input") or dict(zip(op["input_names"], np.array(op["B"]).T.tolist()))
-        unknown = [n for n in self.input_names if n not in by_input]
-        if unknown or len(set(self.input_names)) != len(self.input_names):
-            raise design.DesignError(f"fcc.inputs: {list(self.input_names)} must be distinct plant inputs "
-                                     f"of the operating point, {sorted(by_input)}")
-        trim_command = dict(op.get("trim_command", {}))
-        self.trim_command = trim_command                       # inputs the FCC does not drive stay here
-        u0 = dict(zip(op["input_names"], op["u0"]))
-        self.u0 = np.array([u0.get(n, trim_command.get(n, 0.0)) for n in self.input_names])
+        try:
+            B, self.u0 = input_columns(op, self.input_names)
+        except ValueError as exc:
+            raise design.DesignError(f"fcc.inputs: {exc}") from exc
+        self.trim_command = dict(op.get("trim_command", {}))   # inputs the FCC does not drive stay here
         self.x0 = np.array(op["x0"])
         A = np.array(op["A"])
-        B = np.column_stack([by_input[n] for n in self.input_names])
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
         self.y0 = self.C @ self.x0                               # outputs at trim
         self.delay_samples = mrac.interactor_degree - 1

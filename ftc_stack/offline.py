@@ -39,8 +39,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     op = operating_point(model)
     plant = plant_core_for(sc, model)
     controller = FlightController(op, sc.loop, sc.fcc)
-    det = DamageDetector(op["A"], op["B"], sc.detector) if detector else None
-    x0, u0 = np.array(op["x0"]), np.array(op["u0"])
+    det = DamageDetector(op, sc.detector) if detector else None
+    x0 = np.array(op["x0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
     rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v")}
     decisions = []
@@ -54,8 +54,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         if codec is not None:
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
         u = np.array([getattr(cmd, n) for n in controller.input_names])
-        if det is not None:             # the detector's model has the operating point's inputs
-            out = det.step(x - x0, np.array([getattr(cmd, n) for n in op["input_names"]]) - u0)
+        if det is not None:             # the detector regresses on its configured inputs
+            out = det.step(x - x0, np.array([getattr(cmd, n) for n in sc.detector.inputs]) - det.u0)
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:

@@ -161,7 +161,8 @@ def _get(table: dict, key: str, kind, where: str, default=dataclasses.MISSING):
 
 def _dataclass_from(cls, table: dict, where: str, **fixed):
     """Build a config dataclass from a TOML table, checking each value against the field's default:
-    numbers must be finite numbers, sequences must be lists of finite numbers (or of such lists)."""
+    numbers must be finite numbers, sequences must be lists of finite numbers (or of such lists),
+    or of strings where the default is."""
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = set(table) - set(names) - set(fixed)
     if unknown:
@@ -173,6 +174,10 @@ def _dataclass_from(cls, table: dict, where: str, **fixed):
             values[key] = _get(table, key, bool, where)
         elif isinstance(default, (int, float)):
             values[key] = _get(table, key, float if isinstance(default, float) else int, where)
+        elif isinstance(default, tuple) and default and isinstance(default[0], str):
+            if not (isinstance(raw, list) and all(isinstance(v, str) for v in raw)):
+                raise ScenarioError(f"{where}.{key}: expected a list of strings, got {raw!r}")
+            values[key] = tuple(raw)
         else:
             values[key] = _numbers(raw, f"{where}.{key}")
     missing = [f.name for f in dataclasses.fields(cls) if f.name not in values

@@ -83,6 +83,19 @@ def operating_point(model) -> dict:
     return op
 
 
+def input_columns(op: dict, names) -> tuple[np.ndarray, np.ndarray]:
+    """(B restricted to the named inputs, their trim values u0) from an operating point: the columns
+    of op["B_by_input"] (every plant input) or of op["B"] (its controlled inputs); inputs not in u0
+    take the trim command. ValueError names an input the operating point does not have."""
+    names = list(names)
+    by_input = op.get("B_by_input") or dict(zip(op["input_names"], np.array(op["B"]).T.tolist()))
+    unknown = [n for n in names if n not in by_input]
+    if unknown or len(set(names)) != len(names):
+        raise ValueError(f"inputs {names} must be distinct plant inputs of the operating point, {sorted(by_input)}")
+    u0 = {**dict(op.get("trim_command", {})), **dict(zip(op["input_names"], op["u0"]))}
+    return np.column_stack([by_input[n] for n in names]), np.array([u0.get(n, 0.0) for n in names])
+
+
 def write(model, path: str | Path) -> dict:
     op = operating_point(model)
     Path(path).write_text(json.dumps(op, indent=1))

@@ -98,3 +98,25 @@ def test_bad_decision_config_is_refused():
         cfg(healthy_threshold=0.0).validate()
     with pytest.raises(ValueError, match="window_samples"):
         cfg(window_samples=0).validate()
+
+
+def test_detector_inputs_are_configured_by_name_and_checked_against_the_operating_point():
+    """The healthy blocks (11.2.5) follow the inputs' names: elevator and throttle longitudinal,
+    aileron and rudder lateral; an input the model does not have, or a scale per input that does not
+    match, is refused with its name."""
+    from detector_service.core import DamageDetector, DetectorConfig
+    from plant_service.trim import model_for, operating_point
+
+    cfg = DetectorConfig(period_s=0.03, healthy_threshold=1.0, damaged_threshold=1.0,
+                         inputs=("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac"),
+                         input_scale=(0.2, 0.3, 0.2, 0.1))
+    assert cfg.blocks() == [([0, 1, 2, 3], [0, 3]), ([4, 5, 6, 7, 8], [1, 2])]
+    gtm = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
+    det = DamageDetector(operating_point(model_for(gtm)), cfg)
+    assert det.damaged.blocks[0].theta.shape == (9 + 4 + 1, 9)
+    assert det.u0[3] == pytest.approx(0.2017, abs=1e-3)          # throttle at trim, from the trim command
+    linear_op = operating_point(model_for(SC))
+    with pytest.raises(ValueError, match="aileron_deg"):
+        DamageDetector(linear_op, cfg)
+    with pytest.raises(ValueError, match="input_scale needs 2"):
+        DamageDetector(linear_op, dataclasses.replace(SC.detector, input_scale=(1.0,)))

@@ -57,3 +57,11 @@ def test_bus_config_file(tmp_path):
     good.write_text("{not json")
     with pytest.raises(session.BusConfigError, match="cannot read"):
         session.load(good)
+
+
+def test_detector_inputs_are_a_list_of_names():
+    text = scenario_text()
+    sc = scenario_mod.parse(text.replace("[detector]", '[detector]\ninputs = ["elevator_deg", "rudder_deg"]'))
+    assert sc.detector.inputs == ("elevator_deg", "rudder_deg")
+    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.inputs: expected a list of strings"):
+        scenario_mod.parse(text.replace("[detector]", "[detector]\ninputs = [1, 2]"))
