@@ -3,7 +3,7 @@
 Statistic: the windowed RMS of the scaled residual of each detector,
     J(k) = sqrt( (1/W) Σ_{j=k−W+1..k} ‖S em(j)‖² ),   S = diag(1 / nominal amplitude of each state),
 over a window of W samples. Thresholds η1, η2 come from healthy flight: margin × the largest J
-seen after the settling time (`calibrate_threshold`). The §11.3.2.3 rules, each held for a
+seen after the settling time (`ftc calibrate`, ftc_stack/calibration.py). The §11.3.2.3 rules, each held for a
 persistence time before it is declared:
     J1 ≤ η1 and J2 ≤ η2            → healthy
     J1 > η1 and J2 ≤ η2            → damaged (the coupled model explains the data, the healthy one not)
@@ -127,11 +127,3 @@ class DamageDecision:
             self.status, changed = raw, True
         onset = self._excursion_start if (changed and self.status == Status.DAMAGED) else None
         return Decision(self.status, changed, j1, j2, onset)
-
-
-def calibrate_threshold(statistic: np.ndarray, settle_samples: int, margin: float) -> float:
-    """η = margin × max of a healthy run's statistic after the settling time."""
-    tail = np.asarray(statistic)[settle_samples:]
-    if tail.size == 0:
-        raise ValueError("healthy run shorter than the settling time: nothing to calibrate on")
-    return float(margin * tail.max())

@@ -77,6 +77,14 @@ def main(argv: list[str] | None = None) -> int:
     lin.add_argument("--discrete", action="store_true", help="discretise, then linearise at the scenario's T")
     lin.add_argument("-o", "--output", default=None, help="JSON file (default: print)")
 
+    cal = sub.add_parser("calibrate", help="detector scales and thresholds from the scenario's nominal flight "
+                                           "(damage and actuator/sensor faults removed; noise and wind kept)")
+    cal.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    cal.add_argument("--duration", type=float, default=None, help="nominal flight length [s] (default: the scenario's)")
+    cal.add_argument("--margin", type=float, default=2.0, help="threshold = margin × the quantile of J (default 2)")
+    cal.add_argument("--quantile", type=float, default=1.0, help="of J after settling (default 1: the largest)")
+    cal.add_argument("--keep-scales", action="store_true", help="calibrate the thresholds on the scenario's scales")
+
     args = parser.parse_args(argv)
     if args.command == "campaign":
         from ftc_stack.campaign.cli import main as campaign_main
@@ -88,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         return _linearize(args)
     if args.command == "check":
         return _check(args)
+    if args.command == "calibrate":
+        return _calibrate(args)
     if args.command == "trim":
         from plant_service import trim as trim_mod
         try:
@@ -105,6 +115,25 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from ftc_stack.services import run_service
     return run_service({"ground": "ground_station"}.get(args.command, args.command), args)
+
+
+def _calibrate(args) -> int:
+    import dataclasses
+
+    from ftc_stack import calibration
+    try:
+        sc = scenario_mod.load(args.scenario)
+        if args.duration is not None:
+            sc = dataclasses.replace(sc, duration_s=args.duration)
+        result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales)
+    except (scenario_mod.ScenarioError, ValueError) as exc:
+        print(f"ftc calibrate: {exc}", file=sys.stderr)
+        return 2
+    print(f"# [detector] from {sc.duration_s:g} s of nominal flight of {args.scenario} (after {sc.detector.settle_s:g} s "
+          f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
+          f"(J1 max {result.healthy_statistic.max():.4g}, J2 max {result.damaged_statistic.max():.4g})")
+    print(result.toml(), end="")
+    return 0
 
 
 def _linearize(args) -> int:

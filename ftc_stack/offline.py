@@ -32,6 +32,8 @@ class OfflineRun:
     decisions: list           # (time_s, status name, onset_s)
     theta_norm: np.ndarray
     airspeed_ftps: np.ndarray
+    x: np.ndarray            # the sampled state vectors as the FCC received them (STATE_ORDER)
+    surfaces: dict           # input name -> positions reported in each state (held over the interval before it)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -42,7 +44,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     det = DamageDetector(op, sc.detector) if detector else None
     x0 = np.array(op["x0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
-    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v")}
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held")}
     decisions = []
     for k in range(sc.samples):
         state = plant.sample()
@@ -70,6 +72,10 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["du"].append(step.mrac.du)
         rows["tn"].append(controller.parameter_norms()["theta_norm"])
         rows["v"].append(state.airspeed_ftps)
+        rows["x"].append(x)
+        rows["held"].append([getattr(state, n) for n in tuple(messages.ACTUATOR_CHANNELS)])
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
     a = {k: np.array(v) for k, v in rows.items()}
-    return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"])
+    surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
+    return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
+                      a["x"], surfaces)

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from detector_service.decision import DamageDecision, DecisionConfig, Status, calibrate_threshold
+from detector_service.decision import DamageDecision, DecisionConfig, Status
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 
@@ -16,12 +16,6 @@ MAX_DELAY_S = 5.0      # documented detection delay bound (persistence 2 s + sta
 
 def healthy(sc):
     return dataclasses.replace(sc, damage=(), duration_s=120.0)
-
-
-def test_shipped_threshold_is_the_documented_calibration():
-    run = offline.run(healthy(SC))
-    eta1 = calibrate_threshold(run.healthy_statistic, SETTLE, margin=2.0)
-    assert eta1 == pytest.approx(SC.detector.healthy_threshold, rel=0.05)
 
 
 def test_no_damage_decision_in_120_s_of_healthy_flight_with_another_reference():

@@ -1,0 +1,71 @@
+"""Detector calibration from nominal flight: the [detector] table's scales and thresholds, measured
+the way the detector node sees the flight (decision layer of the detector issue).
+
+The scenario is flown offline through the MAVLink codec with its damage and its actuator and sensor
+faults removed; its sensor noise and its wind and turbulence stay (they are the nominal flight the
+thresholds must tolerate). Each state x(k) is paired with the surface positions reported at k + 1
+(what the plant held over [kT, (k+1)T)), as the node does. Then
+- state_scale, input_scale: the RMS of the high-passed Δx, Δu after the settling time, i.e. the
+  nominal amplitudes that scale the residuals and the regressors (DetectorConfig);
+- healthy_threshold η1, damaged_threshold η2: margin × the given quantile (1 = the largest value)
+  of the statistics J1, J2 after settling, with the detector run on those scales.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from detector_service.core import DamageDetector, HighPass
+from ftc_stack import offline
+from ftc_stack.scenario import Scenario
+from plant_service.trim import model_for, operating_point
+
+
+@dataclasses.dataclass
+class Calibration:
+    state_scale: tuple[float, ...]
+    input_scale: tuple[float, ...]
+    healthy_threshold: float
+    damaged_threshold: float
+    healthy_statistic: np.ndarray      # J1, J2 of the nominal flight, after settling
+    damaged_statistic: np.ndarray
+
+    def toml(self) -> str:
+        def numbers(values):
+            return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
+        return (f"state_scale = {numbers(self.state_scale)}\ninput_scale = {numbers(self.input_scale)}\n"
+                f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n")
+
+
+def nominal(sc: Scenario) -> Scenario:
+    """The scenario without damage and without actuator or sensor faults (wind and noise kept)."""
+    return dataclasses.replace(sc, damage=(), faults=tuple(f for f in sc.faults if f.kind == "wind"))
+
+
+def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True) -> Calibration:
+    """rescale=False keeps the scenario's scales and calibrates the thresholds only."""
+    if not margin > 0 or not 0 < quantile <= 1:
+        raise ValueError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
+    cfg = sc.detector
+    settle = int(round(cfg.settle_s / cfg.period_s))
+    if sc.samples <= settle + 1:
+        raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time {cfg.settle_s} s")
+    op = operating_point(model_for(sc))
+    run = offline.run(nominal(sc), detector=False)
+    probe = DamageDetector(op, cfg)                    # the configured inputs' B columns and u0
+    dx = run.x[:-1] - np.asarray(op["x0"])
+    du = np.column_stack([run.surfaces[n][1:] for n in cfg.inputs]) - probe.u0
+    if rescale:
+        n = dx.shape[1]
+        hp = HighPass(cfg.highpass_s, cfg.period_s, n + du.shape[1])
+        filtered = np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:]
+        amplitude = np.maximum(np.sqrt(np.mean(filtered ** 2, axis=0)), 1e-9)
+        cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
+    detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=1.0, damaged_threshold=1.0))
+    stats = np.array([(d.healthy_statistic, d.damaged_statistic)
+                      for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:]
+    eta = margin * np.quantile(stats, quantile, axis=0)
+    return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
+                       stats[:, 0], stats[:, 1])

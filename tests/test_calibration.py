@@ -1,0 +1,45 @@
+"""`ftc calibrate`: detector scales and thresholds from nominal flight, as the node sees it."""
+
+import dataclasses
+
+import pytest
+
+from ftc_stack import calibration, cli
+from ftc_stack import scenario as scenario_mod
+
+SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
+
+
+def test_reproduces_the_shipped_linear_threshold_and_scales():
+    """The shipped η1 is 2 × the largest J1 of a 120 s healthy flight on the shipped scales; the
+    shipped scales are the rounded nominal amplitudes."""
+    sc = dataclasses.replace(SC, duration_s=120.0)
+    kept = calibration.calibrate(sc, margin=2.0, rescale=False)
+    assert kept.healthy_threshold == pytest.approx(SC.detector.healthy_threshold, rel=0.05)
+    assert kept.state_scale == SC.detector.state_scale
+    measured = calibration.calibrate(sc, margin=2.0)
+    for got, shipped in zip(measured.state_scale + measured.input_scale, SC.detector.state_scale + SC.detector.input_scale):
+        assert got == pytest.approx(shipped, rel=0.2)
+    # a lower quantile gives a lower threshold (and the statistic is the one after settling)
+    q = calibration.calibrate(sc, margin=2.0, quantile=0.5, rescale=False)
+    assert q.healthy_threshold < kept.healthy_threshold
+    assert len(kept.healthy_statistic) == sc.samples - 1 - int(round(SC.detector.settle_s / SC.period_s))
+
+
+def test_nominal_flight_drops_damage_and_faults_and_keeps_wind():
+    text = (scenario_mod.DEFAULT_SCENARIO.read_text()
+            + '\n[[faults]]\nkind = "actuator"\nsurface = "ELLOB"\nmode = "lock"\nat_s = 10.0\n'
+            + '\n[[faults]]\nkind = "wind"\nsigma_w_ftps = 1.0\nat_s = 5.0\n')
+    sc = scenario_mod.parse(text)
+    assert sc.damage and {f.kind for f in sc.faults} == {"actuator", "wind"}
+    nominal = calibration.nominal(sc)
+    assert nominal.damage == () and [f.kind for f in nominal.faults] == ["wind"]
+
+
+def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
+    assert cli.main(["calibrate", "--duration", "30", "--keep-scales"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("# [detector] from 30 s") and "healthy_threshold = " in out
+    assert cli.main(["calibrate", "--quantile", "1.5"]) == 2
+    assert "quantile" in capsys.readouterr().err
+    assert cli.main(["calibrate", "--duration", "10"]) == 2         # not longer than the settling time
