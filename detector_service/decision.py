@@ -12,6 +12,18 @@ Hysteresis: a declared state is left only when the statistics return below hyste
 A declared damage is latched against the disturbance rule (see `_raw`).
 Onset: the first sample, after the last quiet interval, at which ‖S em1‖ exceeded η1.
 Decisions are inhibited during the settling time after start (parameters converging).
+
+Coupling CUSUM (coupling_drift ν > 0; for noisy, turbulent flight): sensor noise and turbulence give
+both models the same residual floor, which hides the damage in J1 alone (on the nonlinear GTM with
+noise and light turbulence the healthy J1 and J2 were within 1 % of each other, and 25 % of the wing
+raised J1 by only ~35 %). What the damage adds is the coupling the healthy model cannot represent:
+the extra residual power d(k) = ‖S em1(k)‖² − ‖S em2(k)‖², ≈ 0 on average in healthy flight
+(whatever the floor), > 0 once the plant couples. Page's CUSUM accumulates it,
+    g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1),
+and the damage rule becomes g > η1 (η1 = healthy_threshold, now on g; calibrated the same way from
+nominal flight); the cap lets a condition that clears (the healthy model re-converges, d < ν) clear
+in bounded time. The onset estimate is the sample after g last left zero. The disturbance rule
+stays on J2.
 """
 
 from __future__ import annotations
@@ -38,6 +50,7 @@ class DecisionConfig:
     damaged_threshold: float        # η2
     hysteresis: float = 0.8
     quiet_samples: int = 50         # consecutive quiet samples that end an excursion (onset estimate)
+    coupling_drift: float = 0.0     # ν of the coupling CUSUM (0: the windowed J1 rule)
 
     def validate(self) -> "DecisionConfig":
         for name in ("window_samples", "persistence_samples", "quiet_samples"):
@@ -47,6 +60,8 @@ class DecisionConfig:
             raise ValueError(f"decision settle_samples must be >= 0, got {self.settle_samples}")
         if not (self.healthy_threshold > 0 and self.damaged_threshold > 0):
             raise ValueError("decision thresholds must be > 0 (calibrate them from a healthy run)")
+        if not self.coupling_drift >= 0:
+            raise ValueError(f"decision coupling_drift must be >= 0, got {self.coupling_drift}")
         if not 0 < self.hysteresis <= 1:
             raise ValueError(f"decision hysteresis must be in (0, 1], got {self.hysteresis}")
         return self
@@ -87,6 +102,8 @@ class DamageDecision:
         self._candidate_count = 0
         self._quiet_count = 0
         self._excursion_start: int | None = None
+        self._cusum = 0.0                       # g(k) of the coupling CUSUM
+        self._cusum_start = 0                   # the sample after g last left zero
         self.k = 0
 
     def _raw(self, j1: float, j2: float) -> Status:
@@ -102,11 +119,16 @@ class DamageDecision:
         return Status.DAMAGED if j1 > h1 else Status.HEALTHY
 
     def step(self, scaled_residual_healthy: np.ndarray, scaled_residual_damaged: np.ndarray) -> Decision:
+        """The residuals em1, em2 of one sample, scaled (S em); returns the decision with the damage
+        statistic (J1, or g of the coupling CUSUM) and J2."""
         r1_sq = float(scaled_residual_healthy @ scaled_residual_healthy)
+        r2_sq = float(scaled_residual_damaged @ scaled_residual_damaged)
         j1 = self._j1.push(r1_sq)
-        j2 = self._j2.push(float(scaled_residual_damaged @ scaled_residual_damaged))
+        j2 = self._j2.push(r2_sq)
         k = self.k
         self.k += 1
+        if self.cfg.coupling_drift > 0:
+            return self._decide(k, self._coupling_cusum(k, r1_sq - r2_sq), j2, self._cusum_start)
         if np.sqrt(r1_sq) > self.cfg.healthy_threshold:
             self._quiet_count = 0
             if self._excursion_start is None:
@@ -115,6 +137,19 @@ class DamageDecision:
             self._quiet_count += 1
             if self._quiet_count >= self.cfg.quiet_samples and self.status != Status.DAMAGED:
                 self._excursion_start = None
+        return self._decide(k, j1, j2, self._excursion_start)
+
+    def _coupling_cusum(self, k: int, extra_power: float) -> float:
+        """g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1), d = ‖S em1‖² − ‖S em2‖²."""
+        g = self._cusum + extra_power - self.cfg.coupling_drift
+        if g <= 0:
+            g, self._cusum_start = 0.0, k + 1
+        self._cusum = min(g, 2 * self.cfg.healthy_threshold)
+        return self._cusum
+
+    def _decide(self, k: int, damage_statistic: float, j2: float, onset_candidate: int | None) -> Decision:
+        """The rules with persistence, after the settling time."""
+        j1 = damage_statistic
         if k < self.cfg.settle_samples:
             return Decision(self.status, False, j1, j2, None)
         raw = self._raw(j1, j2)
@@ -125,5 +160,5 @@ class DamageDecision:
         changed = False
         if raw != self.status and self._candidate_count >= self.cfg.persistence_samples:
             self.status, changed = raw, True
-        onset = self._excursion_start if (changed and self.status == Status.DAMAGED) else None
+        onset = onset_candidate if (changed and self.status == Status.DAMAGED) else None
         return Decision(self.status, changed, j1, j2, onset)

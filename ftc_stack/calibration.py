@@ -63,7 +63,8 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
         filtered = np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:]
         amplitude = np.maximum(np.sqrt(np.mean(filtered ** 2, axis=0)), 1e-9)
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
-    detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=1.0, damaged_threshold=1.0))
+    unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
+    detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded))
     stats = np.array([(d.healthy_statistic, d.damaged_statistic)
                       for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:]
     eta = margin * np.quantile(stats, quantile, axis=0)

@@ -131,7 +131,7 @@ def _calibrate(args) -> int:
         return 2
     print(f"# [detector] from {sc.duration_s:g} s of nominal flight of {args.scenario} (after {sc.detector.settle_s:g} s "
           f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
-          f"(J1 max {result.healthy_statistic.max():.4g}, J2 max {result.damaged_statistic.max():.4g})")
+          f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, J2 max {result.damaged_statistic.max():.4g})")
     print(result.toml(), end="")
     return 0
 

@@ -27,7 +27,7 @@ class OfflineRun:
     e: np.ndarray            # tracking error, rad
     u: np.ndarray            # commands sent (absolute), deg
     du_commanded: np.ndarray  # Θᵀω before any limit, deg
-    healthy_statistic: np.ndarray
+    healthy_statistic: np.ndarray   # the detector's statistics for samples 0 … N−2 (x(k) is judged at k + 1)
     damaged_statistic: np.ndarray
     decisions: list           # (time_s, status name, onset_s)
     theta_norm: np.ndarray
@@ -56,13 +56,13 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         if codec is not None:
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
         u = np.array([getattr(cmd, n) for n in controller.input_names])
-        if det is not None:             # the detector regresses on its configured inputs
-            out = det.step(x - x0, np.array([getattr(cmd, n) for n in sc.detector.inputs]) - det.u0)
+        if det is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
+            out = det.step(rows["x"][-1] - x0, np.array([getattr(state, n) for n in sc.detector.inputs]) - det.u0)
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:
                 onset = out.decision.onset_sample
-                decisions.append((k * sc.period_s, out.decision.status.name,
+                decisions.append(((k - 1) * sc.period_s, out.decision.status.name,
                                   None if onset is None else onset * sc.period_s))
         rows["t"].append(k * sc.period_s)
         rows["y"].append(step.y)

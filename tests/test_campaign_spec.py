@@ -290,3 +290,11 @@ def test_adaptive_over_fixed_ratios():
     fixed = {"tracking_rms_after_fault_deg": {"theta": 3.0, "psi": 0.05, "phi": 0.1}}
     assert ratio_after_fault(adaptive, fixed) == pytest.approx(0.8)          # the worst output: ψ
     assert vector_ratio_after_fault(adaptive, fixed) == pytest.approx((0.3**2 + 0.04**2) ** 0.5 / (3.0**2 + 0.05**2) ** 0.5)
+
+
+def test_ambient_turbulence_from_t0_is_not_a_fault_onset():
+    base = scenario_mod.DEFAULT_SCENARIO.read_text()        # damage at 30 s
+    ambient = '\n[[faults]]\nkind = "wind"\nsigma_w_ftps = 1.0\nat_s = 0.0\n'
+    gust = '\n[[faults]]\nkind = "wind"\ndown_ftps = 5.0\nat_s = 20.0\n'
+    assert metrics.first_onset_s(scenario_mod.parse(base + ambient)) == 30.0
+    assert metrics.first_onset_s(scenario_mod.parse(base + ambient + gust)) == 20.0

@@ -81,6 +81,30 @@ def test_disturbance_blocks_a_damage_decision():
     assert all(o.status != Status.DAMAGED for o in out)
 
 
+def test_coupling_cusum_ignores_a_common_floor_and_decides_on_the_extra_power():
+    """Both residuals at a large common floor (noise, turbulence): the windowed J1 rule would call
+    it damage, the coupling CUSUM does not; the healthy model's extra power d = 0.5 per sample
+    against ν = 0.1 crosses g > η1 = 2 at the 6th sample, persistence 3 in all; onset = the sample after
+    g left zero; when the healthy model catches up (d = 0 < ν) g falls from its cap 2 η1 and the
+    decision clears."""
+    floor = 5.0                                           # ‖S em‖ far above η1 = 2 for both models
+    extra = np.sqrt(floor ** 2 + 0.5)                     # ‖S em1‖² − ‖S em2‖² = 0.5
+    windowed = feed(DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=100.0)), [(floor, floor)] * 20)
+    assert windowed[-1].status == Status.DAMAGED
+    d = DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=100.0, coupling_drift=0.1))
+    out = feed(d, [(floor, floor)] * 20)
+    assert all(o.status == Status.HEALTHY and o.healthy_statistic == 0.0 for o in out)
+    out = feed(d, [(extra, floor)] * 20)
+    changes = [(i, o) for i, o in enumerate(out) if o.changed]
+    assert len(changes) == 1 and changes[0][1].status == Status.DAMAGED
+    assert changes[0][0] == 5 + 3 - 1 and changes[0][1].onset_sample == 20    # g = 0.4 k: > 2 at k = 6
+    assert out[-1].healthy_statistic == pytest.approx(4.0)         # capped at 2 η1
+    out = feed(d, [(floor, floor)] * 40)                           # g falls by ν per sample
+    cleared = [i for i, o in enumerate(out) if o.changed]
+    assert len(cleared) == 1 and out[cleared[0]].status == Status.HEALTHY
+    assert 4.0 - 0.1 * (cleared[0] + 1) <= 0.5 * 2.0 + 1e-9       # below hysteresis × η1 when it cleared
+
+
 def test_settling_inhibits_decisions():
     d = DamageDecision(cfg(settle_samples=20))
     out = feed(d, [(3.0, 0.1)] * 20)
@@ -114,3 +138,16 @@ def test_detector_inputs_are_configured_by_name_and_checked_against_the_operatin
         DamageDetector(linear_op, cfg)
     with pytest.raises(ValueError, match="input_scale needs 2"):
         DamageDetector(linear_op, dataclasses.replace(SC.detector, input_scale=(1.0,)))
+
+
+def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
+    """The shipped GTM detection scenario (realistic servos, sensor noise, light turbulence, the
+    coupling CUSUM with its 30-min calibration), left stabilizer lost at 60 s: nothing before the
+    onset, damage declared within 5 s after it (persistence 2 s), onset estimated at the loss."""
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
+    sc = dataclasses.replace(sc, duration_s=70.0, damage=(dataclasses.replace(sc.damage[0], case=6),))
+    run = offline.run(sc)
+    assert run.decisions and run.decisions[0][1] == "DAMAGED"
+    t_decided, _, onset = run.decisions[0]
+    assert 60.0 < t_decided <= 65.0 and abs(onset - 60.0) <= 0.5
+    assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.1 * sc.detector.healthy_threshold

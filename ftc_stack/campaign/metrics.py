@@ -38,7 +38,10 @@ def _peak(v: np.ndarray) -> float | None:
 
 
 def first_onset_s(scenario) -> float | None:
-    onsets = [d.at_s for d in scenario.damage] + [e.at_s for e in scenario.faults]
+    """The first damage or fault onset; a wind that blows from t = 0 is the flight's ambient
+    turbulence, not a fault (a gust later in the run is one)."""
+    onsets = [d.at_s for d in scenario.damage] + [e.at_s for e in scenario.faults
+                                                  if not (e.kind == "wind" and e.at_s == 0.0)]
     return min(onsets) if onsets else None
 
 
