@@ -31,6 +31,7 @@ class DetectorConfig:
     mu: float = 1.0
     highpass_s: float = 10.0
     coupling_drift: float = 0.0      # ν > 0: damage from the coupling CUSUM, healthy_threshold on g (decision.py)
+    disturbance_persistence_s: float = 0.0   # 0: persistence_s (decision.py)
     # nominal amplitudes (RMS of the high-passed signals in healthy flight of the shipped scenario):
     # residual scaling S and regressor scaling Γ = μ / scale²
     state_scale: tuple[float, ...] = (10.0, 0.7, 0.008, 0.03, 1.1, 0.014, 0.09, 0.08, 0.085)
@@ -101,7 +102,9 @@ class DamageDetector:
             persistence_samples=config.samples(config.persistence_s),
             settle_samples=int(round(config.settle_s / config.period_s)),
             healthy_threshold=config.healthy_threshold, damaged_threshold=config.damaged_threshold,
-            hysteresis=config.hysteresis, coupling_drift=config.coupling_drift))
+            hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
+            disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
+                                             if config.disturbance_persistence_s > 0 else 0)))
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> DetectorOutput:
         """Δx(k) and the Δu(k) that answers it."""

@@ -23,7 +23,9 @@ the extra residual power d(k) = ‖S em1(k)‖² − ‖S em2(k)‖², ≈ 0 on 
 and the damage rule becomes g > η1 (η1 = healthy_threshold, now on g; calibrated the same way from
 nominal flight); the cap lets a condition that clears (the healthy model re-converges, d < ν) clear
 in bounded time. The onset estimate is the sample after g last left zero. The disturbance rule
-stays on J2.
+stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
+what both models share). A damage onset spikes both residuals, and the spike holds J2 up for one
+window: disturbance_persistence (set to the window) keeps that from being declared a disturbance.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ class DecisionConfig:
     hysteresis: float = 0.8
     quiet_samples: int = 50         # consecutive quiet samples that end an excursion (onset estimate)
     coupling_drift: float = 0.0     # ν of the coupling CUSUM (0: the windowed J1 rule)
+    disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to the window so that
+                                               # one transient (it inflates J2 for one window) is not one
 
     def validate(self) -> "DecisionConfig":
         for name in ("window_samples", "persistence_samples", "quiet_samples"):
@@ -60,6 +64,8 @@ class DecisionConfig:
             raise ValueError(f"decision settle_samples must be >= 0, got {self.settle_samples}")
         if not (self.healthy_threshold > 0 and self.damaged_threshold > 0):
             raise ValueError("decision thresholds must be > 0 (calibrate them from a healthy run)")
+        if self.disturbance_persistence_samples < 0:
+            raise ValueError(f"decision disturbance_persistence_samples must be >= 0, got {self.disturbance_persistence_samples}")
         if not self.coupling_drift >= 0:
             raise ValueError(f"decision coupling_drift must be >= 0, got {self.coupling_drift}")
         if not 0 < self.hysteresis <= 1:
@@ -114,6 +120,10 @@ class DamageDecision:
             # Latched: once damage is declared, the coupled model's re-convergence transient is
             # not a new event; only a return of the healthy model (J1 ≤ hysteresis·η1) clears it.
             return Status.DAMAGED if j1 > h1 else Status.HEALTHY
+        if self.cfg.coupling_drift > 0 and j1 > h1:
+            # the CUSUM already cancels what both models share: coupling evidence is damage even
+            # while the coupled model's own re-convergence transient keeps J2 up
+            return Status.DAMAGED
         if j2 > h2:
             return Status.DISTURBANCE
         return Status.DAMAGED if j1 > h1 else Status.HEALTHY
@@ -158,7 +168,9 @@ class DamageDecision:
         else:
             self._candidate, self._candidate_count = raw, 1
         changed = False
-        if raw != self.status and self._candidate_count >= self.cfg.persistence_samples:
+        needed = (self.cfg.disturbance_persistence_samples or self.cfg.persistence_samples
+                  if raw == Status.DISTURBANCE else self.cfg.persistence_samples)
+        if raw != self.status and self._candidate_count >= needed:
             self.status, changed = raw, True
         onset = onset_candidate if (changed and self.status == Status.DAMAGED) else None
         return Decision(self.status, changed, j1, j2, onset)

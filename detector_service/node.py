@@ -1,6 +1,7 @@
 """Detector node: pairs each state sample with the surfaces the plant then held, runs the damage
-detector, publishes residuals every sample and an alert on every decision change, and tells the
-plant how far it has got (lockstep credit)."""
+detector, publishes residuals every sample, an alert on every decision change, the identified
+damaged model (Â, B̂, f̂0) once a second and on every decision, and tells the plant how far it has
+got (lockstep credit)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from ftc_stack.scenario import Scenario
 log = logging.getLogger("detector")
 
 ACK_EVERY_SAMPLES = 10
+MODEL_EVERY_S = 1.0         # the identified damaged model goes out this often (and on every decision)
 FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
 
 
@@ -34,6 +36,7 @@ class DetectorNode:
         self.u0 = self.detector.u0
         self.input_names = tuple(scenario.detector.inputs)
         self.period = scenario.period_usec
+        self._model_every = max(1, int(round(MODEL_EVERY_S / scenario.period_s)))
         self._previous: messages.PlantState | None = None
         self.tracker = SampleTracker(self.period)
         self.alerts: list[Alert] = []
@@ -92,6 +95,9 @@ class DetectorNode:
             "decision": int(d.status)}))
         if d.changed:
             self._alert(t_usec, d)
+        if d.changed or (self.detector.decision.k - 1) % self._model_every == 0:   # k: samples decided
+            self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
+                self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

@@ -48,6 +48,11 @@ def residuals(vehicle_id: int) -> str:
     return f"{ROOT}/{_vid(vehicle_id)}/detector/residuals"
 
 
+def identified_model(vehicle_id: int) -> str:
+    """The damaged detector's identified model (Â, B̂, f̂0), once a second and on every decision."""
+    return f"{ROOT}/{_vid(vehicle_id)}/detector/model"
+
+
 def alerts(vehicle_id: int, producer: str = "detector") -> str:
     return f"{ROOT}/{_vid(vehicle_id)}/{producer}/alerts"
 

@@ -267,6 +267,34 @@ DETECTOR_RESIDUALS = FloatArrayLayout("DET_RESID", 2, (
     "decision"))
 
 
+IDENTIFIED_MODEL_NAME = "DET_MODEL"
+IDENTIFIED_MODEL_ARRAY_ID = 100        # + the state's row index
+
+
+def encode_identified_model(codec, time_usec: int, A, B, f0) -> bytes:
+    """The fully coupled detector's (Â(2), B̂(2), f̂0(2)) (Prop. 11.3.3; sampled, on the high-passed Δx, Δu of
+    the detector's inputs, so f̂0 ≈ 0): one DEBUG_FLOAT_ARRAY per state row i (array_id 100 + i) holding
+    [Â row i, B̂ row i, f̂0 i], all rows in one payload."""
+    A, B, f0 = np.asarray(A, dtype=float), np.asarray(B, dtype=float), np.asarray(f0, dtype=float)
+    rows = np.column_stack([A, B, f0])
+    if rows.shape[1] > 58:
+        raise ValueError(f"a model row of {rows.shape[1]} numbers does not fit one DEBUG_FLOAT_ARRAY (58)")
+    m = codec.messages
+    return codec.encode(*(m.MAVLink_debug_float_array_message(
+        time_usec, IDENTIFIED_MODEL_NAME.encode(), IDENTIFIED_MODEL_ARRAY_ID + i,
+        row.tolist() + [0.0] * (58 - len(row))) for i, row in enumerate(rows)))
+
+
+def decode_identified_model(msgs, n_states: int, n_inputs: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """(time_usec, Â, B̂, f̂0) from the payload of encode_identified_model; DecodeError if a row is missing."""
+    rows = {msg.array_id - IDENTIFIED_MODEL_ARRAY_ID: (msg.time_usec, msg.data) for msg in msgs
+            if msg.get_type() == "DEBUG_FLOAT_ARRAY" and 0 <= msg.array_id - IDENTIFIED_MODEL_ARRAY_ID < n_states}
+    if len(rows) != n_states:
+        raise DecodeError("bad_model", f"identified model with rows {sorted(rows)} of {n_states}")
+    data = np.array([rows[i][1][:n_states + n_inputs + 1] for i in range(n_states)])
+    return rows[0][0], data[:, :n_states], data[:, n_states:n_states + n_inputs], data[:, -1]
+
+
 # ---------------------------------------------------------------------------------------------
 # Alerts
 # ---------------------------------------------------------------------------------------------

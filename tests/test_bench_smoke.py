@@ -34,3 +34,8 @@ def test_mrac_benchmark_runs():
     result = run("bench_mrac.py")
     assert all(v["median_us"] > 0 for v in result.values()) and len(result) == 4
     assert any(name.startswith("checkpoint save") for name in result)
+
+
+def test_detector_benchmark_runs():
+    result = run("bench_detector.py")
+    assert len(result) == 2 and all(v["median_us"] > 0 for v in result.values())

@@ -105,6 +105,21 @@ def test_coupling_cusum_ignores_a_common_floor_and_decides_on_the_extra_power():
     assert 4.0 - 0.1 * (cleared[0] + 1) <= 0.5 * 2.0 + 1e-9       # below hysteresis × η1 when it cleared
 
 
+def test_a_disturbance_must_outlast_its_own_persistence_and_coupling_evidence_wins():
+    """A transient that holds J2 up for 5 samples is not a disturbance when one must persist 8; a
+    lasting one is, after 8. In CUSUM mode the coupling evidence is damage even while J2 is high
+    (the coupled model's re-convergence after the onset)."""
+    short = feed(DamageDecision(cfg(disturbance_persistence_samples=8, window_samples=1)),
+                 [(3.0, 3.0)] * 5 + [(0.1, 0.1)] * 10)
+    assert all(o.status == Status.HEALTHY for o in short)
+    lasting = feed(DamageDecision(cfg(disturbance_persistence_samples=8, window_samples=1)), [(3.0, 3.0)] * 10)
+    assert [i for i, o in enumerate(lasting) if o.changed] == [7] and lasting[-1].status == Status.DISTURBANCE
+    d = DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=1.0, coupling_drift=0.1,
+                           disturbance_persistence_samples=8, window_samples=1))
+    out = feed(d, [(np.sqrt(9.0 + 1.0), 3.0)] * 10)             # J2 = 3 > η2, d = 1 per sample
+    assert out[-1].status == Status.DAMAGED and not any(o.status == Status.DISTURBANCE for o in out)
+
+
 def test_settling_inhibits_decisions():
     d = DamageDecision(cfg(settle_samples=20))
     out = feed(d, [(3.0, 0.1)] * 20)

@@ -1,6 +1,7 @@
 """Node logic that needs no bus: sample bookkeeping, with a stand-in for BusNode (pure logic only)."""
 
 import numpy as np
+import pytest
 
 from detector_service.node import DetectorNode
 from ftc_bus import messages
@@ -73,3 +74,24 @@ def test_ground_station_counts_and_alerts_lost_samples_once(tmp_path):
     assert node.samples_received == 5 and node.samples_missed == 5
     assert len(node.alerts) == 1 and "samples lost" in node.alerts[0]["text"] and len(printed) == 1
     assert node._count_state(9 * T) is False and node.samples_received == 5       # a repeat: not counted
+
+
+def test_detector_publishes_the_identified_damaged_model():
+    """Once a second (and on every decision): Â(2), B̂(2), f̂0(2) of the coupled detector, as the
+    operator's view of the identified model; it decodes to what the core holds (float32 fields)."""
+    bus = RecordingBus()
+    node = DetectorNode(SC, OP, bus)
+    T = SC.period_usec
+    every = int(round(1.0 / SC.period_s))
+    for s in states([k * T for k in range(every + 2)]):
+        node._on_state(s)
+    models = [msgs for key, msgs in bus.published if key.endswith("/detector/model")]
+    assert len(models) == 2                          # at the first processed sample and one second later
+    t, A, B, f0 = messages.decode_identified_model(models[-1], 9, len(SC.detector.inputs))
+    A_core, B_core, f0_core = node.detector.identified_damaged_model()
+    assert t == every * T
+    np.testing.assert_allclose(A, A_core, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(B, B_core, rtol=1e-6, atol=1e-7)
+    assert A.shape == (9, 9) and B.shape == (9, 2) and f0.shape == (9,)
+    with pytest.raises(messages.DecodeError, match="bad_model|rows"):
+        messages.decode_identified_model(models[-1][:5], 9, 2)
