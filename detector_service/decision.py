@@ -22,7 +22,9 @@ the extra residual power d(k) = ‖S em1(k)‖² − ‖S em2(k)‖², ≈ 0 on 
     g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1),
 and the damage rule becomes g > η1 (η1 = healthy_threshold, now on g; calibrated the same way from
 nominal flight); the cap lets a condition that clears (the healthy model re-converges, d < ν) clear
-in bounded time. The onset estimate is the sample after g last left zero. The disturbance rule
+in bounded time. Onset estimate: the sample after g last left zero, unless a single sample in the
+window before that had d > η1 on its own (the jump a sudden damage gives at its onset, before both
+models re-converge and the steady evidence builds up): then the latest such sample. The disturbance rule
 stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
 what both models share). A damage onset spikes both residuals, and the spike holds J2 up for one
 window: disturbance_persistence (set to the window) keeps that from being declared a disturbance.
@@ -110,6 +112,7 @@ class DamageDecision:
         self._excursion_start: int | None = None
         self._cusum = 0.0                       # g(k) of the coupling CUSUM
         self._cusum_start = 0                   # the sample after g last left zero
+        self._jumps: deque[int] = deque()       # recent samples whose d alone exceeded η1
         self.k = 0
 
     def _raw(self, j1: float, j2: float) -> Status:
@@ -138,7 +141,8 @@ class DamageDecision:
         k = self.k
         self.k += 1
         if self.cfg.coupling_drift > 0:
-            return self._decide(k, self._coupling_cusum(k, r1_sq - r2_sq), j2, self._cusum_start)
+            g = self._coupling_cusum(k, r1_sq - r2_sq)
+            return self._decide(k, g, j2, self._coupling_onset())
         if np.sqrt(r1_sq) > self.cfg.healthy_threshold:
             self._quiet_count = 0
             if self._excursion_start is None:
@@ -155,7 +159,16 @@ class DamageDecision:
         if g <= 0:
             g, self._cusum_start = 0.0, k + 1
         self._cusum = min(g, 2 * self.cfg.healthy_threshold)
+        if extra_power > self.cfg.healthy_threshold:
+            self._jumps.append(k)
+        while self._jumps and self._jumps[0] < k - 10 * self.cfg.window_samples:   # bounded memory
+            self._jumps.popleft()
         return self._cusum
+
+    def _coupling_onset(self) -> int:
+        """The latest jump within one window before the CUSUM's start, else its start."""
+        earlier = [j for j in self._jumps if self._cusum_start - self.cfg.window_samples <= j < self._cusum_start]
+        return earlier[-1] if earlier else self._cusum_start
 
     def _decide(self, k: int, damage_statistic: float, j2: float, onset_candidate: int | None) -> Decision:
         """The rules with persistence, after the settling time."""

@@ -105,6 +105,27 @@ def test_coupling_cusum_ignores_a_common_floor_and_decides_on_the_extra_power():
     assert 4.0 - 0.1 * (cleared[0] + 1) <= 0.5 * 2.0 + 1e-9       # below hysteresis × η1 when it cleared
 
 
+def test_coupling_onset_is_the_jump_before_the_evidence_when_there_is_one():
+    """A sudden damage: one sample whose extra power alone exceeds η1 (the jump at the onset), the
+    coupled model's transient resets g, the steady evidence builds up later; the onset estimate is
+    the jump when it lies within one window before the evidence began, else where g left zero."""
+    floor = 5.0
+
+    def em1(extra):                                   # ‖S em1‖ for ‖S em1‖² − ‖S em2‖² = extra
+        return np.sqrt(floor ** 2 + extra)
+
+    def decide(quiet):
+        d = DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=100.0, coupling_drift=0.1))
+        out = feed(d, [(floor, floor)] * 10 + [(em1(3.0), floor)] + [(em1(-5.0), floor)] * 2
+                   + [(floor, floor)] * quiet + [(em1(0.5), floor)] * 20)
+        return [o for o in out if o.changed]
+
+    near = decide(quiet=2)                            # evidence starts at sample 15, the jump at 10
+    assert [o.status for o in near] == [Status.DAMAGED] and near[0].onset_sample == 10
+    far = decide(quiet=6)                             # evidence starts at 19: the jump is 9 samples back
+    assert [o.status for o in far] == [Status.DAMAGED] and far[0].onset_sample == 19
+
+
 def test_a_disturbance_must_outlast_its_own_persistence_and_coupling_evidence_wins():
     """A transient that holds J2 up for 5 samples is not a disturbance when one must persist 8; a
     lasting one is, after 8. In CUSUM mode the coupling evidence is damage even while J2 is high
