@@ -44,8 +44,11 @@ def nominal(sc: Scenario) -> Scenario:
     return dataclasses.replace(sc, damage=(), faults=tuple(f for f in sc.faults if f.kind == "wind"))
 
 
-def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True) -> Calibration:
-    """rescale=False keeps the scenario's scales and calibrates the thresholds only."""
+def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True,
+              seeds: tuple[int, ...] = ()) -> Calibration:
+    """rescale=False keeps the scenario's scales and calibrates the thresholds only. seeds: fly the
+    nominal flight once per seed (noise and turbulence realizations) and calibrate on all of them
+    (default: the scenario's seed): the statistics' tails differ between realizations."""
     if not margin > 0 or not 0 < quantile <= 1:
         raise ValueError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
     cfg = sc.detector
@@ -53,20 +56,31 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     if sc.samples <= settle + 1:
         raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time {cfg.settle_s} s")
     op = operating_point(model_for(sc))
-    run = offline.run(nominal(sc), detector=False)
-    probe = DamageDetector(op, cfg)                    # the configured inputs' B columns and u0
-    dx = run.x[:-1] - np.asarray(op["x0"])
-    du = np.column_stack([run.surfaces[n][1:] for n in cfg.inputs]) - probe.u0
+    flights = [_signals(dataclasses.replace(sc, seed=seed), op) for seed in (seeds or (sc.seed,))]
     if rescale:
-        n = dx.shape[1]
-        hp = HighPass(cfg.highpass_s, cfg.period_s, n + du.shape[1])
-        filtered = np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:]
-        amplitude = np.maximum(np.sqrt(np.mean(filtered ** 2, axis=0)), 1e-9)
+        n = flights[0][0].shape[1]
+        filtered = []
+        for dx, du in flights:
+            hp = HighPass(cfg.highpass_s, cfg.period_s, n + du.shape[1])
+            filtered.append(np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:])
+        amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
-    detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded))
-    stats = np.array([(d.healthy_statistic, d.damaged_statistic)
-                      for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:]
+    stats = []
+    for dx, du in flights:
+        detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded))
+        stats.append(np.array([(d.healthy_statistic, d.damaged_statistic)
+                               for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:])
+    stats = np.vstack(stats)
     eta = margin * np.quantile(stats, quantile, axis=0)
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
                        stats[:, 0], stats[:, 1])
+
+
+def _signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Δx(k) and the Δu positions held after it, of the scenario's nominal flight (as the node pairs them)."""
+    run = offline.run(nominal(sc), detector=False)
+    probe = DamageDetector(op, sc.detector)            # the configured inputs' B columns and u0
+    dx = run.x[:-1] - np.asarray(op["x0"])
+    du = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs]) - probe.u0
+    return dx, du

@@ -84,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     cal.add_argument("--margin", type=float, default=2.0, help="threshold = margin × the quantile of J (default 2)")
     cal.add_argument("--quantile", type=float, default=1.0, help="of J after settling (default 1: the largest)")
     cal.add_argument("--keep-scales", action="store_true", help="calibrate the thresholds on the scenario's scales")
+    cal.add_argument("--seeds", default="", help="comma-separated noise/turbulence seeds, one nominal flight each "
+                                                 "(default: the scenario's seed)")
 
     args = parser.parse_args(argv)
     if args.command == "campaign":
@@ -125,11 +127,16 @@ def _calibrate(args) -> int:
         sc = scenario_mod.load(args.scenario)
         if args.duration is not None:
             sc = dataclasses.replace(sc, duration_s=args.duration)
-        result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales)
+        try:
+            seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
+        except ValueError:
+            raise ValueError(f"--seeds: expected comma-separated whole numbers, got {args.seeds!r}") from None
+        result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales, seeds=seeds)
     except (scenario_mod.ScenarioError, ValueError) as exc:
         print(f"ftc calibrate: {exc}", file=sys.stderr)
         return 2
-    print(f"# [detector] from {sc.duration_s:g} s of nominal flight of {args.scenario} (after {sc.detector.settle_s:g} s "
+    flights = f"{len(seeds)} flights (seeds {args.seeds}) of " if seeds else ""
+    print(f"# [detector] from {flights}{sc.duration_s:g} s of nominal flight of {args.scenario} (after {sc.detector.settle_s:g} s "
           f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
           f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, J2 max {result.damaged_statistic.max():.4g})")
     print(result.toml(), end="")

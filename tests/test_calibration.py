@@ -43,3 +43,18 @@ def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
     assert cli.main(["calibrate", "--quantile", "1.5"]) == 2
     assert "quantile" in capsys.readouterr().err
     assert cli.main(["calibrate", "--duration", "10"]) == 2         # not longer than the settling time
+    assert cli.main(["calibrate", "--seeds", "1,x"]) == 2
+    assert "--seeds" in capsys.readouterr().err
+
+
+def test_several_seeds_calibrate_on_every_realization():
+    """Sensor noise on: each seed is another realization; calibrating on seeds (1, 2) takes both
+    flights' statistics, so its threshold is the larger of the two single-seed ones."""
+    noisy = scenario_mod.parse(scenario_mod.DEFAULT_SCENARIO.read_text()
+                               + '\n[sensors.noise_std]\ntheta_rad = 2e-4\npsi_rad = 2e-4\nq_radps = 2e-4\n')
+    sc = dataclasses.replace(noisy, duration_s=40.0)
+    one, two = (calibration.calibrate(dataclasses.replace(sc, seed=s), rescale=False) for s in (1, 2))
+    both = calibration.calibrate(sc, rescale=False, seeds=(1, 2))
+    assert one.healthy_threshold != two.healthy_threshold
+    assert both.healthy_threshold == pytest.approx(max(one.healthy_threshold, two.healthy_threshold))
+    assert len(both.healthy_statistic) == len(one.healthy_statistic) + len(two.healthy_statistic)
