@@ -1,5 +1,6 @@
 """Detector node: pairs each state sample with the surfaces the plant then held, runs the damage
-detector, publishes residuals every sample, an alert on every decision change, the identified
+detector, publishes residuals every sample, an alert on every decision change (at most 3 per
+10 s of flight: a flapping decision is rate-limited, its latest state still goes out), the identified
 damaged model (Â, B̂, f̂0) once a second and on every decision, and tells the plant how far it has
 got (lockstep credit)."""
 
@@ -10,6 +11,7 @@ import queue
 
 import numpy as np
 
+from detector_service.alerts import AlertRateLimiter
 from detector_service.core import PHI_INDEX, DamageDetector
 from detector_service.decision import Status
 from ftc_bus import keys, messages
@@ -22,6 +24,7 @@ log = logging.getLogger("detector")
 
 ACK_EVERY_SAMPLES = 10
 MODEL_EVERY_S = 1.0         # the identified damaged model goes out this often (and on every decision)
+ALERT_RATE_LIMIT = (3, 10.0)  # at most 3 decision alerts per 10 s of flight time (detector_service/alerts.py)
 FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
 
 
@@ -36,6 +39,8 @@ class DetectorNode:
         self.u0 = self.detector.u0
         self.input_names = tuple(scenario.detector.inputs)
         self.period = scenario.period_usec
+        self.limiter = AlertRateLimiter(Status.HEALTHY, *ALERT_RATE_LIMIT)
+        self._suppressed_logged = 0
         self._model_every = max(1, int(round(MODEL_EVERY_S / scenario.period_s)))
         self._previous: messages.PlantState | None = None
         self.tracker = SampleTracker(self.period)
@@ -94,7 +99,13 @@ class DetectorNode:
             "damaged_residual_phi_deg": float(np.degrees(out.damaged_residual[PHI_INDEX])),
             "decision": int(d.status)}))
         if d.changed:
-            self._alert(t_usec, d)
+            self.limiter.offer(d.status, (t_usec, d))
+        due = self.limiter.due(t_usec / 1e6)
+        if due is not None:
+            self._alert(*due)
+        if self.limiter.suppressed > self._suppressed_logged:
+            self._suppressed_logged = self.limiter.suppressed
+            log.info("decision alerts suppressed by the rate limit: %d so far", self.limiter.suppressed)
         if d.changed or (self.detector.decision.k - 1) % self._model_every == 0:   # k: samples decided
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
                 self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
@@ -146,6 +157,7 @@ class DetectorNode:
             if self.finished_at is not None and self.tracker.newest_usec >= self.finished_at:
                 break
         self._ack(self.tracker.newest_usec)
-        log.info("detector done: %d samples, %d missed, %d alerts, rejections %s", self.tracker.received,
-                 self.tracker.missed, len(self.alerts), dict(self.bus.codec.rejections))
+        log.info("detector done: %d samples, %d missed, %d alerts (%d decision changes rate-limited), rejections %s",
+                 self.tracker.received, self.tracker.missed, len(self.alerts), self.limiter.suppressed,
+                 dict(self.bus.codec.rejections))
         return 0

@@ -95,3 +95,31 @@ def test_detector_publishes_the_identified_damaged_model():
     assert A.shape == (9, 9) and B.shape == (9, 2) and f0.shape == (9,)
     with pytest.raises(messages.DecodeError, match="bad_model|rows"):
         messages.decode_identified_model(models[-1][:5], 9, 2)
+
+
+def test_a_flapping_decision_is_rate_limited_by_the_node():
+    """The core's decision flips on every sample (a stand-in for the pure core): the node publishes
+    at most 3 decision alerts per 10 s of flight and counts the rest."""
+    from detector_service.core import DetectorOutput
+    from detector_service.decision import Decision, Status
+
+    class Flapping:
+        def __init__(self, real):
+            self.real, self.decision, self.state_scale, self.u0 = real, real.decision, real.state_scale, real.u0
+
+        def step(self, dx, du):
+            out = self.real.step(dx, du)
+            status = Status.DAMAGED if self.decision.k % 2 else Status.HEALTHY
+            return DetectorOutput(out.healthy_residual, out.damaged_residual,
+                                  Decision(status, True, 0.0, 0.0, self.decision.k))
+
+        def identified_damaged_model(self):
+            return self.real.identified_damaged_model()
+
+    bus = RecordingBus()
+    node = DetectorNode(SC, OP, bus)
+    node.detector = Flapping(node.detector)
+    for s in states([k * SC.period_usec for k in range(41)]):
+        node._on_state(s)
+    alerts = [messages.decode_alert(msgs) for key, msgs in bus.published if key.endswith("/alerts")]
+    assert len(alerts) == 3 and node.limiter.suppressed >= 36
