@@ -18,6 +18,8 @@ from detector_service.core import DamageDetector
 from ftc_stack import scenario as scenario_mod
 from plant_service.trim import model_for, operating_point
 
+from timing import summary_us      # bench/timing.py (the scripts run from bench/)
+
 SCENARIOS = {"linear, 2 inputs (case1_linear.toml)": "case1_linear.toml",
              "GTM, 4 inputs, coupling CUSUM (detect_gtm.toml)": "detect_gtm.toml"}
 
@@ -33,8 +35,7 @@ def cost_us(file_name: str, samples: int) -> dict:
         t0 = time.perf_counter()
         det.step(dx[k], du[k])
         times.append(time.perf_counter() - t0)
-    us = np.array(times[samples // 10:]) * 1e6
-    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
+    return summary_us(times)
 
 
 def main() -> None:

@@ -21,6 +21,8 @@ from fcc_service import design
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm
 
+from timing import summary_us      # bench/timing.py (the scripts run from bench/)
+
 
 def models():
     m = linear_gtm.discrete(0, 0.02)
@@ -45,8 +47,7 @@ def cost_us(A, B, C, samples: int) -> dict:
         t0 = time.perf_counter()
         mrac.step(dx[k], r[k])
         times.append(time.perf_counter() - t0)
-    us = np.array(times[samples // 10:]) * 1e6
-    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
+    return summary_us(times)
 
 
 def flight_costs_us(samples: int, tmp_dir: str) -> dict:
@@ -75,11 +76,8 @@ def flight_costs_us(samples: int, tmp_dir: str) -> dict:
         t2 = time.perf_counter()
         step_times.append(t1 - t0)
         save_times.append(t2 - t1)
-    cut = samples // 10
-    return {name: {"median_us": float(np.median(np.array(v[cut:]) * 1e6)),
-                   "p99_us": float(np.percentile(np.array(v[cut:]) * 1e6, 99))}
-            for name, v in (("flight control law, three channels, interactor 2", step_times),
-                            ("checkpoint save (pickle + atomic rename)", save_times))}
+    return {name: summary_us(v) for name, v in (("flight control law, three channels, interactor 2", step_times),
+                                                ("checkpoint save (pickle + atomic rename)", save_times))}
 
 
 def main() -> None:

@@ -35,6 +35,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Callable
 
 import numpy as np
 
@@ -141,8 +142,7 @@ class DamageDecision:
         k = self.k
         self.k += 1
         if self.cfg.coupling_drift > 0:
-            g = self._coupling_cusum(k, r1_sq - r2_sq)
-            return self._decide(k, g, j2, self._coupling_onset())
+            return self._decide(k, self._coupling_cusum(k, r1_sq - r2_sq), j2, self._coupling_onset)
         if np.sqrt(r1_sq) > self.cfg.healthy_threshold:
             self._quiet_count = 0
             if self._excursion_start is None:
@@ -151,7 +151,7 @@ class DamageDecision:
             self._quiet_count += 1
             if self._quiet_count >= self.cfg.quiet_samples and self.status != Status.DAMAGED:
                 self._excursion_start = None
-        return self._decide(k, j1, j2, self._excursion_start)
+        return self._decide(k, j1, j2, lambda: self._excursion_start)
 
     def _coupling_cusum(self, k: int, extra_power: float) -> float:
         """g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1), d = ‖S em1‖² − ‖S em2‖²."""
@@ -170,8 +170,8 @@ class DamageDecision:
         earlier = [j for j in self._jumps if self._cusum_start - self.cfg.window_samples <= j < self._cusum_start]
         return earlier[-1] if earlier else self._cusum_start
 
-    def _decide(self, k: int, damage_statistic: float, j2: float, onset_candidate: int | None) -> Decision:
-        """The rules with persistence, after the settling time."""
+    def _decide(self, k: int, damage_statistic: float, j2: float, onset_of: Callable[[], int | None]) -> Decision:
+        """The rules with persistence, after the settling time; onset_of() is asked only when damage is declared."""
         j1 = damage_statistic
         if k < self.cfg.settle_samples:
             return Decision(self.status, False, j1, j2, None)
@@ -185,5 +185,5 @@ class DamageDecision:
                   if raw == Status.DISTURBANCE else self.cfg.persistence_samples)
         if raw != self.status and self._candidate_count >= needed:
             self.status, changed = raw, True
-        onset = onset_candidate if (changed and self.status == Status.DAMAGED) else None
+        onset = onset_of() if (changed and self.status == Status.DAMAGED) else None
         return Decision(self.status, changed, j1, j2, onset)
