@@ -39,6 +39,13 @@ class DetectorConfig:
     # the inputs regressed on, as measured by the surface position sensors (§11.1 manipulates the
     # elevator and the rudder; a loop that also drives aileron and throttle needs them here)
     inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
+    # actuator-failure monitor (detector_service/actuator_monitor.py), on whenever the plant reports
+    # each servo's position
+    actuator_threshold_deg: float = 0.15          # on the 1 s mean of each servo's residual
+    actuator_persistence_s: float = 0.3
+    actuator_clear_s: float = 2.0
+    actuator_mean_s: float = 1.0
+    actuator_pattern_tolerance_deg: float = 0.5
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.period_s)))

@@ -2,15 +2,19 @@
 detector, publishes residuals every sample, an alert on every decision change (at most 3 per
 10 s of flight: a flapping decision is rate-limited, its latest state still goes out), the identified
 damaged model (Â, B̂, f̂0) once a second and on every decision, and tells the plant how far it has
-got (lockstep credit)."""
+got (lockstep credit). Where the plant reports each servo's position, the actuator monitor compares
+them with the FCC's commands (actuator_monitor.py) and alerts on each servo's failure and recovery
+(rate-limited per servo the same way)."""
 
 from __future__ import annotations
 
 import logging
 import queue
+from collections import deque
 
 import numpy as np
 
+from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_for, servo_commands
 from detector_service.alerts import AlertRateLimiter
 from detector_service.core import PHI_INDEX, DamageDetector
 from detector_service.decision import Status
@@ -26,6 +30,7 @@ ACK_EVERY_SAMPLES = 10
 MODEL_EVERY_S = 1.0         # the identified damaged model goes out this often (and on every decision)
 ALERT_RATE_LIMIT = (3, 10.0)  # at most 3 decision alerts per 10 s of flight time (detector_service/alerts.py)
 FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
+COMMAND_WAIT_SAMPLES = 3    # a state waits this many later states for its command, then the last one is held
 
 
 class DetectorNode:
@@ -50,10 +55,22 @@ class DetectorNode:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.state(self.vid), lambda k, m: self.inbox.put(("state", m)))
         bus.subscribe(keys.run_status(self.vid), lambda k, m: self.inbox.put(("run", m)))
+        bus.subscribe(keys.actuators(self.vid), lambda k, m: self.inbox.put(("command", m)))
+        # on a model with servos (the GTM); ValueError: a configuration the servo model cannot run
+        self.actuator_monitor = monitor_for(scenario, op)
+        self.actuator_limiters: dict[str, AlertRateLimiter] = {}
+        self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
+        self._held_command: np.ndarray | None = None
+        self._servo_pending: deque = deque()                      # (t of the command needed, positions)
 
     def _handle(self, kind: str, msgs) -> None:
         if kind == "state":
             self._on_state(messages.decode_state(msgs))
+            return
+        if kind == "command":
+            cmd = messages.decode_actuators(msgs)
+            self._commands[cmd.time_usec] = servo_commands(cmd.elevator_deg, cmd.aileron_deg, cmd.rudder_deg)
+            self._monitor_actuators()
             return
         status = messages.decode_run_status(msgs)
         if status.samples_total:
@@ -72,6 +89,12 @@ class DetectorNode:
             self.bus.codec.reject("stale_sample", f"t={t} us after t={newest} us")
             return
         prev = self._previous
+        if prev is not None and self.actuator_monitor is not None:
+            # the commands of every sample since the last report; positions only with this one
+            for j in range(missed + 1):
+                positions = state.servo_deg if j == missed else None
+                self._servo_pending.append((prev.time_usec + j * self.period, t, positions))
+            self._monitor_actuators()
         if missed:
             self.bus.codec.reject("sample_lost", f"{missed} samples before t={t / 1e6:.3f} s")
             if self.tracker.missed == missed and self.sc.clock == "lockstep":   # an error; alerted once per run
@@ -110,6 +133,45 @@ class DetectorNode:
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
                 self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
 
+    def _monitor_actuators(self) -> None:
+        """Positions reported at (k+1)T against the command that answered sample k, in sample order;
+        a command that has not come after COMMAND_WAIT_SAMPLES later states is taken as lost and the
+        previous one as held (what the plant does)."""
+        while self._servo_pending:
+            t_cmd, t_usec, positions = self._servo_pending[0]
+            command = self._commands.pop(t_cmd, None)
+            if command is None:
+                if len(self._servo_pending) <= COMMAND_WAIT_SAMPLES:
+                    return
+                self.bus.codec.reject("command_missing", f"no FCC command for t={t_cmd / 1e6:.3f} s: previous one held")
+                command = self._held_command if self._held_command is not None else self.actuator_monitor.trim_command
+            self._servo_pending.popleft()
+            self._held_command = command
+            for t in [t for t in self._commands if t < t_cmd]:
+                del self._commands[t]                           # answers to samples already decided
+            for event in self.actuator_monitor.step(command, positions):
+                limiter = self.actuator_limiters.setdefault(event.servo, AlertRateLimiter(False, *ALERT_RATE_LIMIT))
+                limiter.offer(event.failed, event)
+            for limiter in self.actuator_limiters.values():
+                due = limiter.due(t_usec / 1e6)
+                if due is not None:
+                    self._actuator_alert(t_usec, due)
+
+    def _actuator_alert(self, t_usec: int, e: ActuatorEvent) -> None:
+        m = self.m
+        patterns = {Pattern.LOCK_IN_PLACE: m.FTC_FAULT_PATTERN_LOCK_IN_PLACE, Pattern.HARD_OVER: m.FTC_FAULT_PATTERN_HARD_OVER,
+                    Pattern.FLOAT: m.FTC_FAULT_PATTERN_FLOAT, Pattern.UNISOLATED: m.FTC_FAULT_PATTERN_UNISOLATED}
+        onset_usec = e.onset_sample * self.period
+        if e.failed:
+            severity, state = m.MAV_SEVERITY_CRITICAL, m.FTC_ALERT_STATE_RAISED
+            text = f"ACTUATOR {e.servo} {e.pattern.value} at {e.position_deg:.1f}deg t={t_usec / 1e6:.2f}s"
+        else:
+            severity, state = m.MAV_SEVERITY_NOTICE, m.FTC_ALERT_STATE_CLEARED
+            text = f"ACTUATOR {e.servo} follows its command again t={t_usec / 1e6:.2f}s"
+        self._publish(t_usec, onset_usec, severity, m.FTC_FAULT_KIND_ACTUATOR, state, text, e.residual_mean_deg,
+                      e.threshold_deg, source="detector.actuator", component=e.component,
+                      pattern=patterns[e.pattern] if e.failed else m.FTC_FAULT_PATTERN_NONE, confidence=e.confidence)
+
     def _alert(self, t_usec: int, d) -> None:
         m = self.m
         onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
@@ -128,9 +190,10 @@ class DetectorNode:
         self._publish(t_usec, onset_usec, severity, kind, state, text, statistic, threshold)
 
     def _publish(self, t_usec: int, onset_usec: int, severity: int, kind: int, state: int, text: str,
-                 statistic: float, threshold: float, source: str = "detector.damage") -> None:
+                 statistic: float, threshold: float, source: str = "detector.damage", **fields) -> None:
         alert = Alert(time_usec=t_usec, onset_usec=onset_usec, alert_id=len(self.alerts) + 1, severity=severity,
-                      kind=kind, state=state, source=source, text=text, statistic=statistic, threshold=threshold)
+                      kind=kind, state=state, source=source, text=text, statistic=statistic, threshold=threshold,
+                      **fields)
         self.alerts.append(alert)
         log.warning("%s", text)
         self.bus.put(keys.alerts(self.vid), messages.encode_alert(self.bus.codec, alert))
@@ -157,7 +220,8 @@ class DetectorNode:
             if self.finished_at is not None and self.tracker.newest_usec >= self.finished_at:
                 break
         self._ack(self.tracker.newest_usec)
-        log.info("detector done: %d samples, %d missed, %d alerts (%d decision changes rate-limited), rejections %s",
-                 self.tracker.received, self.tracker.missed, len(self.alerts), self.limiter.suppressed,
-                 dict(self.bus.codec.rejections))
+        log.info("detector done: %d samples, %d missed, %d alerts (%d decision changes rate-limited), rejections %s, "
+                 "servo position reports unusable %d", self.tracker.received, self.tracker.missed, len(self.alerts),
+                 self.limiter.suppressed + sum(x.suppressed for x in self.actuator_limiters.values()),
+                 dict(self.bus.codec.rejections), self.actuator_monitor.rejected if self.actuator_monitor else 0)
         return 0

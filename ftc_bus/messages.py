@@ -14,7 +14,9 @@ deg); units on the wire are MAVLink's (SI, or as the message definition says).
 |                       |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
 |                       | ACTUATOR_OUTPUT_STATUS               | surfaces held over [(k-1)T, kT) (position sensors):    |
 |                       |                                      | actuator[0..3] = elevator, aileron, rudder [deg],      |
-|                       |                                      | throttle [0..1]                                        |
+|                       |                                      | throttle [0..1]; actuator[4..11] = each servo of      |
+|                       |                                      | MONITORED_SERVOS [deg] when the model has servos      |
+|                       |                                      | (active bits 4..11 set), 15 ms old like the rest       |
 | fcc/actuators         | HIL_ACTUATOR_CONTROLS                | elevator [deg] -> controls[0] / 30; aileron [deg] ->   |
 |                       |                                      | controls[1] / 20; rudder [deg] -> controls[2] / 30;    |
 |                       |                                      | throttle [0..1] -> controls[3]; |control| <= 1         |
@@ -56,6 +58,13 @@ ACTUATOR_CHANNELS = {
     "rudder_deg": (2, 30.0),
     "throttle_frac": (3, 1.0),
 }
+
+# The servoed surfaces whose own position sensors the plant reports (ACTUATOR_OUTPUT_STATUS
+# actuator[4..11]); an alert's component for an actuator fault is 1 + the index here.
+MONITORED_SERVOS = ("ELLOB", "ELLIB", "ELRIB", "ELROB", "AILL", "AILR", "RUDU", "RUDL")
+_SERVO_SLOT = 4
+_GROUPED_ACTIVE = 0b1111
+_SERVOS_ACTIVE = ((1 << len(MONITORED_SERVOS)) - 1) << _SERVO_SLOT
 
 # Reference origin of the flat-earth position (NASA Wallops flight facility), for lat/lon only.
 ORIGIN_LAT_DEG = 37.9402
@@ -103,6 +112,13 @@ class PlantState:
     aileron_deg: float = 0.0
     rudder_deg: float = 0.0
     throttle_frac: float = 0.0
+    # each servo's own position sensor [deg], MONITORED_SERVOS order; () for a model without servos
+    servo_deg: tuple[float, ...] = ()
+
+    @staticmethod
+    def channels() -> tuple[str, ...]:
+        """The scalar sensor channels, in field order (what sensor faults and noise address)."""
+        return tuple(f for f in PlantState.__dataclass_fields__ if f not in ("time_usec", "servo_deg"))
 
     def vector(self) -> np.ndarray:
         """The state in the dissertation's order STATE_ORDER (ft/s, rad/s, rad)."""
@@ -165,8 +181,15 @@ def encode_state(codec, state: PlantState) -> bytes:
         state.time_usec, q, state.p_radps, state.q_radps, state.r_radps,
         int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(state.altitude_ft * FT_TO_M * 1000.0)),
         int(v_ned_cms[0]), int(v_ned_cms[1]), int(v_ned_cms[2]), airspeed_cms, airspeed_cms, 0, 0, 0)
-    surfaces = [state.elevator_deg, state.aileron_deg, state.rudder_deg, state.throttle_frac] + [0.0] * 28
-    servo = m.MAVLink_actuator_output_status_message(state.time_usec, 0b1111, surfaces)
+    surfaces = [state.elevator_deg, state.aileron_deg, state.rudder_deg, state.throttle_frac]
+    active = _GROUPED_ACTIVE
+    if state.servo_deg:
+        if len(state.servo_deg) != len(MONITORED_SERVOS):
+            raise ValueError(f"servo_deg needs {len(MONITORED_SERVOS)} positions {MONITORED_SERVOS}, "
+                             f"got {len(state.servo_deg)}")
+        surfaces += list(state.servo_deg)
+        active |= _SERVOS_ACTIVE
+    servo = m.MAVLink_actuator_output_status_message(state.time_usec, active, surfaces + [0.0] * (32 - len(surfaces)))
     return codec.encode(odometry, hil, servo)
 
 
@@ -180,6 +203,9 @@ def decode_state(msgs) -> PlantState:
     if not odo.time_usec == hil.time_usec == servo.time_usec:
         raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec}, {hil.time_usec}, {servo.time_usec}")
     phi, theta, psi = quaternion_to_euler(odo.q)
+    servo_deg = ()
+    if servo.active & _SERVOS_ACTIVE == _SERVOS_ACTIVE:
+        servo_deg = tuple(float(v) for v in servo.actuator[_SERVO_SLOT:_SERVO_SLOT + len(MONITORED_SERVOS)])
     m_to_ft = 1.0 / FT_TO_M
     return PlantState(
         time_usec=odo.time_usec,
@@ -189,7 +215,7 @@ def decode_state(msgs) -> PlantState:
         north_ft=odo.x * m_to_ft, east_ft=odo.y * m_to_ft, down_ft=odo.z * m_to_ft,
         airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft,
         elevator_deg=servo.actuator[0], aileron_deg=servo.actuator[1], rudder_deg=servo.actuator[2],
-        throttle_frac=servo.actuator[3])
+        throttle_frac=servo.actuator[3], servo_deg=servo_deg)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -311,6 +337,8 @@ class Alert:
     component: int = 0
     statistic: float = 0.0
     threshold: float = 0.0
+    pattern: int = 0            # FTC_FAULT_PATTERN_*
+    confidence: float = 0.0     # 0..1, see the dialect
 
 
 def encode_alert(codec, alert: Alert) -> bytes:
@@ -319,7 +347,7 @@ def encode_alert(codec, alert: Alert) -> bytes:
         m.MAVLink_statustext_message(alert.severity, alert.text[:50].encode(), alert.alert_id & 0xFFFF, 0),
         m.MAVLink_ftc_alert_message(alert.time_usec, alert.onset_usec, alert.alert_id, alert.statistic,
                                     alert.threshold, alert.severity, alert.kind, alert.state,
-                                    alert.component, alert.source[:24].encode()))
+                                    alert.component, alert.source[:24].encode(), alert.pattern, alert.confidence))
 
 
 def decode_alert(msgs) -> Alert:
@@ -330,7 +358,7 @@ def decode_alert(msgs) -> Alert:
     text = by_type["STATUSTEXT"].text if "STATUSTEXT" in by_type else ""
     return Alert(time_usec=a.time_usec, onset_usec=a.onset_usec, alert_id=a.alert_id, severity=a.severity,
                  kind=a.kind, state=a.state, source=char_field(a.source), text=char_field(text), component=a.component,
-                 statistic=a.statistic, threshold=a.threshold)
+                 statistic=a.statistic, threshold=a.threshold, pattern=a.pattern, confidence=a.confidence)
 
 
 def char_field(value) -> str:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector_service.actuator_monitor import GROUPED_SURFACES, monitor_for, servo_commands
 from detector_service.core import DamageDetector
 from fcc_service.controller import FlightController
 from ftc_bus import messages
@@ -34,6 +35,8 @@ class OfflineRun:
     airspeed_ftps: np.ndarray
     x: np.ndarray            # the sampled state vectors as the FCC received them (STATE_ORDER)
     surfaces: dict           # input name -> positions reported in each state (held over the interval before it)
+    actuator_events: list    # the actuator monitor's decisions (detector_service.actuator_monitor.ActuatorEvent)
+    actuator_max_mean_deg: float   # its largest trip statistic |r̄| while every servo was healthy
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -42,9 +45,11 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     plant = plant_core_for(sc, model)
     controller = FlightController(op, sc.loop, sc.fcc)
     det = DamageDetector(op, sc.detector) if detector else None
+    monitor = monitor_for(sc, op) if detector else None
+    actuator_events = []
     x0 = np.array(op["x0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
-    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held")}
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all")}
     decisions = []
     for k in range(sc.samples):
         state = plant.sample()
@@ -64,6 +69,9 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                 onset = out.decision.onset_sample
                 decisions.append(((k - 1) * sc.period_s, out.decision.status.name,
                                   None if onset is None else onset * sc.period_s))
+        if monitor is not None and k > 0:
+            actuator_events += monitor.step(servo_commands(*rows["u_all"][-1]), state.servo_deg)
+        rows["u_all"].append([getattr(cmd, n) for n in GROUPED_SURFACES])
         rows["t"].append(k * sc.period_s)
         rows["y"].append(step.y)
         rows["ym"].append(step.ym)
@@ -78,4 +86,4 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     a = {k: np.array(v) for k, v in rows.items()}
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
-                      a["x"], surfaces)
+                      a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0)

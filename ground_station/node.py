@@ -123,7 +123,8 @@ class GroundStationNode:
         entry = {"time_s": alert.time_usec / 1e6, "onset_s": alert.onset_usec / 1e6, "severity": alert.severity,
                  "severity_name": SEVERITY_NAMES.get(alert.severity, str(alert.severity)), "kind": alert.kind,
                  "state": alert.state, "source": alert.source, "text": alert.text,
-                 "statistic": alert.statistic, "threshold": alert.threshold, "component": alert.component}
+                 "statistic": alert.statistic, "threshold": alert.threshold, "component": alert.component,
+                 "pattern": alert.pattern, "confidence": alert.confidence}
         self.alerts.append(entry)
         self.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
         self.print_alert(f"ALERT  t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "

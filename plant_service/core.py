@@ -33,7 +33,7 @@ class PlantCore:
             if not weights or min(weights) <= 0 or abs(sum(weights) - 1.0) > 1e-9:
                 raise ValueError(f"redundant sensors of {channel}: weights must be > 0 and sum to 1, got {weights}")
         self.sensor_noise = dict(sorted((sensor_noise or {}).items()))
-        channels = set(PlantState.__dataclass_fields__) - {"time_usec"}
+        channels = set(PlantState.channels())
         unknown = set(self.sensor_noise) - channels
         if unknown:
             raise ValueError(f"sensor noise on unknown channels {sorted(unknown)}")

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.gtm import actuators, turbulence
 from plant_service.gtm import trim as gtm_trim
 from plant_service.gtm.model import GTM, dcm_body_from_ned
@@ -147,7 +148,8 @@ class NonlinearGTM:
         return {**self._rigid_sensors(rigid, wind_body),   # surface potentiometers: grouped as commanded
                 "elevator_deg": float(np.mean([surf[k] for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")])),
                 "aileron_deg": float((surf["AILR"] - surf["AILL"]) / 2),
-                "rudder_deg": float((surf["RUDU"] + surf["RUDL"]) / 2)}
+                "rudder_deg": float((surf["RUDU"] + surf["RUDL"]) / 2),
+                "servo_deg": tuple(float(surf[name]) for name in MONITORED_SERVOS)}   # each servo's own sensor
 
     def _rigid_sensors(self, x: np.ndarray, wind_body=(0.0, 0.0, 0.0)) -> dict:
         tas = float(np.linalg.norm(x[:3] - np.asarray(wind_body)))      # true airspeed

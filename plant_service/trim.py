@@ -38,7 +38,7 @@ def sensor_channels(scenario) -> tuple[str, ...]:
     the published channels, then each redundant copy "channel#i"."""
     from ftc_bus.messages import PlantState
 
-    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    channels = PlantState.channels()
     return channels + tuple(f"{c}#{i}" for c, w in scenario.redundant_sensors.items() for i in range(1, len(w) + 1))
 
 

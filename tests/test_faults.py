@@ -198,7 +198,7 @@ def test_dryden_turbulence_has_the_requested_intensities():
 
 def test_sensor_fault_project_command():
     from ftc_bus.messages import PlantState
-    channels = tuple(f for f in PlantState.__dataclass_fields__ if f != "time_usec")
+    channels = PlantState.channels()
     theta = channels.index("theta_rad")
     f = fault_commands.sensor_command((theta, 1.0, 0.02, 0.0, 0.0, 0.0, 0.0), channels)
     assert f.target == "theta_rad" and f.fault == SensorFault(bias=0.02)

@@ -20,6 +20,16 @@
       <entry value="6" name="FTC_FAULT_KIND_SAMPLE_LOST"><description>A sample that had to be seen was not.</description></entry>
       <entry value="7" name="FTC_FAULT_KIND_SIMULATION_VALIDITY"><description>The plant left the range its model is valid in (e.g. aero tables extrapolated), or diverged.</description></entry>
     </enum>
+    <enum name="FTC_FAULT_PATTERN">
+      <description>Which failure pattern an alert's detector isolated (figure 2.2: one detector per pattern).</description>
+      <entry value="0" name="FTC_FAULT_PATTERN_NONE"><description>Not applicable (damage, bookkeeping alerts).</description></entry>
+      <entry value="1" name="FTC_FAULT_PATTERN_LOCK_IN_PLACE"><description>Actuator locked at a constant position (5.1.2).</description></entry>
+      <entry value="2" name="FTC_FAULT_PATTERN_HARD_OVER"><description>Actuator ran to a position limit and stays there.</description></entry>
+      <entry value="3" name="FTC_FAULT_PATTERN_FLOAT"><description>Actuator lost its drive and is faired (servo input zero).</description></entry>
+      <entry value="4" name="FTC_FAULT_PATTERN_UNISOLATED"><description>A fault is certain but no pattern of the bank explains it.</description></entry>
+      <entry value="5" name="FTC_FAULT_PATTERN_SENSOR_BIAS"><description>Sensor bias (2.1.17), constant or times a known signal.</description></entry>
+      <entry value="6" name="FTC_FAULT_PATTERN_SENSOR_GAIN"><description>Sensor gain k_s other than 1 (2.1.17).</description></entry>
+    </enum>
     <enum name="FTC_ALERT_STATE">
       <entry value="1" name="FTC_ALERT_STATE_RAISED"><description>Condition became true.</description></entry>
       <entry value="2" name="FTC_ALERT_STATE_CLEARED"><description>Condition no longer true.</description></entry>
@@ -77,8 +87,11 @@
       <field type="uint8_t" name="severity" enum="MAV_SEVERITY">Severity.</field>
       <field type="uint8_t" name="kind" enum="FTC_FAULT_KIND">What the alert is about.</field>
       <field type="uint8_t" name="state" enum="FTC_ALERT_STATE">Raised or cleared.</field>
-      <field type="uint8_t" name="component">Component index (model specific; 0 = whole aircraft).</field>
+      <field type="uint8_t" name="component">Component index (0 = whole aircraft; actuator faults: 1 + index in ftc_bus.messages.MONITORED_SERVOS; sensor faults: 1 + index in PlantState.channels()).</field>
       <field type="char[24]" name="source">Which detector or service raised it.</field>
+      <extensions/>
+      <field type="uint8_t" name="pattern" enum="FTC_FAULT_PATTERN">Isolated failure pattern.</field>
+      <field type="float" name="confidence">0..1: share of the healthy model's residual the isolated pattern explains (1 = all); 0 where not applicable.</field>
     </message>
     <message id="52001" name="FTC_SAMPLE_ACK">
       <description>A participant that must see every sample says how far it has got (lockstep credit).</description>

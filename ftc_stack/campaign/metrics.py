@@ -22,6 +22,7 @@ LAST_WINDOW_S = 60.0
 AT_LIMIT_DEG = 1e-3
 _M = dialect.load()
 FAULT_KINDS = {v: e.name.removeprefix("FTC_FAULT_KIND_") for v, e in _M.enums["FTC_FAULT_KIND"].items()}
+FAULT_PATTERNS = {v: e.name.removeprefix("FTC_FAULT_PATTERN_") for v, e in _M.enums["FTC_FAULT_PATTERN"].items()}
 ALERT_RAISED = _M.FTC_ALERT_STATE_RAISED
 
 
@@ -117,7 +118,9 @@ def _alerts(alerts: list, onset: float | None, servo_names, sensor_channels) -> 
     if first is not None:
         kind = FAULT_KINDS.get(first.get("kind"), str(first.get("kind")))
         component = component_name(kind, int(first.get("component", 0)), servo_names, sensor_channels)
-        isolated = f"{kind}/{component}" if component else kind
+        pattern = int(first.get("pattern", 0))
+        isolated = "/".join([kind] + ([component] if component else [])
+                            + ([FAULT_PATTERNS.get(pattern, str(pattern))] if pattern else []))
     return {"detector_alerts": len(detector), "false_alarms": len(before),
             "detection_time_s": None if first is None else first["time_s"],
             "detection_delay_s": None if first is None else first["time_s"] - onset,
@@ -152,7 +155,7 @@ def _check(exp: Expectation, m: dict):
         return delay, delay is not None and delay <= want
     if name == "isolated":
         got = m["isolated"]
-        return got, got is not None and (got == want or ("/" not in want and got.split("/")[0] == want))
+        return got, got is not None and (got == want or got.startswith(want + "/"))
     if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg", "tracking_rms_last_60s_deg"):
         worst = _worst(m[name])
         return worst, worst is not None and m["finished"] and worst <= want

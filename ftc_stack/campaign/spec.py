@@ -35,7 +35,8 @@ EXPECTATIONS = {
     "no_alarm": (bool, "no detector alert during the whole run"),
     "detected_within_s": (float, "a detector alert within this many seconds of the first fault onset"),
     "isolated": (str, "the first detector alert after the onset names this fault kind (DAMAGE, ACTUATOR, "
-                      "SENSOR, ...), optionally with a component: \"ACTUATOR/ELLOB\""),
+                      "SENSOR, ...), optionally with a component and the isolated pattern: \"ACTUATOR/ELLOB\", "
+                      "\"ACTUATOR/RUDU/LOCK_IN_PLACE\""),
     "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
     "tracking_rms_after_fault_deg": (float, "RMS of each output's tracking error from the first onset <= this (deg)"),
     "max_tracking_error_deg": (float, "peak |tracking error| of each output <= this (deg)"),
