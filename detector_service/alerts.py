@@ -44,3 +44,12 @@ class AlertRateLimiter:
         self._sent.append(t_s)
         self._published_status = status
         return item
+
+
+def damage_text(t_s: float, onset_s: float, failed_servos) -> tuple[bool, str]:
+    """(structural?, STATUSTEXT) of a damage decision. With surfaces isolated as failed, the coupling
+    the healthy (block-decoupled) model cannot explain is what a surface stuck off its command on one
+    side produces too: the alert says so instead of declaring structural damage."""
+    if failed_servos:
+        return False, f"COUPLING t={t_s:.2f}s: failed {','.join(sorted(failed_servos))}, not damage"
+    return True, f"DAMAGE detected t={t_s:.2f}s onset~{onset_s:.2f}s"

@@ -26,47 +26,92 @@ from __future__ import annotations
 import numpy as np
 
 
+class NormalizedGradientPredictor:
+    """The one-step predictor and its law, for any regressor: x̂(k+1) = Am em(k) + Θᵀ φ(k) + D(k) β,
+    em = x̂ − x, ε(k) = em(k) − Am em(k−1) = Θ̃ᵀ φ(k−1) + D(k−1) β̃, and
+
+        Θ(k) = Θ(k−1) − M ⊙ Γ φ(k−1) εᵀ(k) / m²,   β(k) = β(k−1) − γβ Dᵀ(k−1) ε(k) / m²,
+        m² = 1 + φᵀ Γ φ + γβ ‖D‖²_F,
+
+    so that V = tr(Θ̃ᵀ Γ⁻¹ Θ̃) + β̃ᵀβ̃ / γβ does not grow (the normalisation bounds the step). M is a 0/1
+    mask of structural zeros (parameters known to be 0 are not estimated); D, one column per
+    scalar parameter β_i that enters along a known direction (chapter 12's structured bias terms).
+
+    forgetting λ (0 < λ ≤ 1) selects the normalised least-squares law instead (Tao, Adaptive Control
+    Design and Analysis, 2003, §3.6: the same guarantees, ε/m ∈ L2, with Γ replaced by the covariance
+    P(k)), P(k) = (P − P φ φᵀ P / (λ + φᵀ P φ)) / λ, reset to Γ when its trace grows past 10 tr Γ:
+    its convergence does not depend on how well the regressor's directions are excited relative to
+    each other (the gradient law's time constant is set by the weakest direction). No mask then."""
+
+    def __init__(self, theta0: np.ndarray, gamma: np.ndarray, am: float, mask: np.ndarray | None = None,
+                 n_directions: int = 0, direction_gain: float = 1.0, forgetting: float | None = None):
+        if not 0.0 <= am < 1.0:
+            raise ValueError(f"Am = am·I needs 0 <= am < 1 for a stable discrete residual model, got {am}")
+        if forgetting is not None and (not 0.0 < forgetting <= 1.0 or mask is not None):
+            raise ValueError(f"least squares needs 0 < forgetting <= 1 and no mask, got {forgetting}, mask {mask is not None}")
+        self.theta = np.array(theta0, dtype=float)          # p × n
+        self.gamma = np.asarray(gamma, dtype=float)
+        self.forgetting = forgetting
+        self._gamma0_trace = float(np.trace(self.gamma))
+        self.mask = None if mask is None else np.asarray(mask, dtype=float)
+        self.beta = np.zeros(n_directions)
+        self.direction_gain = float(direction_gain)
+        self.am = float(am)
+        self._phi_prev: np.ndarray | None = None
+        self._d_prev: np.ndarray | None = None
+        self._x_pred: np.ndarray | None = None
+        self._em_prev = np.zeros(self.theta.shape[1])
+
+    def step(self, x: np.ndarray, phi: np.ndarray, directions: np.ndarray | None = None) -> np.ndarray:
+        """Take x(k) and the regressor φ(k) (and D(k)) that predict x(k+1); return em(k)."""
+        if self._x_pred is None:
+            em = np.zeros_like(x)                           # x̂(0) = x(0)
+        else:
+            em = self._x_pred - x                           # em(k) = x̂(k) − x(k)
+            epsilon = em - self.am * self._em_prev          # ε(k) = em(k) − Am em(k−1)
+            gphi = self.gamma @ self._phi_prev
+            d = self._d_prev
+            m2 = 1.0 + self._phi_prev @ gphi + (self.direction_gain * float(np.sum(d * d)) if d is not None else 0.0)
+            step = np.outer(gphi, epsilon) / m2
+            self.theta -= step if self.mask is None else self.mask * step
+            if d is not None:
+                self.beta -= self.direction_gain * (d.T @ epsilon) / m2
+            if self.forgetting is not None:
+                lam = self.forgetting
+                self.gamma = (self.gamma - np.outer(gphi, gphi) / (lam + self._phi_prev @ gphi)) / lam
+                if np.trace(self.gamma) > 10.0 * self._gamma0_trace:
+                    self.gamma = self._gamma0_trace / len(self.gamma) * np.eye(len(self.gamma))
+        pred = self.am * em + self.theta.T @ phi
+        if directions is not None:
+            pred = pred + directions @ self.beta
+        self._x_pred, self._phi_prev, self._d_prev, self._em_prev = pred, phi, directions, em
+        return em
+
+
 class AdaptiveStateEstimator:
     """One estimator over a block of states driven by a block of inputs (plus the offset f̂0)."""
 
     def __init__(self, state_index, input_index, theta0: np.ndarray, regressor_scale: np.ndarray,
                  am: float, mu: float, gain: np.ndarray | None = None):
-        if not 0.0 <= am < 1.0:
-            raise ValueError(f"Am = am·I needs 0 <= am < 1 for a stable discrete residual model, got {am}")
         if not mu > 0:
             raise ValueError(f"adaptation gain mu must be > 0, got {mu}")
         self.state_index = np.asarray(state_index)
         self.input_index = np.asarray(input_index)
-        self.theta = np.array(theta0, dtype=float)          # (n_block + m_block + 1) × n_block
         scale = np.asarray(regressor_scale, dtype=float)
-        self.gamma = mu * np.diag(1.0 / scale ** 2) if gain is None else mu * np.asarray(gain, dtype=float)
-        self.am = float(am)
-        self._phi_prev: np.ndarray | None = None
-        self._x_pred: np.ndarray | None = None
-        self._em_prev = np.zeros(len(self.state_index))
+        gamma = mu * np.diag(1.0 / scale ** 2) if gain is None else mu * np.asarray(gain, dtype=float)
+        self.predictor = NormalizedGradientPredictor(theta0, gamma, am)
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.predictor.theta                         # (n_block + m_block + 1) × n_block
 
     def regressor(self, dx: np.ndarray, du: np.ndarray) -> np.ndarray:
         return np.concatenate([dx[self.state_index], du[self.input_index], [1.0]])
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> np.ndarray:
-        """Take Δx(k) and the Δu(k) held over [kT, (k+1)T); return the residual em(k)."""
-        x = dx[self.state_index]
-        if self._x_pred is None:
-            em = np.zeros_like(x)                           # x̂(0) = Δx(0)
-        else:
-            em = self._x_pred - x                           # em(k) = x̂(k) − Δx(k)
-            epsilon = em - self.am * self._em_prev          # ε(k) = em(k) − Am em(k−1)
-            phi = self._phi_prev
-            gphi = self.gamma @ phi
-            m2 = 1.0 + phi @ gphi
-            # Θ(k) = Θ(k−1) − Γ φ(k−1) εᵀ(k) / m²(k−1)
-            self.theta -= np.outer(gphi, epsilon) / m2
-        phi = self.regressor(dx, du)
-        # x̂(k+1) = Am em(k) + Θᵀ(k) φ(k)   (= Am x̂ + (Â − Am) Δx + B̂ Δu + f̂0)
-        self._x_pred = self.am * em + self.theta.T @ phi
-        self._phi_prev = phi
-        self._em_prev = em
-        return em
+        """Take Δx(k) and the Δu(k) held over [kT, (k+1)T); return the residual em(k)
+        (x̂(k+1) = Am em(k) + Θᵀ(k) φ(k) = Am x̂ + (Â − Am) Δx + B̂ Δu + f̂0)."""
+        return self.predictor.step(dx[self.state_index], self.regressor(dx, du))
 
     def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Current (Â, B̂, f̂0) of this block."""

@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 
 from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_for, servo_commands
-from detector_service.alerts import AlertRateLimiter
+from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector
 from detector_service.decision import Status
 from ftc_bus import keys, messages
@@ -59,6 +59,7 @@ class DetectorNode:
         # on a model with servos (the GTM); ValueError: a configuration the servo model cannot run
         self.actuator_monitor = monitor_for(scenario, op)
         self.actuator_limiters: dict[str, AlertRateLimiter] = {}
+        self.failed_servos: set[str] = set()                      # isolated and not cleared
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
         self._held_command: np.ndarray | None = None
         self._servo_pending: deque = deque()                      # (t of the command needed, positions)
@@ -152,6 +153,10 @@ class DetectorNode:
             for event in self.actuator_monitor.step(command, positions):
                 limiter = self.actuator_limiters.setdefault(event.servo, AlertRateLimiter(False, *ALERT_RATE_LIMIT))
                 limiter.offer(event.failed, event)
+                if event.failed:
+                    self.failed_servos.add(event.servo)
+                else:
+                    self.failed_servos.discard(event.servo)
             for limiter in self.actuator_limiters.values():
                 due = limiter.due(t_usec / 1e6)
                 if due is not None:
@@ -177,7 +182,8 @@ class DetectorNode:
         onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
         if d.status == Status.DAMAGED:
             severity, kind, state = m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED
-            text = f"DAMAGE detected t={t_usec / 1e6:.2f}s onset~{onset_usec / 1e6:.2f}s"
+            structural, text = damage_text(t_usec / 1e6, onset_usec / 1e6, self.failed_servos)
+            severity = m.MAV_SEVERITY_CRITICAL if structural else m.MAV_SEVERITY_WARNING
             statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
         elif d.status == Status.DISTURBANCE:
             severity, kind, state = m.MAV_SEVERITY_WARNING, m.FTC_FAULT_KIND_DISTURBANCE, m.FTC_ALERT_STATE_RAISED

@@ -37,3 +37,11 @@ def test_a_change_that_returns_before_it_could_go_out_is_dropped():
 def test_bad_limits_are_refused():
     with pytest.raises(ValueError, match="max_alerts >= 1"):
         AlertRateLimiter("HEALTHY", max_alerts=0)
+
+
+def test_a_damage_decision_with_failed_surfaces_is_reported_as_their_coupling():
+    from detector_service.alerts import damage_text
+    structural, text = damage_text(62.1, 60.06, set())
+    assert structural and text.startswith("DAMAGE") and "60.06" in text
+    structural, text = damage_text(62.1, 60.06, {"ELRIB", "AILL"})
+    assert not structural and "COUPLING" in text and "AILL,ELRIB" in text and len(text) <= 50

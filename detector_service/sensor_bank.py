@@ -1,0 +1,221 @@
+"""Sensor-uncertainty detection and isolation of dissertation §12.2.2, in discrete time (pure).
+
+Sensors (12.2.1): z = Kx x + Θbxᵀ fx(t), each sensor i with its own known signals fxi (a constant
+for a plain bias, sin(ω t) for the §12.3 biases). On the sampled plant x(k+1) = A x(k) + B u(k) the
+sensor dynamics (12.2.2) become
+
+    z(k+1) = Az z(k) + Bz u(k) + Θzᵀ fx(k) + Θbxᵀ fx(k+1),   Az = Kx A Kx⁻¹, Bz = Kx B,
+    Θzᵀ = −Az Θbxᵀ  (column i: ai θbxiᵀ, ai the i-th column of −Az)              [discrete (12.2.2)]
+          = Az z + Bz u + (Θz + Θbx)ᵀ fx(k) + T Θbxᵀ ḟx(k),   ḟx(k) = (fx(k+1) − fx(k)) / T
+
+— the continuous ḟx becomes the difference quotient. The second form is the one estimated: fx(k)
+and fx(k+1) are nearly collinear (a least-squares fit of them had singular values ~T times the
+others, and the gradient law needed thousands of seconds), fx and ḟx are not (sin, cos, as in the
+text). Each model of the bank predicts z(k+1) with the discrete counterpart of (12.2.22), run like
+the chapter-11 estimators (estimators.NormalizedGradientPredictor):
+
+    bias-free          ẑ(k+1) = Am em + Θᵀ [z; u]                                  (12.2.29)
+    pattern S          ẑ(k+1) = Am em + Θᵀ [z; u; fS(k); ḟS(k)] (+ D β)            (12.2.33)
+
+with, for each sensor i ∈ S whose known signal varies (sin ω t), a free estimate on fi(k) in every
+row (Θ̂zi of (12.2.35), absorbing θ̂bxi's share) and one on ḟi(k) in row i only (T θ̂bxi, (12.2.36);
+a structural mask), and the laws of (12.2.24)–(12.2.25) as normalised gradients. Prop. 12.2.1: the residual of the model whose S
+contains the true pattern goes to 0; of the others (and of the bias-free one) it does not.
+
+Ambiguity resolved (constant biases): with fi = 1 the two terms of (12.2.33) coincide, fi(k) =
+fi(k+1) = 1, and Θ̂zi + ei θ̂bxi is a free offset vector: every single-sensor model then explains a
+bias on any sensor and nothing is isolated. The text states the structure that isolates
+(Θzi = ai θbxi, (12.2.32)) but estimates Θ̂zi freely; for constant biases this module uses that
+structure, with the nominal model for ai: the bias enters along the known direction
+di = (I − A) ei with one scalar estimate β̂i (the D β term). A channel with di = 0 (heading: ψ does
+not enter the dynamics) cannot have its bias seen in the dynamics at all: `observable()` says so.
+
+Gain faults (Kx ≠ I) are not bias uncertainty: Kx A Kx⁻¹ is another LTI model, which the adaptive
+Âz, B̂z absorb (the text: the bias-free model converges for z = Kx x). On the GTM the detector runs on
+perturbations of absolute readings, Δz = z − z0: a gain k on a channel whose trim value x0,i is not
+0 reads (k − 1) x0,i as a constant bias, and is isolated as one (reported with the equivalent gain).
+
+Isolation (§12.2.2.1, §12.3): per model the windowed mean of the scaled residual power
+P_S = mean ‖S e_S‖²; the reduction R_S = P_∅ − P_S is what pattern S explains beyond the bias-free
+model. Bias declared when max R_S > η (η calibrated on nominal flight); the isolated pattern is the
+smallest S that explains the data, P_S ≤ κ min P + floor (the residual "converges to zero": to the
+best model's floor, which is noise; the §12.3 truth table: the true pattern's model and its
+supersets reach it, its subsets keep what the missing sensor adds — a share of P_∅ that can be
+small, so a rule on the share of P_∅ explained would not separate them). Bank growth: every pattern of at most
+`max_faulty` of the observable channels, 1 + n + n(n−1)/2 models for max_faulty = 2 — it grows as
+n², not 2ⁿ, on the assumption that no more than two sensors fail at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from detector_service.estimators import NormalizedGradientPredictor
+
+
+@dataclass(frozen=True)
+class KnownSignal:
+    """fi(t) of sensor i's bias (2.1.17): a constant (omega 0) or sin(ω t)."""
+
+    omega_radps: float = 0.0
+
+    def at(self, t_s: float) -> float:
+        return 1.0 if self.omega_radps == 0.0 else math.sin(self.omega_radps * t_s)
+
+
+@dataclass(frozen=True)
+class SensorBankConfig:
+    period_s: float
+    state_scale: tuple[float, ...]          # nominal amplitude of each channel (residual and regressor scaling)
+    input_scale: tuple[float, ...]
+    signals: dict                           # channel index -> KnownSignal (channels not listed: constant)
+    channels: tuple[int, ...] = ()          # candidate sensors (default: every observable channel)
+    max_faulty: int = 2
+    window_samples: int = 300
+    smoothing_samples: int = 1              # moving average of the residual before its power is taken
+    threshold: float = 1.0                  # η on max R_S
+    fit_ratio: float = 2.0                  # κ: pattern S explains the data if P_S <= κ min P + fit_floor
+    fit_floor: float = 0.0
+    persistence_samples: int = 30
+    settle_samples: int = 300
+    am: float = 0.0
+    mu: float = 1.0
+    bias_gain: float = 1.0                  # γβ (scaled coordinates)
+    forgetting: float | None = None         # λ: normalised least squares instead of the gradient law
+
+
+class PatternModel:
+    """One model of the bank: the sensors S whose bias terms it carries (empty: bias-free). It runs in
+    scaled coordinates z̃ = S z, ũ = Su u (S = diag(1 / state_scale)): Ã = S A S⁻¹, B̃ = S B Su⁻¹,
+    Γ = μ I, d̃i = (I − Ã) ei, so that every channel adapts alike and the residual is the scaled one."""
+
+    def __init__(self, A, B, pattern: tuple[int, ...], cfg: SensorBankConfig):
+        n, m = B.shape
+        self.pattern = pattern
+        self._sx, self._su = np.asarray(cfg.state_scale, float), np.asarray(cfg.input_scale, float)
+        A_s = A * self._sx[None, :] / self._sx[:, None]
+        B_s = B * self._su[None, :] / self._sx[:, None]
+        self.varying = [i for i in pattern if cfg.signals.get(i, KnownSignal()).omega_radps != 0.0]
+        self.constant = [i for i in pattern if i not in self.varying]
+        self._signals = [cfg.signals[i] for i in self.varying]
+        q = len(self.varying)
+        theta0 = np.vstack([A_s.T, B_s.T, np.zeros((2 * q, n))])    # Θ(0) = [Ãᵀ; B̃ᵀ; 0]: the nominal model
+        mask = None
+        if cfg.forgetting is None:
+            mask = np.ones_like(theta0)
+            for j, i in enumerate(self.varying):              # T θ̂bxi on ḟi(k) in row i only (12.2.36)
+                mask[n + m + q + j, :] = 0.0
+                mask[n + m + q + j, i] = 1.0
+        # d̃i normalised to unit length, so that every structured bias adapts at the same rate whatever
+        # its coupling (β̃i is then the bias in scale units times ‖d̃i‖)
+        d = (np.eye(n) - A_s)[:, self.constant]
+        self._direction_norm = np.linalg.norm(d, axis=0)
+        self._directions = d / self._direction_norm if self.constant else None
+        self.predictor = NormalizedGradientPredictor(theta0, cfg.mu * np.eye(len(theta0)), cfg.am, mask,
+                                                     len(self.constant), cfg.bias_gain, cfg.forgetting)
+
+    def step(self, z: np.ndarray, u: np.ndarray, t_s: float, period_s: float) -> np.ndarray:
+        """z(k), u(k) held over [kT, (k+1)T), t = kT; returns the scaled residual S e(k)."""
+        z_s = z / self._sx
+        now = [sig.at(t_s) for sig in self._signals]
+        rate = [(sig.at(t_s + period_s) - f) / period_s for sig, f in zip(self._signals, now)]
+        f = now + rate
+        return self.predictor.step(z_s, np.concatenate([z_s, u / self._su, f]), self._directions)
+
+    def bias_estimates(self) -> dict[int, float]:
+        """Constant biases β̂i (channel unit) of the structured terms."""
+        return {i: float(b / norm * self._sx[i])
+                for i, b, norm in zip(self.constant, self.predictor.beta, self._direction_norm)}
+
+
+@dataclass(frozen=True)
+class SensorDecision:
+    biased: tuple[int, ...] | None     # isolated pattern (None: no bias declared)
+    changed: bool
+    explained: float                   # max R_S
+    onset_sample: int | None
+
+
+class SensorBank:
+    def __init__(self, A, B, cfg: SensorBankConfig):
+        A, B = np.asarray(A, float), np.asarray(B, float)
+        n, m = B.shape
+        if len(cfg.state_scale) != n or len(cfg.input_scale) != m or min(cfg.state_scale) <= 0 \
+                or min(cfg.input_scale) <= 0:
+            raise ValueError(f"sensor bank: need {n} state and {m} input scales > 0")
+        if not (cfg.fit_ratio >= 1 and cfg.fit_floor >= 0 and cfg.max_faulty >= 1
+                and min(cfg.window_samples, cfg.smoothing_samples) >= 1
+                and cfg.threshold > 0):
+            raise ValueError(f"sensor bank: need threshold > 0, fit_ratio >= 1, fit_floor >= 0, max_faulty >= 1, "
+                             f"window >= 1; got {cfg}")
+        self.cfg = cfg
+        self.n = n
+        candidates = cfg.channels or tuple(i for i in range(n) if self.observable(A, cfg, i))
+        bad = [i for i in candidates if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"sensor bank: channels {bad} outside 0..{n - 1}")
+        self.patterns = [()] + [p for size in range(1, cfg.max_faulty + 1) for p in combinations(candidates, size)]
+        self.models = [PatternModel(A, B, p, cfg) for p in self.patterns]
+        self._power = np.zeros((cfg.window_samples, len(self.models)))
+        self._recent = np.zeros((cfg.smoothing_samples, len(self.models), n))   # the last residuals
+        self.k = 0
+        self.status: tuple[int, ...] | None = None
+        self._pending: tuple[int, ...] | None = None
+        self._pending_count = 0
+        self._quiet_sample = 0
+
+    @staticmethod
+    def observable(A, cfg: SensorBankConfig, i: int) -> bool:
+        """Can a bias on channel i be seen in the dynamics? A varying known signal always; a constant
+        one only if (I − A) ei is not ~0 (relative to the residual scale of one sample of noise)."""
+        if cfg.signals.get(i, KnownSignal()).omega_radps != 0.0:
+            return True
+        sx = np.asarray(cfg.state_scale, float)
+        d = (np.eye(len(A)) - np.asarray(A, float))[:, i] * sx[i] / sx      # d̃i of a bias of one scale unit
+        return float(np.linalg.norm(d)) > 1e-3
+
+    def step(self, z: np.ndarray, u: np.ndarray) -> SensorDecision:
+        """z(k) (perturbation of the readings) and u(k); decision at sample k."""
+        cfg = self.cfg
+        t = self.k * cfg.period_s
+        self._recent[self.k % cfg.smoothing_samples] = [model.step(z, u, t, cfg.period_s) for model in self.models]
+        smoothed = self._recent[:min(self.k + 1, cfg.smoothing_samples)].mean(axis=0)
+        self._power[self.k % cfg.window_samples] = np.einsum("ij,ij->i", smoothed, smoothed)
+        self.k += 1
+        filled = min(self.k, cfg.window_samples)
+        power = self._power[:filled].mean(axis=0)
+        explained = power[0] - power
+        best = float(explained.max())
+        if self.k <= cfg.settle_samples:
+            return SensorDecision(None, False, best, None)
+        raw = None
+        if best > cfg.threshold:
+            fit = power <= cfg.fit_ratio * power.min() + cfg.fit_floor
+            size = min(len(p) for j, p in enumerate(self.patterns) if fit[j])
+            raw = self.patterns[min((j for j, p in enumerate(self.patterns) if fit[j] and len(p) == size),
+                                    key=lambda j: power[j])]
+        elif best < 0.5 * cfg.threshold:
+            self._quiet_sample = self.k
+        if raw != self.status and raw == self._pending:
+            self._pending_count += 1
+        else:
+            self._pending, self._pending_count = raw, 1 if raw != self.status else 0
+        if raw != self.status and self._pending_count >= cfg.persistence_samples:
+            self.status, self._pending_count = raw, 0
+            onset = self._quiet_sample if raw is not None else None
+            return SensorDecision(raw, True, best, onset)
+        return SensorDecision(self.status, False, best, None)
+
+    def explained(self) -> dict[tuple[int, ...], float]:
+        """R_S of every pattern over the current window."""
+        power = self._power[:min(self.k, self.cfg.window_samples)].mean(axis=0)
+        return {p: float(power[0] - power[j]) for j, p in enumerate(self.patterns)}
+
+    def residual_power(self) -> dict[tuple[int, ...], float]:
+        """P_S of every pattern over the current window (the bias-free model is ())."""
+        power = self._power[:min(self.k, self.cfg.window_samples)].mean(axis=0)
+        return {p: float(power[j]) for j, p in enumerate(self.patterns)}
