@@ -46,6 +46,24 @@ class DetectorConfig:
     actuator_clear_s: float = 2.0
     actuator_mean_s: float = 1.0
     actuator_pattern_tolerance_deg: float = 0.5
+    # chapter-12 sensor-bias bank (detector_service/sensor_bank.py), off without sensor_channels: the
+    # candidate sensors (STATE_ORDER names) and the frequency of each one's known bias signal
+    # (rad/s; 0: a constant bias)
+    sensor_channels: tuple[str, ...] = ()
+    sensor_states: tuple[str, ...] = ()      # the block the bank models (default every state)
+    sensor_inputs: tuple[str, ...] = ()      # and its inputs (default the detector's)
+    sensor_signal_radps: tuple[float, ...] = ()
+    sensor_max_faulty: int = 2
+    sensor_window_s: float = 10.0
+    sensor_smoothing_s: float = 0.0
+    sensor_threshold: float = 1e-3
+    sensor_fit_ratio: float = 2.0
+    sensor_fit_floor: float = 0.0
+    sensor_persistence_s: float = 1.0
+    sensor_settle_s: float = 50.0
+    sensor_forgetting: float = 0.999     # normalised least squares; 1: no forgetting, 0: the gradient law
+    sensor_mu: float = 1.0
+    sensor_bias_gain: float = 0.01
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.period_s)))

@@ -35,24 +35,14 @@ class NormalizedGradientPredictor:
 
     so that V = tr(Θ̃ᵀ Γ⁻¹ Θ̃) + β̃ᵀβ̃ / γβ does not grow (the normalisation bounds the step). M is a 0/1
     mask of structural zeros (parameters known to be 0 are not estimated); D, one column per
-    scalar parameter β_i that enters along a known direction (chapter 12's structured bias terms).
-
-    forgetting λ (0 < λ ≤ 1) selects the normalised least-squares law instead (Tao, Adaptive Control
-    Design and Analysis, 2003, §3.6: the same guarantees, ε/m ∈ L2, with Γ replaced by the covariance
-    P(k)), P(k) = (P − P φ φᵀ P / (λ + φᵀ P φ)) / λ, reset to Γ when its trace grows past 10 tr Γ:
-    its convergence does not depend on how well the regressor's directions are excited relative to
-    each other (the gradient law's time constant is set by the weakest direction). No mask then."""
+    scalar parameter β_i that enters along a known direction (chapter 12's structured bias terms)."""
 
     def __init__(self, theta0: np.ndarray, gamma: np.ndarray, am: float, mask: np.ndarray | None = None,
-                 n_directions: int = 0, direction_gain: float = 1.0, forgetting: float | None = None):
+                 n_directions: int = 0, direction_gain: float = 1.0):
         if not 0.0 <= am < 1.0:
             raise ValueError(f"Am = am·I needs 0 <= am < 1 for a stable discrete residual model, got {am}")
-        if forgetting is not None and (not 0.0 < forgetting <= 1.0 or mask is not None):
-            raise ValueError(f"least squares needs 0 < forgetting <= 1 and no mask, got {forgetting}, mask {mask is not None}")
         self.theta = np.array(theta0, dtype=float)          # p × n
         self.gamma = np.asarray(gamma, dtype=float)
-        self.forgetting = forgetting
-        self._gamma0_trace = float(np.trace(self.gamma))
         self.mask = None if mask is None else np.asarray(mask, dtype=float)
         self.beta = np.zeros(n_directions)
         self.direction_gain = float(direction_gain)
@@ -76,15 +66,75 @@ class NormalizedGradientPredictor:
             self.theta -= step if self.mask is None else self.mask * step
             if d is not None:
                 self.beta -= self.direction_gain * (d.T @ epsilon) / m2
-            if self.forgetting is not None:
-                lam = self.forgetting
-                self.gamma = (self.gamma - np.outer(gphi, gphi) / (lam + self._phi_prev @ gphi)) / lam
-                if np.trace(self.gamma) > 10.0 * self._gamma0_trace:
-                    self.gamma = self._gamma0_trace / len(self.gamma) * np.eye(len(self.gamma))
         pred = self.am * em + self.theta.T @ phi
         if directions is not None:
             pred = pred + directions @ self.beta
         self._x_pred, self._phi_prev, self._d_prev, self._em_prev = pred, phi, directions, em
+        return em
+
+
+class LeastSquaresPredictor:
+    """The same predictor with the normalised least-squares law (Tao, Adaptive Control Design and
+    Analysis, 2003, §3.6: the same guarantees as the gradient law, with Γ replaced by the covariance
+    P(k)) over every free parameter at once: θ = [vec of the unmasked entries of Θ; β], the
+    prediction x̂(k+1) = Am em(k) + H(k) θ (H holds φ in each output's row and the columns of D),
+
+        S = λ I + H P Hᵀ,  θ(k) = θ(k−1) − P Hᵀ S⁻¹ ε(k),  P(k) = (P − P Hᵀ S⁻¹ H P) / λ,
+
+    P(0) = Γ, reset to Γ when its trace passes 10 tr Γ (forgetting with too little excitation).
+    Why: the gradient law's time constant is set by the regressor's least excited direction (on the
+    §12.3 loop, known signals and states nearly collinear: minutes); least squares does not care."""
+
+    def __init__(self, theta0: np.ndarray, gamma: float, am: float, forgetting: float,
+                 mask: np.ndarray | None = None, n_directions: int = 0):
+        if not 0.0 <= am < 1.0 or not 0.0 < forgetting <= 1.0 or not gamma > 0:
+            raise ValueError(f"least squares needs 0 <= am < 1, 0 < forgetting <= 1, gamma > 0; got {am}, "
+                             f"{forgetting}, {gamma}")
+        theta0 = np.asarray(theta0, dtype=float)
+        self.shape = theta0.shape                            # p × n
+        free = np.ones(self.shape, bool) if mask is None else np.asarray(mask, bool)
+        self._rows, self._outputs = np.nonzero(free)         # (regressor row, output) of each free entry
+        self.params = np.concatenate([theta0[self._rows, self._outputs], np.zeros(n_directions)])
+        self._n_theta = len(self._rows)
+        self.gamma0, self.forgetting, self.am = float(gamma), float(forgetting), float(am)
+        self.P = self.gamma0 * np.eye(len(self.params))
+        self._H_prev: np.ndarray | None = None
+        self._x_pred: np.ndarray | None = None
+        self._em_prev = np.zeros(self.shape[1])
+
+    @property
+    def theta(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[self._rows, self._outputs] = self.params[:self._n_theta]
+        return out
+
+    @property
+    def beta(self) -> np.ndarray:
+        return self.params[self._n_theta:]
+
+    def _regressor(self, phi: np.ndarray, directions: np.ndarray | None) -> np.ndarray:
+        H = np.zeros((self.shape[1], len(self.params)))
+        H[self._outputs, np.arange(self._n_theta)] = phi[self._rows]
+        if directions is not None:
+            H[:, self._n_theta:] = directions
+        return H
+
+    def step(self, x: np.ndarray, phi: np.ndarray, directions: np.ndarray | None = None) -> np.ndarray:
+        if self._x_pred is None:
+            em = np.zeros_like(x)
+        else:
+            em = self._x_pred - x
+            epsilon = em - self.am * self._em_prev
+            H, lam = self._H_prev, self.forgetting
+            PHt = self.P @ H.T
+            gain = np.linalg.solve(lam * np.eye(len(H)) + H @ PHt, PHt.T).T      # P Hᵀ S⁻¹
+            self.params -= gain @ epsilon
+            self.P = (self.P - gain @ PHt.T) / lam
+            if np.trace(self.P) > 10.0 * self.gamma0 * len(self.params):
+                self.P = self.gamma0 * np.eye(len(self.params))
+        H = self._regressor(phi, directions)
+        self._x_pred = self.am * em + H @ self.params
+        self._H_prev, self._em_prev = H, em
         return em
 
 

@@ -18,6 +18,7 @@ from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_fo
 from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector
 from detector_service.decision import Status
+from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
@@ -60,6 +61,9 @@ class DetectorNode:
         self.actuator_monitor = monitor_for(scenario, op)
         self.actuator_limiters: dict[str, AlertRateLimiter] = {}
         self.failed_servos: set[str] = set()                      # isolated and not cleared
+        self.sensor_bank = bank_for(scenario.detector, op)        # ValueError: config does not fit op
+        self.sensor_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
+        self.biased_sensors: tuple[int, ...] = ()                 # the pattern last alerted
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
         self._held_command: np.ndarray | None = None
         self._servo_pending: deque = deque()                      # (t of the command needed, positions)
@@ -112,6 +116,13 @@ class DetectorNode:
 
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
         out = self.detector.step(x - self.x0, u - self.u0)
+        if self.sensor_bank is not None:
+            sensed = self.sensor_bank.step(x - self.x0, u - self.u0)
+            if sensed.changed:
+                self.sensor_limiter.offer(sensed.biased, (t_usec, sensed))
+            due = self.sensor_limiter.due(t_usec / 1e6)
+            if due is not None:
+                self._sensor_alerts(*due)
         d = out.decision
         cfg = self.detector.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -176,6 +187,30 @@ class DetectorNode:
         self._publish(t_usec, onset_usec, severity, m.FTC_FAULT_KIND_ACTUATOR, state, text, e.residual_mean_deg,
                       e.threshold_deg, source="detector.actuator", component=e.component,
                       pattern=patterns[e.pattern] if e.failed else m.FTC_FAULT_PATTERN_NONE, confidence=e.confidence)
+
+    def _sensor_alerts(self, t_usec: int, d) -> None:
+        """One alert per sensor: the ones of the previous pattern no longer in it cleared, the new ones
+        raised (component = 1 + the channel's index in PlantState.channels())."""
+        m = self.m
+        now = tuple(d.biased or ())
+        onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
+        names = [messages.STATE_ORDER[i] for i in now]
+        for i in self.biased_sensors:
+            if i not in now:
+                name = messages.STATE_ORDER[i]
+                self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
+                              f"SENSOR {name} bias gone t={t_usec / 1e6:.2f}s", d.explained,
+                              self.sensor_bank.cfg.threshold, source="detector.sensor",
+                              component=1 + messages.PlantState.channels().index(name))
+        for name in names:
+            if messages.STATE_ORDER.index(name) in self.biased_sensors:
+                continue
+            self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
+                          f"SENSOR {name} biased ({len(now)} of pattern) t={t_usec / 1e6:.2f}s", d.explained,
+                          self.sensor_bank.cfg.threshold, source="detector.sensor",
+                          component=1 + messages.PlantState.channels().index(name),
+                          pattern=m.FTC_FAULT_PATTERN_SENSOR_BIAS, confidence=d.confidence)
+        self.biased_sensors = now
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

@@ -30,6 +30,9 @@ structure, with the nominal model for ai: the bias enters along the known direct
 di = (I − A) ei with one scalar estimate β̂i (the D β term). A channel with di = 0 (heading: ψ does
 not enter the dynamics) cannot have its bias seen in the dynamics at all: `observable()` says so.
 
+Every sensor of a pattern carries a constant bias term besides its known signal (fi = [1, sin ω t]):
+a gain fault on an absolute reading brings one (next paragraph).
+
 Gain faults (Kx ≠ I) are not bias uncertainty: Kx A Kx⁻¹ is another LTI model, which the adaptive
 Âz, B̂z absorb (the text: the bias-free model converges for z = Kx x). On the GTM the detector runs on
 perturbations of absolute readings, Δz = z − z0: a gain k on a channel whose trim value x0,i is not
@@ -48,13 +51,16 @@ n², not 2ⁿ, on the assumption that no more than two sensors fail at once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
 
-from detector_service.estimators import NormalizedGradientPredictor
+from detector_service.estimators import LeastSquaresPredictor, NormalizedGradientPredictor
+from ftc_bus.messages import STATE_ORDER
+from plant_service.trim import input_columns
 
 
 @dataclass(frozen=True)
@@ -84,8 +90,11 @@ class SensorBankConfig:
     settle_samples: int = 300
     am: float = 0.0
     mu: float = 1.0
-    bias_gain: float = 1.0                  # γβ (scaled coordinates)
-    forgetting: float | None = None         # λ: normalised least squares instead of the gradient law
+    bias_gain: float = 0.01                 # γβ of the gradient law (scaled coordinates, unit directions):
+                                            # slow, so that β̂ estimates a constant, not a varying residual
+    forgetting: float | None = None         # λ: normalised least squares (P(0) = μ I) instead of the gradient law
+    states: tuple[int, ...] = ()            # the block of states the bank models (default all; §12.3:
+    inputs: tuple[int, ...] = ()            # the longitudinal states and the elevator), and its inputs
 
 
 class PatternModel:
@@ -100,23 +109,24 @@ class PatternModel:
         A_s = A * self._sx[None, :] / self._sx[:, None]
         B_s = B * self._su[None, :] / self._sx[:, None]
         self.varying = [i for i in pattern if cfg.signals.get(i, KnownSignal()).omega_radps != 0.0]
-        self.constant = [i for i in pattern if i not in self.varying]
+        self.constant = list(pattern)      # every sensor of S may also carry a constant bias (fi = 1)
         self._signals = [cfg.signals[i] for i in self.varying]
         q = len(self.varying)
         theta0 = np.vstack([A_s.T, B_s.T, np.zeros((2 * q, n))])    # Θ(0) = [Ãᵀ; B̃ᵀ; 0]: the nominal model
-        mask = None
-        if cfg.forgetting is None:
-            mask = np.ones_like(theta0)
-            for j, i in enumerate(self.varying):              # T θ̂bxi on ḟi(k) in row i only (12.2.36)
-                mask[n + m + q + j, :] = 0.0
-                mask[n + m + q + j, i] = 1.0
+        mask = np.ones_like(theta0)
+        for j, i in enumerate(self.varying):                  # T θ̂bxi on ḟi(k) in row i only (12.2.36)
+            mask[n + m + q + j, :] = 0.0
+            mask[n + m + q + j, i] = 1.0
         # d̃i normalised to unit length, so that every structured bias adapts at the same rate whatever
-        # its coupling (β̃i is then the bias in scale units times ‖d̃i‖)
+        # its coupling (β̂i is then the bias in scale units times ‖d̃i‖)
         d = (np.eye(n) - A_s)[:, self.constant]
         self._direction_norm = np.linalg.norm(d, axis=0)
         self._directions = d / self._direction_norm if self.constant else None
-        self.predictor = NormalizedGradientPredictor(theta0, cfg.mu * np.eye(len(theta0)), cfg.am, mask,
-                                                     len(self.constant), cfg.bias_gain, cfg.forgetting)
+        if cfg.forgetting is None:
+            self.predictor = NormalizedGradientPredictor(theta0, cfg.mu * np.eye(len(theta0)), cfg.am, mask,
+                                                         len(self.constant), cfg.bias_gain)
+        else:
+            self.predictor = LeastSquaresPredictor(theta0, cfg.mu, cfg.am, cfg.forgetting, mask, len(self.constant))
 
     def step(self, z: np.ndarray, u: np.ndarray, t_s: float, period_s: float) -> np.ndarray:
         """z(k), u(k) held over [kT, (k+1)T), t = kT; returns the scaled residual S e(k)."""
@@ -138,15 +148,32 @@ class SensorDecision:
     changed: bool
     explained: float                   # max R_S
     onset_sample: int | None
+    confidence: float = 0.0            # 1 − P_S / P_∅ of the isolated pattern (share of the residual it explains)
 
 
 class SensorBank:
     def __init__(self, A, B, cfg: SensorBankConfig):
+        """A, B: the whole sampled model; the bank takes cfg.states and cfg.inputs of it. Channels,
+        signals and the patterns it reports are indices of the whole state."""
         A, B = np.asarray(A, float), np.asarray(B, float)
         n, m = B.shape
         if len(cfg.state_scale) != n or len(cfg.input_scale) != m or min(cfg.state_scale) <= 0 \
                 or min(cfg.input_scale) <= 0:
             raise ValueError(f"sensor bank: need {n} state and {m} input scales > 0")
+        self.states = tuple(cfg.states) or tuple(range(n))
+        self.inputs = tuple(cfg.inputs) or tuple(range(m))
+        outside = [i for i in self.states + tuple(cfg.channels) if not 0 <= i < n] + \
+                  [j for j in self.inputs if not 0 <= j < m] + [i for i in cfg.channels if i not in self.states]
+        if outside:
+            raise ValueError(f"sensor bank: states, inputs or channels {outside} outside the model or the block")
+        local = {g: i for i, g in enumerate(self.states)}
+        A, B = A[np.ix_(self.states, self.states)], B[np.ix_(self.states, self.inputs)]
+        n, m = B.shape
+        cfg = dataclasses.replace(
+            cfg, state_scale=tuple(cfg.state_scale[i] for i in self.states),
+            input_scale=tuple(cfg.input_scale[j] for j in self.inputs),
+            signals={local[g]: sig for g, sig in cfg.signals.items() if g in local},
+            channels=tuple(local[g] for g in cfg.channels), states=(), inputs=())
         if not (cfg.fit_ratio >= 1 and cfg.fit_floor >= 0 and cfg.max_faulty >= 1
                 and min(cfg.window_samples, cfg.smoothing_samples) >= 1
                 and cfg.threshold > 0):
@@ -155,11 +182,9 @@ class SensorBank:
         self.cfg = cfg
         self.n = n
         candidates = cfg.channels or tuple(i for i in range(n) if self.observable(A, cfg, i))
-        bad = [i for i in candidates if not 0 <= i < n]
-        if bad:
-            raise ValueError(f"sensor bank: channels {bad} outside 0..{n - 1}")
-        self.patterns = [()] + [p for size in range(1, cfg.max_faulty + 1) for p in combinations(candidates, size)]
-        self.models = [PatternModel(A, B, p, cfg) for p in self.patterns]
+        local_patterns = [()] + [p for size in range(1, cfg.max_faulty + 1) for p in combinations(candidates, size)]
+        self.models = [PatternModel(A, B, p, cfg) for p in local_patterns]
+        self.patterns = [tuple(self.states[i] for i in p) for p in local_patterns]   # whole-state indices
         self._power = np.zeros((cfg.window_samples, len(self.models)))
         self._recent = np.zeros((cfg.smoothing_samples, len(self.models), n))   # the last residuals
         self.k = 0
@@ -181,6 +206,7 @@ class SensorBank:
     def step(self, z: np.ndarray, u: np.ndarray) -> SensorDecision:
         """z(k) (perturbation of the readings) and u(k); decision at sample k."""
         cfg = self.cfg
+        z, u = np.asarray(z, float)[list(self.states)], np.asarray(u, float)[list(self.inputs)]
         t = self.k * cfg.period_s
         self._recent[self.k % cfg.smoothing_samples] = [model.step(z, u, t, cfg.period_s) for model in self.models]
         smoothed = self._recent[:min(self.k + 1, cfg.smoothing_samples)].mean(axis=0)
@@ -192,12 +218,13 @@ class SensorBank:
         best = float(explained.max())
         if self.k <= cfg.settle_samples:
             return SensorDecision(None, False, best, None)
-        raw = None
+        raw, share = None, 0.0
         if best > cfg.threshold:
             fit = power <= cfg.fit_ratio * power.min() + cfg.fit_floor
             size = min(len(p) for j, p in enumerate(self.patterns) if fit[j])
-            raw = self.patterns[min((j for j, p in enumerate(self.patterns) if fit[j] and len(p) == size),
-                                    key=lambda j: power[j])]
+            j = min((j for j, p in enumerate(self.patterns) if fit[j] and len(p) == size), key=lambda j: power[j])
+            if j:                                           # j = 0: the bias-free model fits as well
+                raw, share = self.patterns[j], float(1.0 - power[j] / power[0])
         elif best < 0.5 * cfg.threshold:
             self._quiet_sample = self.k
         if raw != self.status and raw == self._pending:
@@ -207,7 +234,7 @@ class SensorBank:
         if raw != self.status and self._pending_count >= cfg.persistence_samples:
             self.status, self._pending_count = raw, 0
             onset = self._quiet_sample if raw is not None else None
-            return SensorDecision(raw, True, best, onset)
+            return SensorDecision(raw, True, best, onset, share)
         return SensorDecision(self.status, False, best, None)
 
     def explained(self) -> dict[tuple[int, ...], float]:
@@ -219,3 +246,34 @@ class SensorBank:
         """P_S of every pattern over the current window (the bias-free model is ())."""
         power = self._power[:min(self.k, self.cfg.window_samples)].mean(axis=0)
         return {p: float(power[j]) for j, p in enumerate(self.patterns)}
+
+
+def bank_for(cfg, op: dict) -> SensorBank | None:
+    """The bank a detector configuration (detector_service.core.DetectorConfig) asks for, on the
+    operating point's sampled model and the detector's inputs; None without sensor_channels.
+    ValueError names what does not fit."""
+    if not cfg.sensor_channels:
+        return None
+    unknown = [c for c in cfg.sensor_channels if c not in STATE_ORDER]
+    if unknown or len(cfg.sensor_signal_radps) not in (0, len(cfg.sensor_channels)):
+        raise ValueError(f"sensor bank: sensor_channels must be state names {STATE_ORDER} (got unknown {unknown}) "
+                         f"and sensor_signal_radps empty or one per channel")
+    if not 0.0 <= cfg.sensor_forgetting <= 1.0 or not 0.0 < cfg.sensor_mu <= 100.0:
+        raise ValueError(f"sensor bank: sensor_forgetting must be in [0, 1] and sensor_mu in (0, 100] "
+                         f"(larger least-squares priors went non-finite), got {cfg.sensor_forgetting}, {cfg.sensor_mu}")
+    B, _u0 = input_columns(op, cfg.inputs)
+    unknown = [c for c in cfg.sensor_states if c not in STATE_ORDER] + [u for u in cfg.sensor_inputs if u not in cfg.inputs]
+    if unknown:
+        raise ValueError(f"sensor bank: sensor_states must be state names and sensor_inputs detector inputs; {unknown}")
+    channels = tuple(STATE_ORDER.index(c) for c in cfg.sensor_channels)
+    omegas = cfg.sensor_signal_radps or (0.0,) * len(channels)
+    return SensorBank(np.asarray(op["A"], float), B, SensorBankConfig(
+        period_s=cfg.period_s, state_scale=cfg.state_scale, input_scale=cfg.input_scale,
+        signals={i: KnownSignal(w) for i, w in zip(channels, omegas)}, channels=channels,
+        max_faulty=cfg.sensor_max_faulty, window_samples=cfg.samples(cfg.sensor_window_s),
+        smoothing_samples=cfg.samples(cfg.sensor_smoothing_s) if cfg.sensor_smoothing_s > 0 else 1,
+        threshold=cfg.sensor_threshold, fit_ratio=cfg.sensor_fit_ratio, fit_floor=cfg.sensor_fit_floor,
+        persistence_samples=cfg.samples(cfg.sensor_persistence_s),
+        settle_samples=int(round(cfg.sensor_settle_s / cfg.period_s)), mu=cfg.sensor_mu, bias_gain=cfg.sensor_bias_gain,
+        forgetting=cfg.sensor_forgetting or None, states=tuple(STATE_ORDER.index(c) for c in cfg.sensor_states),
+        inputs=tuple(cfg.inputs.index(u) for u in cfg.sensor_inputs)))

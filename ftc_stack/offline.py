@@ -13,6 +13,7 @@ import numpy as np
 
 from detector_service.actuator_monitor import GROUPED_SURFACES, monitor_for, servo_commands
 from detector_service.core import DamageDetector
+from detector_service.sensor_bank import bank_for
 from fcc_service.controller import FlightController
 from ftc_bus import messages
 from ftc_bus.codec import Codec
@@ -37,6 +38,8 @@ class OfflineRun:
     surfaces: dict           # input name -> positions reported in each state (held over the interval before it)
     actuator_events: list    # the actuator monitor's decisions (detector_service.actuator_monitor.ActuatorEvent)
     actuator_max_mean_deg: float   # its largest trip statistic |r̄| while every servo was healthy
+    sensor_decisions: list    # the chapter-12 bank's: (time_s, isolated pattern as channel names or None, onset_s)
+    sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -46,6 +49,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     controller = FlightController(op, sc.loop, sc.fcc)
     det = DamageDetector(op, sc.detector) if detector else None
     monitor = monitor_for(sc, op) if detector else None
+    bank = bank_for(sc.detector, op) if detector else None
+    sensor_decisions, sensor_explained = [], []
     actuator_events = []
     x0 = np.array(op["x0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
@@ -63,6 +68,13 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         u = np.array([getattr(cmd, n) for n in controller.input_names])
         if det is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
             out = det.step(rows["x"][-1] - x0, np.array([getattr(state, n) for n in sc.detector.inputs]) - det.u0)
+            if bank is not None:
+                sd = bank.step(rows["x"][-1] - x0, np.array([getattr(state, n) for n in sc.detector.inputs]) - det.u0)
+                sensor_explained.append(sd.explained)
+                if sd.changed:
+                    sensor_decisions.append(((k - 1) * sc.period_s,
+                                             None if sd.biased is None else tuple(messages.STATE_ORDER[i] for i in sd.biased),
+                                             None if sd.onset_sample is None else sd.onset_sample * sc.period_s))
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:
@@ -86,4 +98,5 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     a = {k: np.array(v) for k, v in rows.items()}
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
-                      a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0)
+                      a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0,
+                      sensor_decisions, np.array(sensor_explained))

@@ -174,7 +174,7 @@ def _dataclass_from(cls, table: dict, where: str, **fixed):
             values[key] = _get(table, key, bool, where)
         elif isinstance(default, (int, float)):
             values[key] = _get(table, key, float if isinstance(default, float) else int, where)
-        elif isinstance(default, tuple) and default and isinstance(default[0], str):
+        elif isinstance(default, tuple) and "str" in str(names[key].type):
             if not (isinstance(raw, list) and all(isinstance(v, str) for v in raw)):
                 raise ScenarioError(f"{where}.{key}: expected a list of strings, got {raw!r}")
             values[key] = tuple(raw)

@@ -77,3 +77,20 @@ def test_the_full_bank_of_every_pair_isolates_the_same_pattern():
     bank, decisions = fly(config(channels=()), seconds=150.0)
     assert len(bank.models) == 1 + 4 + 6
     assert [d for _t, d in decisions] == [(1, 3)]
+
+
+def test_bad_sensor_bank_configurations_are_refused():
+    import dataclasses
+    from detector_service.core import DetectorConfig
+    from detector_service.sensor_bank import bank_for
+    op = {"A": np.eye(9).tolist(), "B": np.zeros((9, 2)).tolist(), "input_names": ["elevator_deg", "rudder_deg"],
+          "u0": [0.0, 0.0]}
+    base = DetectorConfig(period_s=0.02, healthy_threshold=1.0, damaged_threshold=1.0)
+    assert bank_for(base, op) is None                                    # off without sensor_channels
+    for bad in (dict(sensor_channels=("altitude",)), dict(sensor_channels=("w_b_ftps",), sensor_signal_radps=(1.0, 2.0)),
+                dict(sensor_channels=("w_b_ftps",), sensor_mu=1e4), dict(sensor_channels=("w_b_ftps",), sensor_inputs=("aileron_deg",))):
+        with pytest.raises(ValueError):
+            bank_for(dataclasses.replace(base, **bad), op)
+    for bad in (dict(threshold=0.0), dict(fit_ratio=0.5), dict(channels=(9,)), dict(states=(0, 1), channels=(3,))):
+        with pytest.raises(ValueError):
+            SensorBank(AD, BD, config(**bad))

@@ -1,5 +1,6 @@
-"""Actuator-failure isolation over the bus: the services as processes on Zenoh, the plant reporting
-each servo's position in ACTUATOR_OUTPUT_STATUS, the detector naming the surface and the pattern."""
+"""Fault isolation over the bus: the services as processes on Zenoh. Actuators: the plant reports
+each servo's position in ACTUATOR_OUTPUT_STATUS, the detector names the surface and the pattern.
+Sensors: the chapter-12 bank on the §12.3 sensor pattern (linear GTM), alerts naming the channel."""
 
 import json
 from pathlib import Path
@@ -14,6 +15,19 @@ LOCKS = (("ELLOB", 25.0), ("RUDU", 30.0))
 HARD_OVER = ("ELRIB", 34.0)
 
 
+def fly(path: Path, out: Path) -> dict:
+    stack = Stack(str(path), out)
+    try:
+        stack.start()
+        codes = stack.wait(timeout_s=300)
+    finally:
+        stack.stop()
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples_missed"] == 0
+    return summary
+
+
 def scenario_with_locks(path: Path, duration_s: float) -> Path:
     base = scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml").read_text()
     start, end = base.index('[[faults]]\nkind = "damage"'), base.index("[sensors.noise_std]")
@@ -26,16 +40,7 @@ def scenario_with_locks(path: Path, duration_s: float) -> Path:
 
 def test_locked_elevator_segment_and_rudder_are_named_with_their_onsets(tmp_path):
     """Then a hard-over of another elevator segment: named too, as a hard-over."""
-    path = scenario_with_locks(tmp_path / "locks.toml", 45.0)
-    stack = Stack(str(path), tmp_path / "run")
-    try:
-        stack.start()
-        codes = stack.wait(timeout_s=300)
-    finally:
-        stack.stop()
-    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["samples_missed"] == 0
+    summary = fly(scenario_with_locks(tmp_path / "locks.toml", 45.0), tmp_path / "run")
     alerts = [a for a in summary["alerts"] if a["source"].startswith("detector")]
     assert all(a["time_s"] >= LOCKS[0][1] for a in alerts)                       # nothing before the first lock
     actuator = [a for a in alerts if a["kind"] == M.FTC_FAULT_KIND_ACTUATOR]
@@ -51,3 +56,17 @@ def test_locked_elevator_segment_and_rudder_are_named_with_their_onsets(tmp_path
         assert a["pattern"] == M.FTC_FAULT_PATTERN_LOCK_IN_PLACE and a["confidence"] > 0.9
         assert abs(a["onset_s"] - at_s) <= 0.1 and at_s < a["time_s"] <= at_s + 10.0
         assert servo in a["text"] and "locked" in a["text"]                        # the STATUSTEXT for humans
+
+
+def test_the_sensor_bank_names_only_biased_sensors_of_the_12_3_pattern(tmp_path):
+    """zx2 = 1.1 w_b + 2 sin t, zx4 = 0.9 θ + 1° sin 2t from 30 s: every sensor alert is raised after
+    the onset, is a SENSOR_BIAS and names w_b or θ; w_b, whose bias the dynamics show most, is named."""
+    summary = fly(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml"), tmp_path / "run")
+    sensor = [a for a in summary["alerts"] if a["kind"] == M.FTC_FAULT_KIND_SENSOR]
+    raised = [a for a in sensor if a["state"] == M.FTC_ALERT_STATE_RAISED]
+    channels = messages.PlantState.channels()
+    named = {channels[a["component"] - 1] for a in raised}
+    assert "w_b_ftps" in named and named <= {"w_b_ftps", "theta_rad"}
+    assert all(a["time_s"] > 30.0 and a["pattern"] == M.FTC_FAULT_PATTERN_SENSOR_BIAS and 0 < a["confidence"] <= 1
+               and a["severity"] == M.MAV_SEVERITY_CRITICAL for a in raised)
+    assert all(abs(a["onset_s"] - 30.0) <= 1.0 for a in raised)
