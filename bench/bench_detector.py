@@ -1,6 +1,9 @@
-"""Cost of one detector sample (DamageDetector.step: conditioning high-pass, the healthy and the
-fully coupled §11.3.2 models with their adaptive laws, the decision statistics) for the shipped
-linear scenario (two inputs) and the GTM detection scenario (four inputs, coupling CUSUM).
+"""Cost of one detector sample, per part of the bank: the chapter-11 damage detector
+(DamageDetector.step: conditioning high-pass, the healthy and the fully coupled §11.3.2 models with
+their adaptive laws, the decision statistics), the actuator monitor (servo model and, while a servo
+is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
+linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos)
+and the §12.3 scenario (sensor bank of 4 patterns over the 9-state model, least squares).
 
     .venv/bin/python bench/bench_detector.py [--quick]
 """
@@ -14,34 +17,53 @@ from pathlib import Path
 
 import numpy as np
 
+from detector_service.actuator_monitor import monitor_for
 from detector_service.core import DamageDetector
+from detector_service.sensor_bank import bank_for
+from ftc_bus.messages import MONITORED_SERVOS
 from ftc_stack import scenario as scenario_mod
 from plant_service.trim import model_for, operating_point
 
 from timing import summary_us      # bench/timing.py (the scripts run from bench/)
 
 SCENARIOS = {"linear, 2 inputs (case1_linear.toml)": "case1_linear.toml",
-             "GTM, 4 inputs, coupling CUSUM (detect_gtm.toml)": "detect_gtm.toml"}
+             "GTM, 4 inputs, coupling CUSUM, actuator monitor (detect_gtm.toml)": "detect_gtm.toml",
+             "linear, sensor bank of 4 patterns (sensor_12_3_linear.toml)": "sensor_12_3_linear.toml"}
+
+
+def timed(step, samples: int) -> dict:
+    times = []
+    for k in range(samples):
+        t0 = time.perf_counter()
+        step(k)
+        times.append(time.perf_counter() - t0)
+    return summary_us(times)
 
 
 def cost_us(file_name: str, samples: int) -> dict:
     sc = scenario_mod.load(Path(scenario_mod.DEFAULT_SCENARIO).with_name(file_name))
-    det = DamageDetector(operating_point(model_for(sc)), sc.detector)
+    op = operating_point(model_for(sc))
     rng = np.random.default_rng(0)
     dx = rng.normal(size=(samples, 9)) * np.asarray(sc.detector.state_scale)
     du = rng.normal(size=(samples, len(sc.detector.inputs))) * np.asarray(sc.detector.input_scale)
-    times = []
-    for k in range(samples):
-        t0 = time.perf_counter()
-        det.step(dx[k], du[k])
-        times.append(time.perf_counter() - t0)
-    return summary_us(times)
+    det = DamageDetector(op, sc.detector)
+    out = {"damage detector": timed(lambda k: det.step(dx[k], du[k]), samples)}
+    monitor = monitor_for(sc, op)
+    if monitor is not None:
+        commands = monitor.trim_command + rng.normal(size=(samples, len(monitor.trim_command)))
+        positions = rng.normal(size=(samples, len(MONITORED_SERVOS)))       # far off: every servo suspect, then failed
+        out["actuator monitor, healthy"] = timed(lambda k: monitor.step(commands[k], None), samples)
+        out["actuator monitor, every servo watched"] = timed(lambda k: monitor.step(commands[k], positions[k]), samples)
+    bank = bank_for(sc.detector, op)
+    if bank is not None:
+        out[f"sensor bank, {len(bank.models)} models"] = timed(lambda k: bank.step(dx[k], du[k]), samples)
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a short run (smoke test)")
-    samples = 500 if parser.parse_args().quick else 20000
+    samples = 300 if parser.parse_args().quick else 5000
     print(json.dumps({name: cost_us(f, samples) for name, f in SCENARIOS.items()}, indent=1))
 
 

@@ -38,4 +38,6 @@ def test_mrac_benchmark_runs():
 
 def test_detector_benchmark_runs():
     result = run("bench_detector.py")
-    assert len(result) == 2 and all(v["median_us"] > 0 for v in result.values())
+    assert len(result) == 3 and all(part["median_us"] > 0 for v in result.values() for part in v.values())
+    gtm = next(v for name, v in result.items() if "GTM" in name)
+    assert {"damage detector", "actuator monitor, healthy", "actuator monitor, every servo watched"} <= set(gtm)
