@@ -144,3 +144,27 @@ class DamageDetector:
     def identified_damaged_model(self):
         """(Â(2), B̂(2), f̂0(2)) of the fully coupled detector (Prop. 11.3.3)."""
         return self.damaged.blocks[0].model()
+
+
+class TrimFollower:
+    """The detector's (x0, u0) under a scheduled operating-point change (plant_service.trim.
+    OperatingSchedule, §11.4.2 case III): perturbations about the moving trim, and no damage decision
+    from the start of each ramp until it has settled (ramp + the longer of the settling time and the
+    window, so that no window still holds the ramp's transient)."""
+
+    def __init__(self, schedule, cfg: DetectorConfig, x0: np.ndarray, u0: np.ndarray):
+        self.schedule, self.cfg = schedule, cfg
+        self.x0, self.u0 = np.asarray(x0, dtype=float), np.asarray(u0, dtype=float)
+        self._started: set[int] = set()
+
+    def at(self, t_s: float, decision: DamageDecision) -> tuple[np.ndarray, np.ndarray]:
+        if not self.schedule.changes:
+            return self.x0, self.u0
+        x0, trim, _airspeed = self.schedule.at(t_s)
+        self.x0 = x0
+        self.u0 = np.array([trim.get(n, u) for n, u in zip(self.cfg.inputs, self.u0)])
+        for i, (start, end) in enumerate(self.schedule.ramp_ends()):
+            if i not in self._started and t_s >= start:
+                self._started.add(i)
+                decision.inhibit(self.cfg.samples(end - start + max(self.cfg.settle_s, self.cfg.window_s)))
+        return self.x0, self.u0

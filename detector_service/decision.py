@@ -115,6 +115,15 @@ class DamageDecision:
         self._cusum_start = 0                   # the sample after g last left zero
         self._jumps: deque[int] = deque()       # recent samples whose d alone exceeded η1
         self.k = 0
+        self._inhibit_until = 0
+
+    def inhibit(self, samples: int) -> None:
+        """No decision for the next `samples` samples, and the CUSUM restarts from zero: a
+        scheduled operating-point change (§11.4.2 case III) moves the trim both models are fitted
+        about, a transient that is neither damage nor disturbance ([TEXT SILENT] how the text
+        switches (x0, u0); ALGORITHMS.md §9.5 recommends inhibiting decisions while it settles)."""
+        self._inhibit_until = max(self._inhibit_until, self.k + samples)
+        self._cusum, self._cusum_start = 0.0, self._inhibit_until
 
     def _raw(self, j1: float, j2: float) -> Status:
         """The §11.3.2.3 rule, with hysteresis for the state already declared."""
@@ -173,7 +182,9 @@ class DamageDecision:
     def _decide(self, k: int, damage_statistic: float, j2: float, onset_of: Callable[[], int | None]) -> Decision:
         """The rules with persistence, after the settling time; onset_of() is asked only when damage is declared."""
         j1 = damage_statistic
-        if k < self.cfg.settle_samples:
+        if k < self.cfg.settle_samples or k < self._inhibit_until:
+            if k < self._inhibit_until:
+                self._cusum = 0.0
             return Decision(self.status, False, j1, j2, None)
         raw = self._raw(j1, j2)
         if raw == self._candidate:

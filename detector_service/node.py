@@ -16,7 +16,7 @@ import numpy as np
 
 from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_for, servo_commands
 from detector_service.alerts import AlertRateLimiter, damage_text
-from detector_service.core import PHI_INDEX, DamageDetector
+from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
 from detector_service.decision import Status
 from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
@@ -24,6 +24,7 @@ from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
+from plant_service.trim import OperatingSchedule
 
 log = logging.getLogger("detector")
 
@@ -62,6 +63,7 @@ class DetectorNode:
         self.actuator_limiters: dict[str, AlertRateLimiter] = {}
         self.failed_servos: set[str] = set()                      # isolated and not cleared
         self.sensor_bank = bank_for(scenario.detector, op)        # ValueError: config does not fit op
+        self.trim = TrimFollower(OperatingSchedule(op), scenario.detector, self.x0, self.u0)
         self.sensor_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
         self.biased_sensors: tuple[int, ...] = ()                 # the pattern last alerted
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
@@ -115,6 +117,7 @@ class DetectorNode:
             self._ack(t)
 
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
+        self.x0, self.u0 = self.trim.at(t_usec / 1e6, self.detector.decision)
         out = self.detector.step(x - self.x0, u - self.u0)
         if self.sensor_bank is not None:
             sensed = self.sensor_bank.step(x - self.x0, u - self.u0)

@@ -100,6 +100,18 @@ class FlightController:
             commands["throttle_frac"] = self._throttle(airspeed_ftps)
         return ControlStep(commands, step, self.C @ np.asarray(x, dtype=float), self.y0 + step.ym, saturated)
 
+    def move_trim(self, x0: np.ndarray, trim_command: dict, airspeed_ftps: float) -> None:
+        """A scheduled operating-point change (plant_service.trim.OperatingSchedule, §11.4.2 case III):
+        perturbations are taken about the new trim from now on, the autothrottle holds its airspeed,
+        the delayed commands in the regressor are re-expressed about it; the adaptive parameters go
+        on from where they are (the text is silent on how (x0, u0) is switched)."""
+        u0 = np.array([trim_command.get(n, u) for n, u in zip(self.input_names, self.u0)])
+        self._delayed = [d + (self.u0 - u0) for d in self._delayed]
+        self.x0, self.u0 = np.asarray(x0, dtype=float), u0
+        self.trim_command = {**self.trim_command, **trim_command}
+        self.y0 = self.C @ self.x0
+        self.airspeed0_ftps = float(airspeed_ftps)
+
     def _throttle(self, airspeed_ftps: float) -> float:
         kp, ki = self.autothrottle
         error = self.airspeed0_ftps - airspeed_ftps

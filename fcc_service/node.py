@@ -19,6 +19,7 @@ from ftc_bus import keys, messages
 from ftc_bus.messages import ActuatorCommand, FCC_STATUS
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
+from plant_service.trim import OperatingSchedule
 
 log = logging.getLogger("fcc")
 
@@ -34,6 +35,7 @@ class FccNode:
                              f"T = {scenario.period_s} s")
         self.x0, self.state_names = np.array(op["x0"]), list(op["state_names"])
         self.controller = FlightController(op, scenario.loop, scenario.fcc)
+        self.schedule = OperatingSchedule(op)
         self.last_time_usec = -1
         self.last_payload = b""
         self.samples_missed = 0
@@ -102,6 +104,8 @@ class FccNode:
             k = state.time_usec // period
             r = (self.setpoint.copy() if self.params.reference_source == parameters.REFERENCE_SETPOINT
                  else self.sc.reference.at(k * self.sc.period_s))
+            if self.schedule.changes:
+                self.controller.move_trim(*self.schedule.at(k * self.sc.period_s))
             step = self.controller.step(state.vector(), r, state.airspeed_ftps)
             cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)

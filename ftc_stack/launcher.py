@@ -71,7 +71,7 @@ class Stack:
     def start(self) -> None:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
-        trim.write(trim.model_for(sc), self.op_path)
+        trim.write(trim.model_for(sc), self.op_path, sc)
         ground_args = ["--out", str(self.out_dir)] + (["--viewer"] if self.viewer else [])
         self._spawn("plant")
         self._spawn("fcc", *self.fcc_args)

@@ -12,13 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from detector_service.actuator_monitor import GROUPED_SURFACES, monitor_for, servo_commands
-from detector_service.core import DamageDetector
+from detector_service.core import DamageDetector, TrimFollower
 from detector_service.sensor_bank import bank_for
 from fcc_service.controller import FlightController
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
-from plant_service.trim import model_for, operating_point, plant_core_for
+from plant_service.trim import OperatingSchedule, model_for, operating_point, plant_core_for, schedule
 
 
 @dataclass
@@ -45,14 +45,17 @@ class OfflineRun:
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
     model = model_for(sc)
     op = operating_point(model)
+    if sc.operating_points:
+        op["schedule"] = schedule(sc)
+    moving = OperatingSchedule(op)
     plant = plant_core_for(sc, model)
     controller = FlightController(op, sc.loop, sc.fcc)
     det = DamageDetector(op, sc.detector) if detector else None
+    follower = TrimFollower(moving, sc.detector, op["x0"], det.u0) if detector else None
     monitor = monitor_for(sc, op) if detector else None
     bank = bank_for(sc.detector, op) if detector else None
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
-    x0 = np.array(op["x0"])
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
     rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all")}
     decisions = []
@@ -61,15 +64,21 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         if codec is not None:
             state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
         x = state.vector()
+        t_s = k * sc.period_s
+        if moving.changes:            # as the FCC and detector nodes do
+            x0_now, trim_now, airspeed_now = moving.at(t_s)
+            controller.move_trim(x0_now, trim_now, airspeed_now)
         step = controller.step(x, sc.reference.at(k * sc.period_s), state.airspeed_ftps)
         cmd = messages.ActuatorCommand(state.time_usec, **step.commands)
         if codec is not None:
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
         u = np.array([getattr(cmd, n) for n in controller.input_names])
         if det is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
-            out = det.step(rows["x"][-1] - x0, np.array([getattr(state, n) for n in sc.detector.inputs]) - det.u0)
+            x0_det, u0_det = follower.at((k - 1) * sc.period_s, det.decision)
+            du_det = np.array([getattr(state, n) for n in sc.detector.inputs]) - u0_det
+            out = det.step(rows["x"][-1] - x0_det, du_det)
             if bank is not None:
-                sd = bank.step(rows["x"][-1] - x0, np.array([getattr(state, n) for n in sc.detector.inputs]) - det.u0)
+                sd = bank.step(rows["x"][-1] - x0_det, du_det)
                 sensor_explained.append(sd.explained)
                 if sd.changed:
                     sensor_decisions.append(((k - 1) * sc.period_s,

@@ -77,6 +77,16 @@ class FaultEvent:
 
 
 @dataclass(frozen=True)
+class OperatingPointChange:
+    """§11.4.2 case III: from at_s the flight moves to the trim at eas_kts, over ramp_s (the FCC's
+    autothrottle target and the (x0, u0) of the FCC and the detector move linearly)."""
+
+    at_s: float
+    eas_kts: float
+    ramp_s: float = 20.0
+
+
+@dataclass(frozen=True)
 class Reference:
     """r(kT) per output channel, in rad: offset + Σ A·sin(ω t + φ) + Σ steps + Σ doublets."""
 
@@ -134,6 +144,7 @@ class Scenario:
     seed: int = 0                         # sensor noise
     path: str = ""
     loop: LoopConfig = LoopConfig()       # what the FCC drives and tracks ([fcc] too)
+    operating_points: tuple = ()          # OperatingPointChange: scheduled moves of the trim point (GTM)
 
     @property
     def samples(self) -> int:
@@ -285,7 +296,7 @@ def _faults(raw, duration_s: float):
     return damage, events
 
 
-TABLES = ("scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors")
+TABLES = ("scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors", "operating_points")
 
 
 def parse(text: str, path: str = "<string>") -> Scenario:
@@ -362,7 +373,29 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
             raise ScenarioError(f"sensors.noise_std.{channel}: must be a number >= 0, got {sigma}")
     return Scenario(name, vehicle_id, model, period_s, duration_s, clock, tuple(damage), reference, fcc,
                     detector, lockstep, plant, tuple(events), redundant, noise, _get(s, "seed", int, "scenario", 0),
-                    path, loop)
+                    path, loop, _operating_points(raw.get("operating_points", []), model, duration_s))
+
+
+def _operating_points(raw, model: str, duration_s: float) -> tuple:
+    """[[operating_points]]: at_s, eas_kts, ramp_s (GTM only), in time order, each ramp done before the next."""
+    if not isinstance(raw, list):
+        raise ScenarioError("operating_points: expected an array of tables [[operating_points]]")
+    if raw and model != "gtm":
+        raise ScenarioError(f"operating_points: only the nonlinear GTM can be trimmed elsewhere, not {model!r}")
+    changes = []
+    for i, t in enumerate(raw):
+        where = f"operating_points[{i}]"
+        extra = set(t) - {"at_s", "eas_kts", "ramp_s"}
+        if extra:
+            raise ScenarioError(f"{where}: unknown fields {sorted(extra)}")
+        c = OperatingPointChange(_get(t, "at_s", float, where), _get(t, "eas_kts", float, where),
+                                 _get(t, "ramp_s", float, where, 20.0))
+        start = changes[-1].at_s + changes[-1].ramp_s if changes else 0.0
+        if not (start <= c.at_s <= duration_s and c.ramp_s > 0 and 60.0 <= c.eas_kts <= 150.0):
+            raise ScenarioError(f"{where}: need at_s in [{start}, {duration_s}] (after the previous ramp), "
+                                f"ramp_s > 0, eas_kts in [60, 150]; got {c}")
+        changes.append(c)
+    return tuple(changes)
 
 
 LOOP_FIELDS = tuple(f.name for f in dataclasses.fields(LoopConfig))

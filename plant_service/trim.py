@@ -3,6 +3,7 @@ side to the flight side (x0, u0, T, outputs, the nominal sampled model and its d
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -96,10 +97,54 @@ def input_columns(op: dict, names) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([by_input[n] for n in names]), np.array([u0.get(n, 0.0) for n in names])
 
 
-def write(model, path: str | Path) -> dict:
+def write(model, path: str | Path, scenario=None) -> dict:
+    """The operating point of the model, with the scenario's scheduled operating-point changes
+    (op["schedule"]: the trim each one moves to) when it has any."""
     op = operating_point(model)
+    if scenario is not None and scenario.operating_points:
+        op["schedule"] = schedule(scenario)
     Path(path).write_text(json.dumps(op, indent=1))
     return op
+
+
+def schedule(scenario) -> list[dict]:
+    """Each [[operating_points]] change with the trim it moves to (x0, trim_command, airspeed)."""
+    out = []
+    for change in scenario.operating_points:
+        moved = dataclasses.replace(scenario, plant={**scenario.plant, "eas_kts": change.eas_kts})
+        target = model_for(moved).operating_point()
+        out.append({"at_s": change.at_s, "ramp_s": change.ramp_s, "eas_kts": change.eas_kts, "x0": target["x0"],
+                    "trim_command": target["trim_command"], "state_names": target["state_names"]})
+    return out
+
+
+class OperatingSchedule:
+    """Where the trim is at time t (pure): the operating point's own until the first change, then a
+    linear move over each change's ramp to the next trim (§11.4.2 case III: 90 kt to 100 kt)."""
+
+    def __init__(self, op: dict):
+        names = op["state_names"]
+        speed = [names.index(n) for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]
+        self._points = [(0.0, 0.0, np.array(op["x0"], float), dict(op.get("trim_command", {})))]
+        for c in op.get("schedule", []):
+            self._points.append((float(c["at_s"]), float(c["ramp_s"]), np.array(c["x0"], float), dict(c["trim_command"])))
+        self._speed = speed
+        self.changes = len(self._points) - 1
+
+    def at(self, t_s: float) -> tuple[np.ndarray, dict, float]:
+        """(x0, trim command by input name, trim airspeed [ft/s]) at t_s."""
+        x0, trim = self._points[0][2], self._points[0][3]
+        for at_s, ramp_s, x1, trim1 in self._points[1:]:
+            if t_s <= at_s:
+                break
+            w = min(1.0, (t_s - at_s) / ramp_s)
+            x0 = (1 - w) * x0 + w * x1
+            trim = {k: (1 - w) * trim.get(k, 0.0) + w * v for k, v in trim1.items()}
+        return x0, trim, float(np.linalg.norm(x0[self._speed]))
+
+    def ramp_ends(self) -> list[tuple[float, float]]:
+        """(start, end) of every change's ramp [s]."""
+        return [(at_s, at_s + ramp_s) for at_s, ramp_s, _x, _u in self._points[1:]]
 
 
 class OperatingPointError(ValueError):

@@ -187,3 +187,42 @@ def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     t_decided, _, onset = run.decisions[0]
     assert 60.0 < t_decided <= 65.0 and abs(onset - 60.0) <= 0.5
     assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.1 * sc.detector.healthy_threshold
+
+
+def test_case_III_speed_change_raises_nothing_and_the_trim_follows():
+    """§11.4.2 case III on the realistic GTM with noise and turbulence: 90 kt to 100 kt at 120 s
+    (20 s ramp). No decision, the aircraft ends near the new trim, and the coupling CUSUM stays far
+    below its threshold before the ramp (after it the detector is inhibited for ramp + window)."""
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
+    sc = dataclasses.replace(sc, duration_s=175.0, damage=(),
+                             operating_points=(scenario_mod.OperatingPointChange(120.0, 100.0, 20.0),))
+    run = offline.run(sc)
+    assert run.decisions == [] and run.actuator_events == []
+    kt = run.airspeed_ftps / 1.68781
+    before, after = kt[int(100 / sc.period_s):int(120 / sc.period_s)], kt[int(160 / sc.period_s):]
+    assert after.mean() - before.mean() > 8.0                  # TAS: ≈ 10 kt EAS more at 800 ft
+    assert np.degrees(np.abs(run.e[int(120 / sc.period_s):])).max() < 2.0
+    assert run.healthy_statistic[SETTLE:int(120 / sc.period_s)].max() < 0.5 * sc.detector.healthy_threshold
+
+
+def test_operating_schedule_moves_linearly_and_is_checked():
+    from plant_service.trim import OperatingSchedule
+    op = {"state_names": ["u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps",
+                          "phi_rad", "psi_rad"], "x0": [150.0, 8.0] + [0.0] * 7, "trim_command": {"elevator_deg": 2.0},
+          "schedule": [{"at_s": 10.0, "ramp_s": 20.0, "x0": [170.0, 6.0] + [0.0] * 7,
+                        "trim_command": {"elevator_deg": 1.0}}]}
+    s = OperatingSchedule(op)
+    x0, trim, v = s.at(5.0)
+    assert x0[0] == 150.0 and trim["elevator_deg"] == 2.0
+    x0, trim, v = s.at(20.0)
+    assert x0[0] == pytest.approx(160.0) and trim["elevator_deg"] == pytest.approx(1.5)
+    assert v == pytest.approx(np.hypot(160.0, 7.0))
+    assert s.at(40.0)[0][0] == 170.0 and s.ramp_ends() == [(10.0, 30.0)]
+    base = scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml").read_text()
+    for bad in ("at_s = 500.0\neas_kts = 100.0", "at_s = 10.0\neas_kts = 300.0", "at_s = 10.0\neas_kts = 100.0\nramp_s = 0.0",
+                "at_s = 10.0\neas_kts = 100.0\nspeed = 1"):
+        with pytest.raises(scenario_mod.ScenarioError, match="operating_points"):
+            scenario_mod.parse(base + f"\n[[operating_points]]\n{bad}\n")
+    linear = scenario_mod.DEFAULT_SCENARIO.read_text()
+    with pytest.raises(scenario_mod.ScenarioError, match="only the nonlinear GTM"):
+        scenario_mod.parse(linear + "\n[[operating_points]]\nat_s = 10.0\neas_kts = 100.0\n")

@@ -49,7 +49,7 @@ EXPECTATIONS = {
     "airspeed_within_kts": (float, "|airspeed − trim airspeed| <= this throughout (kt)"),
 }
 SCENARIO_FIELDS = {"model", "period_s", "duration_s", "seed"}
-TABLES = {"plant", "reference", "fcc", "detector", "sensors", "lockstep", "faults", "expect"}
+TABLES = {"plant", "reference", "fcc", "detector", "sensors", "lockstep", "faults", "operating_points", "expect"}
 ENTRY_FIELDS = {"name", "description", "controllers"}
 
 
