@@ -64,6 +64,11 @@ class DetectorConfig:
     sensor_forgetting: float = 0.999     # normalised least squares; 1: no forgetting, 0: the gradient law
     sensor_mu: float = 1.0
     sensor_bias_gain: float = 0.01
+    # kinematic sensor bank (detector_service/kinematic_bank.py): off with a window of 0; one
+    # threshold per kinematic_bank.PATTERNS entry (`ftc calibrate`; () = all 1, uncalibrated)
+    kinematic_window_s: float = 0.0
+    kinematic_thresholds: tuple[float, ...] = ()
+    kinematic_persistence_s: float = 2.0
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.period_s)))

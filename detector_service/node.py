@@ -18,6 +18,7 @@ from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_fo
 from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
 from detector_service.decision import Status
+from detector_service.kinematic_bank import kinematic_bank_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
@@ -65,7 +66,9 @@ class DetectorNode:
         self.sensor_bank = bank_for(scenario.detector, op)        # ValueError: config does not fit op
         self.trim = TrimFollower(OperatingSchedule(op), scenario.detector, self.x0, self.u0)
         self.sensor_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
-        self.biased_sensors: tuple[int, ...] = ()                 # the pattern last alerted
+        self.kinematic = kinematic_bank_for(scenario.detector)
+        self.kinematic_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
+        self.sensor_faults: dict[str, set] = {}                   # per source: the faulty sensors last alerted
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
         self._held_command: np.ndarray | None = None
         self._servo_pending: deque = deque()                      # (t of the command needed, positions)
@@ -122,8 +125,19 @@ class DetectorNode:
         if self.sensor_bank is not None:
             sensed = self.sensor_bank.step(x - self.x0, u - self.u0)
             if sensed.changed:
-                self.sensor_limiter.offer(sensed.biased, (t_usec, sensed))
+                now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
+                self.sensor_limiter.offer(sensed.biased, (t_usec, "detector.sensor", now, sensed.onset_sample,
+                                                          sensed.confidence, sensed.explained,
+                                                          self.sensor_bank.cfg.threshold))
             due = self.sensor_limiter.due(t_usec / 1e6)
+            if due is not None:
+                self._sensor_alerts(*due)
+        if self.kinematic is not None:
+            kin = self.kinematic.step(x)
+            if kin.changed:
+                self.kinematic_limiter.offer(kin.pattern, (t_usec, "detector.kinematic", {kin.pattern} - {None},
+                                                           kin.onset_sample, kin.confidence, kin.statistic, 1.0))
+            due = self.kinematic_limiter.due(t_usec / 1e6)
             if due is not None:
                 self._sensor_alerts(*due)
         d = out.decision
@@ -191,29 +205,25 @@ class DetectorNode:
                       e.threshold_deg, source="detector.actuator", component=e.component,
                       pattern=patterns[e.pattern] if e.failed else m.FTC_FAULT_PATTERN_NONE, confidence=e.confidence)
 
-    def _sensor_alerts(self, t_usec: int, d) -> None:
-        """One alert per sensor: the ones of the previous pattern no longer in it cleared, the new ones
-        raised (component = 1 + the channel's index in PlantState.channels())."""
+    def _sensor_alerts(self, t_usec: int, source: str, now: set, onset_sample: int | None, confidence: float,
+                       statistic: float, threshold: float) -> None:
+        """One alert per faulty sensor, now = {(channel, "bias" | "gain")} of this source: those no
+        longer in it cleared, the new ones raised (component = 1 + the channel's index in
+        PlantState.channels())."""
         m = self.m
-        now = tuple(d.biased or ())
-        onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
-        names = [messages.STATE_ORDER[i] for i in now]
-        for i in self.biased_sensors:
-            if i not in now:
-                name = messages.STATE_ORDER[i]
-                self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
-                              f"SENSOR {name} bias gone t={t_usec / 1e6:.2f}s", d.explained,
-                              self.sensor_bank.cfg.threshold, source="detector.sensor",
-                              component=1 + messages.PlantState.channels().index(name))
-        for name in names:
-            if messages.STATE_ORDER.index(name) in self.biased_sensors:
-                continue
+        onset_usec = t_usec if onset_sample is None else onset_sample * self.period
+        before = self.sensor_faults.get(source, set())
+        patterns = {"bias": m.FTC_FAULT_PATTERN_SENSOR_BIAS, "gain": m.FTC_FAULT_PATTERN_SENSOR_GAIN}
+        for channel, kind in sorted(before - now):
+            self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
+                          f"SENSOR {channel} {kind} gone t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
+                          component=1 + messages.PlantState.channels().index(channel), pattern=patterns[kind])
+        for channel, kind in sorted(now - before):
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
-                          f"SENSOR {name} biased ({len(now)} of pattern) t={t_usec / 1e6:.2f}s", d.explained,
-                          self.sensor_bank.cfg.threshold, source="detector.sensor",
-                          component=1 + messages.PlantState.channels().index(name),
-                          pattern=m.FTC_FAULT_PATTERN_SENSOR_BIAS, confidence=d.confidence)
-        self.biased_sensors = now
+                          f"SENSOR {channel} {kind} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
+                          component=1 + messages.PlantState.channels().index(channel), pattern=patterns[kind],
+                          confidence=confidence)
+        self.sensor_faults[source] = now
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

@@ -8,7 +8,9 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
 - state_scale, input_scale: the RMS of the high-passed Δx, Δu after the settling time, i.e. the
   nominal amplitudes that scale the residuals and the regressors (DetectorConfig);
 - healthy_threshold η1, damaged_threshold η2: margin × the given quantile (1 = the largest value)
-  of the statistics J1, J2 after settling, with the detector run on those scales.
+  of the statistics J1, J2 after settling, with the detector run on those scales;
+- kinematic_thresholds (with a kinematic bank configured): margin × the largest explained power Ri
+  of each pattern (detector_service/kinematic_bank.py) over the flights.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import dataclasses
 import numpy as np
 
 from detector_service.core import DamageDetector, HighPass
+from detector_service.kinematic_bank import PATTERNS, kinematic_bank_for
 from ftc_stack import offline
 from ftc_stack.scenario import Scenario
 from plant_service.trim import model_for, operating_point
@@ -31,12 +34,14 @@ class Calibration:
     damaged_threshold: float
     healthy_statistic: np.ndarray      # J1, J2 of the nominal flight, after settling
     damaged_statistic: np.ndarray
+    kinematic_thresholds: tuple[float, ...] = ()
 
     def toml(self) -> str:
         def numbers(values):
             return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
         return (f"state_scale = {numbers(self.state_scale)}\ninput_scale = {numbers(self.input_scale)}\n"
-                f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n")
+                f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n"
+                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n" if self.kinematic_thresholds else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
@@ -60,27 +65,35 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     if rescale:
         n = flights[0][0].shape[1]
         filtered = []
-        for dx, du in flights:
+        for dx, du, _x in flights:
             hp = HighPass(cfg.highpass_s, cfg.period_s, n + du.shape[1])
             filtered.append(np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:])
         amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
     stats = []
-    for dx, du in flights:
+    kinematic = np.zeros(len(PATTERNS))
+    for dx, du, x in flights:
+        bank = kinematic_bank_for(dataclasses.replace(cfg, kinematic_thresholds=()))
+        if bank is not None:
+            for z in x:
+                bank.step(z)
+            kinematic = np.maximum(kinematic, bank.max_explained)
         detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded))
         stats.append(np.array([(d.healthy_statistic, d.damaged_statistic)
                                for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:])
     stats = np.vstack(stats)
     eta = margin * np.quantile(stats, quantile, axis=0)
+    kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic_window_s > 0 else ()
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
-                       stats[:, 0], stats[:, 1])
+                       stats[:, 0], stats[:, 1], kinematic_thresholds)
 
 
-def _signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Δx(k) and the Δu positions held after it, of the scenario's nominal flight (as the node pairs them)."""
+def _signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Δx(k) and the Δu positions held after it, of the scenario's nominal flight (as the node pairs
+    them), and the sensed states themselves."""
     run = offline.run(nominal(sc), detector=False)
     probe = DamageDetector(op, sc.detector)            # the configured inputs' B columns and u0
     dx = run.x[:-1] - np.asarray(op["x0"])
     du = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs]) - probe.u0
-    return dx, du
+    return dx, du, run.x

@@ -13,6 +13,7 @@ import numpy as np
 
 from detector_service.actuator_monitor import GROUPED_SURFACES, monitor_for, servo_commands
 from detector_service.core import DamageDetector, TrimFollower
+from detector_service.kinematic_bank import kinematic_bank_for
 from detector_service.sensor_bank import bank_for
 from fcc_service.controller import FlightController
 from ftc_bus import messages
@@ -40,6 +41,7 @@ class OfflineRun:
     actuator_max_mean_deg: float   # its largest trip statistic |r̄| while every servo was healthy
     sensor_decisions: list    # the chapter-12 bank's: (time_s, isolated pattern as channel names or None, onset_s)
     sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
+    kinematic_decisions: list  # the kinematic bank's: (time_s, (channel, kind) or None, onset_s, estimate, confidence)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -54,6 +56,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     follower = TrimFollower(moving, sc.detector, op["x0"], det.u0) if detector else None
     monitor = monitor_for(sc, op) if detector else None
     bank = bank_for(sc.detector, op) if detector else None
+    kinematic = kinematic_bank_for(sc.detector) if detector else None
+    kinematic_decisions = []
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
@@ -84,6 +88,12 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                     sensor_decisions.append(((k - 1) * sc.period_s,
                                              None if sd.biased is None else tuple(messages.STATE_ORDER[i] for i in sd.biased),
                                              None if sd.onset_sample is None else sd.onset_sample * sc.period_s))
+            if kinematic is not None:
+                kd = kinematic.step(rows["x"][-1])
+                if kd.changed:
+                    kinematic_decisions.append(((k - 1) * sc.period_s, kd.pattern,
+                                                None if kd.onset_sample is None else kd.onset_sample * sc.period_s,
+                                                kd.estimate, kd.confidence))
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:
@@ -108,4 +118,4 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
                       a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0,
-                      sensor_decisions, np.array(sensor_explained))
+                      sensor_decisions, np.array(sensor_explained), kinematic_decisions)

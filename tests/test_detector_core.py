@@ -226,3 +226,20 @@ def test_operating_schedule_moves_linearly_and_is_checked():
     linear = scenario_mod.DEFAULT_SCENARIO.read_text()
     with pytest.raises(scenario_mod.ScenarioError, match="only the nonlinear GTM"):
         scenario_mod.parse(linear + "\n[[operating_points]]\nat_s = 10.0\neas_kts = 100.0\n")
+
+
+@pytest.mark.parametrize("channel, fault, pattern", [
+    ("q_radps", {"bias": 0.002}, {("q_radps", "bias")}),                           # 0.11 °/s gyro bias
+    ("theta_rad", {"gain": 1.1}, {("theta_rad", "gain"), ("q_radps", "gain")}),     # its ambiguity pair
+])
+def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, pattern):
+    """The shipped GTM detection scenario (noise, turbulence, manoeuvre), the kinematic bank with its
+    calibrated thresholds: nothing before the fault at 60 s, the faulty sensor named after it."""
+    from plant_service.faults import SensorFault
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
+    sc = dataclasses.replace(sc, duration_s=110.0, damage=(), faults=sc.faults + (
+        scenario_mod.FaultEvent("sensor", channel, SensorFault(**fault), 60.0),))
+    run = offline.run(sc)
+    assert run.kinematic_decisions and all(t > 60.0 for t, *_ in run.kinematic_decisions)
+    t_last, isolated, _onset, _estimate, _confidence = run.kinematic_decisions[-1]
+    assert isolated in pattern and run.kinematic_decisions[0][0] < 80.0

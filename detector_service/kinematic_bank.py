@@ -1,0 +1,142 @@
+"""Sensor-fault isolation on the kinematic rows of the sensor dynamics (pure).
+
+Chapter 12's bank fits every row of (12.2.2) adaptively. On the nonlinear GTM that fails (README:
+the adaptive Âz, B̂z absorb a bias within samples, and slowed down they mistake the flight's own
+trim changes for one). Three rows of (12.2.2) need no adaptation at all: the attitude kinematics,
+exact whatever the aerodynamics, damage or turbulence,
+
+    d/dt [φ, θ, ψ] = E(φ, θ) [p, q, r],   E = [[1, sφ tθ, cφ tθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]].
+
+The bias-free model of these rows is the sampled kinematics with the sensed values (trapezoid rule):
+
+    e(k) = a(k+1) − a(k) − T/2 (E(k) ω(k) + E(k+1) ω(k+1)),   a = [φ, θ, ψ], ω = [p, q, r]
+
+and e ≈ 0 with healthy sensors (noise and integration error aside). Each pattern-specific model
+adds one parameter β along a known regressor h(k) (e ≈ β h), the (2.1.17) sensor model of one
+sensor: a rate-gyro bias b (z = ω + b: h = −T/2 (E(k) + E(k+1)) ei, β = b), a rate-gyro gain k
+(z = k ω: h = −T/2 (E(k) zi(k) + E(k+1) zi(k+1)) ei-column, β = 1 − 1/k), an attitude-sensor gain
+k (z = k a: e ≈ (k − 1) Δa, with Δa taken from the gyros, h = T/2 (E(k) ω(k) + E(k+1) ω(k+1))j ej,
+β = k − 1: the sensed Δa itself would put the attitude noise in both h and e). Over a sliding window of N samples the
+least-squares β̂ = Σ hᵀe / Σ hᵀh explains R = (Σ hᵀe)² / Σ hᵀh of the residual power; the
+statistic of pattern i is Ri / ηi, ηi its largest value in nominal flight times a margin
+(`ftc calibrate`): a fault is declared when the largest statistic exceeds 1 for the persistence
+time, and isolated as the pattern that explains most of the residual among those above 1 (one
+fault at a time: a bank of 9 models, linear in the sensors). A gyro's gain and the gain of the
+attitude it integrates into (q and θ, p and φ, r and ψ) differ only through the cross terms of E
+(sin φ, tan θ: small in near-level flight): they form ambiguity pairs, and the confidence
+1 − R(second) / R(isolated) says how well the pair was told apart.
+
+Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ftc_bus.messages import STATE_ORDER
+
+RATES = ("p_radps", "q_radps", "r_radps")
+ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
+PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name in RATES + ATTITUDE])
+QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
+_RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
+_ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
+
+
+def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
+    """E(φ, θ): Euler-angle rates from body rates (ZYX)."""
+    sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
+    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+@dataclass(frozen=True)
+class KinematicDecision:
+    pattern: tuple[str, str] | None     # (channel, "bias" | "gain"), None: healthy
+    changed: bool
+    statistic: float                    # max_i Ri / ηi
+    estimate: float                     # β̂ of the isolated pattern: gyro bias (rad/s), gyro 1 − 1/k, attitude k − 1
+    onset_sample: int | None
+    confidence: float = 0.0             # 1 − R(second) / R(isolated): low when two patterns explain alike
+
+
+class KinematicBank:
+    def __init__(self, period_s: float, window_samples: int, thresholds=None, persistence_samples: int = 30,
+                 hysteresis: float = 0.5):
+        """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs)."""
+        self.T = float(period_s)
+        self.window = int(window_samples)
+        self.eta = np.ones(len(PATTERNS)) if thresholds is None else np.asarray(thresholds, dtype=float)
+        if self.eta.shape != (len(PATTERNS),) or np.any(self.eta <= 0) or self.window < 2:
+            raise ValueError(f"kinematic bank: need {len(PATTERNS)} thresholds > 0 (one per {PATTERNS}) "
+                             f"and a window of >= 2 samples; got {thresholds}, {window_samples}")
+        self.persistence, self.hysteresis = int(persistence_samples), float(hysteresis)
+        self._he = np.zeros((self.window, len(PATTERNS)))     # hᵀe and hᵀh of the last samples
+        self._hh = np.zeros((self.window, len(PATTERNS)))
+        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None   # a, ω, E of the last sample
+        self.k = 0
+        self.status: tuple[str, str] | None = None
+        self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
+        self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
+
+    def step(self, z: np.ndarray) -> KinematicDecision:
+        """z: the sensed state (absolute, STATE_ORDER) at sample k."""
+        a, w = np.asarray(z, float)[_ATT_INDEX], np.asarray(z, float)[_RATE_INDEX]
+        E = kinematics_matrix(a[0], a[1])
+        prev, self._previous = self._previous, (a, w, E)
+        if prev is None:
+            return KinematicDecision(self.status, False, 0.0, 0.0, None)
+        a0, w0, E0 = prev
+        da = a - a0
+        da[2] = (da[2] + np.pi) % (2 * np.pi) - np.pi              # heading wraps
+        e = da - 0.5 * self.T * (E0 @ w0 + E @ w)
+        h = np.zeros((len(PATTERNS), 3))
+        h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
+        h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
+        h[6:] = np.diag(0.5 * self.T * (E0 @ w0 + E @ w))            # attitude gains: the change the gyros say
+        row = self.k % self.window
+        self._he[row], self._hh[row] = h @ e, np.einsum("ij,ij->i", h, h)
+        self.k += 1
+        he, hh = self._he.sum(axis=0), self._hh.sum(axis=0)
+        explained = np.where(hh > 0, he ** 2 / np.where(hh > 0, hh, 1.0), 0.0)
+        stats = explained / self.eta
+        if self.k >= self.window:
+            self.max_explained = np.maximum(self.max_explained, explained)
+            return self._decide(stats, explained, he / np.where(hh > 0, hh, 1.0))
+        return KinematicDecision(self.status, False, 0.0, 0.0, None)
+
+    def _decide(self, stats: np.ndarray, explained: np.ndarray, beta: np.ndarray) -> KinematicDecision:
+        """Detection on the normalised statistics, isolation on the explained power itself: a gain
+        fault leaves some of its residual along the bias regressor too, whose nominal floor is far
+        lower, so the largest Ri / ηi would name the bias."""
+        best = float(stats.max())
+        limit = self.hysteresis if self.status else 1.0
+        raw = None
+        if best > limit:
+            i = int(np.argmax(np.where(stats > limit, explained, -1.0)))
+            raw = PATTERNS[i]
+            second = float(np.max(np.delete(explained, i)))
+            self._confidence = float(np.clip(1.0 - second / explained[i], 0.0, 1.0)) if explained[i] > 0 else 0.0
+        if best < QUIET_LEVEL:
+            self._quiet = self.k
+        if raw == self._candidate:
+            self._count += 1
+        else:
+            self._candidate, self._count = raw, 1
+        changed = raw != self.status and self._count >= self.persistence
+        if changed:
+            self.status = raw
+        j = PATTERNS.index(self.status) if self.status else 0
+        return KinematicDecision(self.status, changed, best, float(beta[j]) if self.status else 0.0,
+                                 self._quiet if changed and raw is not None else None,
+                                 self._confidence if self.status else 0.0)
+
+
+def kinematic_bank_for(cfg) -> KinematicBank | None:
+    """The bank a detector configuration asks for (kinematic_window_s > 0), else None."""
+    if not cfg.kinematic_window_s > 0:
+        return None
+    thresholds = cfg.kinematic_thresholds or None
+    return KinematicBank(cfg.period_s, cfg.samples(cfg.kinematic_window_s), thresholds,
+                         cfg.samples(cfg.kinematic_persistence_s))

@@ -1,0 +1,94 @@
+"""The kinematic sensor bank alone (pure): attitudes integrated exactly from body rates, IMU-grade
+noise, faults injected on the sensed values; thresholds calibrated on a nominal realization."""
+
+import numpy as np
+import pytest
+
+from detector_service.kinematic_bank import PATTERNS, KinematicBank, kinematics_matrix
+from ftc_bus.messages import STATE_ORDER
+
+T_S, WINDOW, PERSIST = 0.03, 667, 67
+NOISE = 5e-4          # rad, rad/s
+
+
+def rates(t: float) -> np.ndarray:
+    return np.array([0.05 * np.sin(0.7 * t) + 0.02 * np.sin(2.1 * t),
+                     0.03 * np.sin(0.4 * t) + 0.02 * np.sin(1.3 * t),
+                     0.02 + 0.03 * np.sin(0.5 * t)])
+
+
+def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0) -> np.ndarray:
+    """Sensed states (STATE_ORDER) at T_S; fault = (channel, "bias" | "gain", value) from at_s.
+    Heading starts near π so that it wraps."""
+    rng = np.random.default_rng(seed)
+    att, h = np.array([0.02, 0.05, np.pi - 0.05]), T_S / 10
+    out = []
+    for k in range(int(seconds / T_S)):
+        t = k * T_S
+        z = np.zeros(len(STATE_ORDER))
+        z[[STATE_ORDER.index(n) for n in ("p_radps", "q_radps", "r_radps")]] = rates(t)
+        z[[STATE_ORDER.index(n) for n in ("phi_rad", "theta_rad", "psi_rad")]] = att
+        z[STATE_ORDER.index("psi_rad")] = (att[2] + np.pi) % (2 * np.pi) - np.pi
+        if fault and t >= at_s:
+            i = STATE_ORDER.index(fault[0])
+            z[i] = z[i] + fault[2] if fault[1] == "bias" else z[i] * fault[2]
+        z += NOISE * rng.standard_normal(len(z))
+        out.append(z)
+        for j in range(10):                          # RK4 of d/dt att = E(att) ω
+            s = t + j * h
+            f = lambda a, s: kinematics_matrix(a[0], a[1]) @ rates(s)   # noqa: E731
+            k1 = f(att, s)
+            k2 = f(att + h / 2 * k1, s + h / 2)
+            k3 = f(att + h / 2 * k2, s + h / 2)
+            k4 = f(att + h * k3, s + h)
+            att = att + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def thresholds():
+    bank = KinematicBank(T_S, WINDOW)
+    for z in flight(300.0, seed=1):
+        bank.step(z)
+    return 3.0 * bank.max_explained
+
+
+def decisions(thresholds, zs):
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    return [(k * T_S, d) for k, d in enumerate(bank.step(z) for z in zs) if d.changed]
+
+
+def test_nominal_flight_of_another_seed_raises_nothing_while_the_heading_wraps(thresholds):
+    zs = flight(300.0, seed=2)
+    psi = zs[:, STATE_ORDER.index("psi_rad")]
+    assert np.any(np.abs(np.diff(psi)) > np.pi)          # it did wrap
+    assert decisions(thresholds, zs) == []
+
+
+@pytest.mark.parametrize("channel", ["p_radps", "q_radps", "r_radps"])
+def test_a_rate_gyro_bias_is_isolated_and_estimated(thresholds, channel):
+    found = decisions(thresholds, flight(120.0, seed=3, fault=(channel, "bias", 0.002)))
+    assert found, "not detected"
+    t, d = found[0]
+    assert d.pattern == (channel, "bias") and 60.0 < t < 75.0
+    final = decisions(thresholds, flight(120.0, seed=3, fault=(channel, "bias", 0.002)))[-1][1]
+    assert final.pattern == (channel, "bias")
+
+
+def test_a_gain_fault_is_isolated_to_its_ambiguity_pair_and_estimated(thresholds):
+    """θ sensor gain 1.1 on the absolute reading: detected within 20 s, and isolated, once the window
+    holds enough of the fault, as the θ gain or the q gyro's (they differ only by E's cross terms);
+    as the θ gain, β̂ = k − 1 ≈ 0.1. The reading's jump at the onset, (k − 1) θ, sits in the window
+    for 20 s and is first taken for a q-gyro bias: the alert is updated."""
+    found = decisions(thresholds, flight(150.0, seed=4, fault=("theta_rad", "gain", 1.1)))
+    assert found and 60.0 < found[0][0] < 80.0
+    t, d = found[-1]
+    assert d.pattern in {("theta_rad", "gain"), ("q_radps", "gain")} and t < 100.0
+    if d.pattern == ("theta_rad", "gain"):
+        assert d.estimate == pytest.approx(0.1, abs=0.05)
+
+
+def test_thresholds_must_fit_the_bank():
+    for bad in ([1.0] * (len(PATTERNS) - 1), [0.0] * len(PATTERNS)):
+        with pytest.raises(ValueError):
+            KinematicBank(T_S, WINDOW, bad)
