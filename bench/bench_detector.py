@@ -3,7 +3,8 @@
 their adaptive laws, the decision statistics), the actuator monitor (servo model and, while a servo
 is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
 linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos)
-and the §12.3 scenario (sensor bank of 4 patterns over the 9-state model, least squares).
+(with the kinematic sensor bank) and the §12.3 scenario (sensor bank of 4 patterns over the 9-state
+model, least squares).
 
     .venv/bin/python bench/bench_detector.py [--quick]
 """
@@ -19,6 +20,7 @@ import numpy as np
 
 from detector_service.actuator_monitor import monitor_for
 from detector_service.core import DamageDetector
+from detector_service.kinematic_bank import kinematic_bank_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus.messages import MONITORED_SERVOS
 from ftc_stack import scenario as scenario_mod
@@ -57,6 +59,10 @@ def cost_us(file_name: str, samples: int) -> dict:
     bank = bank_for(sc.detector, op)
     if bank is not None:
         out[f"sensor bank, {len(bank.models)} models"] = timed(lambda k: bank.step(dx[k], du[k]), samples)
+    kinematic = kinematic_bank_for(sc.detector)
+    if kinematic is not None:
+        x = np.asarray(op["x0"]) + dx
+        out["kinematic bank, 9 patterns"] = timed(lambda k: kinematic.step(x[k]), samples)
     return out
 
 

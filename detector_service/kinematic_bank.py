@@ -63,9 +63,11 @@ class KinematicDecision:
 
 class KinematicBank:
     def __init__(self, period_s: float, window_samples: int, thresholds=None, persistence_samples: int = 30,
-                 hysteresis: float = 0.5):
-        """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs)."""
+                 hysteresis: float = 0.5, residual_limit: float = 3e-3):
+        """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs); residual_limit [rad]:
+        the clip of one sample's residual (3e-3: ~4 × its RMS with IMU-grade noise, 7e-4)."""
         self.T = float(period_s)
+        self.residual_limit = float(residual_limit)
         self.window = int(window_samples)
         self.eta = np.ones(len(PATTERNS)) if thresholds is None else np.asarray(thresholds, dtype=float)
         if self.eta.shape != (len(PATTERNS),) or np.any(self.eta <= 0) or self.window < 2:
@@ -90,7 +92,9 @@ class KinematicBank:
         a0, w0, E0 = prev
         da = a - a0
         da[2] = (da[2] + np.pi) % (2 * np.pi) - np.pi              # heading wraps
-        e = da - 0.5 * self.T * (E0 @ w0 + E @ w)
+        # one sample's residual is clipped: a jump of a reading (a gain fault's (k − 1) x0 at its
+        # onset, a glitch) would otherwise sit in the window for its whole length as a "bias"
+        e = np.clip(da - 0.5 * self.T * (E0 @ w0 + E @ w), -self.residual_limit, self.residual_limit)
         h = np.zeros((len(PATTERNS), 3))
         h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
         h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
