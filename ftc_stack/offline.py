@@ -42,6 +42,7 @@ class OfflineRun:
     sensor_decisions: list    # the chapter-12 bank's: (time_s, isolated pattern as channel names or None, onset_s)
     sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
     kinematic_decisions: list  # the kinematic bank's: (time_s, (channel, kind) or None, onset_s, estimate, confidence)
+    effectiveness_events: list  # (time_s, surface, lost?, fraction of nominal)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -57,7 +58,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     monitor = monitor_for(sc, op) if detector else None
     bank = bank_for(sc.detector, op) if detector else None
     kinematic = kinematic_bank_for(sc.detector) if detector else None
-    kinematic_decisions = []
+    kinematic_decisions, effectiveness_events = [], []
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
@@ -81,6 +82,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
             x0_det, u0_det = follower.at((k - 1) * sc.period_s, det.decision)
             du_det = np.array([getattr(state, n) for n in sc.detector.inputs]) - u0_det
             out = det.step(rows["x"][-1] - x0_det, du_det)
+            effectiveness_events += [((k - 1) * sc.period_s, *change) for change in out.effectiveness]
             if bank is not None:
                 sd = bank.step(rows["x"][-1] - x0_det, du_det)
                 sensor_explained.append(sd.explained)
@@ -118,4 +120,4 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
                       a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0,
-                      sensor_decisions, np.array(sensor_explained), kinematic_decisions)
+                      sensor_decisions, np.array(sensor_explained), kinematic_decisions, effectiveness_events)
