@@ -81,6 +81,7 @@ class KinematicBank:
         self.status: tuple[str, str] | None = None
         self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
+        self.rejected = 0                                  # samples skipped: the kinematics not finite there
 
     def step(self, z: np.ndarray) -> KinematicDecision:
         """z: the sensed state (absolute, STATE_ORDER) at sample k."""
@@ -99,6 +100,10 @@ class KinematicBank:
         h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
         h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
         h[6:] = np.diag(0.5 * self.T * (E0 @ w0 + E @ w))            # attitude gains: the change the gyros say
+        # |θ| near 90°: E is singular (1/cos θ, tan θ beyond 100, within ~0.6° of vertical)
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(h)) and max(np.abs(E0).max(), np.abs(E).max()) < 100.0):
+            self.rejected += 1
+            return KinematicDecision(self.status, False, 0.0, 0.0, None)
         row = self.k % self.window
         self._he[row], self._hh[row] = h @ e, np.einsum("ij,ij->i", h, h)
         self.k += 1

@@ -34,6 +34,7 @@ MODEL_EVERY_S = 1.0         # the identified damaged model goes out this often (
 ALERT_RATE_LIMIT = (3, 10.0)  # at most 3 decision alerts per 10 s of flight time (detector_service/alerts.py)
 FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
 COMMAND_WAIT_SAMPLES = 3    # a state waits this many later states for its command, then the last one is held
+MAX_COMMANDS_KEPT = 1000    # commands waiting for their state; beyond, the oldest are dropped (counted)
 
 
 class DetectorNode:
@@ -80,6 +81,9 @@ class DetectorNode:
         if kind == "command":
             cmd = messages.decode_actuators(msgs)
             self._commands[cmd.time_usec] = servo_commands(cmd.elevator_deg, cmd.aileron_deg, cmd.rudder_deg)
+            while len(self._commands) > MAX_COMMANDS_KEPT:          # a flood without states cannot grow memory
+                del self._commands[min(self._commands)]
+                self.bus.codec.reject("command_unpaired", "more commands than states waiting: oldest dropped")
             self._monitor_actuators()
             return
         status = messages.decode_run_status(msgs)
@@ -126,22 +130,13 @@ class DetectorNode:
             self._effectiveness_alert(t_usec, surface, lost, fraction)
         if self.sensor_bank is not None:
             sensed = self.sensor_bank.step(x - self.x0, u - self.u0)
-            if sensed.changed:
-                now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
-                self.sensor_limiter.offer(sensed.biased, (t_usec, "detector.sensor", now, sensed.onset_sample,
-                                                          sensed.confidence, sensed.explained,
-                                                          self.sensor_bank.cfg.threshold))
-            due = self.sensor_limiter.due(t_usec / 1e6)
-            if due is not None:
-                self._sensor_alerts(*due)
+            now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
+            self._sensor_decision(self.sensor_limiter, sensed.changed, sensed.biased, t_usec, "detector.sensor", now,
+                                  sensed.onset_sample, sensed.confidence, sensed.explained, self.sensor_bank.cfg.threshold)
         if self.kinematic is not None:
             kin = self.kinematic.step(x)
-            if kin.changed:
-                self.kinematic_limiter.offer(kin.pattern, (t_usec, "detector.kinematic", {kin.pattern} - {None},
-                                                           kin.onset_sample, kin.confidence, kin.statistic, 1.0))
-            due = self.kinematic_limiter.due(t_usec / 1e6)
-            if due is not None:
-                self._sensor_alerts(*due)
+            self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
+                                  {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0)
         d = out.decision
         cfg = self.detector.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -207,6 +202,14 @@ class DetectorNode:
                       e.threshold_deg, source="detector.actuator", component=e.component,
                       pattern=patterns[e.pattern] if e.failed else m.FTC_FAULT_PATTERN_NONE, confidence=e.confidence)
 
+    def _sensor_decision(self, limiter: AlertRateLimiter, changed: bool, status, t_usec: int, *alert) -> None:
+        """A sensor bank's decision through its rate limiter; what is due goes out as _sensor_alerts."""
+        if changed:
+            limiter.offer(status, (t_usec, *alert))
+        due = limiter.due(t_usec / 1e6)
+        if due is not None:
+            self._sensor_alerts(*due)
+
     def _sensor_alerts(self, t_usec: int, source: str, now: set, onset_sample: int | None, confidence: float,
                        statistic: float, threshold: float) -> None:
         """One alert per faulty sensor, now = {(channel, "bias" | "gain")} of this source: those no
@@ -245,7 +248,7 @@ class DetectorNode:
         m = self.m
         onset_usec = t_usec if d.onset_sample is None else d.onset_sample * self.period
         if d.status == Status.DAMAGED:
-            severity, kind, state = m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED
+            kind, state = m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED
             structural, text = damage_text(t_usec / 1e6, onset_usec / 1e6, self.failed_servos)
             severity = m.MAV_SEVERITY_CRITICAL if structural else m.MAV_SEVERITY_WARNING
             statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold

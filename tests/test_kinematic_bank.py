@@ -92,3 +92,12 @@ def test_thresholds_must_fit_the_bank():
     for bad in ([1.0] * (len(PATTERNS) - 1), [0.0] * len(PATTERNS)):
         with pytest.raises(ValueError):
             KinematicBank(T_S, WINDOW, bad)
+
+
+def test_a_vertical_attitude_is_skipped_and_counted_not_a_crash(thresholds):
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    zs = flight(30.0, seed=5)
+    zs[100:103, STATE_ORDER.index("theta_rad")] = np.pi / 2          # E(φ, θ) singular there
+    decisions_seen = [bank.step(z) for z in zs]
+    assert bank.rejected >= 1 and not any(d.changed for d in decisions_seen)
+    assert np.all(np.isfinite(bank.max_explained))
