@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from detector_service import estimators
 from detector_service.decision import DamageDecision, Decision, DecisionConfig
+from detector_service.effectiveness import EffectivenessMonitor
 from plant_service.trim import input_columns
 
 # Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the longitudinal inputs (elevator;
@@ -69,11 +69,14 @@ class DetectorConfig:
     # kinematic sensor bank (detector_service/kinematic_bank.py): off with a window of 0; one
     # threshold per kinematic_bank.PATTERNS entry (`ftc calibrate`; () = all 1, uncalibrated)
     kinematic_window_s: float = 0.0
-    # control-effectiveness loss (EffectivenessMonitor): off at 0; a surface whose identified
-    # effectiveness on its own axis (healthy model) stays below this fraction of the nominal one
-    effectiveness_ratio: float = 0.0
-    effectiveness_window_s: float = 5.0
-    effectiveness_inputs: tuple[str, ...] = ("elevator_deg", "aileron_deg", "rudder_deg")
+    # control-effectiveness loss (detector_service/effectiveness.py): off with (); a surface whose
+    # least-squares effectiveness on its own axis stays below its fraction of baseline × nominal
+    effectiveness_ratio: tuple[float, ...] = ()        # one per effectiveness_inputs
+    effectiveness_clear_ratio: float = 0.8
+    effectiveness_window_s: float = 45.0
+    effectiveness_persistence_s: float = 3.0
+    effectiveness_inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
+    effectiveness_baseline: tuple[float, ...] = ()     # b̂ / b_nominal in nominal flight (`ftc calibrate`); (): 1
     kinematic_thresholds: tuple[float, ...] = ()
     kinematic_persistence_s: float = 2.0
 
@@ -93,64 +96,6 @@ class DetectorOutput:
     damaged_residual: np.ndarray
     decision: Decision
     effectiveness: list = dataclasses.field(default_factory=list)   # (surface, lost?, fraction) changes
-
-
-# each surface's own axis: the state whose rate it drives (elevator → q, aileron → p, rudder → r)
-PRIMARY_AXIS = {"elevator_deg": 2, "aileron_deg": 6, "rudder_deg": 5}
-
-
-class EffectivenessMonitor:
-    """Damage inside a block of the healthy model (11.2.5) is not coupling: the healthy model re-fits
-    it, and §11.3.2.3's rule cannot see it (GTM case 1, rudder off: the CUSUM never rose). What the
-    re-fit shows is the loss itself: the identified effectiveness b̂ of a surface on its own axis
-    (the healthy model's B̂ entry, elevator → q, aileron → p, rudder → r). Its mean over a window,
-    as a fraction of the nominal entry, below `ratio` for the persistence time after the settling
-    time declares that surface's effectiveness lost; back above 2 × ratio clears it. Measured on the
-    GTM detection flight: rudder after case 1 0.0–0.06 (one excursion to 0.65); in 900 s of nominal
-    flight (seed 3) the aileron's and the elevator's estimates wandered down to 0.14 and 0.18 (8 and
-    1 false declarations at 0.3) while the rudder's did not: the shipped scenario watches the rudder
-    only; half the elevator (case 5) stays within the healthy spread: not seen."""
-
-    def __init__(self, detector: "DamageDetector", nominal_B: np.ndarray, cfg: "DetectorConfig"):
-        self.entries = []                       # (input name, block, row in block, column in block, nominal)
-        unknown = set(cfg.effectiveness_inputs) - set(PRIMARY_AXIS)
-        if unknown:
-            raise ValueError(f"effectiveness_inputs: {sorted(unknown)} have no primary axis; known {sorted(PRIMARY_AXIS)}")
-        for j, name in enumerate(cfg.inputs):
-            if name not in cfg.effectiveness_inputs:
-                continue
-            for block in detector.healthy.blocks:
-                states, inputs = list(block.state_index), list(block.input_index)
-                if PRIMARY_AXIS[name] in states and j in inputs:
-                    self.entries.append((name, block, states.index(PRIMARY_AXIS[name]), inputs.index(j),
-                                         float(nominal_B[PRIMARY_AXIS[name], j])))
-        self.ratio, self.window = cfg.effectiveness_ratio, cfg.samples(cfg.effectiveness_window_s)
-        self.persistence, self.settle = cfg.samples(cfg.persistence_s), int(round(cfg.settle_s / cfg.period_s))
-        self._history = {name: deque(maxlen=self.window) for name, *_ in self.entries}
-        self._below = {name: 0 for name, *_ in self.entries}
-        self.lost: set[str] = set()
-        self.k = 0
-
-    def step(self) -> list[tuple[str, bool, float]]:
-        """After the detector's step: (surface, lost?, fraction) for each change."""
-        self.k += 1
-        changes = []
-        for name, block, row, col, nominal in self.entries:
-            b = block.theta[len(block.state_index) + col, row]        # B̂[row, col] of the block (Θ = [Â B̂ f̂0]ᵀ)
-            history = self._history[name]
-            history.append(b / nominal)
-            fraction = float(np.mean(history))
-            if self.k < self.settle or len(history) < self.window:
-                continue
-            lost = name in self.lost
-            self._below[name] = self._below[name] + 1 if (fraction < self.ratio if not lost else fraction < 2 * self.ratio) else 0
-            if not lost and self._below[name] >= self.persistence:
-                self.lost.add(name)
-                changes.append((name, True, fraction))
-            elif lost and self._below[name] == 0:
-                self.lost.discard(name)
-                changes.append((name, False, fraction))
-        return changes
 
 
 class HighPass:
@@ -201,7 +146,8 @@ class DamageDetector:
             hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
             disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
                                              if config.disturbance_persistence_s > 0 else 0)))
-        self.effectiveness = EffectivenessMonitor(self, B, config) if config.effectiveness_ratio > 0 else None
+        self.effectiveness = (EffectivenessMonitor(tuple(config.inputs), B, config)
+                              if config.effectiveness_ratio else None)
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> DetectorOutput:
         """Δx(k) and the Δu(k) that answers it."""
@@ -211,7 +157,7 @@ class DamageDetector:
         em1 = self.healthy.step(dx_f, du_f)
         em2 = self.damaged.step(dx_f, du_f)
         decision = self.decision.step(em1 / self.state_scale, em2 / self.state_scale)
-        effectiveness = self.effectiveness.step() if self.effectiveness is not None else []
+        effectiveness = self.effectiveness.step(dx, du) if self.effectiveness is not None else []
         return DetectorOutput(em1, em2, decision, effectiveness)
 
     def identified_damaged_model(self):

@@ -126,8 +126,8 @@ class DetectorNode:
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
         self.x0, self.u0 = self.trim.at(t_usec / 1e6, self.detector.decision)
         out = self.detector.step(x - self.x0, u - self.u0)
-        for surface, lost, fraction in out.effectiveness:
-            self._effectiveness_alert(t_usec, surface, lost, fraction)
+        for surface, lost, fraction, onset_sample in out.effectiveness:
+            self._effectiveness_alert(t_usec, surface, lost, fraction, onset_sample * self.period)
         if self.sensor_bank is not None:
             sensed = self.sensor_bank.step(x - self.x0, u - self.u0)
             now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
@@ -230,19 +230,19 @@ class DetectorNode:
                           confidence=confidence)
         self.sensor_faults[source] = now
 
-    def _effectiveness_alert(self, t_usec: int, surface: str, lost: bool, fraction: float) -> None:
-        """A surface's identified effectiveness lost (damage inside a block: EffectivenessMonitor)."""
+    def _effectiveness_alert(self, t_usec: int, surface: str, lost: bool, fraction: float, onset_usec: int) -> None:
+        """A surface's identified effectiveness lost (damage inside a block: detector_service/effectiveness.py)."""
         m = self.m
         name = surface.removesuffix("_deg")
-        window_usec = int(self.sc.detector.effectiveness_window_s * 1e6)
+        ratio = self.sc.detector.effectiveness_ratio[self.sc.detector.effectiveness_inputs.index(surface)]
         if lost:
-            self._publish(t_usec, t_usec - window_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE,
+            self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE,
                           m.FTC_ALERT_STATE_RAISED, f"DAMAGE {name} effect {100 * fraction:.0f}% t={t_usec / 1e6:.2f}s",
-                          fraction, self.sc.detector.effectiveness_ratio, source="detector.effect")
+                          fraction, ratio, source="detector.effect")
         else:
             self._publish(t_usec, t_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED,
                           f"{name} effect back {100 * fraction:.0f}% t={t_usec / 1e6:.2f}s", fraction,
-                          self.sc.detector.effectiveness_ratio, source="detector.effect")
+                          ratio, source="detector.effect")
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

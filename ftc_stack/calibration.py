@@ -10,7 +10,10 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
 - healthy_threshold η1, damaged_threshold η2: margin × the given quantile (1 = the largest value)
   of the statistics J1, J2 after settling, with the detector run on those scales;
 - kinematic_thresholds (with a kinematic bank configured): margin × the largest explained power Ri
-  of each pattern (detector_service/kinematic_bank.py) over the flights.
+  of each pattern (detector_service/kinematic_bank.py) over the flights;
+- effectiveness_baseline (with effectiveness_ratio set): per watched surface the mean of its
+  least-squares effectiveness b̂ / b_nominal over the flights (detector_service/effectiveness.py),
+  and its smallest value as a fraction of that mean (the margin the declaration ratio has).
 """
 
 from __future__ import annotations
@@ -35,13 +38,17 @@ class Calibration:
     healthy_statistic: np.ndarray      # J1, J2 of the nominal flight, after settling
     damaged_statistic: np.ndarray
     kinematic_thresholds: tuple[float, ...] = ()
+    effectiveness_baseline: tuple[float, ...] = ()
+    effectiveness_lowest: tuple[float, ...] = ()      # the smallest b̂ / (b_nominal · baseline) seen
 
     def toml(self) -> str:
         def numbers(values):
             return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
         return (f"state_scale = {numbers(self.state_scale)}\ninput_scale = {numbers(self.input_scale)}\n"
                 f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n"
-                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n" if self.kinematic_thresholds else ""))
+                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n" if self.kinematic_thresholds else "")
+                + (f"effectiveness_baseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal flight: "
+                   f"{numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
@@ -71,7 +78,7 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
         amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
-    stats = []
+    stats, fractions = [], []
     kinematic = np.zeros(len(PATTERNS))
     for dx, du, x in flights:
         bank = kinematic_bank_for(dataclasses.replace(cfg, kinematic_thresholds=()))
@@ -79,14 +86,24 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
             for z in x:
                 bank.step(z)
             kinematic = np.maximum(kinematic, bank.max_explained)
-        detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded))
-        stats.append(np.array([(d.healthy_statistic, d.damaged_statistic)
-                               for d in (detector.step(a, b).decision for a, b in zip(dx, du))])[settle:])
+        detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded,
+                                                          effectiveness_baseline=()))
+        flight = []
+        for a, b in zip(dx, du):
+            d = detector.step(a, b).decision
+            flight.append((d.healthy_statistic, d.damaged_statistic))
+            if detector.effectiveness is not None and detector.effectiveness.full:
+                fractions.append(list(detector.effectiveness.fraction.values()))
+        stats.append(np.array(flight)[settle:])
     stats = np.vstack(stats)
+    fractions = np.array(fractions)
+    fractions = fractions[np.all(np.isfinite(fractions), axis=1)] if len(fractions) else fractions
+    baseline = fractions.mean(axis=0) if len(fractions) else np.array([])
+    lowest = fractions.min(axis=0) / baseline if len(fractions) else np.array([])
     eta = margin * np.quantile(stats, quantile, axis=0)
     kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic_window_s > 0 else ()
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
-                       stats[:, 0], stats[:, 1], kinematic_thresholds)
+                       stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()))
 
 
 def _signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

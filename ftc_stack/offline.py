@@ -42,7 +42,7 @@ class OfflineRun:
     sensor_decisions: list    # the chapter-12 bank's: (time_s, isolated pattern as channel names or None, onset_s)
     sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
     kinematic_decisions: list  # the kinematic bank's: (time_s, (channel, kind) or None, onset_s, estimate, confidence)
-    effectiveness_events: list  # (time_s, surface, lost?, fraction of nominal)
+    effectiveness_events: list  # (time_s, surface, lost?, fraction of baseline × nominal, onset_s)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -82,7 +82,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
             x0_det, u0_det = follower.at((k - 1) * sc.period_s, det.decision)
             du_det = np.array([getattr(state, n) for n in sc.detector.inputs]) - u0_det
             out = det.step(rows["x"][-1] - x0_det, du_det)
-            effectiveness_events += [((k - 1) * sc.period_s, *change) for change in out.effectiveness]
+            effectiveness_events += [((k - 1) * sc.period_s, surface, lost, fraction, onset * sc.period_s)
+                                     for surface, lost, fraction, onset in out.effectiveness]
             if bank is not None:
                 sd = bank.step(rows["x"][-1] - x0_det, du_det)
                 sensor_explained.append(sd.explained)

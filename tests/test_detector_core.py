@@ -245,13 +245,15 @@ def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, pa
     assert isolated in pattern and run.kinematic_decisions[0][0] < 80.0
 
 
-def test_gtm_rudder_loss_is_seen_as_lost_rudder_effectiveness():
-    """Damage case 1 (rudder off) stays inside the healthy model's lateral block, so the coupling
-    rule cannot see it; the healthy model's identified rudder effectiveness on r collapses: declared
-    within 15 s, no other surface named, nothing before the damage."""
+@pytest.mark.parametrize("case, surface", [(1, "rudder_deg"), (5, "elevator_deg")])
+def test_gtm_damage_inside_a_block_is_seen_as_lost_effectiveness(case, surface):
+    """Damage cases 1 (rudder off) and 5 (left elevator off) stay inside one block of the healthy
+    model, so the coupling rule cannot see them; the least-squares effectiveness of the surface on
+    its own axis collapses: declared within 20 s, no other surface named, nothing before the damage."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
-    assert sc.detector.effectiveness_ratio > 0                      # shipped on
-    sc = dataclasses.replace(sc, duration_s=100.0, damage=(dataclasses.replace(sc.damage[0], case=1, at_s=60.0),))
+    assert sc.detector.effectiveness_ratio                          # shipped on
+    sc = dataclasses.replace(sc, duration_s=100.0, damage=(dataclasses.replace(sc.damage[0], case=case, at_s=60.0),))
     events = offline.run(sc).effectiveness_events
-    assert events and events[0][1:3] == ("rudder_deg", True) and 60.0 < events[0][0] < 75.0
-    assert {e[1] for e in events} == {"rudder_deg"} and events[0][3] < sc.detector.effectiveness_ratio
+    assert events and events[0][1:3] == (surface, True) and 60.0 < events[0][0] < 80.0
+    ratio = sc.detector.effectiveness_ratio[sc.detector.effectiveness_inputs.index(surface)]
+    assert {e[1] for e in events} == {surface} and events[0][3] < ratio and 55.0 <= events[0][4] <= events[0][0]
