@@ -1,6 +1,7 @@
 """Cost of one detector sample, per part of the bank: the chapter-11 damage detector
 (DamageDetector.step: conditioning high-pass, the healthy and the fully coupled §11.3.2 models with
-their adaptive laws, the decision statistics), the actuator monitor (servo model and, while a servo
+their adaptive laws, the decision statistics and, where configured, the effectiveness monitor's
+least squares every 0.3 s), the actuator monitor (servo model and, while a servo
 is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
 linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos)
 (with the kinematic sensor bank) and the §12.3 scenario (sensor bank of 4 patterns over the 9-state

@@ -101,11 +101,12 @@ class EffectivenessMonitor:
         full = self.full = len(self._rows) == self.window
         data = np.array(self._rows)
         data -= data.mean(axis=0)
-        regressors = data[:, :-len(dx)]
+        n = len(dx)
+        axes = [axis for _name, axis, *_ in self.entries]
+        coef, *_ = np.linalg.lstsq(data[:, :-n], data[:, -n:][:, axes], rcond=None)   # one column per watched row
         changes = []
-        for name, axis, col, b_reference, ratio in self.entries:
-            coef, *_ = np.linalg.lstsq(regressors, data[:, len(regressors[0]) + axis], rcond=None)
-            fraction = float(coef[col] / b_reference)
+        for i, (name, _axis, col, b_reference, ratio) in enumerate(self.entries):
+            fraction = float(coef[col, i] / b_reference)
             self.fraction[name] = fraction
             if fraction > self.clear_ratio:
                 self._in_band[name] = self.k

@@ -26,6 +26,10 @@ attitude it integrates into (q and θ, p and φ, r and ψ) differ only through t
 (sin φ, tan θ: small in near-level flight): they form ambiguity pairs, and the confidence
 1 − R(second) / R(isolated) says how well the pair was told apart.
 
+Samples outside the flight envelope (in_envelope: bank, pitch, body rates) are skipped and
+counted: in a departure the trapezoid rule's own error is larger than a sensor fault's residual
+(GTM case 2 tumbled and the bank named one gyro or attitude gain after another).
+
 Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
 """
 
@@ -40,9 +44,21 @@ from ftc_bus.messages import STATE_ORDER
 RATES = ("p_radps", "q_radps", "r_radps")
 ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
 PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name in RATES + ATTITUDE])
+ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(30.0)
+ENVELOPE_ACCEL_RADPS2 = 1.0       # nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines)
 QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
 _RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
 _ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
+
+
+def in_envelope(attitude: np.ndarray, rates: np.ndarray, rate_change: np.ndarray, period_s: float) -> bool:
+    """The flight the thresholds are calibrated in (nominal flight: |φ| ≈ 6°, rates of a few °/s):
+    |φ| < ENVELOPE_PHI_RAD, |θ| < ENVELOPE_THETA_RAD, every body rate below ENVELOPE_RATE_RADPS and
+    its change over the sample below ENVELOPE_ACCEL_RADPS2 × T (the trapezoid rule's error grows with
+    the angular acceleration: a tumble crosses zero rate at its largest acceleration)."""
+    return (abs(attitude[0]) < ENVELOPE_PHI_RAD and abs(attitude[1]) < ENVELOPE_THETA_RAD
+            and float(np.max(np.abs(rates))) < ENVELOPE_RATE_RADPS
+            and float(np.max(np.abs(rate_change))) < ENVELOPE_ACCEL_RADPS2 * period_s)
 
 
 def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
@@ -81,7 +97,7 @@ class KinematicBank:
         self.status: tuple[str, str] | None = None
         self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
-        self.rejected = 0                                  # samples skipped: the kinematics not finite there
+        self.rejected = 0                                  # samples skipped: kinematics not finite, or out of envelope
 
     def step(self, z: np.ndarray) -> KinematicDecision:
         """z: the sensed state (absolute, STATE_ORDER) at sample k."""
@@ -100,8 +116,11 @@ class KinematicBank:
         h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
         h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
         h[6:] = np.diag(0.5 * self.T * (E0 @ w0 + E @ w))            # attitude gains: the change the gyros say
-        # |θ| near 90°: E is singular (1/cos θ, tan θ beyond 100, within ~0.6° of vertical)
-        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(h)) and max(np.abs(E0).max(), np.abs(E).max()) < 100.0):
+        # |θ| near 90°: E is singular (1/cos θ, tan θ beyond 100, within ~0.6° of vertical); outside
+        # the envelope (a departure: GTM case 2 tumbles) the trapezoid rule's error, ∝ T² × the
+        # angular acceleration, is no longer small against a sensor fault's residual
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(h)) and max(np.abs(E0).max(), np.abs(E).max()) < 100.0
+                and in_envelope(a, w, w - w0, self.T)):
             self.rejected += 1
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
         row = self.k % self.window

@@ -17,9 +17,9 @@ def rates(t: float) -> np.ndarray:
                      0.02 + 0.03 * np.sin(0.5 * t)])
 
 
-def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0) -> np.ndarray:
+def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rates) -> np.ndarray:
     """Sensed states (STATE_ORDER) at T_S; fault = (channel, "bias" | "gain", value) from at_s.
-    Heading starts near π so that it wraps."""
+    Heading starts near π so that it wraps; rates(t): the true body rates."""
     rng = np.random.default_rng(seed)
     att, h = np.array([0.02, 0.05, np.pi - 0.05]), T_S / 10
     out = []
@@ -101,3 +101,17 @@ def test_a_vertical_attitude_is_skipped_and_counted_not_a_crash(thresholds):
     decisions_seen = [bank.step(z) for z in zs]
     assert bank.rejected >= 1 and not any(d.changed for d in decisions_seen)
     assert np.all(np.isfinite(bank.max_explained))
+
+
+def test_a_departure_is_outside_the_envelope_and_raises_no_sensor_fault(thresholds):
+    """A tumbling aircraft (GTM case 2), healthy sensors: the rates and attitudes are consistent,
+    but the trapezoid rule's error at these angular accelerations is far above a fault's residual;
+    without the envelope the bank named one gain after another."""
+    def tumbling(t):
+        tumble = 1.0 if 30.0 <= t < 45.0 else 0.0
+        return rates(t) + tumble * np.array([2.5 * np.sin(6.0 * t), 1.5 * np.sin(4.6 * t), 1.0 * np.sin(5.3 * t)])
+
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    seen = [bank.step(z) for z in flight(70.0, seed=6, rates=tumbling)]
+    assert not any(d.changed for d in seen)
+    assert bank.rejected >= 0.8 * 15.0 / T_S
