@@ -95,7 +95,7 @@ class DetectorOutput:
     healthy_residual: np.ndarray
     damaged_residual: np.ndarray
     decision: Decision
-    effectiveness: list = dataclasses.field(default_factory=list)   # (surface, lost?, fraction) changes
+    effectiveness: list = dataclasses.field(default_factory=list)   # (surface, lost?, fraction, onset sample) changes
 
 
 class HighPass:
