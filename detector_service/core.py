@@ -120,6 +120,18 @@ class HighPass:
         return self.y.copy()
 
 
+def decision_config(config: DetectorConfig) -> DecisionConfig:
+    """The decision layer's settings (decision.py) in samples."""
+    return DecisionConfig(
+        window_samples=config.samples(config.window_s),
+        persistence_samples=config.samples(config.persistence_s),
+        settle_samples=int(round(config.settle_s / config.period_s)),
+        healthy_threshold=config.healthy_threshold, damaged_threshold=config.damaged_threshold,
+        hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
+        disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
+                                         if config.disturbance_persistence_s > 0 else 0))
+
+
 class DamageDetector:
     def __init__(self, op: dict, config: DetectorConfig):
         """op: the operating point (A, and the columns of B for config.inputs); ValueError for a
@@ -138,14 +150,7 @@ class DamageDetector:
         self.damaged = estimators.damaged_model(A, B, self.state_scale, config.input_scale, config.am, config.mu)
         n, m = B.shape
         self._condition = HighPass(config.highpass_s, config.period_s, n + m)
-        self.decision = DamageDecision(DecisionConfig(
-            window_samples=config.samples(config.window_s),
-            persistence_samples=config.samples(config.persistence_s),
-            settle_samples=int(round(config.settle_s / config.period_s)),
-            healthy_threshold=config.healthy_threshold, damaged_threshold=config.damaged_threshold,
-            hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
-            disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
-                                             if config.disturbance_persistence_s > 0 else 0)))
+        self.decision = DamageDecision(decision_config(config))
         self.effectiveness = (EffectivenessMonitor(tuple(config.inputs), B, config)
                               if config.effectiveness_ratio else None)
 

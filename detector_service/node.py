@@ -235,14 +235,15 @@ class DetectorNode:
         m = self.m
         name = surface.removesuffix("_deg")
         ratio = self.sc.detector.effectiveness_ratio[self.sc.detector.effectiveness_inputs.index(surface)]
+        component = 1 + tuple(messages.ACTUATOR_CHANNELS).index(surface)   # the dialect's numbering
         if lost:
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE,
                           m.FTC_ALERT_STATE_RAISED, f"DAMAGE {name} effect {100 * fraction:.0f}% t={t_usec / 1e6:.2f}s",
-                          fraction, ratio, source="detector.effect")
+                          fraction, ratio, source="detector.effect", component=component)
         else:
             self._publish(t_usec, t_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED,
                           f"{name} effect back {100 * fraction:.0f}% t={t_usec / 1e6:.2f}s", fraction,
-                          ratio, source="detector.effect")
+                          ratio, source="detector.effect", component=component)
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

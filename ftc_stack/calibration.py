@@ -68,7 +68,7 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     if sc.samples <= settle + 1:
         raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time {cfg.settle_s} s")
     op = operating_point(model_for(sc))
-    flights = [_signals(dataclasses.replace(sc, seed=seed), op) for seed in (seeds or (sc.seed,))]
+    flights = [signals(nominal(dataclasses.replace(sc, seed=seed)), op) for seed in (seeds or (sc.seed,))]
     if rescale:
         n = flights[0][0].shape[1]
         filtered = []
@@ -106,10 +106,10 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
                        stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()))
 
 
-def _signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Δx(k) and the Δu positions held after it, of the scenario's nominal flight (as the node pairs
-    them), and the sensed states themselves."""
-    run = offline.run(nominal(sc), detector=False)
+def signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Δx(k) and the Δu positions held after it, of the scenario's flight (as the node pairs them),
+    and the sensed states themselves."""
+    run = offline.run(sc, detector=False)
     probe = DamageDetector(op, sc.detector)            # the configured inputs' B columns and u0
     dx = run.x[:-1] - np.asarray(op["x0"])
     du = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs]) - probe.u0

@@ -268,6 +268,12 @@ def test_metrics_from_a_recording():
     assert m["isolated"] == "ACTUATOR/ELLIB"          # component 2 = servo instance 2
 
 
+def test_damage_within_one_surface_is_named_by_its_control_channel():
+    m = synthetic_run([(12.5, 1, 3)])                 # component 3 = the rudder (ACTUATOR_CHANNELS)
+    assert m["isolated"] == "DAMAGE/rudder"
+    assert synthetic_run([(12.5, 1, 0)])["isolated"] == "DAMAGE"
+
+
 def test_expectations_pass_and_fail_on_the_numbers():
     exp = lambda **kw: tuple(spec.Expectation(k, v) for k, v in kw.items())  # noqa: E731
     good = synthetic_run([(11.0, 1, 0)], e_after=0.02)

@@ -87,7 +87,7 @@
       <field type="uint8_t" name="severity" enum="MAV_SEVERITY">Severity.</field>
       <field type="uint8_t" name="kind" enum="FTC_FAULT_KIND">What the alert is about.</field>
       <field type="uint8_t" name="state" enum="FTC_ALERT_STATE">Raised or cleared.</field>
-      <field type="uint8_t" name="component">Component index (0 = whole aircraft; actuator faults: 1 + index in ftc_bus.messages.MONITORED_SERVOS; sensor faults: 1 + index in PlantState.channels()).</field>
+      <field type="uint8_t" name="component">Component index (0 = whole aircraft; actuator faults: 1 + index in ftc_bus.messages.MONITORED_SERVOS; sensor faults: 1 + index in PlantState.channels(); damage within one control surface: 1 + index in ftc_bus.messages.ACTUATOR_CHANNELS).</field>
       <field type="char[24]" name="source">Which detector or service raised it.</field>
       <extensions/>
       <field type="uint8_t" name="pattern" enum="FTC_FAULT_PATTERN">Isolated failure pattern.</field>
