@@ -442,3 +442,16 @@ def decode_command(msgs) -> Command:
 
 def encode_command_ack(codec, command: int, result: int, target_system: int) -> bytes:
     return codec.encode(codec.messages.MAVLink_command_ack_message(command, result, 0, 0, target_system, 0))
+
+
+def component_name(kind: str, component: int, servos: tuple[str, ...] = MONITORED_SERVOS,
+                   sensors: tuple[str, ...] | None = None) -> str:
+    """FTC_ALERT.component as a name, by the fault kind's name (dialect FTC_FAULT_KIND without its
+    prefix): a servo instance (1-based, as MAV_CMD_INJECT_FAILURE) for ACTUATOR, a sensor channel
+    (default PlantState.channels()) for SENSOR, a control channel ("rudder") for DAMAGE within one
+    surface; "" for 0, the whole aircraft."""
+    if component <= 0:
+        return ""
+    names = {"ACTUATOR": servos, "SENSOR": PlantState.channels() if sensors is None else sensors,
+             "DAMAGE": tuple(n.split("_")[0] for n in ACTUATOR_CHANNELS)}.get(kind, ())
+    return names[component - 1] if component <= len(names) else str(component)

@@ -49,6 +49,16 @@ def main(argv: list[str] | None = None) -> int:
     gs = _service_parser(sub, "ground", "ground station (Rerun, alerts)")
     gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")
     gs.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
+    gs.add_argument("--alert-db", default=None, help="alert history (SQLite), kept across restarts "
+                                                     "(default: alerts.sqlite in --out)")
+
+    alerts = sub.add_parser("alerts", help="the alert history: live table, acknowledge, export")
+    alerts.add_argument("--db", default="runs/ground/alerts.sqlite", help="the ground station's --alert-db")
+    alerts.add_argument("--all", action="store_true", help="every condition, not only the active ones")
+    alerts.add_argument("--watch", type=float, default=0.0, help="redraw every S seconds until Ctrl-C")
+    alerts.add_argument("--ack", type=int, default=None, help="acknowledge this condition id")
+    alerts.add_argument("--by", default="operator", help="who acknowledges (with --ack)")
+    alerts.add_argument("--export", default=None, help="write the history to this .csv or .json file")
 
     chk = sub.add_parser("check", help="design conditions (A1)-(A4) of the FCC for a scenario's model, "
                                        "nominal and every damage case, or for an operating-point file")
@@ -100,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
         return _check(args)
     if args.command == "calibrate":
         return _calibrate(args)
+    if args.command == "alerts":
+        from ground_station.alert_monitor import main as alerts_main
+        return alerts_main(args)
     if args.command == "trim":
         from plant_service import trim as trim_mod
         try:

@@ -7,6 +7,7 @@ message naming the problem), and always undeclares its Zenoh entities and closes
 from __future__ import annotations
 
 import logging
+import sqlite3
 import sys
 from pathlib import Path
 
@@ -67,11 +68,17 @@ def _build(service: str, sc, op, bus, args):
     if service == "detector":
         from detector_service.node import DetectorNode
         return DetectorNode(sc, op, bus)
+    from ground_station.alert_history import AlertHistory
     from ground_station.node import GroundStationNode, open_stream
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        history = AlertHistory(args.alert_db or out_dir / "alerts.sqlite")
+    except sqlite3.Error as exc:
+        raise ValueError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
     stream = open_stream(None if args.viewer else str(out_dir / "flight.rrd"), args.viewer)
-    return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True))
+    return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
+                             history=history)
 
 
 def _run(service: str, node, bus) -> int:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import queue
+import sqlite3
 import time
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
+from ground_station.alert_history import AlertHistory
 from ground_station.recorder import DETECTOR_SERIES, FCC_ROLL_SERIES, FCC_SERIES, STATE_SERIES, Recorder
 
 log = logging.getLogger("ground_station")
@@ -40,7 +42,7 @@ def open_stream(rrd_path: str | None, viewer: bool) -> rr.RecordingStream:
 
 class GroundStationNode:
     def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
-                 print_alert=print):
+                 print_alert=print, history: AlertHistory | None = None):
         self.sc = scenario
         self.bus = bus
         self.vid = scenario.vehicle_id
@@ -55,6 +57,7 @@ class GroundStationNode:
         self.finished: messages.RunStatus | None = None
         self.last_fcc_status_usec = -1
         self.alerts: list[dict] = []
+        self.history = history
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
 
@@ -126,6 +129,11 @@ class GroundStationNode:
                  "statistic": alert.statistic, "threshold": alert.threshold, "component": alert.component,
                  "pattern": alert.pattern, "confidence": alert.confidence}
         self.alerts.append(entry)
+        if self.history is not None:
+            try:
+                self.history.record(self.vid, alert)
+            except sqlite3.Error as exc:      # e.g. the disk is full: the alert still shows, counted
+                self.bus.codec.reject("alert_history", f"alert {alert.alert_id} not persisted: {exc}")
         self.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
         self.print_alert(f"ALERT  t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "
                          f"{alert.text}")
@@ -147,6 +155,8 @@ class GroundStationNode:
                 break
         self.recorder.flush()
         self.stream.flush()
+        if self.history is not None:
+            self.history.close()
         return self.write_summary()
 
     def write_summary(self) -> int:

@@ -19,6 +19,7 @@ from ftc_bus import keys, messages, session
 from ftc_bus.codec import Codec
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack
+from ground_station.alert_history import AlertHistory
 from tests.conftest import scenario_text
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
@@ -67,6 +68,16 @@ def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
     assert all(a["time_s"] > SC.damage[0].at_s for a in alerts)
     assert damage[0]["time_s"] <= SC.damage[0].at_s + 5.0
     assert damage[0]["severity"] == m.MAV_SEVERITY_CRITICAL
+
+
+def test_the_alert_history_holds_the_alert_the_ground_station_received(first_run):
+    out, _, summary, _ = first_run
+    history = AlertHistory(out / "alerts.sqlite")
+    [condition] = history.conditions()
+    [received] = summary["alerts"]
+    assert (condition["vehicle_id"], condition["first_seen_s"], condition["text"], condition["state"]) == \
+           (SC.vehicle_id, received["time_s"], received["text"], "active")
+    history.close()
 
 
 def test_tracking_error_small_before_and_after_damage(first_run):

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ftc_bus import dialect
-from ftc_bus.messages import ACTUATOR_CHANNELS
+from ftc_bus.messages import component_name
 from ftc_stack.campaign.spec import Expectation
 
 FTPS_PER_KT = 1.6878098571
@@ -45,17 +45,6 @@ def first_onset_s(scenario) -> float | None:
     onsets = [d.at_s for d in scenario.damage] + [e.at_s for e in scenario.faults
                                                   if not (e.kind == "wind" and e.at_s == 0.0)]
     return min(onsets) if onsets else None
-
-
-def component_name(kind: str, component: int, servo_names, sensor_channels) -> str:
-    """Alert component index -> name: servo instance (1-based, as MAV_CMD_INJECT_FAILURE) for
-    actuator alerts, sensor channel index + 1 for sensor alerts, control channel index + 1 for
-    damage within one surface ("rudder"); 0 = the whole aircraft."""
-    if component <= 0:
-        return ""
-    names = {"ACTUATOR": servo_names, "SENSOR": sensor_channels,
-             "DAMAGE": tuple(n.split("_")[0] for n in ACTUATOR_CHANNELS)}.get(kind, ())
-    return names[component - 1] if component <= len(names) else str(component)
 
 
 def compute(scenario, telemetry: dict, summary: dict, op: dict, servo_names=(), sensor_channels=()) -> dict:
