@@ -26,7 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     up = sub.add_parser("up", help="start the four services as processes and fly a scenario")
     up.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     up.add_argument("--out", default=None, help="run folder (default runs/<time>)")
-    up.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
+    up.add_argument("--viewer", nargs="?", const="spawn", default="record", choices=("record", "spawn", "web"),
+                    help="also show the flight live: spawn the native viewer (--viewer) or serve the web viewer "
+                         "(--viewer web); the .rrd is written in every mode")
 
     camp = sub.add_parser("campaign", help="scripted fault campaigns")
     camp_sub = camp.add_subparsers(dest="campaign_command", required=True)
@@ -48,7 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     _service_parser(sub, "detector", "damage detector service", needs_op=True)
     gs = _service_parser(sub, "ground", "ground station (Rerun, alerts)")
     gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")
-    gs.add_argument("--viewer", action="store_true", help="spawn the Rerun viewer instead of writing an .rrd")
+    gs.add_argument("--viewer", default="record", help="record (flight.rrd only), spawn (native viewer), connect "
+                                                       "(to --connect URL) or web (serve the web viewer); all record")
+    gs.add_argument("--connect", default=None, help="viewer gRPC URL for --viewer connect")
+    gs.add_argument("--web-port", type=int, default=9090, help="HTTP port of the web viewer (--viewer web)")
+    gs.add_argument("--grpc-port", type=int, default=9876, help="gRPC port of the viewer (spawn, web)")
     gs.add_argument("--alert-db", default=None, help="alert history (SQLite), kept across restarts "
                                                      "(default: alerts.sqlite in --out)")
 

@@ -32,7 +32,7 @@ def free_loopback_port() -> int:
 class Stack:
     """The running processes of one stack; `stop()` is safe to call any number of times."""
 
-    def __init__(self, scenario_path: str, out_dir: Path, viewer: bool = False, hub: str | None = None,
+    def __init__(self, scenario_path: str, out_dir: Path, viewer: str = "record", hub: str | None = None,
                  log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
                  fcc_checkpoint: bool = False):
         """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
@@ -72,7 +72,7 @@ class Stack:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
         trim.write(trim.model_for(sc), self.op_path, sc)
-        ground_args = ["--out", str(self.out_dir)] + (["--viewer"] if self.viewer else [])
+        ground_args = ["--out", str(self.out_dir), "--viewer", self.viewer]
         self._spawn("plant")
         self._spawn("fcc", *self.fcc_args)
         self._spawn("detector", "--operating-point", self.op_path)
@@ -152,9 +152,8 @@ def up(args) -> int:
             print(f"  t={a['time_s']:8.2f} s  {a['severity_name']:<8} {a['source']:<16} {a['text']}")
         print(f"\nSamples recorded by the ground station: {summary['samples_received']}, "
               f"missed: {summary['samples_missed']}; run {summary['run_state']}")
-    if not args.viewer:
-        viewer = Path(sys.executable).parent / "rerun"
-        print(f"Rerun recording: {out / 'flight.rrd'}  (view with: {viewer if viewer.exists() else 'rerun'} "
-              f"{out / 'flight.rrd'})")
+    viewer = Path(sys.executable).parent / "rerun"
+    print(f"Rerun recording: {out / 'flight.rrd'}  (view with: {viewer if viewer.exists() else 'rerun'} "
+          f"{out / 'flight.rrd'}); alert history: {out / 'alerts.sqlite'} (ftc alerts --db ...)")
     print(f"Service exit codes: {codes}")
     return 0 if all(c == 0 for c in codes.values()) else 1

@@ -69,14 +69,18 @@ def _build(service: str, sc, op, bus, args):
         from detector_service.node import DetectorNode
         return DetectorNode(sc, op, bus)
     from ground_station.alert_history import AlertHistory
-    from ground_station.node import GroundStationNode, open_stream
+    from ground_station.dashboard import open_stream
+    from ground_station.node import GroundStationNode
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
         history = AlertHistory(args.alert_db or out_dir / "alerts.sqlite")
     except sqlite3.Error as exc:
         raise ValueError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
-    stream = open_stream(None if args.viewer else str(out_dir / "flight.rrd"), args.viewer)
+    stream, url = open_stream(args.viewer, out_dir / "flight.rrd", [sc.vehicle_id], args.connect, args.web_port,
+                              args.grpc_port)
+    if url:
+        print(f"Rerun web viewer: {url}", flush=True)
     return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
                              history=history)
 

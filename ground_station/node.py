@@ -31,15 +31,6 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
                   7: "DEBUG"}
 
 
-def open_stream(rrd_path: str | None, viewer: bool) -> rr.RecordingStream:
-    stream = rr.RecordingStream("ftc-stack")
-    if viewer:
-        stream.spawn()
-    else:
-        stream.save(rrd_path)
-    return stream
-
-
 class GroundStationNode:
     def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
                  print_alert=print, history: AlertHistory | None = None):
@@ -73,6 +64,7 @@ class GroundStationNode:
             s = messages.decode_state(msgs)
             if self._count_state(s.time_usec):
                 self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
+                self.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
             if t <= self.last_fcc_status_usec:       # a resumed FCC repeats its last status

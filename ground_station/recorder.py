@@ -2,18 +2,26 @@
 
 Every sample's signals are buffered as columns and sent with `send_columns` in blocks (a per-
 sample `rr.log` per signal would be the lockstep bottleneck: DESIGN.md field notes). Angles are
-shown in degrees. Entity paths: vehicle/<vid>/<group>/<signal>; timeline "sim_time".
+shown in degrees. Entity paths: vehicle/<vid>/<group>/<signal> (dashboard.py lays them out);
+timelines "sim_time" (the sample's time on the bus) and "wall_time" (when it was received).
+The aircraft's attitude goes to vehicle/<vid>/pose/aircraft as a Transform3D per sample, the path
+flown to vehicle/<vid>/path as one line strip (positions every PATH_EVERY_S of sim time).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections import defaultdict
 
 import numpy as np
 import rerun as rr
 
+from ftc_bus.messages import euler_to_quaternion
+
 TIMELINE = "sim_time"
+WALL_TIMELINE = "wall_time"
+PATH_EVERY_S = 1.0
 
 # (entity under vehicle/<vid>/, source dict key, scale to display unit)
 STATE_SERIES = (("outputs/theta_deg", "theta_rad", math.degrees(1)), ("outputs/psi_deg", "psi_rad", math.degrees(1)),
@@ -42,28 +50,58 @@ class Recorder:
     def __init__(self, stream: rr.RecordingStream, vehicle_id: int):
         self.stream = stream
         self.prefix = f"vehicle/{vehicle_id}"
-        self._pending: dict[str, tuple[list, list]] = defaultdict(lambda: ([], []))
+        self._pending: dict[str, tuple[list, list, list]] = defaultdict(lambda: ([], [], []))
         self.history: dict[str, tuple[list, list]] = defaultdict(lambda: ([], []))
+        self._poses: tuple[list, list, list] = ([], [], [])      # sim time, wall time, quaternion xyzw
+        self._path: list[list[float]] = []
+        self._path_next_s = 0.0
 
     def add(self, time_s: float, values: dict, series) -> None:
+        wall = time.time()
         for entity, key, scale in series:
             if key in values:
                 v = float(values[key]) * scale
-                for store in (self._pending[entity], self.history[entity]):
-                    store[0].append(time_s)
-                    store[1].append(v)
+                pending = self._pending[entity]
+                pending[0].append(time_s)
+                pending[1].append(wall)
+                pending[2].append(v)
+                self.history[entity][0].append(time_s)
+                self.history[entity][1].append(v)
+
+    def pose(self, time_s: float, phi_rad: float, theta_rad: float, psi_rad: float, ned_ft) -> None:
+        """The attitude (Euler angles, 3-2-1) and position (north, east, down, ft) of one sample."""
+        w, x, y, z = euler_to_quaternion(phi_rad, theta_rad, psi_rad)
+        self._poses[0].append(time_s)
+        self._poses[1].append(time.time())
+        self._poses[2].append([x, y, z, w])                       # Rerun's quaternions are xyzw
+        if time_s >= self._path_next_s and all(math.isfinite(c) for c in ned_ft):
+            self._path.append([float(c) for c in ned_ft])
+            self._path_next_s = time_s + PATH_EVERY_S
 
     def alert(self, time_s: float, severity: int, text: str) -> None:
         self.stream.set_time(TIMELINE, duration=time_s)
+        self.stream.set_time(WALL_TIMELINE, timestamp=time.time())
         self.stream.log(f"{self.prefix}/alerts", rr.TextLog(text, level=LEVELS.get(severity, "INFO")))
 
+    @staticmethod
+    def _indexes(times: list, walls: list) -> list:
+        return [rr.TimeColumn(TIMELINE, duration=np.array(times)), rr.TimeColumn(WALL_TIMELINE, timestamp=np.array(walls))]
+
     def flush(self) -> None:
-        for entity, (times, values) in self._pending.items():
+        for entity, (times, walls, values) in self._pending.items():
             if times:
-                self.stream.send_columns(f"{self.prefix}/{entity}",
-                                         indexes=[rr.TimeColumn(TIMELINE, duration=np.array(times))],
+                self.stream.send_columns(f"{self.prefix}/{entity}", indexes=self._indexes(times, walls),
                                          columns=rr.Scalars.columns(scalars=np.array(values)))
         self._pending.clear()
+        times, walls, quaternions = self._poses
+        if times:
+            self.stream.send_columns(f"{self.prefix}/pose/aircraft", indexes=self._indexes(times, walls),
+                                     columns=rr.Transform3D.columns(quaternion=np.array(quaternions)))
+            if len(self._path) >= 2:
+                self.stream.set_time(TIMELINE, duration=times[-1])
+                self.stream.set_time(WALL_TIMELINE, timestamp=walls[-1])
+                self.stream.log(f"{self.prefix}/path", rr.LineStrips3D([self._path], colors=[[240, 180, 40]]))
+            self._poses = ([], [], [])
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Everything recorded, as arrays: '<entity>/t' and '<entity>/v'."""

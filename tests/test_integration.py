@@ -20,6 +20,7 @@ from ftc_bus.codec import Codec
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack
 from ground_station.alert_history import AlertHistory
+from ground_station.dashboard import vehicle_view
 from tests.conftest import scenario_text
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
@@ -104,6 +105,23 @@ def test_rerun_recording_has_the_expected_entities(first_run):
                if line.startswith("/vehicle/1/outputs/theta_deg "))
     assert rows == SC.samples + 1
     assert "TextLog:text" in schema
+    assert "Entity path: /vehicle/1/pose/aircraft\n" in schema and "Entity path: /vehicle/1/path\n" in schema
+    poses = sum(int(line.split("rows=")[1].split()[0]) for line in str(store.summary()).splitlines()
+                if line.startswith("/vehicle/1/pose/aircraft "))
+    assert poses == SC.samples + 1                       # one attitude per state sample
+    assert "wall_time" in schema
+
+
+def test_the_recording_carries_the_dashboard_blueprint(first_run):
+    import rerun.chunk as chunk
+    out, _, _, _ = first_run
+    reader = chunk.RrdReader(str(out / "flight.rrd"))
+    [blueprint] = reader.blueprints()
+    schema = str(reader.store(store=blueprint).schema())
+    views = {line.split("Entity path: ")[1] for line in schema.splitlines()
+             if line.strip().startswith("Entity path: /view/") and not line.endswith("/ViewContents")}
+    assert len(views) == len(vehicle_view(SC.vehicle_id).contents[0].contents) + \
+        len(vehicle_view(SC.vehicle_id).contents[1].contents)            # 3D, log and the time series
 
 
 def hostile_publisher(stack, stop: threading.Event, sent: list):
