@@ -34,11 +34,13 @@ class Stack:
 
     def __init__(self, scenario_path: str, out_dir: Path, viewer: str = "record", hub: str | None = None,
                  log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
-                 fcc_checkpoint: bool = False):
+                 fcc_checkpoint: bool = False, ground_args: tuple[str, ...] = ()):
         """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
         without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
         station's alert lines to our stdout (else to its log). fcc_checkpoint: the FCC saves its
-        adaptive state (fcc_checkpoint.pkl in the run folder), so `restart_fcc` can resume it."""
+        adaptive state (fcc_checkpoint.pkl in the run folder), so `restart_fcc` can resume it.
+        viewer: the ground station's mode (ground_station/dashboard.py); ground_args: more of its
+        options (e.g. the web viewer's ports)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.scenario_path = str(self.out_dir / "scenario.toml")
@@ -47,6 +49,7 @@ class Stack:
         self.op_path = str(self.out_dir / "operating_point.json")
         self.hub = hub or f"tcp/127.0.0.1:{free_loopback_port()}"
         self.viewer = viewer
+        self.ground_args = tuple(ground_args)
         self.log_level = log_level
         self.bus_config = bus_config
         self.echo_alerts = echo_alerts
@@ -72,7 +75,7 @@ class Stack:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
         trim.write(trim.model_for(sc), self.op_path, sc)
-        ground_args = ["--out", str(self.out_dir), "--viewer", self.viewer]
+        ground_args = ["--out", str(self.out_dir), "--viewer", self.viewer, *self.ground_args]
         self._spawn("plant")
         self._spawn("fcc", *self.fcc_args)
         self._spawn("detector", "--operating-point", self.op_path)

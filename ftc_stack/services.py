@@ -82,7 +82,7 @@ def _build(service: str, sc, op, bus, args):
     if url:
         print(f"Rerun web viewer: {url}", flush=True)
     return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
-                             history=history)
+                             history=history, serving_url=url)
 
 
 def _run(service: str, node, bus) -> int:

@@ -63,7 +63,7 @@ def vehicle_view(vid: int) -> rrb.Container:
 def blueprint(vehicle_ids) -> rrb.Blueprint:
     views = [vehicle_view(v) for v in vehicle_ids]
     return rrb.Blueprint(rrb.Tabs(*views) if len(views) > 1 else views[0],
-                         rrb.TimePanel(expanded=True), collapse_panels=False)
+                         rrb.TimePanel(expanded=True, timeline="sim_time", play_state="following"), collapse_panels=False)
 
 
 def log_static_scene(stream: rr.RecordingStream, vid: int) -> None:

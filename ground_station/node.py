@@ -33,7 +33,9 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
 
 class GroundStationNode:
     def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
-                 print_alert=print, history: AlertHistory | None = None):
+                 print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None):
+        """serving_url: the web viewer this ground station serves; after the run it keeps serving it
+        until stopped (SIGINT, SIGTERM), so the flight can still be looked at."""
         self.sc = scenario
         self.bus = bus
         self.vid = scenario.vehicle_id
@@ -49,6 +51,7 @@ class GroundStationNode:
         self.last_fcc_status_usec = -1
         self.alerts: list[dict] = []
         self.history = history
+        self.serving_url = serving_url
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
 
@@ -149,7 +152,12 @@ class GroundStationNode:
         self.stream.flush()
         if self.history is not None:
             self.history.close()
-        return self.write_summary()
+        code = self.write_summary()
+        if self.serving_url and not self.bus.stop_event.is_set():
+            self.print_alert(f"run over: the web viewer keeps serving {self.serving_url} until Ctrl-C")
+            while not self.bus.stop_event.wait(0.5):
+                pass
+        return code
 
     def write_summary(self) -> int:
         self.out_dir.mkdir(parents=True, exist_ok=True)

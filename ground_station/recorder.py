@@ -22,6 +22,7 @@ from ftc_bus.messages import euler_to_quaternion
 TIMELINE = "sim_time"
 WALL_TIMELINE = "wall_time"
 PATH_EVERY_S = 1.0
+PATH_COLOR = (240, 180, 40)     # the path flown (the web viewer test looks for it)
 
 # (entity under vehicle/<vid>/, source dict key, scale to display unit)
 STATE_SERIES = (("outputs/theta_deg", "theta_rad", math.degrees(1)), ("outputs/psi_deg", "psi_rad", math.degrees(1)),
@@ -100,7 +101,7 @@ class Recorder:
             if len(self._path) >= 2:
                 self.stream.set_time(TIMELINE, duration=times[-1])
                 self.stream.set_time(WALL_TIMELINE, timestamp=walls[-1])
-                self.stream.log(f"{self.prefix}/path", rr.LineStrips3D([self._path], colors=[[240, 180, 40]]))
+                self.stream.log(f"{self.prefix}/path", rr.LineStrips3D([self._path], colors=[PATH_COLOR]))
             self._poses = ([], [], [])
 
     def arrays(self) -> dict[str, np.ndarray]:
