@@ -151,6 +151,12 @@ def quaternion_to_euler(q) -> tuple[float, float, float]:
     return phi, theta, psi
 
 
+def lat_lon_deg(north_ft: float, east_ft: float) -> tuple[float, float]:
+    """Latitude and longitude [deg] of a north/east offset from the flight's origin (flat earth)."""
+    return (ORIGIN_LAT_DEG + north_ft * FT_TO_M / _M_PER_DEG_LAT,
+            ORIGIN_LON_DEG + east_ft * FT_TO_M / (_M_PER_DEG_LAT * math.cos(math.radians(ORIGIN_LAT_DEG))))
+
+
 def body_to_ned(phi: float, theta: float, psi: float, vector_body) -> np.ndarray:
     """Rotate a body-axis vector into north-east-down with ZYX Euler angles [rad]."""
     cph, sph, cth, sth, cps, sps = (math.cos(phi), math.sin(phi), math.cos(theta),
@@ -174,8 +180,7 @@ def encode_state(codec, state: PlantState) -> bytes:
     v_ned = body_to_ned(state.phi_rad, state.theta_rad, state.psi_rad,
                         (state.u_b_ftps, state.v_b_ftps, state.w_b_ftps))
     v_ned_cms = np.clip(v_ned * FT_TO_M * 100.0, -32767, 32767)
-    lat = ORIGIN_LAT_DEG + state.north_ft * FT_TO_M / _M_PER_DEG_LAT
-    lon = ORIGIN_LON_DEG + state.east_ft * FT_TO_M / (_M_PER_DEG_LAT * math.cos(math.radians(ORIGIN_LAT_DEG)))
+    lat, lon = lat_lon_deg(state.north_ft, state.east_ft)
     airspeed_cms = int(min(max(state.airspeed_ftps * FT_TO_M * 100.0, 0.0), 65535.0))
     hil = m.MAVLink_hil_state_quaternion_message(
         state.time_usec, q, state.p_radps, state.q_radps, state.r_radps,

@@ -55,6 +55,10 @@ def main(argv: list[str] | None = None) -> int:
     gs.add_argument("--connect", default=None, help="viewer gRPC URL for --viewer connect")
     gs.add_argument("--web-port", type=int, default=9090, help="HTTP port of the web viewer (--viewer web)")
     gs.add_argument("--grpc-port", type=int, default=9876, help="gRPC port of the viewer (spawn, web)")
+    gs.add_argument("--mavlink-bridge", nargs="?", const="127.0.0.1:14550", default=None, metavar="HOST:PORT",
+                    help="forward telemetry and alerts to a ground-control station over UDP and its commands "
+                         "back onto the bus (default 127.0.0.1:14550, the standard GCS port)")
+    gs.add_argument("--bridge-rate", type=float, default=10.0, help="telemetry messages per second to the GCS")
     gs.add_argument("--alert-db", default=None, help="alert history (SQLite), kept across restarts "
                                                      "(default: alerts.sqlite in --out)")
 

@@ -81,8 +81,15 @@ def _build(service: str, sc, op, bus, args):
                               args.grpc_port)
     if url:
         print(f"Rerun web viewer: {url}", flush=True)
+    bridge = None
+    if args.mavlink_bridge:
+        from ground_station.mavlink_bridge import MavlinkBridge
+        host, _, port = args.mavlink_bridge.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"--mavlink-bridge: expected HOST:PORT, got {args.mavlink_bridge!r}")
+        bridge = MavlinkBridge(bus, sc.vehicle_id, (host, int(port)), args.bridge_rate)
     return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
-                             history=history, serving_url=url)
+                             history=history, serving_url=url, bridge=bridge)
 
 
 def _run(service: str, node, bus) -> int:

@@ -33,7 +33,8 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
 
 class GroundStationNode:
     def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
-                 print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None):
+                 print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None,
+                 bridge=None):
         """serving_url: the web viewer this ground station serves; after the run it keeps serving it
         until stopped (SIGINT, SIGTERM), so the flight can still be looked at."""
         self.sc = scenario
@@ -52,6 +53,7 @@ class GroundStationNode:
         self.alerts: list[dict] = []
         self.history = history
         self.serving_url = serving_url
+        self.bridge = bridge            # ground_station.mavlink_bridge.MavlinkBridge, or None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
 
@@ -68,6 +70,8 @@ class GroundStationNode:
             if self._count_state(s.time_usec):
                 self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
                 self.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
+                if self.bridge is not None:
+                    self.bridge.on_state(s)
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
             if t <= self.last_fcc_status_usec:       # a resumed FCC repeats its last status
@@ -130,6 +134,8 @@ class GroundStationNode:
             except sqlite3.Error as exc:      # e.g. the disk is full: the alert still shows, counted
                 self.bus.codec.reject("alert_history", f"alert {alert.alert_id} not persisted: {exc}")
         self.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
+        if self.bridge is not None:
+            self.bridge.on_alert(alert.severity, alert.text)
         self.print_alert(f"ALERT  t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "
                          f"{alert.text}")
 
@@ -153,6 +159,8 @@ class GroundStationNode:
         if self.history is not None:
             self.history.close()
         code = self.write_summary()
+        if self.bridge is not None:
+            self.bridge.close()
         if self.serving_url and not self.bus.stop_event.is_set():
             self.print_alert(f"run over: the web viewer keeps serving {self.serving_url} until Ctrl-C")
             while not self.bus.stop_event.wait(0.5):
