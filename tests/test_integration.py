@@ -29,8 +29,8 @@ TRANSIENT_S = (30.0, 60.0)     # documented transient window after the damage, e
 RUN_TIMEOUT_S = 240
 
 
-def run_stack(out_dir, scenario_path=None, during=None):
-    stack = Stack(str(scenario_path or scenario_mod.DEFAULT_SCENARIO), out_dir)
+def run_stack(out_dir, scenario_path=None, during=None, ground_args=()):
+    stack = Stack(str(scenario_path or scenario_mod.DEFAULT_SCENARIO), out_dir, ground_args=ground_args)
     try:
         stack.start()
         if during is not None:
@@ -43,10 +43,19 @@ def run_stack(out_dir, scenario_path=None, during=None):
     return codes, summary, telemetry
 
 
+EARLIER_ALERT = messages.Alert(time_usec=5_000_000, onset_usec=4_000_000, alert_id=1, severity=2, kind=1, state=1,
+                               source="detector.effect", component=3, text="DAMAGE rudder, an earlier flight")
+
+
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory):
+    """The demo flight; its ground station opens an alert history that an earlier ground station
+    wrote (one condition, acknowledged), as a restarted one does."""
     out = tmp_path_factory.mktemp("run1")
-    return (out,) + run_stack(out)
+    earlier = AlertHistory(out / "history.sqlite")
+    earlier.acknowledge(earlier.record(SC.vehicle_id, EARLIER_ALERT, wall=1.0), "earlier operator", wall=2.0)
+    earlier.close()
+    return (out,) + run_stack(out, ground_args=("--alert-db", str(out / "history.sqlite")))
 
 
 def test_every_service_finished_and_no_sample_was_lost(first_run):
@@ -71,13 +80,16 @@ def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
     assert damage[0]["severity"] == m.MAV_SEVERITY_CRITICAL
 
 
-def test_the_alert_history_holds_the_alert_the_ground_station_received(first_run):
+def test_the_alert_history_keeps_the_earlier_flight_and_adds_this_one(first_run):
     out, _, summary, _ = first_run
-    history = AlertHistory(out / "alerts.sqlite")
-    [condition] = history.conditions()
+    history = AlertHistory(out / "history.sqlite")
+    earlier, condition = history.conditions()
+    assert (earlier["text"], earlier["acknowledged_by"], earlier["state"]) == \
+           (EARLIER_ALERT.text, "earlier operator", "active")
     [received] = summary["alerts"]
     assert (condition["vehicle_id"], condition["first_seen_s"], condition["text"], condition["state"]) == \
            (SC.vehicle_id, received["time_s"], received["text"], "active")
+    assert condition["acknowledged_wall"] is None
     history.close()
 
 
