@@ -26,6 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     up = sub.add_parser("up", help="start the four services as processes and fly a scenario")
     up.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     up.add_argument("--out", default=None, help="run folder (default runs/<time>)")
+    up.add_argument("--vehicle", action="append", default=[], metavar="SCENARIO",
+                    help="fly one more vehicle with this scenario on the same bus, one ground station for all "
+                         "(repeatable; each scenario its own vehicle_id)")
     up.add_argument("--viewer", nargs="?", const="spawn", default="record", choices=("record", "spawn", "web"),
                     help="also show the flight live: spawn the native viewer (--viewer) or serve the web viewer "
                          "(--viewer web); the .rrd is written in every mode")
@@ -50,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     _service_parser(sub, "detector", "damage detector service", needs_op=True)
     gs = _service_parser(sub, "ground", "ground station (Rerun, alerts)")
     gs.add_argument("--out", default="runs/ground", help="folder for flight.rrd, summary.json, telemetry.npz")
+    gs.add_argument("--vehicle", action="append", default=[], metavar="SCENARIO",
+                    help="monitor one more vehicle, flying this scenario (repeatable; distinct vehicle ids)")
     gs.add_argument("--viewer", default="record", help="record (flight.rrd only), spawn (native viewer), connect "
                                                        "(to --connect URL) or web (serve the web viewer); all record")
     gs.add_argument("--connect", default=None, help="viewer gRPC URL for --viewer connect")

@@ -3,6 +3,10 @@
 The plant is the hub (it listens on a free loopback port chosen here, so several stacks on one
 machine never cross-talk); the others connect to it. Ctrl-C or SIGTERM stops every child
 (SIGTERM, then SIGKILL after a grace period): no orphans.
+
+`ftc up --vehicle B.toml --vehicle C.toml ...` flies a fleet (`Fleet`): each vehicle's plant, FCC
+and detector in vehicle-<vid>/ of the run folder, one ground station for all of them, and a Zenoh
+router in the launcher that every service connects to (several plants cannot all be the hub).
 """
 
 from __future__ import annotations
@@ -34,13 +38,15 @@ class Stack:
 
     def __init__(self, scenario_path: str, out_dir: Path, viewer: str = "record", hub: str | None = None,
                  log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
-                 fcc_checkpoint: bool = False, ground_args: tuple[str, ...] = ()):
+                 fcc_checkpoint: bool = False, ground_args: tuple[str, ...] = (),
+                 services: tuple[str, ...] = ("plant", "fcc", "detector", "ground")):
         """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
         without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
         station's alert lines to our stdout (else to its log). fcc_checkpoint: the FCC saves its
         adaptive state (fcc_checkpoint.pkl in the run folder), so `restart_fcc` can resume it.
         viewer: the ground station's mode (ground_station/dashboard.py); ground_args: more of its
-        options (e.g. the web viewer's ports)."""
+        options (e.g. the web viewer's ports). services: the ones this stack runs (a fleet runs
+        one ground station for several stacks)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.scenario_path = str(self.out_dir / "scenario.toml")
@@ -50,6 +56,7 @@ class Stack:
         self.hub = hub or f"tcp/127.0.0.1:{free_loopback_port()}"
         self.viewer = viewer
         self.ground_args = tuple(ground_args)
+        self.services = tuple(services)
         self.log_level = log_level
         self.bus_config = bus_config
         self.echo_alerts = echo_alerts
@@ -75,11 +82,11 @@ class Stack:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
         trim.write(trim.model_for(sc), self.op_path, sc)
-        ground_args = ["--out", str(self.out_dir), "--viewer", self.viewer, *self.ground_args]
-        self._spawn("plant")
-        self._spawn("fcc", *self.fcc_args)
-        self._spawn("detector", "--operating-point", self.op_path)
-        self._spawn("ground", *ground_args)
+        args = {"plant": (), "fcc": self.fcc_args, "detector": ("--operating-point", self.op_path),
+                "ground": ("--out", str(self.out_dir), "--viewer", self.viewer, *self.ground_args)}
+        for name in ("plant", "fcc", "detector", "ground"):
+            if name in self.services:
+                self._spawn(name, *args[name])
 
     def restart_fcc(self) -> None:
         """Kill the FCC (SIGKILL: no goodbye) and start it again from its checkpoint; the plant,
@@ -94,7 +101,7 @@ class Stack:
     def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
         """Wait for the plant to finish the run and the others to follow; returns exit codes."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        order = ["plant", "ground", "detector", "fcc"]
+        order = [name for name in ("plant", "ground", "detector", "fcc") if name in self.procs]
         for name in order:
             proc = self.procs[name]
             while proc.poll() is None:
@@ -119,14 +126,61 @@ class Stack:
                 proc.wait()
 
 
+class Fleet:
+    """Several vehicles on one bus: a Stack without ground station per vehicle, one ground station
+    for all, and the router they connect to (held by this process while the fleet flies)."""
+
+    def __init__(self, scenario_paths: list[str], out_dir: Path, viewer: str = "record",
+                 ground_args: tuple[str, ...] = ()):
+        scenarios = [scenario_mod.load(p) for p in scenario_paths]
+        ids = [sc.vehicle_id for sc in scenarios]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"a fleet needs distinct vehicle ids, the scenarios have {ids}")
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        hub = f"tcp/127.0.0.1:{free_loopback_port()}"
+        self.router = session.open_session(session.BusConfig("router", listen=[hub]).validate())
+        bus_config = self.out_dir / "bus.json"
+        bus_config.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
+        self.stacks = [Stack(p, self.out_dir / f"vehicle-{vid}", hub=hub, bus_config=str(bus_config),
+                             echo_alerts=False, services=("plant", "fcc", "detector"))
+                       for p, vid in zip(scenario_paths, ids)]
+        others = [arg for st in self.stacks[1:] for arg in ("--vehicle", st.scenario_path)]
+        self.stacks.append(Stack(self.stacks[0].scenario_path, self.out_dir, hub=hub, bus_config=str(bus_config),
+                                 viewer=viewer, ground_args=(*others, *ground_args), services=("ground",)))
+
+    @property
+    def procs(self) -> dict[str, subprocess.Popen]:
+        return {f"{name}-{i + 1}" if name != "ground" else name: p
+                for i, st in enumerate(self.stacks) for name, p in st.procs.items()}
+
+    def start(self) -> None:
+        for st in self.stacks:
+            st.start()
+
+    def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        for st in self.stacks:
+            st.wait(None if deadline is None else max(0.1, deadline - time.monotonic()))
+        return {name: p.poll() for name, p in self.procs.items()}
+
+    def stop(self) -> None:
+        for st in self.stacks:
+            st.stop()
+        if self.router is not None:
+            self.router.close()
+            self.router = None
+
+
 def up(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     try:
-        scenario_mod.load(args.scenario)
-    except scenario_mod.ScenarioError as exc:
+        scenario_mod.load(args.scenario)           # a bad file is named before anything starts
+        stack = (Fleet([args.scenario, *args.vehicle], out, viewer=args.viewer) if args.vehicle
+                 else Stack(args.scenario, out, viewer=args.viewer))
+    except (scenario_mod.ScenarioError, ValueError) as exc:
         print(f"ftc up: {exc}", file=sys.stderr)
         return 2
-    stack = Stack(args.scenario, out, viewer=args.viewer)
     stopping = {"signal": None}
 
     def on_signal(signum, _frame):
@@ -136,7 +190,7 @@ def up(args) -> int:
     # Explicitly for both: a launcher started in the background inherits SIGINT ignored.
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    print(f"ftc up: flying {args.scenario}; logs and recording in {out}/", flush=True)
+    print(f"ftc up: flying {', '.join([args.scenario, *args.vehicle])}; logs and recording in {out}/", flush=True)
     try:
         stack.start()
         codes = stack.wait()
@@ -146,14 +200,13 @@ def up(args) -> int:
         codes = {name: p.poll() for name, p in stack.procs.items()}
     finally:
         stack.stop()
-    summary_path = out / "summary.json"
-    if summary_path.exists():
+    for summary_path in sorted(out.glob("summary.json")) or sorted(out.glob("vehicle-*/summary.json")):
         summary = json.loads(summary_path.read_text())
-        print("\nAlert timeline (sim time):")
+        print(f"\nVehicle {summary['vehicle_id']} ({summary['scenario']}), alert timeline (sim time):")
         for a in summary["alerts"] or [{"time_s": float("nan"), "severity_name": "-", "source": "-",
                                         "text": "(no alerts)"}]:
             print(f"  t={a['time_s']:8.2f} s  {a['severity_name']:<8} {a['source']:<16} {a['text']}")
-        print(f"\nSamples recorded by the ground station: {summary['samples_received']}, "
+        print(f"Samples recorded by the ground station: {summary['samples_received']}, "
               f"missed: {summary['samples_missed']}; run {summary['run_state']}")
     viewer = Path(sys.executable).parent / "rerun"
     print(f"Rerun recording: {out / 'flight.rrd'}  (view with: {viewer if viewer.exists() else 'rerun'} "

@@ -31,6 +31,7 @@ def run_service(service: str, args) -> int:
     _setup_logging(service, args.log_level)
     try:
         sc = scenario_mod.load(args.scenario)
+        fleet = [sc] + [scenario_mod.load(p) for p in getattr(args, "vehicle", None) or ()]   # the ground station's
         bus_cfg = session.resolve(is_hub=(service == "plant"), config_path=args.bus_config)
         op = None
         if service in ("fcc", "detector"):
@@ -41,24 +42,28 @@ def run_service(service: str, args) -> int:
         return 2
     system_id = messages.GROUND_STATION_SYSTEM_ID if service == "ground_station" else sc.vehicle_id
     # the plant and the FCC take commands from the ground station (or the campaign runner)
-    accept = {sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID} if service in ("plant", "fcc") else {sc.vehicle_id}
+    accept = ({sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID} if service in ("plant", "fcc")
+              else {v.vehicle_id for v in fleet})
     bus = BusNode(service, sc.vehicle_id, COMPONENTS[service], bus_cfg, accept_system_ids=accept,
                   system_id=system_id)
     try:
         bus.install_signal_handlers()
         try:
-            node = _build(service, sc, op, bus, args)
+            node = _build(service, fleet, op, bus, args)
         except ValueError as exc:   # includes DesignError: refuse to start, naming the condition
             print(f"ftc {service}: refusing to start: {exc}", file=sys.stderr)
             return 2
-        bus.declare_alive()          # after the subscribers: seeing the token means they exist
+        for v in fleet:              # after the subscribers: seeing the token means they exist
+            bus.declare_alive(v.vehicle_id)
         bus.start_heartbeat()
         return _run(service, node, bus)
     finally:
         bus.close()
 
 
-def _build(service: str, sc, op, bus, args):
+def _build(service: str, fleet, op, bus, args):
+    """fleet: the scenario, and for the ground station those of the other vehicles it monitors."""
+    sc = fleet[0]
     if service == "plant":
         from plant_service.node import PlantNode
         return PlantNode(sc, bus)
@@ -77,7 +82,8 @@ def _build(service: str, sc, op, bus, args):
         history = AlertHistory(args.alert_db or out_dir / "alerts.sqlite")
     except sqlite3.Error as exc:
         raise ValueError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
-    stream, url = open_stream(args.viewer, out_dir / "flight.rrd", [sc.vehicle_id], args.connect, args.web_port,
+    vehicle_ids = [v.vehicle_id for v in fleet]
+    stream, url = open_stream(args.viewer, out_dir / "flight.rrd", vehicle_ids, args.connect, args.web_port,
                               args.grpc_port)
     if url:
         print(f"Rerun web viewer: {url}", flush=True)
@@ -87,8 +93,8 @@ def _build(service: str, sc, op, bus, args):
         host, _, port = args.mavlink_bridge.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise ValueError(f"--mavlink-bridge: expected HOST:PORT, got {args.mavlink_bridge!r}")
-        bridge = MavlinkBridge(bus, sc.vehicle_id, (host, int(port)), args.bridge_rate)
-    return GroundStationNode(sc, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
+        bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate)
+    return GroundStationNode(fleet, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
                              history=history, serving_url=url, bridge=bridge)
 
 

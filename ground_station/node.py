@@ -1,6 +1,8 @@
-"""Ground-station node: subscribes to ftc/<vid>/**, records telemetry to Rerun, prints every
-alert with its sim time, acknowledges state samples (it is a lockstep participant: it must see
-every one), and at the end of the run writes a summary and the telemetry arrays."""
+"""Ground-station node: subscribes to ftc/<vid>/** of each vehicle it monitors, records telemetry to
+Rerun (one entity tree per vehicle), prints every alert with its sim time, keeps the alert history,
+acknowledges state samples (it is a lockstep participant of every vehicle: it must see every
+sample), and at the end of the run writes each vehicle's summary and telemetry arrays (in the run
+folder for one vehicle, in vehicle-<vid>/ of it for several)."""
 
 from __future__ import annotations
 
@@ -31,31 +33,48 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
                   7: "DEBUG"}
 
 
-class GroundStationNode:
-    def __init__(self, scenario: Scenario, bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
-                 print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None,
-                 bridge=None):
-        """serving_url: the web viewer this ground station serves; after the run it keeps serving it
-        until stopped (SIGINT, SIGTERM), so the flight can still be looked at."""
+class VehicleTrack:
+    """What the ground station keeps of one vehicle: its scenario, its Rerun series, its sample
+    bookkeeping and its alerts."""
+
+    def __init__(self, scenario: Scenario, stream: rr.RecordingStream, out_dir: Path):
         self.sc = scenario
-        self.bus = bus
         self.vid = scenario.vehicle_id
-        self.m = bus.codec.messages
         self.recorder = Recorder(stream, self.vid)
-        self.stream = stream
         self.out_dir = Path(out_dir)
-        self.print_alert = print_alert
         self.period = scenario.period_usec
         self.tracker = SampleTracker(self.period)
         self.last_sample_usec: int | None = None
         self.finished: messages.RunStatus | None = None
         self.last_fcc_status_usec = -1
         self.alerts: list[dict] = []
+
+
+class GroundStationNode:
+    def __init__(self, scenarios: Scenario | list[Scenario], bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
+                 print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None,
+                 bridge=None):
+        """scenarios: one per vehicle monitored (distinct vehicle ids). serving_url: the web viewer
+        this ground station serves; after the run it keeps serving it until stopped (SIGINT,
+        SIGTERM), so the flight can still be looked at."""
+        scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+        ids = [sc.vehicle_id for sc in scenarios]
+        if not ids or len(set(ids)) != len(ids):
+            raise ValueError(f"the ground station needs one scenario per vehicle, with distinct vehicle ids: {ids}")
+        self.bus = bus
+        self.m = bus.codec.messages
+        self.stream = stream
+        self.out_dir = Path(out_dir)
+        self.vehicles = {sc.vehicle_id: VehicleTrack(sc, stream, self.out_dir if len(scenarios) == 1
+                                                     else self.out_dir / f"vehicle-{sc.vehicle_id}")
+                         for sc in scenarios}
+        self.print_alert = print_alert
         self.history = history
         self.serving_url = serving_url
         self.bridge = bridge            # ground_station.mavlink_bridge.MavlinkBridge, or None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        bus.subscribe(keys.vehicle(self.vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
+        for vid in self.vehicles:
+            bus.subscribe(keys.vehicle(vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
 
     @staticmethod
     def _records(key: str) -> bool:
@@ -64,79 +83,78 @@ class GroundStationNode:
         return topic in ("state", "status", "residuals", "alerts", "run")
 
     def _on(self, key: str, msgs) -> None:
+        v = self.vehicles.get(keys.vehicle_of(key))
+        if v is None:
+            return
+        if any(msg.get_srcSystem() != v.vid for msg in msgs):   # another vehicle's frame on this one's key
+            self.bus.codec.reject("vehicle_mismatch", f"system {msgs[0].get_srcSystem()} on {key}")
+            return
         producer, topic = key.rsplit("/", 2)[-2:]
         if producer == "plant" and topic == "state":
             s = messages.decode_state(msgs)
-            if self._count_state(s.time_usec):
-                self.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
-                self.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
+            if self._count_state(v, s.time_usec):
+                v.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
+                v.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
                 if self.bridge is not None:
-                    self.bridge.on_state(s)
+                    self.bridge.on_state(v.vid, s)
         elif producer == "fcc" and topic == "status":
             t, values = FCC_STATUS.decode(msgs)
-            if t <= self.last_fcc_status_usec:       # a resumed FCC repeats its last status
-                self.bus.codec.reject("stale_status", f"FCC status t={t} us after t={self.last_fcc_status_usec} us")
+            if t <= v.last_fcc_status_usec:       # a resumed FCC repeats its last status
+                self.bus.codec.reject("stale_status", f"FCC status t={t} us after t={v.last_fcc_status_usec} us")
                 return
-            self.last_fcc_status_usec = t
-            self.recorder.add(t / 1e6, values, FCC_SERIES + (FCC_ROLL_SERIES if values.get("channels") == 3 else ()))
+            v.last_fcc_status_usec = t
+            v.recorder.add(t / 1e6, values, FCC_SERIES + (FCC_ROLL_SERIES if values.get("channels") == 3 else ()))
         elif producer == "detector" and topic == "residuals":
             t, values = DETECTOR_RESIDUALS.decode(msgs)
-            self.recorder.add(t / 1e6, values, DETECTOR_SERIES)
+            v.recorder.add(t / 1e6, values, DETECTOR_SERIES)
         elif topic == "alerts":
-            self._on_alert(messages.decode_alert(msgs))
+            self._on_alert(v, messages.decode_alert(msgs))
         elif producer == "plant" and topic == "run":
             status = messages.decode_run_status(msgs)
             if status.samples_total:
-                self.last_sample_usec = (status.samples_total - 1) * status.period_usec
+                v.last_sample_usec = (status.samples_total - 1) * status.period_usec
             if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
-                self.finished = status
+                v.finished = status
 
-    @property
-    def samples_received(self) -> int:
-        return self.tracker.received
-
-    @property
-    def samples_missed(self) -> int:
-        return self.tracker.missed
-
-    def _count_state(self, t_usec: int) -> bool:
-        """Count a state sample; False for a stale or repeated one (then not recorded)."""
-        newest = self.tracker.newest_usec
-        missed = self.tracker.observe(t_usec)
+    def _count_state(self, v: VehicleTrack, t_usec: int) -> bool:
+        """Count a state sample of vehicle v; False for a stale or repeated one (then not recorded)."""
+        newest = v.tracker.newest_usec
+        missed = v.tracker.observe(t_usec)
         if missed is None:
-            self.bus.codec.reject("stale_sample", f"t={t_usec} us after t={newest} us")
+            self.bus.codec.reject("stale_sample", f"vehicle {v.vid}: t={t_usec} us after t={newest} us")
             return False
         if missed:
-            self.bus.codec.reject("sample_lost", f"{missed} state samples before t={t_usec / 1e6:.3f} s")
-            if self.tracker.missed == missed and self.sc.clock == "lockstep":   # an error; alerted once per run
+            self.bus.codec.reject("sample_lost", f"vehicle {v.vid}: {missed} state samples before t={t_usec / 1e6:.3f} s")
+            if v.tracker.missed == missed and v.sc.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
-                self._on_alert(messages.Alert(
-                    time_usec=t_usec, onset_usec=newest + self.period, alert_id=0, severity=m.MAV_SEVERITY_ERROR,
+                self._on_alert(v, messages.Alert(
+                    time_usec=t_usec, onset_usec=newest + v.period, alert_id=0, severity=m.MAV_SEVERITY_ERROR,
                     kind=m.FTC_FAULT_KIND_SAMPLE_LOST, state=m.FTC_ALERT_STATE_RAISED, source="ground_station",
                     text=SampleTracker.loss_text(missed, t_usec), statistic=float(missed)))
-        if self.tracker.received % FLUSH_EVERY_SAMPLES == 0:
-            self.recorder.flush()
-        if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t_usec == self.last_sample_usec:
-            self.bus.put(keys.progress(self.vid, "ground_station"), messages.encode_sample_ack(
-                self.bus.codec, SampleAck(t_usec, self.tracker.received, self.tracker.missed)))
+        if v.tracker.received % FLUSH_EVERY_SAMPLES == 0:
+            v.recorder.flush()
+        if v.tracker.received % ACK_EVERY_SAMPLES == 0 or t_usec == v.last_sample_usec:
+            self.bus.put(keys.progress(v.vid, "ground_station"), messages.encode_sample_ack(
+                self.bus.codec, SampleAck(t_usec, v.tracker.received, v.tracker.missed)))
         return True
 
-    def _on_alert(self, alert: messages.Alert) -> None:
+    def _on_alert(self, v: VehicleTrack, alert: messages.Alert) -> None:
         entry = {"time_s": alert.time_usec / 1e6, "onset_s": alert.onset_usec / 1e6, "severity": alert.severity,
                  "severity_name": SEVERITY_NAMES.get(alert.severity, str(alert.severity)), "kind": alert.kind,
                  "state": alert.state, "source": alert.source, "text": alert.text,
                  "statistic": alert.statistic, "threshold": alert.threshold, "component": alert.component,
                  "pattern": alert.pattern, "confidence": alert.confidence}
-        self.alerts.append(entry)
+        v.alerts.append(entry)
         if self.history is not None:
             try:
-                self.history.record(self.vid, alert)
+                self.history.record(v.vid, alert)
             except sqlite3.Error as exc:      # e.g. the disk is full: the alert still shows, counted
                 self.bus.codec.reject("alert_history", f"alert {alert.alert_id} not persisted: {exc}")
-        self.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
+        v.recorder.alert(entry["time_s"], alert.severity, f"[{alert.source}] {alert.text}")
         if self.bridge is not None:
-            self.bridge.on_alert(alert.severity, alert.text)
-        self.print_alert(f"ALERT  t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "
+            self.bridge.on_alert(v.vid, alert.severity, alert.text)
+        vehicle = f"vehicle {v.vid}  " if len(self.vehicles) > 1 else ""
+        self.print_alert(f"ALERT  {vehicle}t={entry['time_s']:8.2f} s  {entry['severity_name']:<8} {alert.source:<16} "
                          f"{alert.text}")
 
     def run(self) -> int:
@@ -150,15 +168,16 @@ class GroundStationNode:
                 pass
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
-            # after the end of the run, stragglers (the last FCC status, alerts) until the bus is quiet
-            if self.finished is not None and time.monotonic() - last_arrival > STRAGGLER_WAIT_S \
-                    and self.inbox.empty():
+            # after the end of every run, stragglers (the last FCC status, alerts) until the bus is quiet
+            if all(v.finished is not None for v in self.vehicles.values()) \
+                    and time.monotonic() - last_arrival > STRAGGLER_WAIT_S and self.inbox.empty():
                 break
-        self.recorder.flush()
+        for v in self.vehicles.values():
+            v.recorder.flush()
         self.stream.flush()
         if self.history is not None:
             self.history.close()
-        code = self.write_summary()
+        code = max(self.write_summary(v) for v in self.vehicles.values())
         if self.bridge is not None:
             self.bridge.close()
         if self.serving_url and not self.bus.stop_event.is_set():
@@ -167,18 +186,17 @@ class GroundStationNode:
                 pass
         return code
 
-    def write_summary(self) -> int:
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        arrays = self.recorder.arrays()
-        np.savez(self.out_dir / "telemetry.npz", **arrays)
-        run_state = None if self.finished is None else self.finished.state
-        summary = {"scenario": self.sc.name, "vehicle_id": self.vid, "samples_received": self.samples_received,
-                   "samples_missed": self.samples_missed, "alerts": self.alerts,
+    def write_summary(self, v: VehicleTrack) -> int:
+        v.out_dir.mkdir(parents=True, exist_ok=True)
+        np.savez(v.out_dir / "telemetry.npz", **v.recorder.arrays())
+        run_state = None if v.finished is None else v.finished.state
+        summary = {"scenario": v.sc.name, "vehicle_id": v.vid, "samples_received": v.tracker.received,
+                   "samples_missed": v.tracker.missed, "alerts": v.alerts,
                    "run_state": {self.m.FTC_RUN_STATE_FINISHED: "finished",
                                  self.m.FTC_RUN_STATE_ABORTED: "aborted"}.get(run_state, "unknown"),
-                   "late_answers": None if self.finished is None else self.finished.late_answers,
+                   "late_answers": None if v.finished is None else v.finished.late_answers,
                    "rejections": dict(self.bus.codec.rejections)}
-        (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-        log.info("ground station done: %d samples recorded, %d missed, %d alerts", self.samples_received,
-                 self.samples_missed, len(self.alerts))
+        (v.out_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        log.info("ground station done with vehicle %d: %d samples recorded, %d missed, %d alerts", v.vid,
+                 v.tracker.received, v.tracker.missed, len(v.alerts))
         return 0 if summary["run_state"] == "finished" else 1

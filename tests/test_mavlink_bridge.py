@@ -17,7 +17,7 @@ from ftc_bus.codec import Codec
 from ftc_bus.messages import PlantState
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack, free_loopback_port
-from ground_station.mavlink_bridge import GcsTranslator
+from ground_station.mavlink_bridge import GcsRouter, GcsTranslator
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
 GCS_SYSTEM = 255
@@ -41,8 +41,8 @@ def test_telemetry_is_decimated_to_its_rate_and_converted_to_gcs_units():
         GcsTranslator(1, telemetry_hz=0.0)
 
 
-def test_gcs_messages_are_routed_to_the_service_that_answers_them_or_counted():
-    tr = GcsTranslator(1)
+def test_gcs_messages_are_routed_to_the_vehicle_and_service_that_answer_them_or_counted():
+    tr = GcsRouter([1, 2])
     gcs = Codec(GCS_SYSTEM, 190)
     m = gcs.messages
     datagram = gcs.encode(m.MAVLink_param_request_list_message(1, 1),
@@ -50,8 +50,10 @@ def test_gcs_messages_are_routed_to_the_service_that_answers_them_or_counted():
                           m.MAVLink_param_set_message(7, 1, b"FTC_ADAPT", 0.0, m.MAV_PARAM_TYPE_REAL32),
                           m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3),
                           m.MAVLink_mission_request_list_message(1, 1, 0))
-    routed = [(target, msg.get_type()) for target, msg in tr.inbound(datagram)]
-    assert routed == [("fcc", "PARAM_REQUEST_LIST"), ("plant", "COMMAND_LONG")]
+    routed = [(vid, target, msg.get_type()) for vid, target, msg in tr.inbound(datagram)]
+    assert routed == [(1, "fcc", "PARAM_REQUEST_LIST"), (1, "plant", "COMMAND_LONG")]
+    broadcast = gcs.encode(m.MAVLink_param_request_list_message(0, 0))
+    assert [(vid, target) for vid, target, _ in tr.inbound(broadcast)] == [(1, "fcc"), (2, "fcc")]
     assert tr.ignored == Counter({"other_system": 1, "gcs_own": 1, "unsupported:MISSION_REQUEST_LIST": 1})
     nan_set = gcs.encode(m.MAVLink_param_set_message(1, 1, b"FTC_ADAPT", float("nan"), m.MAV_PARAM_TYPE_REAL32))
     assert tr.inbound(b"\x00garbage") == [] and tr.inbound(nan_set) == []

@@ -68,12 +68,31 @@ def test_ground_station_counts_and_alerts_lost_samples_once(tmp_path):
     bus = RecordingBus()
     printed = []
     node = GroundStationNode(SC, bus, NullStream(), tmp_path, print_alert=printed.append)
+    v = node.vehicles[SC.vehicle_id]
     T = SC.period_usec
     for s in states([0, T, 4 * T, 5 * T, 9 * T]):
-        node._count_state(s.time_usec)
-    assert node.samples_received == 5 and node.samples_missed == 5
-    assert len(node.alerts) == 1 and "samples lost" in node.alerts[0]["text"] and len(printed) == 1
-    assert node._count_state(9 * T) is False and node.samples_received == 5       # a repeat: not counted
+        node._count_state(v, s.time_usec)
+    assert v.tracker.received == 5 and v.tracker.missed == 5
+    assert len(v.alerts) == 1 and "samples lost" in v.alerts[0]["text"] and len(printed) == 1
+    assert node._count_state(v, 9 * T) is False and v.tracker.received == 5       # a repeat: not counted
+
+
+def test_the_ground_station_keeps_each_vehicle_apart(tmp_path):
+    """Frames of vehicle 2 on vehicle 1's keys are rejected, not recorded as vehicle 1's; two
+    scenarios with one vehicle id are refused."""
+    import dataclasses
+    other = dataclasses.replace(SC, vehicle_id=2)
+    bus = RecordingBus()
+    bus.codec = Codec(255, messages.COMP_GROUND_STATION, accept_system_ids={1, 2})
+    node = GroundStationNode([SC, other], bus, NullStream(), tmp_path)
+    state = states([0])[0]
+    node._on("ftc/1/plant/state", bus.codec.decode(messages.encode_state(Codec(2, messages.COMP_PLANT), state)))
+    node._on("ftc/2/plant/state", bus.codec.decode(messages.encode_state(Codec(2, messages.COMP_PLANT), state)))
+    assert node.vehicles[1].tracker.received == 0 and node.vehicles[2].tracker.received == 1
+    assert bus.codec.rejections["vehicle_mismatch"] == 1
+    assert node.vehicles[2].out_dir == tmp_path / "vehicle-2"
+    with pytest.raises(ValueError, match="distinct vehicle ids"):
+        GroundStationNode([SC, SC], bus, NullStream(), tmp_path)
 
 
 def test_detector_publishes_the_identified_damaged_model():
