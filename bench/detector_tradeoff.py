@@ -118,8 +118,9 @@ def main() -> int:
     print(f"# {args.speed}: calibration seeds {seeds['calibration']}, test seeds {seeds['test']}, "
           f"{args.duration:g} s each; margin {args.margin:g}; damage cases {cases} at "
           f"{[damaged[c].damage[0].at_s for c in cases]} s")
-    print("| ν | η1 | η2 | false alarms on test flights (per hour) | " + " | ".join(f"case {c} delay" for c in cases) + " |")
-    print("|---|---|---|---|" + "---|" * len(cases))
+    print("| ν | η1 | η2 | false alarms on test flights (per hour) | largest test g / η1 | "
+          + " | ".join(f"case {c} delay" for c in cases) + " |")
+    print("|---|---|---|---|---|" + "---|" * len(cases))
     for drift in [float(v) for v in args.drifts.split(",")]:
         peaks = np.array([replay(r, cfg, drift, UNBOUNDED, UNBOUNDED)[1][settle:].max(axis=0)
                           for r in nominal_runs[:n_cal]])
@@ -127,6 +128,7 @@ def main() -> int:
         # a decision and its clearing are two changes: count the raisings
         alarms = sum(1 for r in nominal_runs[n_cal:] for _k, st in replay(r, cfg, drift, eta1, eta2)[0]
                      if st != Status.HEALTHY)
+        test_peak = max(replay(r, cfg, drift, UNBOUNDED, UNBOUNDED)[1][settle:, 0].max() for r in nominal_runs[n_cal:])
         delays = []
         for c in cases:
             onset = damaged[c].damage[0].at_s
@@ -137,7 +139,8 @@ def main() -> int:
             delays.append(("false alarm before onset; " if early else "")
                           + ("not detected" if first is None else f"{first:.1f} s")
                           + (f" (DISTURBANCE at {after[0][0]:.1f} s)" if after and after[0][1] == Status.DISTURBANCE else ""))
-        print(f"| {drift:g} | {eta1:.4g} | {eta2:.4g} | {alarms} ({alarms / test_hours:.2g}) | " + " | ".join(delays) + " |")
+        print(f"| {drift:g} | {eta1:.4g} | {eta2:.4g} | {alarms} ({alarms / test_hours:.2g}) | {test_peak / eta1:.2f} | "
+              + " | ".join(delays) + " |")
     return 0
 
 
