@@ -96,7 +96,7 @@ def fly(n: int, samples: int, work: Path) -> dict:
                  for vid in range(1, n + 1)]
     return {"vehicles": n, "offered_per_s": n * samples / wall, "published_s": wall,
             "received": sum(s["samples_received"] for s in summaries),
-            "missed": sum(s["samples_missed"] for s in summaries) + sum(samples - s["samples_received"] for s in summaries),
+            "missed": n * samples - sum(s["samples_received"] for s in summaries),
             "cpu_share": cpu / wall}
 
 
