@@ -19,10 +19,13 @@ noise and light turbulence the healthy J1 and J2 were within 1 % of each other, 
 raised J1 by only ~35 %). What the damage adds is the coupling the healthy model cannot represent:
 the extra residual power d(k) = ‖S em1(k)‖² − ‖S em2(k)‖², ≈ 0 on average in healthy flight
 (whatever the floor), > 0 once the plant couples. Page's CUSUM accumulates it,
-    g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1),
+    g(k) = min(max(0, g(k−1) + d(k) − ν), g_max),
 and the damage rule becomes g > η1 (η1 = healthy_threshold, now on g; calibrated the same way from
-nominal flight); the cap lets a condition that clears (the healthy model re-converges, d < ν) clear
-in bounded time. Onset estimate: the sample after g last left zero, unless a single sample in the
+nominal flight); the cap g_max lets a condition that clears (the healthy model re-converges, d < ν)
+clear in bounded time: g_max = max(2 η1, hysteresis·η1 + ν·hold), so that a declared damage is held
+at least `hold_samples` once the evidence stops (with 2 η1 alone the hold is (2 − hysteresis) η1 / ν
+samples: 2.5 s for the 90 kt GTM pair ν = 0.1, η1 = 7.07, where the healthy model re-adapts to a lost
+stabilizer within seconds and the alert cleared 3 s after it was raised). Onset estimate: the sample after g last left zero, unless a single sample in the
 window before that had d > η1 on its own (the jump a sudden damage gives at its onset, before both
 models re-converge and the steady evidence builds up): then the latest such sample. The disturbance rule
 stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
@@ -58,6 +61,7 @@ class DecisionConfig:
     coupling_drift: float = 0.0     # ν of the coupling CUSUM (0: the windowed J1 rule)
     disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to the window so that
                                                # one transient (it inflates J2 for one window) is not one
+    hold_samples: int = 0           # coupling CUSUM: least hold of a declared damage (its cap, above)
 
     def validate(self) -> "DecisionConfig":
         for name in ("window_samples", "persistence_samples", "quiet_samples"):
@@ -69,6 +73,8 @@ class DecisionConfig:
             raise ValueError("decision thresholds must be > 0 (calibrate them from a healthy run)")
         if self.disturbance_persistence_samples < 0:
             raise ValueError(f"decision disturbance_persistence_samples must be >= 0, got {self.disturbance_persistence_samples}")
+        if self.hold_samples < 0:
+            raise ValueError(f"decision hold_samples must be >= 0, got {self.hold_samples}")
         if not self.coupling_drift >= 0:
             raise ValueError(f"decision coupling_drift must be >= 0, got {self.coupling_drift}")
         if not 0 < self.hysteresis <= 1:
@@ -163,11 +169,13 @@ class DamageDecision:
         return self._decide(k, j1, j2, lambda: self._excursion_start)
 
     def _coupling_cusum(self, k: int, extra_power: float) -> float:
-        """g(k) = min(max(0, g(k−1) + d(k) − ν), 2 η1), d = ‖S em1‖² − ‖S em2‖²."""
-        g = self._cusum + extra_power - self.cfg.coupling_drift
+        """g(k) = min(max(0, g(k−1) + d(k) − ν), g_max), d = ‖S em1‖² − ‖S em2‖²."""
+        c = self.cfg
+        g = self._cusum + extra_power - c.coupling_drift
         if g <= 0:
             g, self._cusum_start = 0.0, k + 1
-        self._cusum = min(g, 2 * self.cfg.healthy_threshold)
+        cap = max(2 * c.healthy_threshold, c.hysteresis * c.healthy_threshold + c.coupling_drift * c.hold_samples)
+        self._cusum = min(g, cap)
         if extra_power > self.cfg.healthy_threshold:
             self._jumps.append(k)
         while self._jumps and self._jumps[0] < k - 10 * self.cfg.window_samples:   # bounded memory

@@ -105,6 +105,25 @@ def test_coupling_cusum_ignores_a_common_floor_and_decides_on_the_extra_power():
     assert 4.0 - 0.1 * (cleared[0] + 1) <= 0.5 * 2.0 + 1e-9       # below hysteresis × η1 when it cleared
 
 
+def test_a_declared_damage_is_held_for_its_hold_time_once_the_evidence_stops():
+    """ν = 0.1, η1 = 2: without a hold g falls from 2 η1 to hysteresis·η1 in 30 samples and the
+    damage clears; with hold = 100 samples the cap rises to hysteresis·η1 + ν·100 and the damage is
+    held at least 100 samples after the evidence stopped."""
+    floor, extra = 5.0, np.sqrt(5.0 ** 2 + 0.5)
+
+    def cleared_after(hold):
+        d = DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=100.0, coupling_drift=0.1,
+                               hold_samples=hold))
+        feed(d, [(extra, floor)] * 200)                        # evidence long enough to reach any cap
+        out = feed(d, [(floor, floor)] * 300)
+        return next(i for i, o in enumerate(out) if o.changed and o.status == Status.HEALTHY)
+
+    assert cleared_after(0) < 40
+    assert 100 <= cleared_after(100) < 110
+    with pytest.raises(ValueError, match="hold_samples"):
+        DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=1.0, hold_samples=-1))
+
+
 def test_coupling_onset_is_the_jump_before_the_evidence_when_there_is_one():
     """A sudden damage: one sample whose extra power alone exceeds η1 (the jump at the onset), the
     coupled model's transient resets g, the steady evidence builds up later; the onset estimate is
@@ -178,15 +197,16 @@ def test_detector_inputs_are_configured_by_name_and_checked_against_the_operatin
 
 def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     """The shipped GTM detection scenario (realistic servos, sensor noise, light turbulence, the
-    coupling CUSUM with its 30-min calibration), left stabilizer lost at 60 s: nothing before the
-    onset, damage declared within 5 s after it (persistence 2 s), onset estimated at the loss."""
+    coupling CUSUM with its multi-seed calibration), left stabilizer lost at 60 s: nothing before the
+    onset, damage declared within 5 s after it (persistence 2 s), onset estimated at the loss, and
+    held to the end although the healthy model re-adapts within seconds (damage_hold_s)."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=70.0, damage=(dataclasses.replace(sc.damage[0], case=6),))
     run = offline.run(sc)
-    assert run.decisions and run.decisions[0][1] == "DAMAGED"
+    assert len(run.decisions) == 1 and run.decisions[0][1] == "DAMAGED"
     t_decided, _, onset = run.decisions[0]
     assert 60.0 < t_decided <= 65.0 and abs(onset - 60.0) <= 0.5
-    assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.1 * sc.detector.healthy_threshold
+    assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.2 * sc.detector.healthy_threshold
 
 
 def test_case_III_speed_change_raises_nothing_and_the_trim_follows():
