@@ -26,7 +26,7 @@ clear in bounded time: g_max = max(2 η1, hysteresis·η1 + ν·hold), so that a
 at least `hold_samples` once the evidence stops (with 2 η1 alone the hold is (2 − hysteresis) η1 / ν
 samples: 2.5 s for the 90 kt GTM pair ν = 0.1, η1 = 7.07, where the healthy model re-adapts to a lost
 stabilizer within seconds and the alert cleared 3 s after it was raised). Onset estimate: the sample after g last left zero, unless a single sample in the
-window before that had d > η1 on its own (the jump a sudden damage gives at its onset, before both
+ONSET_LOOKBACK_WINDOWS windows before that had d > η1 on its own (the jump a sudden damage gives at its onset, before both
 models re-converge and the steady evidence builds up): then the latest such sample. The disturbance rule
 stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
 what both models share). A damage onset spikes both residuals, and the spike holds J2 up for one
@@ -41,6 +41,13 @@ from enum import IntEnum
 from typing import Callable
 
 import numpy as np
+
+
+# How far before the CUSUM's start a jump is taken as the onset: with the multi-seed GTM drift (ν = 0.1
+# at 90 kt) the steady evidence of the 25 % wing loss began 34 s after its jump, beyond one 20 s window.
+# A single sample with d > η1 is not seen in nominal flight (the largest nominal g, which bounds d − ν,
+# stayed below 0.5 η1 over 8 × 600 s), so the longer look-back does not pick up noise.
+ONSET_LOOKBACK_WINDOWS = 3
 
 
 class Status(IntEnum):
@@ -183,8 +190,9 @@ class DamageDecision:
         return self._cusum
 
     def _coupling_onset(self) -> int:
-        """The latest jump within one window before the CUSUM's start, else its start."""
-        earlier = [j for j in self._jumps if self._cusum_start - self.cfg.window_samples <= j < self._cusum_start]
+        """The latest jump within ONSET_LOOKBACK_WINDOWS windows before the CUSUM's start, else its start."""
+        lookback = ONSET_LOOKBACK_WINDOWS * self.cfg.window_samples
+        earlier = [j for j in self._jumps if self._cusum_start - lookback <= j < self._cusum_start]
         return earlier[-1] if earlier else self._cusum_start
 
     def _decide(self, k: int, damage_statistic: float, j2: float, onset_of: Callable[[], int | None]) -> Decision:

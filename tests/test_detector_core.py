@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from detector_service.decision import DamageDecision, DecisionConfig, Status
+from detector_service.decision import ONSET_LOOKBACK_WINDOWS, DamageDecision, DecisionConfig, Status
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 
@@ -127,7 +127,8 @@ def test_a_declared_damage_is_held_for_its_hold_time_once_the_evidence_stops():
 def test_coupling_onset_is_the_jump_before_the_evidence_when_there_is_one():
     """A sudden damage: one sample whose extra power alone exceeds η1 (the jump at the onset), the
     coupled model's transient resets g, the steady evidence builds up later; the onset estimate is
-    the jump when it lies within one window before the evidence began, else where g left zero."""
+    the jump when it lies within ONSET_LOOKBACK_WINDOWS windows before the evidence began, else
+    where g left zero."""
     floor = 5.0
 
     def em1(extra):                                   # ‖S em1‖ for ‖S em1‖² − ‖S em2‖² = extra
@@ -141,8 +142,11 @@ def test_coupling_onset_is_the_jump_before_the_evidence_when_there_is_one():
 
     near = decide(quiet=2)                            # evidence starts at sample 15, the jump at 10
     assert [o.status for o in near] == [Status.DAMAGED] and near[0].onset_sample == 10
-    far = decide(quiet=6)                             # evidence starts at 19: the jump is 9 samples back
-    assert [o.status for o in far] == [Status.DAMAGED] and far[0].onset_sample == 19
+    lookback = ONSET_LOOKBACK_WINDOWS * 5                # windows of 5 samples (cfg)
+    within = decide(quiet=lookback - 5)               # the jump lookback − 2 samples back
+    assert [o.status for o in within] == [Status.DAMAGED] and within[0].onset_sample == 10
+    far = decide(quiet=lookback + 2)                  # evidence starts lookback + 5 samples after the jump
+    assert [o.status for o in far] == [Status.DAMAGED] and far[0].onset_sample == 13 + lookback + 2
 
 
 def test_a_disturbance_must_outlast_its_own_persistence_and_coupling_evidence_wins():
