@@ -49,10 +49,10 @@ def fly(n: int, samples: int, work: Path) -> dict:
         paths.append(path)
     hub = f"tcp/127.0.0.1:{free_loopback_port()}"
     router = session.open_session(session.BusConfig("router", listen=[hub]).validate())
-    (work / "bus.json").write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
+    bus_config = session.write_peer_config(work / "bus.json", hub)
     out = work / f"gs{n}"
     cmd = [sys.executable, "-m", "ftc_stack.cli", "ground", "--scenario", str(paths[0]), "--out", str(out),
-           "--bus-config", str(work / "bus.json"), "--log-level", "warning"]
+           "--bus-config", bus_config, "--log-level", "warning"]
     for p in paths[1:]:
         cmd += ["--vehicle", str(p)]
     gs = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(work / f"gs{n}.log", "w"))

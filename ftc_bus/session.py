@@ -84,3 +84,11 @@ def open_session(cfg: BusConfig) -> zenoh.Session:
     for key, value in cfg.zenoh.items():
         conf.insert_json5(key, json.dumps(value))
     return zenoh.open(conf)
+
+
+def write_peer_config(path, hub: str) -> str:
+    """A bus config file for services that connect, as peers, to the router listening on `hub`;
+    returns its absolute path (what --bus-config takes)."""
+    path = Path(path)
+    path.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
+    return str(path.resolve())

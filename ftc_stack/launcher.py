@@ -140,13 +140,12 @@ class Fleet:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         hub = f"tcp/127.0.0.1:{free_loopback_port()}"
         self.router = session.open_session(session.BusConfig("router", listen=[hub]).validate())
-        bus_config = self.out_dir / "bus.json"
-        bus_config.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
-        self.stacks = [Stack(p, self.out_dir / f"vehicle-{vid}", hub=hub, bus_config=str(bus_config),
+        bus_config = session.write_peer_config(self.out_dir / "bus.json", hub)
+        self.stacks = [Stack(p, self.out_dir / f"vehicle-{vid}", hub=hub, bus_config=bus_config,
                              echo_alerts=False, services=("plant", "fcc", "detector"))
                        for p, vid in zip(scenario_paths, ids)]
         others = [arg for st in self.stacks[1:] for arg in ("--vehicle", st.scenario_path)]
-        self.stacks.append(Stack(self.stacks[0].scenario_path, self.out_dir, hub=hub, bus_config=str(bus_config),
+        self.stacks.append(Stack(self.stacks[0].scenario_path, self.out_dir, hub=hub, bus_config=bus_config,
                                  viewer=viewer, ground_args=(*others, *ground_args), services=("ground",)))
 
     @property

@@ -18,10 +18,9 @@ from ftc_bus import dialect
 from ftc_bus.messages import component_name
 from ground_station.alert_history import AlertHistory
 
-_M = dialect.load()
-SEVERITIES = {v: e.name.removeprefix("MAV_SEVERITY_") for v, e in _M.enums["MAV_SEVERITY"].items()}
-KINDS = {v: e.name.removeprefix("FTC_FAULT_KIND_") for v, e in _M.enums["FTC_FAULT_KIND"].items()}
-PATTERNS = {v: e.name.removeprefix("FTC_FAULT_PATTERN_") for v, e in _M.enums["FTC_FAULT_PATTERN"].items()}
+SEVERITIES = dialect.enum_names("MAV_SEVERITY")
+KINDS = dialect.enum_names("FTC_FAULT_KIND")
+PATTERNS = dialect.enum_names("FTC_FAULT_PATTERN")
 HEADER = ("id", "vehicle", "severity", "fault", "component", "source", "first_s", "last_s", "state", "ack", "text")
 DEFAULT_DB = "runs/alerts.sqlite"
 

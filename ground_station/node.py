@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from ftc_bus import keys, messages
+from ftc_bus import dialect, keys, messages
 from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
 from ftc_bus.node import BusNode
@@ -29,8 +29,7 @@ log = logging.getLogger("ground_station")
 FLUSH_EVERY_SAMPLES = 250
 ACK_EVERY_SAMPLES = 10
 STRAGGLER_WAIT_S = 1.0         # quiet time after the end of the run before the summary is written
-SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
-                  7: "DEBUG"}
+SEVERITY_NAMES = dialect.enum_names("MAV_SEVERITY")
 
 
 class VehicleTrack:

@@ -64,3 +64,8 @@ def load() -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def enum_names(enum: str) -> dict[int, str]:
+    """Value -> entry name without the enum's prefix: enum_names("FTC_FAULT_KIND")[1] == "DAMAGE"."""
+    return {v: e.name.removeprefix(f"{enum}_") for v, e in load().enums[enum].items()}

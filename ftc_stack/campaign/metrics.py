@@ -22,8 +22,8 @@ SURFACES = {"elevator": ("surfaces/elevator_deg", "elevator_deg"), "aileron": ("
 LAST_WINDOW_S = 60.0
 AT_LIMIT_DEG = 1e-3
 _M = dialect.load()
-FAULT_KINDS = {v: e.name.removeprefix("FTC_FAULT_KIND_") for v, e in _M.enums["FTC_FAULT_KIND"].items()}
-FAULT_PATTERNS = {v: e.name.removeprefix("FTC_FAULT_PATTERN_") for v, e in _M.enums["FTC_FAULT_PATTERN"].items()}
+FAULT_KINDS = dialect.enum_names("FTC_FAULT_KIND")
+FAULT_PATTERNS = dialect.enum_names("FTC_FAULT_PATTERN")
 ALERT_RAISED = _M.FTC_ALERT_STATE_RAISED
 
 

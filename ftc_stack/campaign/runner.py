@@ -55,9 +55,7 @@ class CampaignBus:
         else:
             hub = f"tcp/127.0.0.1:{free_loopback_port()}"
             cfg = session.BusConfig("router", listen=[hub]).validate()
-            path = out_dir / "bus.json"
-            path.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
-            self.services_config = str(path.resolve())
+            self.services_config = session.write_peer_config(out_dir / "bus.json", hub)
         self.node = BusNode("campaign", 1, messages.COMP_GROUND_STATION, cfg,
                             system_id=messages.GROUND_STATION_SYSTEM_ID)
         self.runs: dict[int, "ScenarioRun"] = {}
