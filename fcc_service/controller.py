@@ -100,6 +100,15 @@ class FlightController:
             commands["throttle_frac"] = self._throttle(airspeed_ftps)
         return ControlStep(commands, step, self.C @ np.asarray(x, dtype=float), self.y0 + step.ym, saturated)
 
+    def reengage(self, x: np.ndarray, applied: dict) -> None:
+        """Take control back after a gap (DiscreteMRAC.reengage): `applied` are the surface
+        positions the plant reports (what it held meanwhile, e.g. trim in its safe hold); they
+        stand for every delayed command in the regressor."""
+        dx = np.asarray(x, dtype=float) - self.x0
+        self.mrac.reengage(self.C @ dx)
+        held = np.array([applied[n] for n in self.input_names]) - self.u0
+        self._delayed = [held.copy() for _ in self._delayed]
+
     def move_trim(self, x0: np.ndarray, trim_command: dict, airspeed_ftps: float) -> None:
         """A scheduled operating-point change (plant_service.trim.OperatingSchedule, §11.4.2 case III):
         perturbations are taken about the new trim from now on, the autothrottle holds its airspeed,

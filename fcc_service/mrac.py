@@ -187,6 +187,18 @@ class DiscreteMRAC:
         self._advance_filters(omega, du, r, e, ebar)
         return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
 
+    def reengage(self, output_offset: np.ndarray) -> None:
+        """Restart the signal histories after a gap in the samples (the FCC was down and the plant
+        flew on without it), keeping Θ, Ψ and θi (what the checkpoint is for). The filters h(z)
+        restart from zero as at k = 0, and the reference model from the measured output Δy = CΔx,
+        so that e(k) = 0 when control is taken back (bumpless). The dissertation has no restart:
+        this is the stack's choice, not an equation of §7.3."""
+        self._zeta_line = [np.zeros_like(z) for z in self._zeta_line]
+        self._phi_line = [np.zeros_like(p) for p in self._phi_line]
+        self.ym = self.ym_prev = np.asarray(output_offset, dtype=float).copy()
+        self.e_prev = np.zeros(self.M)
+        self.ebar_prev = np.zeros(self.M)
+
     def _update(self, epsilon, ebar, xi, m2) -> None:
         """The adaptive laws (7.3.22)–(7.3.24), each with switching-σ leakage when σ0 > 0, then the
         projection of Θ when a radius is set."""

@@ -4,7 +4,8 @@ callback (the lockstep critical path), then publishes its status (reference, err
 Operator interface (requests on ftc/<vid>/cmd/fcc): the MAVLink parameter protocol over
 fcc_service.parameters (answers PARAM_VALUE on ftc/<vid>/fcc/params), and SET_ATTITUDE_TARGET as
 the reference when FTC_REF_SRC = 1. With a checkpoint path the adaptive state is saved after every
-sample; `resume` starts from it (a restarted FCC answers the plant's repeated state)."""
+sample; `resume` starts from it (a restarted FCC answers the plant's repeated state, or the first
+sample of the plant's safe hold it sees, re-engaging from the measured state)."""
 
 from __future__ import annotations
 
@@ -65,7 +66,8 @@ class FccNode:
         bus.subscribe(keys.state(self.vid), self._on_state)
         bus.subscribe(keys.state_repeat(self.vid), self._on_state)
         bus.subscribe(keys.run_status(self.vid), self._on_run_status)
-        bus.subscribe(keys.command(self.vid, "fcc"), self._on_request)
+        bus.subscribe(keys.command(self.vid, "fcc"), self._on_request, signed=True)
+        bus.sim_time_usec = lambda: max(self.last_time_usec, 0)
 
     @property
     def saturated_samples(self) -> int:
@@ -99,8 +101,12 @@ class FccNode:
             if state.time_usec % period:
                 self.bus.codec.reject("off_grid_sample", f"t={state.time_usec} us is not a multiple of T")
                 return
-            if self.last_time_usec >= 0:
-                self.samples_missed += (state.time_usec - self.last_time_usec) // period - 1
+            gap = (state.time_usec - self.last_time_usec) // period - 1 if self.last_time_usec >= 0 else 0
+            if gap > 0:          # samples flown without us (a restart, the plant's safe hold): take over smoothly
+                self.samples_missed += gap
+                self.controller.reengage(state.vector(), {n: getattr(state, n) for n in self.controller.input_names})
+                log.warning("%d samples flown without this FCC before t=%.3f s: re-engaged from the measured "
+                            "state", gap, state.time_usec / 1e6)
             k = state.time_usec // period
             r = (self.setpoint.copy() if self.params.reference_source == parameters.REFERENCE_SETPOINT
                  else self.sc.reference.at(k * self.sc.period_s))

@@ -13,15 +13,13 @@ import math
 from collections import Counter
 from collections.abc import Iterable
 
-from ftc_bus import dialect
+from ftc_bus import dialect, signing
 
 log = logging.getLogger(__name__)
 
 MAVLINK2_MAGIC = 0xFD
 HEADER_LEN = 10
 CRC_LEN = 2
-SIGNATURE_LEN = 13
-INCOMPAT_SIGNED = 0x01
 
 # Float fields where the MAVLink spec itself gives NaN a meaning ("unknown").
 NAN_ALLOWED_FIELDS = {
@@ -34,10 +32,18 @@ class Codec:
     accept when decoding (None accepts any, e.g. for a ground station listening to ftc/**)."""
 
     def __init__(self, system_id: int, component_id: int,
-                 accept_system_ids: Iterable[int] | None = None, name: str = "codec"):
+                 accept_system_ids: Iterable[int] | None = None, name: str = "codec",
+                 signing_key: bytes | None = None, link_id: int = 0):
+        """signing_key: command messages (signing.COMMAND_MESSAGES) are signed with it, on MAVLink
+        link `link_id`; everything else goes out unsigned."""
         self.mav_module = dialect.load()
         self._mav = self.mav_module.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._mav.robust_parsing = True
+        self._signed_mav = None
+        if signing_key is not None:
+            self._signed_mav = self.mav_module.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+            sig = self._signed_mav.signing
+            sig.secret_key, sig.link_id, sig.sign_outgoing = signing_key, link_id, True
         self.accept_system_ids = None if accept_system_ids is None else frozenset(accept_system_ids)
         self.name = name
         self.rejections: Counter[str] = Counter()
@@ -46,7 +52,14 @@ class Codec:
     # -- encoding -----------------------------------------------------------------------------
     def encode(self, *messages) -> bytes:
         """Pack messages (pymavlink message objects) into one payload of concatenated frames."""
-        return b"".join(bytes(m.pack(self._mav)) for m in messages)
+        return b"".join(bytes(m.pack(self._mav_for(m))) for m in messages)
+
+    def _mav_for(self, msg):
+        if self._signed_mav is None or msg.get_type() not in signing.COMMAND_MESSAGES:
+            return self._mav
+        sig = self._signed_mav.signing     # timestamps from the wall clock, strictly increasing
+        sig.timestamp = max(sig.timestamp, signing.now_ticks())
+        return self._signed_mav
 
     @property
     def messages(self):
@@ -61,8 +74,10 @@ class Codec:
             log.warning("%s: rejected input (%s)%s; further rejections of this kind are only counted",
                         self.name, kind, f": {detail}" if detail else "")
 
-    def decode(self, payload: bytes) -> list:
-        """All valid messages in `payload`, in order. Never raises."""
+    def decode(self, payload: bytes, verify=None) -> list:
+        """All valid messages in `payload`, in order. Never raises. verify(frame) -> None or a
+        rejection kind (signing.SignatureCheck) is asked first about every frame; a frame it
+        rejects is counted as "command_<kind>"."""
         out = []
         try:
             data = bytes(payload)
@@ -78,13 +93,17 @@ class Codec:
                 self.reject("truncated", f"{len(data) - pos} bytes left, header needs {HEADER_LEN}")
                 return out
             payload_len = data[pos + 1]
-            signed = data[pos + 2] & INCOMPAT_SIGNED
-            frame_len = HEADER_LEN + payload_len + CRC_LEN + (SIGNATURE_LEN if signed else 0)
+            signed = data[pos + 2] & signing.INCOMPAT_SIGNED
+            frame_len = HEADER_LEN + payload_len + CRC_LEN + (signing.SIGNATURE_LEN if signed else 0)
             if len(data) - pos < frame_len:
                 self.reject("truncated", f"frame needs {frame_len} bytes, {len(data) - pos} left")
                 return out
             frame = data[pos:pos + frame_len]
             pos += frame_len
+            refused = verify(frame) if verify is not None else None
+            if refused:
+                self.reject(f"command_{refused}", f"frame of message id {frame[7] | frame[8] << 8 | frame[9] << 16}")
+                continue
             msg = self._decode_frame(frame)
             if msg is not None:
                 self.frames_accepted += 1

@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftc_bus import signing
+
 FT_TO_M = 0.3048
 
 # MAVLink component ids of the services (system id = vehicle id; the ground station is 255).
@@ -46,6 +48,8 @@ COMP_PLANT = 25           # MAV_COMP_ID_USER1
 COMP_DETECTOR = 26        # MAV_COMP_ID_USER2
 COMP_GROUND_STATION = 190  # MAV_COMP_ID_MISSIONPLANNER
 GROUND_STATION_SYSTEM_ID = 255
+SERVICE_COMPONENTS = {"plant": COMP_PLANT, "fcc": COMP_FCC, "detector": COMP_DETECTOR,
+                      "ground_station": COMP_GROUND_STATION}
 
 # Dissertation state order (§4.4.1): x = [u_b, w_b, q_b, theta, v_b, r_b, p_b, phi, psi].
 STATE_ORDER = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad",
@@ -454,9 +458,14 @@ def component_name(kind: str, component: int, servos: tuple[str, ...] = MONITORE
     """FTC_ALERT.component as a name, by the fault kind's name (dialect FTC_FAULT_KIND without its
     prefix): a servo instance (1-based, as MAV_CMD_INJECT_FAILURE) for ACTUATOR, a sensor channel
     (default PlantState.channels()) for SENSOR, a control channel ("rudder") for DAMAGE within one
-    surface; "" for 0, the whole aircraft."""
+    surface, a service (its MAVLink component id) for PARTICIPANT_LOST, the rejection for SECURITY; "" for 0, the whole aircraft."""
     if component <= 0:
         return ""
+    if kind == "PARTICIPANT_LOST":
+        return {c: n for n, c in SERVICE_COMPONENTS.items()}.get(component, str(component))
+    if kind == "SECURITY":
+        names = signing.REJECTION_KINDS
+        return names[component - 1] if component <= len(names) else str(component)
     names = {"ACTUATOR": servos, "SENSOR": PlantState.channels() if sensors is None else sensors,
              "DAMAGE": tuple(n.split("_")[0] for n in ACTUATOR_CHANNELS)}.get(kind, ())
     return names[component - 1] if component <= len(names) else str(component)

@@ -1,6 +1,11 @@
 """What every service node needs from the bus: one session, a codec, subscribers that never let an
 exception escape into Zenoh's threads, a liveliness token, a 1 Hz heartbeat, and a clean close on
 every exit path (Zenoh hangs at exit with callback subscribers still declared: zenoh-python #434).
+
+With a signing key, subscriptions made with `signed=True` (the command keys) admit only frames
+that pass signing.SignatureCheck; every rejection is counted, and raised as a SECURITY alert on
+ftc/<vid>/<service>/alerts (the first of each kind at once, then at most one per
+SECURITY_ALERT_PERIOD_S with the count since the last).
 """
 
 from __future__ import annotations
@@ -9,27 +14,36 @@ import logging
 import queue
 import signal
 import threading
+import time
 from collections.abc import Callable
 
 import zenoh
 
-from ftc_bus import keys, messages
+from ftc_bus import keys, messages, signing
 from ftc_bus.codec import Codec
 from ftc_bus.messages import DecodeError
 from ftc_bus.session import BusConfig, open_session
 
 log = logging.getLogger(__name__)
+SECURITY_ALERT_PERIOD_S = 5.0
 
 
 class BusNode:
     """A service's presence on the bus. Use as a context manager, or call close()."""
 
     def __init__(self, service: str, vehicle_id: int, component_id: int, bus: BusConfig,
-                 accept_system_ids=None, system_id: int | None = None):
+                 accept_system_ids=None, system_id: int | None = None, signing_key: bytes | None = None):
+        """signing_key: commands this node sends are signed with it, and the command keys it
+        subscribes to (signed=True) admit only frames signed with it."""
         self.service = service
         self.vehicle_id = vehicle_id
         self.codec = Codec(system_id if system_id is not None else vehicle_id, component_id,
-                           accept_system_ids, name=service)
+                           accept_system_ids, name=service, signing_key=signing_key,
+                           link_id=component_id)
+        self.signature_check = signing.SignatureCheck(signing_key) if signing_key is not None else None
+        self.sim_time_usec: Callable[[], int] = lambda: 0     # for the time of this node's alerts
+        self._security = {}                                     # kind -> [count not yet alerted, last alert wall]
+        self._security_alerts = 0
         self.session = open_session(bus)
         self.stop_event = threading.Event()
         self.mav_state = self.codec.messages.MAV_STATE_ACTIVE
@@ -55,16 +69,18 @@ class BusNode:
 
     # -- subscribing --------------------------------------------------------------------------
     def subscribe(self, key: str, handler: Callable[[str, list], None],
-                  wanted: Callable[[str], bool] | None = None) -> None:
+                  wanted: Callable[[str], bool] | None = None, signed: bool = False) -> None:
         """Call handler(key, decoded_messages) for every sample (on a key that `wanted` accepts,
-        checked before any decoding); bad input is counted, never raised."""
+        checked before any decoding); bad input is counted, never raised. signed: with a signing
+        key, only correctly signed, fresh frames get through (a command key)."""
+        verify = self._verify if signed and self.signature_check is not None else None
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
                 sample_key = str(sample.key_expr)
                 if wanted is not None and not wanted(sample_key):
                     return
-                msgs = self.codec.decode(sample.payload.to_bytes())
+                msgs = self.codec.decode(sample.payload.to_bytes(), verify)
                 if msgs:
                     handler(sample_key, msgs)
             except DecodeError as exc:
@@ -81,6 +97,32 @@ class BusNode:
         self.subscribe(key, lambda k, msgs: q.put((k, msgs)))
         return q
 
+    def _verify(self, frame: bytes) -> str | None:
+        refused = self.signature_check(frame)
+        if refused is not None:
+            self._security_rejection(refused)
+        return refused
+
+    def _security_rejection(self, kind: str) -> None:
+        """Count a rejected command; raise a SECURITY alert when one is due (rate-limited per kind)."""
+        with self._put_lock:
+            pending, last = self._security.get(kind, (0, -float("inf")))
+            pending += 1
+            now = time.monotonic()
+            if now - last < SECURITY_ALERT_PERIOD_S:
+                self._security[kind] = (pending, last)
+                return
+            self._security[kind] = (0, now)
+            self._security_alerts += 1
+        m = self.codec.messages
+        t_usec = self.sim_time_usec()
+        text = f"SECURITY: {pending} {kind.replace('_', ' ')} command{'s' if pending > 1 else ''} rejected"
+        log.error("%s: %s", self.service, text)
+        self.put(keys.alerts(self.vehicle_id, self.service), messages.encode_alert(self.codec, messages.Alert(
+            time_usec=t_usec, onset_usec=t_usec, alert_id=self._security_alerts, severity=m.MAV_SEVERITY_ALERT,
+            kind=m.FTC_FAULT_KIND_SECURITY, state=m.FTC_ALERT_STATE_RAISED, source=self.service, text=text[:50],
+            statistic=float(pending), component=signing.REJECTION_KINDS.index(kind) + 1)))
+
     # -- liveness -----------------------------------------------------------------------------
     def declare_alive(self, vehicle_id: int | None = None):
         """Liveliness token ftc/<vid>/alive/<service>; declare it after the subscribers. Returned
@@ -89,6 +131,20 @@ class BusNode:
             keys.liveliness(self.vehicle_id if vehicle_id is None else vehicle_id, self.service))
         self._entities.append(token)
         return token
+
+    def watch_liveliness(self, vehicle_id: int, on_change: Callable[[str, bool], None]) -> None:
+        """on_change(service, alive) for every token under ftc/<vid>/alive/ that appears (alive,
+        those already there included) or disappears (a killed process's within milliseconds, a
+        frozen or cut-off one's at lease expiry)."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                on_change(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
+            except Exception:  # never into Zenoh's thread
+                log.exception("%s: liveliness handler failed", self.service)
+
+        self._entities.append(self.session.liveliness().declare_subscriber(
+            keys.liveliness(vehicle_id, "*"), on_sample, history=True))
 
     def undeclare(self, entity) -> None:
         if entity in self._entities:

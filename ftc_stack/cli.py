@@ -14,6 +14,8 @@ def _service_parser(sub, name: str, help_text: str, needs_op: bool = False):
     p.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO), help="scenario TOML file")
     p.add_argument("--bus-config", default=None, help="bus config JSON (default: embedded loopback)")
     p.add_argument("--log-level", default="info")
+    p.add_argument("--signing-key", default=None, help="MAVLink 2 signing key file (default: $FTC_SIGNING_KEY_FILE; "
+                                                       "none: commands are not signed or checked)")
     if needs_op:
         p.add_argument("--operating-point", required=True, help="operating-point JSON from `ftc trim`")
     return p
@@ -29,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--vehicle", action="append", default=[], metavar="SCENARIO",
                     help="fly one more vehicle with this scenario on the same bus, one ground station for all "
                          "(repeatable; each scenario its own vehicle_id)")
+    up.add_argument("--signing-key", default=None, help="sign every command with this key file, and have the "
+                                                        "plant and the FCC accept only commands signed with it")
     up.add_argument("--viewer", nargs="?", const="spawn", default="record", choices=("record", "spawn", "web"),
                     help="also show the flight live: spawn the native viewer (--viewer) or serve the web viewer "
                          "(--viewer web); the .rrd is written in every mode")
@@ -43,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--bus-config", default=None, help="fly on an existing bus (JSON bus config for the "
                                                         "runner and every service) instead of its own router")
     run.add_argument("--no-progress", action="store_true", help="no progress bars (one line per scenario)")
+    run.add_argument("--signing-key", default=None, help="sign the fault commands (and have the services check "
+                                                         "them) with this key file")
     check = camp_sub.add_parser("check", help="validate a campaign file and list its scenarios")
     check.add_argument("file")
 
@@ -92,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
                                                     '{"models": {name: {"A": .., "B": .., "C": ..}}} (first = nominal)')
     chk.add_argument("--save", default=None, help="write the models checked to this JSON file (for --models)")
 
+    keygen = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 random bytes, hex, mode 0600)")
+    keygen.add_argument("file")
+
     trim = sub.add_parser("trim", help="write the operating-point file for a scenario's model and period")
     trim.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     trim.add_argument("-o", "--output", required=True)
@@ -128,6 +137,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "alerts":
         from ground_station.alert_monitor import main as alerts_main
         return alerts_main(args)
+    if args.command == "keygen":
+        from ftc_bus import signing
+        try:
+            print(f"signing key written to {signing.write_key(args.file)}")
+        except OSError as exc:
+            print(f"ftc keygen: {exc}", file=sys.stderr)
+            return 2
+        return 0
     if args.command == "trim":
         from plant_service import trim as trim_mod
         try:

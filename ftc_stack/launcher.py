@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from ftc_bus import session
+from ftc_bus import session, signing
 from ftc_stack import scenario as scenario_mod
 
 GRACE_S = 5.0
@@ -39,14 +39,15 @@ class Stack:
     def __init__(self, scenario_path: str, out_dir: Path, viewer: str = "record", hub: str | None = None,
                  log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
                  fcc_checkpoint: bool = False, ground_args: tuple[str, ...] = (),
-                 services: tuple[str, ...] = ("plant", "fcc", "detector", "ground")):
+                 services: tuple[str, ...] = ("plant", "fcc", "detector", "ground"), signing_key: str | None = None):
         """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
         without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
         station's alert lines to our stdout (else to its log). fcc_checkpoint: the FCC saves its
-        adaptive state (fcc_checkpoint.pkl in the run folder), so `restart_fcc` can resume it.
+        adaptive state (fcc_checkpoint.pkl in the run folder), so `resume_fcc` can resume it.
         viewer: the ground station's mode (ground_station/dashboard.py); ground_args: more of its
         options (e.g. the web viewer's ports). services: the ones this stack runs (a fleet runs
-        one ground station for several stacks)."""
+        one ground station for several stacks). signing_key: a key file every service gets
+        (ftc_bus.signing: commands signed by the ground station, checked by the plant and the FCC)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.scenario_path = str(self.out_dir / "scenario.toml")
@@ -60,6 +61,7 @@ class Stack:
         self.log_level = log_level
         self.bus_config = bus_config
         self.echo_alerts = echo_alerts
+        self.signing_key = signing_key
         self.procs: dict[str, subprocess.Popen] = {}
         self.fcc_args = ["--operating-point", self.op_path]
         if fcc_checkpoint:
@@ -73,6 +75,8 @@ class Stack:
                "--log-level", self.log_level, *args]
         if self.bus_config:
             cmd += ["--bus-config", self.bus_config]
+        if self.signing_key:
+            cmd += ["--signing-key", self.signing_key]
         # stderr (logs) to a file per service; the ground station's stdout (alerts) to ours
         self.procs[name] = subprocess.Popen(cmd, env=env, stderr=log,
                                             stdout=None if name == "ground" and self.echo_alerts else log,
@@ -82,21 +86,28 @@ class Stack:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
         trim.write(trim.model_for(sc), self.op_path, sc)
-        args = {"plant": (), "fcc": self.fcc_args, "detector": ("--operating-point", self.op_path),
-                "ground": ("--out", str(self.out_dir), "--viewer", self.viewer, *self.ground_args)}
         for name in ("plant", "fcc", "detector", "ground"):
             if name in self.services:
-                self._spawn(name, *args[name])
+                self.respawn(name)
 
-    def restart_fcc(self) -> None:
-        """Kill the FCC (SIGKILL: no goodbye) and start it again from its checkpoint; the plant,
-        waiting in lockstep, repeats the pending state until the new FCC answers."""
+    def respawn(self, name: str, *extra: str) -> None:
+        """Start a service (again, after `kill`: its log is appended to) with its usual arguments."""
+        args = {"plant": (), "fcc": self.fcc_args, "detector": ("--operating-point", self.op_path),
+                "ground": ("--out", str(self.out_dir), "--viewer", self.viewer, *self.ground_args)}
+        self._spawn(name, *args[name], *extra)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL a service (no goodbye: its liveliness token vanishes, its sockets just close)."""
+        proc = self.procs[name]
+        proc.kill()
+        proc.wait()
+
+    def resume_fcc(self) -> None:
+        """Start the FCC again from its checkpoint (after `kill("fcc")`): it answers the sample
+        the plant waits on, or the first one of the plant's safe hold it sees."""
         if "--checkpoint" not in self.fcc_args:
-            raise ValueError("restart_fcc needs a stack started with fcc_checkpoint=True")
-        old = self.procs["fcc"]
-        old.kill()
-        old.wait()
-        self._spawn("fcc", *self.fcc_args, "--resume")
+            raise ValueError("resume_fcc needs a stack started with fcc_checkpoint=True")
+        self.respawn("fcc", "--resume")
 
     def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
         """Wait for the plant to finish the run and the others to follow; returns exit codes."""
@@ -131,7 +142,7 @@ class Fleet:
     for all, and the router they connect to (held by this process while the fleet flies)."""
 
     def __init__(self, scenario_paths: list[str], out_dir: Path, viewer: str = "record",
-                 ground_args: tuple[str, ...] = ()):
+                 ground_args: tuple[str, ...] = (), signing_key: str | None = None):
         scenarios = [scenario_mod.load(p) for p in scenario_paths]
         ids = [sc.vehicle_id for sc in scenarios]
         if len(set(ids)) != len(ids):
@@ -142,11 +153,12 @@ class Fleet:
         self.router = session.open_session(session.BusConfig("router", listen=[hub]).validate())
         bus_config = session.write_peer_config(self.out_dir / "bus.json", hub)
         self.stacks = [Stack(p, self.out_dir / f"vehicle-{vid}", hub=hub, bus_config=bus_config,
-                             echo_alerts=False, services=("plant", "fcc", "detector"))
+                             echo_alerts=False, services=("plant", "fcc", "detector"), signing_key=signing_key)
                        for p, vid in zip(scenario_paths, ids)]
         others = [arg for st in self.stacks[1:] for arg in ("--vehicle", st.scenario_path)]
         self.stacks.append(Stack(self.stacks[0].scenario_path, self.out_dir, hub=hub, bus_config=bus_config,
-                                 viewer=viewer, ground_args=(*others, *ground_args), services=("ground",)))
+                                 viewer=viewer, ground_args=(*others, *ground_args), services=("ground",),
+                             signing_key=signing_key))
 
     @property
     def procs(self) -> dict[str, subprocess.Popen]:
@@ -175,8 +187,10 @@ def up(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     try:
         scenario_mod.load(args.scenario)           # a bad file is named before anything starts
-        stack = (Fleet([args.scenario, *args.vehicle], out, viewer=args.viewer) if args.vehicle
-                 else Stack(args.scenario, out, viewer=args.viewer))
+        if args.signing_key:
+            signing.load_key(args.signing_key)     # a bad key file is named before anything starts
+        stack = (Fleet([args.scenario, *args.vehicle], out, viewer=args.viewer, signing_key=args.signing_key)
+                 if args.vehicle else Stack(args.scenario, out, viewer=args.viewer, signing_key=args.signing_key))
     except (scenario_mod.ScenarioError, ValueError) as exc:
         print(f"ftc up: {exc}", file=sys.stderr)
         return 2

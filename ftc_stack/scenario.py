@@ -15,7 +15,9 @@ One file is read by every service; each takes its own table. Errors name the off
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
                  autothrottle_ki_per_ft
     [detector]   DetectorConfig fields except period_s (detector_service.core)
-    [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s
+    [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,
+                 safe_hold_max_s (how long the plant flies at trim without an FCC before it ends
+                 the run; 0: no safe hold, the run aborts at the time-out)
     [sensors]    redundant = {theta_rad = [0.5, 0.3, 0.2]}: redundant sensors "theta_rad#1".. with a
                  weighted vote (each copy a fault target of its own);
                  noise_std = {theta_rad = 1e-4, ...}: white measurement noise on published channels
@@ -119,6 +121,7 @@ class Lockstep:
     participants: tuple[str, ...] = LOCKSTEP_PARTICIPANTS
     credit_window_samples: int = 50       # for the acknowledging participants; granting ones use 0
     timeout_s: float = 5.0
+    safe_hold_max_s: float = 60.0         # FCC lost: trim surfaces this long at most (0: abort instead)
 
     def window_samples(self, participant: str) -> int:
         return 0 if participant in GRANTING_PARTICIPANTS else self.credit_window_samples
@@ -345,14 +348,18 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
     fcc = _dataclass_from(MracConfig, fcc_table, "fcc")
     detector = _dataclass_from(DetectorConfig, raw.get("detector", {}), "detector", period_s=period_s)
     ls = raw.get("lockstep", {})
+    unknown = set(ls) - {f.name for f in dataclasses.fields(Lockstep)}
+    if unknown:
+        raise ScenarioError(f"lockstep: unknown fields {sorted(unknown)}")
     participants = tuple(_get(ls, "participants", list, "lockstep", list(LOCKSTEP_PARTICIPANTS)))
     bad = set(participants) - set(KNOWN_PARTICIPANTS)
     if bad:
         raise ScenarioError(f"lockstep.participants: unknown services {sorted(bad)}; known {KNOWN_PARTICIPANTS}")
     lockstep = Lockstep(participants, _get(ls, "credit_window_samples", int, "lockstep", 50),
-                        _get(ls, "timeout_s", float, "lockstep", 5.0))
-    if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0:
-        raise ScenarioError("lockstep: credit_window_samples must be >= 1 and timeout_s > 0")
+                        _get(ls, "timeout_s", float, "lockstep", 5.0),
+                        _get(ls, "safe_hold_max_s", float, "lockstep", 60.0))
+    if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0 or not lockstep.safe_hold_max_s >= 0:
+        raise ScenarioError("lockstep: credit_window_samples must be >= 1, timeout_s > 0, safe_hold_max_s >= 0")
     plant_table = raw.get("plant", {})
     allowed = PLANT_OPTIONS[model]
     extra = set(plant_table) - set(allowed)

@@ -11,15 +11,13 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from ftc_bus import messages, session
+from ftc_bus import messages, session, signing
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 
 log = logging.getLogger("ftc")
 FCC_CLOSING_SAMPLE_WAIT_S = 2.0
 
-COMPONENTS = {"plant": messages.COMP_PLANT, "fcc": messages.COMP_FCC, "detector": messages.COMP_DETECTOR,
-              "ground_station": messages.COMP_GROUND_STATION}
 
 
 def _setup_logging(service: str, level: str) -> None:
@@ -33,19 +31,20 @@ def run_service(service: str, args) -> int:
         sc = scenario_mod.load(args.scenario)
         fleet = [sc] + [scenario_mod.load(p) for p in getattr(args, "vehicle", None) or ()]   # the ground station's
         bus_cfg = session.resolve(is_hub=(service == "plant"), config_path=args.bus_config)
+        signing_key = signing.resolve_key(args.signing_key)
         op = None
         if service in ("fcc", "detector"):
             from plant_service import trim
             op = trim.read(args.operating_point)
-    except (scenario_mod.ScenarioError, session.BusConfigError, ValueError) as exc:
+    except (scenario_mod.ScenarioError, session.BusConfigError, ValueError) as exc:   # SigningKeyError too
         print(f"ftc {service}: configuration error: {exc}", file=sys.stderr)
         return 2
     system_id = messages.GROUND_STATION_SYSTEM_ID if service == "ground_station" else sc.vehicle_id
     # the plant and the FCC take commands from the ground station (or the campaign runner)
     accept = ({sc.vehicle_id, messages.GROUND_STATION_SYSTEM_ID} if service in ("plant", "fcc")
               else {v.vehicle_id for v in fleet})
-    bus = BusNode(service, sc.vehicle_id, COMPONENTS[service], bus_cfg, accept_system_ids=accept,
-                  system_id=system_id)
+    bus = BusNode(service, sc.vehicle_id, messages.SERVICE_COMPONENTS[service], bus_cfg, accept_system_ids=accept,
+                  system_id=system_id, signing_key=signing_key)
     try:
         bus.install_signal_handlers()
         try:

@@ -47,6 +47,8 @@ class VehicleTrack:
         self.finished: messages.RunStatus | None = None
         self.last_fcc_status_usec = -1
         self.alerts: list[dict] = []
+        self.alert_wall_s: list[float] = []        # when each alert reached this ground station (Unix time)
+        self.lost: set[str] = set()                 # services whose tokens went away mid-run
 
 
 class GroundStationNode:
@@ -74,6 +76,8 @@ class GroundStationNode:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         for vid in self.vehicles:
             bus.subscribe(keys.vehicle(vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
+            bus.watch_liveliness(vid, lambda service, alive, vid=vid: self.inbox.put(
+                (keys.liveliness(vid, service), alive)))     # handled on the run thread (SQLite, Rerun)
 
     @staticmethod
     def _records(key: str) -> bool:
@@ -115,6 +119,26 @@ class GroundStationNode:
             if status.state in (self.m.FTC_RUN_STATE_FINISHED, self.m.FTC_RUN_STATE_ABORTED):
                 v.finished = status
 
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        """A service of a vehicle lost (its token gone: killed, frozen past its lease, cut off) or
+        back: alerted, unless the run is over (services leave then)."""
+        v = self.vehicles.get(keys.vehicle_of(key))
+        service = key.rsplit("/", 1)[-1]
+        if v is None or service == self.bus.service or v.finished is not None:
+            return
+        if alive and service not in v.lost:
+            return                                   # first seen: nothing to say
+        m = self.m
+        severity = (m.MAV_SEVERITY_NOTICE if alive else
+                    m.MAV_SEVERITY_CRITICAL if service in ("fcc", "plant") else m.MAV_SEVERITY_WARNING)
+        (v.lost.discard if alive else v.lost.add)(service)
+        t_usec = max(v.tracker.newest_usec, 0)
+        self._on_alert(v, messages.Alert(
+            time_usec=t_usec, onset_usec=t_usec, alert_id=0, severity=severity, kind=m.FTC_FAULT_KIND_PARTICIPANT_LOST,
+            state=m.FTC_ALERT_STATE_CLEARED if alive else m.FTC_ALERT_STATE_RAISED, source="ground_station",
+            text=f"{service.upper()} {'BACK' if alive else 'LOST'}: liveliness token {'up' if alive else 'gone'}",
+            component=messages.SERVICE_COMPONENTS.get(service, 0)))
+
     def _count_state(self, v: VehicleTrack, t_usec: int) -> bool:
         """Count a state sample of vehicle v; False for a stale or repeated one (then not recorded)."""
         newest = v.tracker.newest_usec
@@ -144,6 +168,7 @@ class GroundStationNode:
                  "statistic": alert.statistic, "threshold": alert.threshold, "component": alert.component,
                  "pattern": alert.pattern, "confidence": alert.confidence}
         v.alerts.append(entry)
+        v.alert_wall_s.append(time.time())       # apart from the alert: the alerts are deterministic, this is not
         if self.history is not None:
             try:
                 self.history.record(v.vid, alert)
@@ -161,6 +186,9 @@ class GroundStationNode:
         while not self.bus.stop_event.is_set():
             try:
                 key, msgs = self.inbox.get(timeout=0.1)
+                if isinstance(msgs, bool):           # a liveliness change (watch_liveliness)
+                    self._on_liveliness(key, msgs)
+                    continue
                 self._on(key, msgs)
                 last_arrival = time.monotonic()      # rejected input does not keep the run open
             except queue.Empty:
@@ -190,7 +218,7 @@ class GroundStationNode:
         np.savez(v.out_dir / "telemetry.npz", **v.recorder.arrays())
         run_state = None if v.finished is None else v.finished.state
         summary = {"scenario": v.sc.name, "vehicle_id": v.vid, "samples_received": v.tracker.received,
-                   "samples_missed": v.tracker.missed, "alerts": v.alerts,
+                   "samples_missed": v.tracker.missed, "alerts": v.alerts, "alerts_received_unix_s": v.alert_wall_s,
                    "run_state": {self.m.FTC_RUN_STATE_FINISHED: "finished",
                                  self.m.FTC_RUN_STATE_ABORTED: "aborted"}.get(run_state, "unknown"),
                    "late_answers": None if v.finished is None else v.finished.late_answers,

@@ -1,5 +1,12 @@
 """Plant node: the clock master. Publishes sample k, waits (lockstep) or paces (real time),
-applies the held command, and owns fault commands through the fault manager."""
+applies the held command, and owns fault commands through the fault manager.
+
+Participants come and go (liveliness tokens): a lockstep participant whose token disappears is no
+longer waited for, and one that comes back is credited from the sample it joins at. When the FCC's
+token disappears the plant enters a **safe hold**: from the first sample left unanswered it holds
+the trim surfaces and throttle (model.u_trim), paced by the wall clock (an operator's time to bring
+the FCC back is real time), raises a SAFE HOLD alert and says FTC_RUN_STATE_SAFE_HOLD; it leaves
+the hold as soon as an FCC answers again, and ends the run after lockstep.safe_hold_max_s."""
 
 from __future__ import annotations
 
@@ -23,6 +30,7 @@ log = logging.getLogger("plant")
 
 STARTUP_TIMEOUT_S = 60.0
 STATE_REPEAT_S = 0.5           # lockstep: the pending state again on state_repeat after this long without an answer
+_WAKE = (None, None)           # put in the actuator queue when a token changes: the wait looks again
 
 
 class RunAborted(RuntimeError):
@@ -49,10 +57,18 @@ class PlantNode:
         self._validity_alerted = False
         self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
         self._credit_changed = threading.Condition()
+        self._alive: set[str] = set()            # services whose liveliness tokens are up
+        self._running = False
+        self._published_usec = -1                # the newest state sample put on the bus
+        self._last_answer_usec = -1              # the newest sample an FCC answered
+        self.hold = None                         # the safe hold in progress: dict, or None
+        self.holds: list[dict] = []              # every safe hold of the run
         self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
         for p in scenario.lockstep.participants:
             bus.subscribe(keys.progress(self.vid, p), self._on_progress_of(p))
-        bus.subscribe(keys.command(self.vid, "plant"), self._on_command)
+        bus.subscribe(keys.command(self.vid, "plant"), self._on_command, signed=True)
+        bus.sim_time_usec = lambda: max(self._published_usec, 0)
+        bus.watch_liveliness(self.vid, self._on_liveliness)
 
     # -- bus callbacks ------------------------------------------------------------------------
     def _on_progress_of(self, participant: str):
@@ -62,6 +78,26 @@ class PlantNode:
                 self._credit[participant] = max(self._credit[participant], ack.time_usec)
                 self._credit_changed.notify_all()
         return on_progress
+
+    def _on_liveliness(self, service: str, alive: bool) -> None:
+        rejoined = alive and self._running and service not in self._alive
+        with self._credit_changed:
+            if rejoined and service in self._credit:
+                # a participant that rejoins cannot acknowledge samples it never saw
+                self._credit[service] = max(self._credit[service], self._published_usec)
+            (self._alive.add if alive else self._alive.discard)(service)
+            self._credit_changed.notify_all()
+        self._actuators.put(_WAKE)
+        if rejoined:     # what the run is (its last sample, the clock mode) for the one that joins
+            self._run_status(self.m.FTC_RUN_STATE_SAFE_HOLD if self.hold else self.m.FTC_RUN_STATE_RUNNING,
+                             max(self._published_usec, 0))
+        if self._running and (service == "fcc" or service in self._credit):
+            log.warning("%s %s at t=%.3f s", service, "is back" if alive else "lost (liveliness token gone)",
+                        self._published_usec / 1e6)
+
+    def _fcc_lost(self) -> bool:
+        """True when the run should fly on in safe hold: the FCC's token is gone and holds are allowed."""
+        return self.sc.lockstep.safe_hold_max_s > 0 and "fcc" not in self._alive
 
     def _on_command(self, _key, msgs) -> None:
         cmd = messages.decode_command(msgs)
@@ -135,9 +171,13 @@ class PlantNode:
             if repeat is not None and time.monotonic() >= next_repeat:
                 self.bus.put(keys.state_repeat(self.vid), repeat)
                 next_repeat += STATE_REPEAT_S
+            if self._fcc_lost():
+                return None
             try:
                 _key, msgs = self._actuators.get(timeout=min(remaining, 0.2))
             except queue.Empty:
+                continue
+            if msgs is None:              # _WAKE: a liveliness token changed
                 continue
             try:
                 cmd = messages.decode_actuators(msgs)
@@ -158,7 +198,7 @@ class PlantNode:
                   for p in self._credit}
         with self._credit_changed:
             while True:
-                behind = [p for p, t in self._credit.items() if t < time_usec - window[p]]
+                behind = [p for p, t in self._credit.items() if t < time_usec - window[p] and p in self._alive]
                 if not behind:
                     return
                 remaining = deadline - time.monotonic()
@@ -171,8 +211,34 @@ class PlantNode:
         lat = np.array(self.answer_latency_s) * 1e6
         return {"samples": self.sc.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.sc.duration_s / wall_s,
                 "late_answers": self.late_answers, "first_late_samples": self.late_samples[:20],
+                "safe_holds": self.holds,
                 "answer_latency_median_us": float(np.median(lat)) if lat.size else None,
                 "answer_latency_p99_us": float(np.percentile(lat, 99)) if lat.size else None}
+
+    # -- safe hold ----------------------------------------------------------------------------
+    def _hold_sample(self, k: int, t_usec: int) -> np.ndarray:
+        """The trim input for sample k of a safe hold (entered here when not in one yet)."""
+        if self.hold is None:
+            after = (t_usec - self._last_answer_usec) // self.core.period_usec
+            self.hold = {"start_s": t_usec / 1e6, "samples_after_last_answer": int(after), "samples": 0,
+                         "wall0": time.monotonic(), "k0": k}
+            self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"SAFE HOLD: fcc lost, trim from t={t_usec / 1e6:.2f}"[:50],
+                        t_usec)
+            self._run_status(self.m.FTC_RUN_STATE_SAFE_HOLD, t_usec)
+        if (t_usec / 1e6 - self.hold["start_s"]) >= self.sc.lockstep.safe_hold_max_s:
+            raise RunAborted(f"fcc lost for {self.sc.lockstep.safe_hold_max_s:g} s of safe hold")
+        self.hold["samples"] += 1
+        return np.array(self.core.model.u_trim, dtype=float)
+
+    def _end_hold(self, t_usec: int, fcc_back: bool = True) -> None:
+        hold, self.hold = self.hold, None
+        hold["end_s"] = t_usec / 1e6
+        self.holds.append({k: v for k, v in hold.items() if k not in ("wall0", "k0")})
+        if not fcc_back:                  # the run ended in the hold
+            return
+        self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"SAFE HOLD END: fcc back at t={t_usec / 1e6:.2f}"[:50],
+                    t_usec, self.m.MAV_SEVERITY_NOTICE)
+        self._run_status(self.m.FTC_RUN_STATE_RUNNING, t_usec)
 
     # -- the run ------------------------------------------------------------------------------
     def run(self) -> int:
@@ -183,6 +249,7 @@ class PlantNode:
         t_usec = 0
         try:
             self.wait_for_participants()
+            self._running = True
             self._run_status(self.m.FTC_RUN_STATE_RUNNING, 0)
             start = time.monotonic()
             for k in range(self.sc.samples + 1):
@@ -192,29 +259,39 @@ class PlantNode:
                 t_usec = state.time_usec
                 payload = messages.encode_state(self.bus.codec, state)
                 self.bus.put(keys.state(self.vid), payload)
+                self._published_usec = t_usec
                 if k == self.sc.samples:
                     break   # t = duration: closes the run, reports the surfaces of the last interval
                 published = time.perf_counter()
                 if lockstep:
                     u = self._command_for(t_usec, ls.timeout_s, repeat=payload)
-                    if u is None:
-                        raise RunAborted(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s "
-                                              f"within {ls.timeout_s} s")
-                    self._wait_credit(t_usec, ls.timeout_s)
                 else:
                     deadline = start + (k + 1) * period_s
                     u = self._command_for(t_usec, max(0.0, deadline - time.monotonic()))
-                    if u is None:
-                        self.late_answers += 1   # hold the previous command, as hardware would
-                        self.late_samples.append(k)
-                if u is not None:
+                if u is None and self._fcc_lost():
+                    u = self._hold_sample(k, t_usec)
+                elif u is None and lockstep:
+                    raise RunAborted(f"fcc gave no answer to sample t={t_usec / 1e6:.3f} s within {ls.timeout_s} s")
+                elif u is None:
+                    self.late_answers += 1   # hold the previous command, as hardware would
+                    self.late_samples.append(k)
+                else:
+                    self._last_answer_usec = t_usec
                     self.answer_latency_s.append(time.perf_counter() - published)
+                    if self.hold is not None:
+                        self._end_hold(t_usec)
+                if lockstep:
+                    self._wait_credit(t_usec, ls.timeout_s)
                 self.core.advance(u)
                 self._check_validity(t_usec + self.core.period_usec)
                 if not lockstep:
                     time.sleep(max(0.0, start + (k + 1) * period_s - time.monotonic()))
+                elif self.hold is not None:   # a lockstep hold is paced by the wall clock, from its first sample
+                    time.sleep(max(0.0, self.hold["wall0"] + (k - self.hold["k0"] + 1) * period_s - time.monotonic()))
             if lockstep:
                 self._wait_credit(t_usec, ls.timeout_s, windowed=False)
+            if self.hold is not None:
+                self._end_hold(t_usec, fcc_back=False)
             self._run_status(self.m.FTC_RUN_STATE_FINISHED, t_usec)
             log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
                      self.late_answers, dict(self.bus.codec.rejections))
@@ -226,3 +303,5 @@ class PlantNode:
             log.error("run aborted: %s", exc)
             self._run_status(self.m.FTC_RUN_STATE_ABORTED, t_usec)
             return 1
+        finally:
+            self._running = False

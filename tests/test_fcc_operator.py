@@ -100,10 +100,16 @@ class Operator:
     def __init__(self, hub: str):
         self.session = session.open_session(session.embedded(is_hub=False, hub=hub))
         self.codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
-        self.values, self.status = [], {}
+        self.values, self.status, self.elevator = [], {}, []
         self.lock = threading.Lock()
         self.subs = [self.session.declare_subscriber(keys.fcc_params(1), self._on_param),
-                     self.session.declare_subscriber(keys.fcc_status(1), self._on_status)]
+                     self.session.declare_subscriber(keys.fcc_status(1), self._on_status),
+                     self.session.declare_subscriber(keys.state(1), self._on_state)]
+
+    def _on_state(self, sample):
+        s = messages.decode_state(self.codec.decode(sample.payload.to_bytes()))
+        with self.lock:
+            self.elevator.append((s.time_usec / 1e6, s.elevator_deg))   # the surface the plant held
 
     def _on_param(self, sample):
         for msg in self.codec.decode(sample.payload.to_bytes()):
@@ -133,10 +139,10 @@ class Operator:
         self.session.close()
 
 
-def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
+def test_parameters_and_setpoint_over_the_bus(tmp_path):
     path = tmp_path / "operator.toml"
-    path.write_text(SCENARIO)
-    stack = Stack(str(path), tmp_path / "run", fcc_checkpoint=True)
+    path.write_text(SCENARIO.replace("duration_s = 40.0", "duration_s = 20.0"))
+    stack = Stack(str(path), tmp_path / "run")
     op = None
     try:
         stack.start()
@@ -148,17 +154,6 @@ def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
         assert {n for n, _ in op.values} >= {"FTC_ADAPT", "FTC_DEADZONE", "FTC_REF_SRC"}
         op.send(m.MAVLink_param_set_message(1, 1, b"FTC_GAMMA_SCL", 7.0, m.MAV_PARAM_TYPE_REAL32))
         op.wait_for(lambda o: ("FTC_GAMMA_SCL", 1.0) in o.values, "the refused value echoed unchanged")
-        op.send(m.MAVLink_param_set_message(1, 1, b"FTC_DEADZONE", 1e-9, m.MAV_PARAM_TYPE_REAL32))
-        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone set")
-
-        op.wait_for(lambda o: o.status.get("t", 0) >= 10.0, "10 s of flight")
-        restart_t = op.status["t"]
-        stack.restart_fcc()                                  # SIGKILL, then a new process with --resume
-        op.values.clear()
-        op.wait_for(lambda o: o.status.get("t", 0) >= restart_t + 3.0, "flight after the restart")
-        op.send(m.MAVLink_param_request_read_message(1, 1, b"FTC_DEADZONE", -1))
-        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone kept")
-
         x0, names = np.array(OP["x0"]), OP["state_names"]
         q = messages.euler_to_quaternion(x0[names.index("phi_rad")], x0[names.index("theta_rad")] + 0.035,
                                          x0[names.index("psi_rad")])
@@ -172,13 +167,71 @@ def test_parameters_setpoint_and_a_killed_fcc_resuming_over_the_bus(tmp_path):
             op.close()
         stack.stop()
     assert codes["plant"] == 0 and codes["fcc"] == 0, codes
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"
-    tel = dict(np.load(tmp_path / "run" / "telemetry.npz"))
-    t, e = tel["tracking/e_theta_deg/t"], np.abs(tel["tracking/e_theta_deg/v"])
-    startup = e[t < 2.0].max()
-    after_restart = e[(t >= restart_t) & (t < restart_t + 2.0)].max()
-    assert after_restart <= startup
-    assert np.all(np.diff(t) > 0) and t.size == int(40.0 / 0.02) + 1       # every status, once
     fcc_log = (tmp_path / "run" / "fcc.log").read_text()
-    assert "resumed from" in fcc_log and "setpoint_refused" in fcc_log and "Traceback" not in fcc_log
+    assert "setpoint_refused" in fcc_log and "param_refused" in fcc_log and "Traceback" not in fcc_log
+
+
+def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tmp_path):
+    """Issue 8: FCC lost -> the plant holds trim from the first unanswered sample and the ground
+    station alerts within a second; restarted -> resumes from its checkpoint (adapted parameters and
+    operator settings kept), re-engages from the measured state, the plant leaves the hold, the run
+    completes with no sample lost."""
+    path = tmp_path / "operator.toml"
+    path.write_text(SCENARIO)
+    stack = Stack(str(path), tmp_path / "run", fcc_checkpoint=True)
+    op = None
+    try:
+        stack.start()
+        op = Operator(stack.hub)
+        m = op.codec.messages
+        op.wait_for(lambda o: o.status.get("t", 0) >= 3.0, "3 s of flight")
+        op.send(m.MAVLink_param_set_message(1, 1, b"FTC_DEADZONE", 1e-9, m.MAV_PARAM_TYPE_REAL32))
+        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone set")
+        op.wait_for(lambda o: o.status.get("t", 0) >= 10.0, "10 s of flight")
+        stack.kill("fcc")
+        t_kill = time.time()
+        with op.lock:
+            killed_status = dict(op.status)
+        time.sleep(1.5)                                      # the plant flies on in its hold meanwhile
+        stack.resume_fcc()
+        op.values.clear()
+        op.wait_for(lambda o: o.status.get("t", 0) >= killed_status["t"] + 5.0, "flight after the restart")
+        op.send(m.MAVLink_param_request_read_message(1, 1, b"FTC_DEADZONE", -1))
+        op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone kept")
+        codes = stack.wait(timeout_s=300)
+    finally:
+        if op is not None:
+            op.close()
+        stack.stop()
+    assert codes["plant"] == 0 and codes["fcc"] == 0, codes
+    run = tmp_path / "run"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"   # the hold's samples too
+    texts = [a["text"] for a in summary["alerts"]]
+    lost = next(i for i, a in enumerate(summary["alerts"]) if a["text"].startswith("FCC LOST"))
+    assert summary["alerts_received_unix_s"][lost] - t_kill < 1.0                   # alerted within a second
+    assert any(t.startswith("SAFE HOLD:") for t in texts) and any(t.startswith("FCC BACK") for t in texts)
+    assert any(t.startswith("SAFE HOLD END") for t in texts)
+    plant_log = (run / "plant.log").read_text()
+    stats = json.loads(plant_log.split("run stats ", 1)[1].splitlines()[0])
+    (hold,) = stats["safe_holds"]
+    assert hold["samples_after_last_answer"] <= 2                                   # within two samples
+    assert hold["start_s"] == pytest.approx(killed_status["t"], abs=0.5) and hold["samples"] >= 50
+    tel = dict(np.load(run / "telemetry.npz"))
+    t = tel["tracking/e_theta_deg/t"]
+    assert np.all(np.diff(t) > 0)                                                   # every status once
+    assert not np.any((t > hold["start_s"]) & (t < hold["end_s"]))                 # no FCC during the hold
+    # surfaces at trim through the hold (the plant's surface sensors report what it held)
+    ts, elev = np.array(op.elevator).T
+    in_hold = (ts > hold["start_s"] + 0.01) & (ts <= hold["end_s"])
+    assert np.ptp(elev[in_hold]) < 1e-9 and abs(elev[in_hold][0] - OP["u0"][0]) < 1e-9
+    # resumed, not restarted: the adapted parameters came back (Θ's norm where it was at the kill)
+    theta_norm = tel["fcc/theta_norm/v"][tel["fcc/theta_norm/t"] > hold["end_s"] - 1e-9][0]
+    assert theta_norm == pytest.approx(killed_status["theta_norm"], rel=0.05)
+    e = np.abs(tel["tracking/e_theta_deg/v"])
+    # the aircraft drifted off the reference in the hold: a transient (Wm = 1/z asks for the
+    # reference in one sample), then tracking as before
+    assert 0.1 < e[(t > hold["end_s"]) & (t < hold["end_s"] + 1.0)].max() < 5.0
+    assert e[(t > hold["end_s"] + 2.5) & (t < hold["end_s"] + 7.5)].max() < 0.01
+    fcc_log = (run / "fcc.log").read_text()
+    assert "resumed from" in fcc_log and "re-engaged" in fcc_log and "Traceback" not in fcc_log

@@ -2,8 +2,9 @@
 
 One lockstep run of the shipped scenario (90 s of sim time, wing-tip damage at 30 s) is checked
 for tracking, alerts, lost samples and the Rerun recording; a second run, with a hostile publisher
-spraying malformed frames on the vehicle's keys, must give identical numbers; a run whose FCC is
-killed must end with a time-out alert instead of a hang.
+spraying malformed frames on the vehicle's keys, must give identical numbers; a run whose FCC or
+detector freezes must end with a time-out alert instead of a hang; a killed and restarted detector
+must leave the loop's numbers untouched.
 """
 
 import json
@@ -181,7 +182,8 @@ def test_identical_numbers_on_a_second_run_despite_malformed_frames(first_run, t
 
 
 @pytest.mark.parametrize("victim", ["fcc", "detector"])
-def test_a_vanished_participant_gives_a_time_out_alert_not_a_hang(tmp_path, victim):
+def test_a_frozen_participant_gives_a_time_out_alert_not_a_hang(tmp_path, victim):
+    """SIGSTOP: the process is there (its liveliness token too, until its lease) but silent."""
     path = tmp_path / "long.toml"
     path.write_text(scenario_text(duration_s=600.0, lockstep__timeout_s=2.0))
     stack = Stack(str(path), tmp_path / "run")
@@ -192,19 +194,56 @@ def test_a_vanished_participant_gives_a_time_out_alert_not_a_hang(tmp_path, vict
         watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
         sub = watcher.declare_subscriber(keys.state(1), lambda sample: seen.set())
         assert seen.wait(60), "no state sample within 60 s"
-        os.kill(stack.procs[victim].pid, signal.SIGKILL)
-        t_kill = time.monotonic()
+        os.kill(stack.procs[victim].pid, signal.SIGSTOP)
+        t_stop = time.monotonic()
         assert stack.procs["plant"].wait(timeout=30) == 1          # aborted, not hung
-        assert time.monotonic() - t_kill < 15
+        assert time.monotonic() - t_stop < 15
         stack.procs["ground"].wait(timeout=30)
         sub.undeclare()
     finally:
+        os.kill(stack.procs[victim].pid, signal.SIGCONT)
         if watcher is not None:
             watcher.close()
         stack.stop()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["run_state"] == "aborted"
     assert any("LOCKSTEP ABORT" in a["text"] and victim in a["text"] for a in summary["alerts"])
+
+
+def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_run, tmp_path):
+    """Issue 8: the detector killed mid-flight (alerted) and started again rejoins from the sample it
+    joins at (afresh: its estimators start over); the loop is not disturbed: every number of the FCC
+    equals the undisturbed demo flight's."""
+    _, _, summary1, tm1 = first_run
+    stack = Stack(str(scenario_mod.DEFAULT_SCENARIO), tmp_path / "run")
+    seen = threading.Event()
+    codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
+    watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
+    try:
+        stack.start()
+        sub = watcher.declare_subscriber(keys.state(1), lambda s: messages.decode_state(
+            codec.decode(s.payload.to_bytes())).time_usec >= 5_000_000 and seen.set())
+        assert seen.wait(60), "no state sample at t >= 5 s within 60 s"
+        stack.kill("detector")
+        stack.respawn("detector")
+        codes = stack.wait(timeout_s=RUN_TIMEOUT_S)
+        sub.undeclare()
+    finally:
+        watcher.close()
+        stack.stop()
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"
+    lost, back = summary["alerts"][:2]
+    assert (lost["text"], back["text"]) == ("DETECTOR LOST: liveliness token gone", "DETECTOR BACK: liveliness token up")
+    tm2 = dict(np.load(tmp_path / "run" / "telemetry.npz"))
+    for name in tm1:
+        if not name.startswith("detector/"):
+            np.testing.assert_array_equal(tm2[name], tm1[name], err_msg=name)
+    t_res = tm2["detector/healthy_statistic/t"]
+    assert t_res.min() < lost["time_s"] and t_res.max() == SC.duration_s - SC.period_s   # before and after
+    assert not np.any((t_res > lost["time_s"] + 0.1) & (t_res < back["time_s"] - 0.1))   # nothing while down
+    assert "detector lost" in (tmp_path / "run" / "plant.log").read_text()
 
 
 def test_ftc_up_stops_every_service_on_sigint(tmp_path):

@@ -16,9 +16,10 @@
       <entry value="2" name="FTC_FAULT_KIND_DISTURBANCE"><description>Unmodelled effect: the fully coupled detector does not converge either.</description></entry>
       <entry value="3" name="FTC_FAULT_KIND_SENSOR"><description>Sensor uncertainty (chapter 12).</description></entry>
       <entry value="4" name="FTC_FAULT_KIND_ACTUATOR"><description>Actuator failure.</description></entry>
-      <entry value="5" name="FTC_FAULT_KIND_PARTICIPANT_LOST"><description>A lockstep participant stopped answering.</description></entry>
+      <entry value="5" name="FTC_FAULT_KIND_PARTICIPANT_LOST"><description>A service stopped answering, or its liveliness token went away (or came back: state CLEARED); the FCC lost puts the plant in its safe hold.</description></entry>
       <entry value="6" name="FTC_FAULT_KIND_SAMPLE_LOST"><description>A sample that had to be seen was not.</description></entry>
       <entry value="7" name="FTC_FAULT_KIND_SIMULATION_VALIDITY"><description>The plant left the range its model is valid in (e.g. aero tables extrapolated), or diverged.</description></entry>
+      <entry value="8" name="FTC_FAULT_KIND_SECURITY"><description>A command was rejected: unsigned, wrongly signed, replayed or with a stale timestamp (component: 1 + index in ftc_bus.signing.REJECTION_KINDS; statistic: how many since the last such alert).</description></entry>
     </enum>
     <enum name="FTC_FAULT_PATTERN">
       <description>Which failure pattern an alert's detector isolated (figure 2.2: one detector per pattern).</description>
@@ -38,6 +39,7 @@
       <entry value="1" name="FTC_RUN_STATE_RUNNING"><description>Samples are being produced.</description></entry>
       <entry value="2" name="FTC_RUN_STATE_FINISHED"><description>The last sample was published.</description></entry>
       <entry value="3" name="FTC_RUN_STATE_ABORTED"><description>The run stopped early (time-out, operator stop).</description></entry>
+      <entry value="4" name="FTC_RUN_STATE_SAFE_HOLD"><description>The FCC is lost: the plant holds the trim surfaces and throttle, paced by the wall clock, until an FCC answers again.</description></entry>
     </enum>
     <enum name="FTC_CLOCK_MODE">
       <entry value="1" name="FTC_CLOCK_MODE_LOCKSTEP"><description>Plant waits for the FCC answer to every sample.</description></entry>

@@ -33,7 +33,15 @@ def main(args) -> int:
     from ftc_stack.campaign.runner import Campaign
 
     out = Path(args.out) if args.out else Path("runs") / f"campaign-{slug(campaign.name)}-{time.strftime('%Y%m%d-%H%M%S')}"
-    runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress)
+    if args.signing_key:
+        from ftc_bus import signing
+        try:
+            signing.load_key(args.signing_key)
+        except signing.SigningKeyError as exc:
+            print(f"ftc campaign: {exc}", file=sys.stderr)
+            return 2
+    runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress,
+                      signing_key=args.signing_key)
     print(f"ftc campaign: {len(campaign.scenarios)} scenarios from {campaign.path}, {runner.parallel} at a time; "
           f"report in {out}/", flush=True)
     start = time.monotonic()

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from ftc_bus import keys, messages, session
+from ftc_bus import keys, messages, session, signing
 from ftc_bus.messages import Command, SampleAck
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
@@ -48,7 +48,8 @@ class CampaignBus:
     """The runner's one session, shared by every scenario, and the dispatch of what it hears to
     the scenario flying that vehicle id."""
 
-    def __init__(self, out_dir: Path, bus_config: str | None = None):
+    def __init__(self, out_dir: Path, bus_config: str | None = None, signing_key: str | None = None):
+        self.signing_key = signing_key        # a key file: the runner signs its commands, the services check
         if bus_config:
             cfg = session.load(bus_config)
             self.services_config = str(Path(bus_config).resolve())
@@ -57,7 +58,8 @@ class CampaignBus:
             cfg = session.BusConfig("router", listen=[hub]).validate()
             self.services_config = session.write_peer_config(out_dir / "bus.json", hub)
         self.node = BusNode("campaign", 1, messages.COMP_GROUND_STATION, cfg,
-                            system_id=messages.GROUND_STATION_SYSTEM_ID)
+                            system_id=messages.GROUND_STATION_SYSTEM_ID,
+                            signing_key=signing.load_key(signing_key) if signing_key else None)
         self.runs: dict[int, "ScenarioRun"] = {}
         self.node.subscribe(f"{keys.ROOT}/*/plant/state", self._on_state)
         self.node.subscribe(f"{keys.ROOT}/*/cmd/plant/ack", self._on_ack)
@@ -181,7 +183,8 @@ class ScenarioRun:
         self.bus.runs[self.vid] = self
         try:
             path = self.write_scenario()
-            self.stack = Stack(str(path), self.dir, bus_config=self.bus.services_config, echo_alerts=False)
+            self.stack = Stack(str(path), self.dir, bus_config=self.bus.services_config, echo_alerts=False,
+                               signing_key=self.bus.signing_key)
             if self.stop_event.is_set():
                 raise ScenarioFailed("stopped")
             self.stack.start()
@@ -233,8 +236,9 @@ class Campaign:
     """Runs a campaign; `run()` returns one result per scenario, in campaign order."""
 
     def __init__(self, campaign: spec.Campaign, out_dir: Path, parallel: int | None = None,
-                 bus_config: str | None = None, show_progress: bool = True):
+                 bus_config: str | None = None, show_progress: bool = True, signing_key: str | None = None):
         self.campaign = campaign
+        self.signing_key = signing_key
         self.out_dir = Path(out_dir)
         self.parallel = max(1, parallel or campaign.parallel)
         self.bus_config = bus_config
@@ -276,7 +280,7 @@ class Campaign:
         # both stop the campaign the same way; SIGINT explicitly too, since a process started in
         # the background inherits SIGINT ignored and would never see its Ctrl-C
         previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
-        bus = CampaignBus(self.out_dir, self.bus_config)
+        bus = CampaignBus(self.out_dir, self.bus_config, self.signing_key)
         progress = Progress(self.campaign, self, self.show_progress)
         results: dict[int, dict] = {}
         pool = ThreadPoolExecutor(max_workers=self.parallel, thread_name_prefix="scenario")
