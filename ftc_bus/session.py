@@ -9,6 +9,8 @@ router) and the endpoints; the same code runs both.
 Config file format (JSON):
     {"mode": "client", "connect": ["tcp/10.0.0.1:7447"], "listen": [],
      "zenoh": {"transport/link/tx/lease": 1000}}     # optional raw Zenoh settings, key -> value
+or a native Zenoh configuration file (`*.json5`, the format zenohd reads; compose/zenoh/ has the
+multi-host ones: mutual TLS, access control), used as it is after Zenoh itself has validated it.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ class BusConfig:
     listen: list[str] = field(default_factory=list)
     connect: list[str] = field(default_factory=list)
     zenoh: dict = field(default_factory=dict)
+    native_file: str | None = None          # a Zenoh json5 config file: everything else is ignored
 
     def validate(self) -> "BusConfig":
         if self.mode not in MODES:
@@ -56,6 +59,13 @@ def embedded(is_hub: bool, hub: str | None = None) -> BusConfig:
 
 def load(path: str | os.PathLike) -> BusConfig:
     """Read a bus config file; BusConfigError names what is wrong."""
+    if str(path).endswith(".json5"):
+        try:
+            conf = zenoh.Config.from_file(str(path))
+            mode = json.loads(conf.get_json("mode"))
+        except Exception as exc:     # zenoh raises ZError with the parser's message
+            raise BusConfigError(f"bad Zenoh config {path}: {exc}") from exc
+        return BusConfig(mode, native_file=str(Path(path).resolve())).validate()
     try:
         raw = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as exc:
@@ -76,6 +86,8 @@ def resolve(is_hub: bool, config_path: str | None = None) -> BusConfig:
 
 
 def open_session(cfg: BusConfig) -> zenoh.Session:
+    if cfg.native_file:
+        return zenoh.open(zenoh.Config.from_file(cfg.native_file))
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(cfg.mode))
     conf.insert_json5("scouting/multicast/enabled", "false")

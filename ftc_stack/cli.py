@@ -21,7 +21,7 @@ def _service_parser(sub, name: str, help_text: str, needs_op: bool = False):
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ftc", description="Adaptive fault-tolerant flight stack (NASA GTM).")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -98,6 +98,14 @@ def main(argv: list[str] | None = None) -> int:
                                                     '{"models": {name: {"A": .., "B": .., "C": ..}}} (first = nominal)')
     chk.add_argument("--save", default=None, help="write the models checked to this JSON file (for --models)")
 
+    rtr = sub.add_parser("router", help="run a deployment's Zenoh router (a Zenoh session in router mode)")
+    rtr.add_argument("--config", required=True, help="Zenoh json5 (or bus JSON) config with mode \"router\"")
+    hl = sub.add_parser("health", help="exit 0 when a service's liveliness token is on the bus (health checks)")
+    hl.add_argument("--service", required=True, help="plant, fcc, detector, ground_station, or router")
+    hl.add_argument("--vehicle", type=int, default=1)
+    hl.add_argument("--bus-config", default=None, help="bus config to look with (default $FTC_BUS_CONFIG)")
+    hl.add_argument("--timeout", type=float, default=2.0)
+
     keygen = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 random bytes, hex, mode 0600)")
     keygen.add_argument("file")
 
@@ -121,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     cal.add_argument("--seeds", default="", help="comma-separated noise/turbulence seeds, one nominal flight each "
                                                  "(default: the scenario's seed)")
 
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     if args.command == "campaign":
         from ftc_stack.campaign.cli import main as campaign_main
         return campaign_main(args)
@@ -137,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "alerts":
         from ground_station.alert_monitor import main as alerts_main
         return alerts_main(args)
+    if args.command in ("router", "health"):
+        from ftc_stack import deploy
+        return getattr(deploy, args.command)(args)
     if args.command == "keygen":
         from ftc_bus import signing
         try:

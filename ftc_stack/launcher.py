@@ -39,9 +39,12 @@ class Stack:
     def __init__(self, scenario_path: str, out_dir: Path, viewer: str = "record", hub: str | None = None,
                  log_level: str = "info", bus_config: str | None = None, echo_alerts: bool = True,
                  fcc_checkpoint: bool = False, ground_args: tuple[str, ...] = (),
-                 services: tuple[str, ...] = ("plant", "fcc", "detector", "ground"), signing_key: str | None = None):
-        """bus_config: a bus config file every service uses (e.g. peers of a campaign's router);
-        without it the plant is the hub of this stack's own loopback bus. echo_alerts: the ground
+                 services: tuple[str, ...] = ("plant", "fcc", "detector", "ground"), signing_key: str | None = None,
+                 wrap: dict[str, list[str]] | None = None):
+        """bus_config: a bus config file every service uses (e.g. peers of a campaign's router), or
+        one per service ({"plant": ..., "fcc": ...}: each its own client identity); without it the
+        plant is the hub of this stack's own loopback bus. wrap: a command prefix per service
+        (e.g. ["ip", "netns", "exec", "host-2"] to start it on another network host). echo_alerts: the ground
         station's alert lines to our stdout (else to its log). fcc_checkpoint: the FCC saves its
         adaptive state (fcc_checkpoint.pkl in the run folder), so `resume_fcc` can resume it.
         viewer: the ground station's mode (ground_station/dashboard.py); ground_args: more of its
@@ -62,6 +65,7 @@ class Stack:
         self.bus_config = bus_config
         self.echo_alerts = echo_alerts
         self.signing_key = signing_key
+        self.wrap = dict(wrap or {})
         self.procs: dict[str, subprocess.Popen] = {}
         self.fcc_args = ["--operating-point", self.op_path]
         if fcc_checkpoint:
@@ -71,10 +75,11 @@ class Stack:
         env = dict(os.environ, **{session.HUB_ENV: self.hub})
         env.pop(session.CONFIG_ENV, None)
         log = open(self.out_dir / f"{name}.log", "a" if name in self.procs else "w")   # a restart appends
-        cmd = [sys.executable, "-m", "ftc_stack.cli", name, "--scenario", self.scenario_path,
-               "--log-level", self.log_level, *args]
-        if self.bus_config:
-            cmd += ["--bus-config", self.bus_config]
+        cmd = [*self.wrap.get(name, ()), sys.executable, "-m", "ftc_stack.cli", name, "--scenario",
+               self.scenario_path, "--log-level", self.log_level, *args]
+        bus_config = self.bus_config.get(name) if isinstance(self.bus_config, dict) else self.bus_config
+        if bus_config:
+            cmd += ["--bus-config", bus_config]
         if self.signing_key:
             cmd += ["--signing-key", self.signing_key]
         # stderr (logs) to a file per service; the ground station's stdout (alerts) to ours
