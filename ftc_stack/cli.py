@@ -47,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--bus-config", default=None, help="fly on an existing bus (JSON bus config for the "
                                                         "runner and every service) instead of its own router")
     run.add_argument("--no-progress", action="store_true", help="no progress bars (one line per scenario)")
+    run.add_argument("--dask", default=None, metavar="local:N|tcp://HOST:PORT",
+                     help="farm the scenarios out to a Dask distributed cluster: a local one of N worker "
+                          "processes, or the scheduler at this address (ftc_stack/campaign/cluster.py)")
     run.add_argument("--signing-key", default=None, help="sign the fault commands (and have the services check "
                                                          "them) with this key file")
     check = camp_sub.add_parser("check", help="validate a campaign file and list its scenarios")

@@ -82,7 +82,10 @@ def _build(service: str, fleet, op, bus, args):
     except sqlite3.Error as exc:
         raise ValueError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
     vehicle_ids = [v.vehicle_id for v in fleet]
-    stream, url = open_stream(args.viewer, out_dir / "flight.rrd", vehicle_ids, args.connect, args.web_port,
+    # a restarted ground station keeps what its predecessor recorded: flight.1.rrd, flight.2.rrd, ...
+    recording = next(p for p in (out_dir / f"flight{f'.{i}' if i else ''}.rrd" for i in range(1000))
+                     if not p.exists())
+    stream, url = open_stream(args.viewer, recording, vehicle_ids, args.connect, args.web_port,
                               args.grpc_port)
     if url:
         print(f"Rerun web viewer: {url}", flush=True)

@@ -49,6 +49,7 @@ class VehicleTrack:
         self.alerts: list[dict] = []
         self.alert_wall_s: list[float] = []        # when each alert reached this ground station (Unix time)
         self.lost: set[str] = set()                 # services whose tokens went away mid-run
+        self.first_sample_s: float | None = None    # > 0 for a ground station that joined mid-run
 
 
 class GroundStationNode:
@@ -154,6 +155,8 @@ class GroundStationNode:
                     time_usec=t_usec, onset_usec=newest + v.period, alert_id=0, severity=m.MAV_SEVERITY_ERROR,
                     kind=m.FTC_FAULT_KIND_SAMPLE_LOST, state=m.FTC_ALERT_STATE_RAISED, source="ground_station",
                     text=SampleTracker.loss_text(missed, t_usec), statistic=float(missed)))
+        if v.first_sample_s is None:
+            v.first_sample_s = t_usec / 1e6
         if v.tracker.received % FLUSH_EVERY_SAMPLES == 0:
             v.recorder.flush()
         if v.tracker.received % ACK_EVERY_SAMPLES == 0 or t_usec == v.last_sample_usec:
@@ -217,7 +220,8 @@ class GroundStationNode:
         v.out_dir.mkdir(parents=True, exist_ok=True)
         np.savez(v.out_dir / "telemetry.npz", **v.recorder.arrays())
         run_state = None if v.finished is None else v.finished.state
-        summary = {"scenario": v.sc.name, "vehicle_id": v.vid, "samples_received": v.tracker.received,
+        summary = {"scenario": v.sc.name, "vehicle_id": v.vid, "first_sample_s": v.first_sample_s,
+                   "samples_received": v.tracker.received,
                    "samples_missed": v.tracker.missed, "alerts": v.alerts, "alerts_received_unix_s": v.alert_wall_s,
                    "run_state": {self.m.FTC_RUN_STATE_FINISHED: "finished",
                                  self.m.FTC_RUN_STATE_ABORTED: "aborted"}.get(run_state, "unknown"),

@@ -41,3 +41,9 @@ def test_detector_benchmark_runs():
     assert len(result) == 3 and all(part["median_us"] > 0 for v in result.values() for part in v.values())
     gtm = next(v for name, v in result.items() if "GTM" in name)
     assert {"damage detector", "actuator monitor, healthy", "actuator monitor, every servo watched"} <= set(gtm)
+
+
+def test_soak_benchmark_runs():
+    result = run("soak.py")
+    assert result["vehicles"] == 3 and result["ground_missed_total"] == 0 and not result["exit_codes_nonzero"]
+    assert result["latency_p99_us"]["worst_vehicle"] > 0

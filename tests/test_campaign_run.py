@@ -89,6 +89,17 @@ def test_same_file_same_numbers_sequential_or_parallel(example_runs):
     assert measured(reports[0]) == measured(reports[1])
 
 
+def test_a_campaign_on_a_two_worker_dask_cluster_equals_the_serial_run(example_runs, tmp_path):
+    proc = campaign(EXAMPLE, "--out", tmp_path / "dask", "--dask", "local:2")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    on_cluster = json.loads((tmp_path / "dask" / "report.json").read_text())
+    serial = json.loads((example_runs[1][1] / "report.json").read_text())
+    assert measured(on_cluster) == measured(serial)
+    assert len({s["worker"] for s in on_cluster["scenarios"]}) == 2          # both workers flew
+    assert all((tmp_path / "dask" / s["dir"] / "plot.png").exists() for s in on_cluster["scenarios"])
+    assert "2 workers" in proc.stdout
+
+
 def test_a_fault_sent_over_the_bus_lands_on_the_same_sample_as_the_plants_own_schedule(example_runs):
     """The runner holds the plant at the sample boundary: the damage over the bus gives the numbers
     the offline loop (same cores, same MAVLink encoding, damage scheduled inside the plant) gives."""

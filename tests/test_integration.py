@@ -246,6 +246,44 @@ def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_r
     assert "detector lost" in (tmp_path / "run" / "plant.log").read_text()
 
 
+def test_a_restarted_ground_station_rejoins_keeping_the_earlier_recording(first_run, tmp_path):
+    """Issue 8: the ground station killed mid-flight is not waited for; a new one joins, records
+    from the sample it joins at into flight.1.rrd (flight.rrd, the first one's, is kept) and adds to
+    the same alert history; the loop is not disturbed (the FCC's numbers equal the demo flight's)."""
+    _, _, _, tm1 = first_run
+    stack = Stack(str(scenario_mod.DEFAULT_SCENARIO), tmp_path / "run")
+    seen = threading.Event()
+    codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
+    watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
+    try:
+        stack.start()
+        sub = watcher.declare_subscriber(keys.state(1), lambda s: messages.decode_state(
+            codec.decode(s.payload.to_bytes())).time_usec >= 5_000_000 and seen.set())
+        assert seen.wait(60), "no state sample at t >= 5 s within 60 s"
+        stack.kill("ground")
+        stack.respawn("ground")
+        codes = stack.wait(timeout_s=RUN_TIMEOUT_S)
+        sub.undeclare()
+    finally:
+        watcher.close()
+        stack.stop()
+    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    run = tmp_path / "run"
+    assert (run / "flight.rrd").stat().st_size > 1000 and (run / "flight.1.rrd").stat().st_size > 1000
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["run_state"] == "finished" and summary["samples_missed"] == 0
+    joined = summary["first_sample_s"]
+    assert 5.0 <= joined < SC.duration_s
+    assert summary["samples_received"] == round((SC.duration_s - joined) / SC.period_s) + 1
+    assert any(a["kind"] == 1 for a in summary["alerts"]) or joined > 32.0     # the damage, if it joined before
+    tm2 = dict(np.load(run / "telemetry.npz"))
+    for name in ("tracking/e_theta_deg", "tracking/e_psi_deg", "surfaces/elevator_deg", "fcc/theta_norm"):
+        t1 = tm1[f"{name}/t"]
+        np.testing.assert_array_equal(tm2[f"{name}/v"], tm1[f"{name}/v"][t1 >= tm2[f"{name}/t"][0] - 1e-9],
+                                      err_msg=name)
+    assert "ground_station lost" in (run / "plant.log").read_text()
+
+
 def test_ftc_up_stops_every_service_on_sigint(tmp_path):
     """`ftc up` interrupted mid-run: every child ends, the recording made so far is kept."""
     import subprocess

@@ -40,13 +40,28 @@ def main(args) -> int:
         except signing.SigningKeyError as exc:
             print(f"ftc campaign: {exc}", file=sys.stderr)
             return 2
-    runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress,
-                      signing_key=args.signing_key)
-    print(f"ftc campaign: {len(campaign.scenarios)} scenarios from {campaign.path}, {runner.parallel} at a time; "
-          f"report in {out}/", flush=True)
     start = time.monotonic()
-    results = runner.run()
-    rep = report.write(out, campaign, results, time.monotonic() - start, runner.parallel, runner.interrupted)
+    if args.dask:
+        from ftc_stack.campaign import cluster
+        if args.dask.startswith("local:") and not args.dask[6:].isdigit() or args.dask == "local:0":
+            print(f"ftc campaign: --dask: expected local:N (N >= 1) or a scheduler address, got {args.dask!r}",
+                  file=sys.stderr)
+            return 2
+        try:
+            results, parallel = cluster.run(campaign, out, args.dask, args.signing_key,
+                                            echo=lambda line: print(line, flush=True))
+        except (OSError, TimeoutError) as exc:
+            print(f"ftc campaign: the Dask cluster at {args.dask}: {exc}", file=sys.stderr)
+            return 2
+        interrupted = False
+    else:
+        runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress,
+                          signing_key=args.signing_key)
+        print(f"ftc campaign: {len(campaign.scenarios)} scenarios from {campaign.path}, {runner.parallel} at a "
+              f"time; report in {out}/", flush=True)
+        results = runner.run()
+        parallel, interrupted = runner.parallel, runner.interrupted
+    rep = report.write(out, campaign, results, time.monotonic() - start, parallel, interrupted)
     print("\n" + "\n".join(report.summary_rows(results)))
     failed = [(r["name"], e["name"], e["expected"], e["actual"]) for r in results
               for e in r.get("expectations", []) if not e["passed"]]
@@ -58,6 +73,6 @@ def main(args) -> int:
     c = rep["counts"]
     print(f"\n{c['passed']}/{len(results)} scenarios passed in {rep['timing']['wall_s']:.1f} s; "
           f"report: {out / 'report.md'}")
-    if runner.interrupted:
+    if interrupted:
         return 130
     return 0 if rep["passed"] else 1

@@ -236,9 +236,13 @@ class Campaign:
     """Runs a campaign; `run()` returns one result per scenario, in campaign order."""
 
     def __init__(self, campaign: spec.Campaign, out_dir: Path, parallel: int | None = None,
-                 bus_config: str | None = None, show_progress: bool = True, signing_key: str | None = None):
+                 bus_config: str | None = None, show_progress: bool = True, signing_key: str | None = None,
+                 bus_dir: Path | None = None):
+        """bus_dir: where the runner writes the bus config of its router (default out_dir; a Dask
+        worker uses its own: several workers write one report folder)."""
         self.campaign = campaign
         self.signing_key = signing_key
+        self.bus_dir = Path(bus_dir or out_dir)
         self.out_dir = Path(out_dir)
         self.parallel = max(1, parallel or campaign.parallel)
         self.bus_config = bus_config
@@ -279,8 +283,10 @@ class Campaign:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         # both stop the campaign the same way; SIGINT explicitly too, since a process started in
         # the background inherits SIGINT ignored and would never see its Ctrl-C
-        previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
-        bus = CampaignBus(self.out_dir, self.bus_config, self.signing_key)
+        # (only the main thread may: on a Dask worker the task's thread leaves them to the worker)
+        previous = ({sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+                    if threading.current_thread() is threading.main_thread() else {})
+        bus = CampaignBus(self.bus_dir, self.bus_config, self.signing_key)
         progress = Progress(self.campaign, self, self.show_progress)
         results: dict[int, dict] = {}
         pool = ThreadPoolExecutor(max_workers=self.parallel, thread_name_prefix="scenario")
