@@ -210,12 +210,9 @@ def test_a_frozen_participant_gives_a_time_out_alert_not_a_hang(tmp_path, victim
     assert any("LOCKSTEP ABORT" in a["text"] and victim in a["text"] for a in summary["alerts"])
 
 
-def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_run, tmp_path):
-    """Issue 8: the detector killed mid-flight (alerted) and started again rejoins from the sample it
-    joins at (afresh: its estimators start over); the loop is not disturbed: every number of the FCC
-    equals the undisturbed demo flight's."""
-    _, _, summary1, tm1 = first_run
-    stack = Stack(str(scenario_mod.DEFAULT_SCENARIO), tmp_path / "run")
+def restart_mid_flight(out_dir, service: str) -> dict:
+    """Fly the demo; once t >= 5 s, SIGKILL `service` and start it again; the exit codes."""
+    stack = Stack(str(scenario_mod.DEFAULT_SCENARIO), out_dir)
     seen = threading.Event()
     codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
     watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
@@ -224,14 +221,22 @@ def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_r
         sub = watcher.declare_subscriber(keys.state(1), lambda s: messages.decode_state(
             codec.decode(s.payload.to_bytes())).time_usec >= 5_000_000 and seen.set())
         assert seen.wait(60), "no state sample at t >= 5 s within 60 s"
-        stack.kill("detector")
-        stack.respawn("detector")
+        stack.kill(service)
+        stack.respawn(service)
         codes = stack.wait(timeout_s=RUN_TIMEOUT_S)
         sub.undeclare()
     finally:
         watcher.close()
         stack.stop()
-    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    return codes
+
+
+def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_run, tmp_path):
+    """Issue 8: the detector killed mid-flight (alerted) and started again rejoins from the sample it
+    joins at (afresh: its estimators start over); the loop is not disturbed: every number of the FCC
+    equals the undisturbed demo flight's."""
+    _, _, summary1, tm1 = first_run
+    assert restart_mid_flight(tmp_path / "run", "detector") == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"
     lost, back = summary["alerts"][:2]
@@ -251,23 +256,7 @@ def test_a_restarted_ground_station_rejoins_keeping_the_earlier_recording(first_
     from the sample it joins at into flight.1.rrd (flight.rrd, the first one's, is kept) and adds to
     the same alert history; the loop is not disturbed (the FCC's numbers equal the demo flight's)."""
     _, _, _, tm1 = first_run
-    stack = Stack(str(scenario_mod.DEFAULT_SCENARIO), tmp_path / "run")
-    seen = threading.Event()
-    codec = Codec(messages.GROUND_STATION_SYSTEM_ID, messages.COMP_GROUND_STATION)
-    watcher = session.open_session(session.embedded(is_hub=False, hub=stack.hub))
-    try:
-        stack.start()
-        sub = watcher.declare_subscriber(keys.state(1), lambda s: messages.decode_state(
-            codec.decode(s.payload.to_bytes())).time_usec >= 5_000_000 and seen.set())
-        assert seen.wait(60), "no state sample at t >= 5 s within 60 s"
-        stack.kill("ground")
-        stack.respawn("ground")
-        codes = stack.wait(timeout_s=RUN_TIMEOUT_S)
-        sub.undeclare()
-    finally:
-        watcher.close()
-        stack.stop()
-    assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
+    assert restart_mid_flight(tmp_path / "run", "ground") == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
     run = tmp_path / "run"
     assert (run / "flight.rrd").stat().st_size > 1000 and (run / "flight.1.rrd").stat().st_size > 1000
     summary = json.loads((run / "summary.json").read_text())

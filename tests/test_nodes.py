@@ -24,6 +24,9 @@ class RecordingBus:
     def subscribe(self, *args, **kwargs):
         pass
 
+    def watch_liveliness(self, *args, **kwargs):
+        pass
+
     def put(self, key, payload):
         self.published.append((key, self.codec.decode(payload)))
 
