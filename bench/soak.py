@@ -4,7 +4,9 @@ processes; one ground station for all; one Zenoh router), in real time at 50 Hz 
 Reported per vehicle and over the fleet: samples flown, samples the ground station missed (its own
 count), FCC answers that missed their 20 ms deadline (the plant held the previous command), and
 the plant's answer latency (state published -> the FCC's command received) median and p99; plus
-the machine's load. "No sample lost" means missed = 0 for every vehicle.
+the CPU the fleet's processes used (user + system, all services and the ground station) per
+vehicle-sample, which says how many whole stacks the machine's cores can fly in real time.
+"No sample lost" means missed = 0 for every vehicle.
 
     .venv/bin/python bench/soak.py [--vehicles 20] [--duration 600] [--quick]
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -44,6 +47,7 @@ def main() -> None:
             path.write_text(text.replace("at_s = 30.0", f"at_s = {min(30.0, duration / 2)}"))   # the demo's damage
             paths.append(str(path))
         fleet = Fleet(paths, out)
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.monotonic()
         load0 = os.getloadavg()
         try:
@@ -52,6 +56,8 @@ def main() -> None:
         finally:
             fleet.stop()
         wall = time.monotonic() - start
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)    # the services, once waited for
+        cpu_s = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
         rows = []
         for vid in range(1, vehicles + 1):
             d = out / f"vehicle-{vid}"
@@ -66,6 +72,11 @@ def main() -> None:
               "samples_total": sum(r["samples"] for r in rows),
               "ground_missed_total": sum(r["ground_missed"] for r in rows),
               "late_answers_total": sum(r["late_answers"] for r in rows),
+              "late_answer_pct": round(100 * sum(r["late_answers"] for r in rows) / sum(r["samples"] for r in rows), 3),
+              "cpu_s": round(cpu_s, 1), "cores": os.cpu_count(),
+              "cpu_ms_per_vehicle_sample": round(1000 * cpu_s / sum(r["samples"] for r in rows), 2),
+              "vehicles_the_cores_can_fly_at_50hz": round(os.cpu_count() * 1000 / (50 * 1000 * cpu_s / sum(
+                  r["samples"] for r in rows)), 1),
               "latency_p99_us": {"median_over_vehicles": float(np.median(p99)), "worst_vehicle": float(max(p99))},
               "loadavg_before": load0, "loadavg_after": os.getloadavg(), "per_vehicle": rows}
     print(json.dumps(result, indent=1))

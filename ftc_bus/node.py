@@ -26,6 +26,7 @@ from ftc_bus.session import BusConfig, open_session
 
 log = logging.getLogger(__name__)
 SECURITY_ALERT_PERIOD_S = 5.0
+GOODBYE_S = 0.05                # between the goodbye heartbeat and the tokens' end (keeps them in order)
 
 
 class BusNode:
@@ -189,6 +190,12 @@ class BusNode:
         self.stop_event.set()
         if self._heartbeat_thread is not None:
             self._heartbeat_thread.join(timeout=2.0)
+            try:   # goodbye: a last heartbeat saying MAV_STATE_POWEROFF, so the token's end is no loss
+                self.put(keys.heartbeat(self.vehicle_id, self.service),
+                         messages.encode_heartbeat(self.codec, self.codec.messages.MAV_STATE_POWEROFF))
+                time.sleep(GOODBYE_S)
+            except Exception:
+                pass
         for entity in reversed(self._entities):
             try:
                 entity.undeclare()

@@ -29,6 +29,7 @@ log = logging.getLogger("ground_station")
 FLUSH_EVERY_SAMPLES = 250
 ACK_EVERY_SAMPLES = 10
 STRAGGLER_WAIT_S = 1.0         # quiet time after the end of the run before the summary is written
+LOSS_GRACE_S = 0.25            # a token's end waits this long for the goodbye or the run's end before it is a loss
 SEVERITY_NAMES = dialect.enum_names("MAV_SEVERITY")
 
 
@@ -49,6 +50,8 @@ class VehicleTrack:
         self.alerts: list[dict] = []
         self.alert_wall_s: list[float] = []        # when each alert reached this ground station (Unix time)
         self.lost: set[str] = set()                 # services whose tokens went away mid-run
+        self.leaving: set[str] = set()              # services that said goodbye (MAV_STATE_POWEROFF)
+        self.pending_loss: dict[str, tuple[float, int]] = {}   # token gone: since (monotonic s), at sim time
         self.first_sample_s: float | None = None    # > 0 for a ground station that joined mid-run
 
 
@@ -84,7 +87,7 @@ class GroundStationNode:
     def _records(key: str) -> bool:
         """The streams this ground station records (others on ftc/<vid>/** are not even decoded)."""
         producer, topic = key.rsplit("/", 2)[-2:]
-        return topic in ("state", "status", "residuals", "alerts", "run")
+        return topic in ("state", "status", "residuals", "alerts", "run", "heartbeat")
 
     def _on(self, key: str, msgs) -> None:
         v = self.vehicles.get(keys.vehicle_of(key))
@@ -113,6 +116,9 @@ class GroundStationNode:
             v.recorder.add(t / 1e6, values, DETECTOR_SERIES)
         elif topic == "alerts":
             self._on_alert(v, messages.decode_alert(msgs))
+        elif topic == "heartbeat":
+            if any(m.get_type() == "HEARTBEAT" and m.system_status == self.m.MAV_STATE_POWEROFF for m in msgs):
+                v.leaving.add(producer)             # it says goodbye: its token's end is no loss
         elif producer == "plant" and topic == "run":
             status = messages.decode_run_status(msgs)
             if status.samples_total:
@@ -121,19 +127,42 @@ class GroundStationNode:
                 v.finished = status
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
-        """A service of a vehicle lost (its token gone: killed, frozen past its lease, cut off) or
-        back: alerted, unless the run is over (services leave then)."""
+        """A service of a vehicle gone (its token: killed, frozen past its lease, cut off) or back.
+        A loss is alerted after LOSS_GRACE_S (see _judge_losses); a return after an alerted loss
+        at once."""
         v = self.vehicles.get(keys.vehicle_of(key))
         service = key.rsplit("/", 1)[-1]
-        if v is None or service == self.bus.service or v.finished is not None:
+        if v is None or service == self.bus.service:
             return
-        if alive and service not in v.lost:
-            return                                   # first seen: nothing to say
+        if not alive:
+            v.pending_loss.setdefault(service, (time.monotonic(), max(v.tracker.newest_usec, 0)))
+            return
+        v.leaving.discard(service)                   # a new process of it
+        v.pending_loss.pop(service, None)            # back within the grace: nothing to say
+        if service in v.lost and v.finished is None:
+            v.lost.discard(service)
+            self._participant_alert(v, service, alive=True, t_usec=max(v.tracker.newest_usec, 0))
+
+    def _judge_losses(self) -> None:
+        """Alert the losses older than LOSS_GRACE_S, unless the run ended or the service said goodbye
+        (a last heartbeat with MAV_STATE_POWEROFF): both can reach us a moment after its token's
+        end, by another path."""
+        now = time.monotonic()
+        for v in self.vehicles.values():
+            for service, (since, t_usec) in list(v.pending_loss.items()):
+                if now - since < LOSS_GRACE_S:
+                    continue
+                del v.pending_loss[service]
+                if v.finished is not None or service in v.leaving:
+                    log.info("vehicle %d: %s left", v.vid, service)
+                else:
+                    v.lost.add(service)
+                    self._participant_alert(v, service, alive=False, t_usec=t_usec)
+
+    def _participant_alert(self, v: VehicleTrack, service: str, alive: bool, t_usec: int) -> None:
         m = self.m
         severity = (m.MAV_SEVERITY_NOTICE if alive else
                     m.MAV_SEVERITY_CRITICAL if service in ("fcc", "plant") else m.MAV_SEVERITY_WARNING)
-        (v.lost.discard if alive else v.lost.add)(service)
-        t_usec = max(v.tracker.newest_usec, 0)
         self._on_alert(v, messages.Alert(
             time_usec=t_usec, onset_usec=t_usec, alert_id=0, severity=severity, kind=m.FTC_FAULT_KIND_PARTICIPANT_LOST,
             state=m.FTC_ALERT_STATE_CLEARED if alive else m.FTC_ALERT_STATE_RAISED, source="ground_station",
@@ -191,13 +220,14 @@ class GroundStationNode:
                 key, msgs = self.inbox.get(timeout=0.1)
                 if isinstance(msgs, bool):           # a liveliness change (watch_liveliness)
                     self._on_liveliness(key, msgs)
-                    continue
-                self._on(key, msgs)
+                else:
+                    self._on(key, msgs)
                 last_arrival = time.monotonic()      # rejected input does not keep the run open
             except queue.Empty:
                 pass
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
+            self._judge_losses()
             # after the end of every run, stragglers (the last FCC status, alerts) until the bus is quiet
             if all(v.finished is not None for v in self.vehicles.values()) \
                     and time.monotonic() - last_arrival > STRAGGLER_WAIT_S and self.inbox.empty():

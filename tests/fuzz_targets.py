@@ -69,7 +69,7 @@ def mutated_payload(draw) -> bytes:
             del data[pos:pos + draw(st.integers(1, 16))]
         elif op == "insert":
             data[pos:pos] = draw(st.binary(min_size=1, max_size=8))
-        elif data:
+        elif op == "set_len" and len(data) > 1:
             data[1] = draw(st.integers(0, 255))          # the payload length byte
     return bytes(data)
 
