@@ -9,6 +9,7 @@ within its documented range or rejected and counted, and the service still works
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 
@@ -203,7 +204,8 @@ def fcc_requests(request) -> None:
         p = params.table[name]
         assert p.low <= params.get(name) <= p.high, name
     assert np.all(np.isfinite(n.fcc.setpoint))
-    step = n.fcc.controller.step(n.x0, n.fcc.setpoint)
+    # one sample of a copy (stepping the real one open loop, case after case, is no flight)
+    step = copy.deepcopy(n.fcc.controller).step(n.x0, n.fcc.setpoint)
     assert all(math.isfinite(v) for v in step.commands.values())
 
 
