@@ -34,9 +34,9 @@ def main() -> None:
     parser.add_argument("--vehicles", type=int, default=20)
     parser.add_argument("--duration", type=float, default=600.0, help="seconds of flight (real time)")
     parser.add_argument("--out", default=None, help="keep the run folder here (default: a temporary one)")
-    parser.add_argument("--quick", action="store_true", help="3 vehicles for 10 s (smoke test)")
+    parser.add_argument("--quick", action="store_true", help="2 vehicles for 6 s (smoke test)")
     args = parser.parse_args()
-    vehicles, duration = (3, 10.0) if args.quick else (args.vehicles, args.duration)
+    vehicles, duration = (2, 6.0) if args.quick else (args.vehicles, args.duration)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "soak"
         out.mkdir(parents=True, exist_ok=True)

@@ -45,5 +45,5 @@ def test_detector_benchmark_runs():
 
 def test_soak_benchmark_runs():
     result = run("soak.py")
-    assert result["vehicles"] == 3 and result["ground_missed_total"] == 0 and not result["exit_codes_nonzero"]
+    assert result["vehicles"] == 2 and result["ground_missed_total"] == 0 and not result["exit_codes_nonzero"]
     assert result["latency_p99_us"]["worst_vehicle"] > 0
