@@ -163,7 +163,7 @@ class Fleet:
         others = [arg for st in self.stacks[1:] for arg in ("--vehicle", st.scenario_path)]
         self.stacks.append(Stack(self.stacks[0].scenario_path, self.out_dir, hub=hub, bus_config=bus_config,
                                  viewer=viewer, ground_args=(*others, *ground_args), services=("ground",),
-                             signing_key=signing_key))
+                                 signing_key=signing_key))
 
     @property
     def procs(self) -> dict[str, subprocess.Popen]:

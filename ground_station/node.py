@@ -30,6 +30,7 @@ FLUSH_EVERY_SAMPLES = 250
 ACK_EVERY_SAMPLES = 10
 STRAGGLER_WAIT_S = 1.0         # quiet time after the end of the run before the summary is written
 LOSS_GRACE_S = 0.25            # a token's end waits this long for the goodbye or the run's end before it is a loss
+LOSS_JUDGE_PERIOD_S = 0.05
 SEVERITY_NAMES = dialect.enum_names("MAV_SEVERITY")
 
 
@@ -78,6 +79,7 @@ class GroundStationNode:
         self.serving_url = serving_url
         self.bridge = bridge            # ground_station.mavlink_bridge.MavlinkBridge, or None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._losses_judged_at = 0.0
         for vid in self.vehicles:
             bus.subscribe(keys.vehicle(vid), lambda k, m: self.inbox.put((k, m)), wanted=self._records)
             bus.watch_liveliness(vid, lambda service, alive, vid=vid: self.inbox.put(
@@ -148,6 +150,9 @@ class GroundStationNode:
         (a last heartbeat with MAV_STATE_POWEROFF): both can reach us a moment after its token's
         end, by another path."""
         now = time.monotonic()
+        if now - self._losses_judged_at < LOSS_JUDGE_PERIOD_S:   # not on every sample of every vehicle
+            return
+        self._losses_judged_at = now
         for v in self.vehicles.values():
             for service, (since, t_usec) in list(v.pending_loss.items()):
                 if now - since < LOSS_GRACE_S:

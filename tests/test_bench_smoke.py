@@ -47,3 +47,8 @@ def test_soak_benchmark_runs():
     result = run("soak.py")
     assert result["vehicles"] == 2 and result["ground_missed_total"] == 0 and not result["exit_codes_nonzero"]
     assert result["latency_p99_us"]["worst_vehicle"] > 0
+
+
+def test_fault_tolerance_benchmark_runs():
+    result = run("bench_fault_tolerance.py")
+    assert result["kills"] == 1 and result["runs"][0]["hold_samples_after_last_answer"] <= 2

@@ -181,7 +181,7 @@ def test_parameters_and_setpoint_over_the_bus(tmp_path):
 
 def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tmp_path):
     """Issue 8: FCC lost -> the plant holds trim from the first unanswered sample and the ground
-    station alerts within a second; restarted -> resumes from its checkpoint (adapted parameters and
+    station alerts (CRITICAL); restarted -> resumes from its checkpoint (adapted parameters and
     operator settings kept), re-engages from the measured state, the plant leaves the hold, the run
     completes with no sample lost."""
     with operator_flight(tmp_path, SCENARIO, fcc_checkpoint=True) as (stack, op):
@@ -190,7 +190,6 @@ def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tm
         op.wait_for(lambda o: any(n == "FTC_DEADZONE" and v > 0 for n, v in o.values), "the dead zone set")
         op.wait_for(lambda o: o.status.get("t", 0) >= 10.0, "10 s of flight")
         stack.kill("fcc")
-        t_kill = time.time()
         with op.lock:
             killed_status = dict(op.status)
         time.sleep(1.5)                                      # the plant flies on in its hold meanwhile
@@ -205,8 +204,8 @@ def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tm
     summary = json.loads((run / "summary.json").read_text())
     assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"   # the hold's samples too
     texts = [a["text"] for a in summary["alerts"]]
-    lost = next(i for i, a in enumerate(summary["alerts"]) if a["text"].startswith("FCC LOST"))
-    assert summary["alerts_received_unix_s"][lost] - t_kill < 1.0                   # alerted within a second
+    # the ground station's alert (how soon after the kill: bench/bench_fault_tolerance.py)
+    assert any(a["text"] == "FCC LOST: liveliness token gone" and a["severity"] == 2 for a in summary["alerts"])
     assert any(t.startswith("SAFE HOLD:") for t in texts) and any(t.startswith("FCC BACK") for t in texts)
     assert any(t.startswith("SAFE HOLD END") for t in texts)
     plant_log = (run / "plant.log").read_text()

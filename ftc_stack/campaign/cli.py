@@ -50,7 +50,7 @@ def main(args) -> int:
         try:
             results, parallel = cluster.run(campaign, out, args.dask, args.signing_key,
                                             echo=lambda line: print(line, flush=True))
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:     # unreachable, or a malformed address
             print(f"ftc campaign: the Dask cluster at {args.dask}: {exc}", file=sys.stderr)
             return 2
         interrupted = False
