@@ -10,6 +10,10 @@ Design model (from the operating-point file only; the FCC never sees the plant m
     law try to invert the unmodelled 5 Hz servos, which on the realistic GTM started a 3-4 Hz
     aileron limit cycle about 6 s after the wing-tip loss (the FCC issue's study in the README);
     damage changes those entries of Θ* only through C·A·B-like products (a small error).
+Control law (`law`): "discrete" is the chapter-7 MRAC (fcc_service.mrac, the default); "continuous"
+is the chapter-3/4 continuous-time law (fcc_service.ct_mrac), designed on the continuous model behind
+the sampled one (ct_mrac.from_sampled) and run digitally; it has no whole-sample delay model, so
+interactor_degree and the delayed commands do not apply to it.
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -23,6 +27,8 @@ import numpy as np
 
 from fcc_service import design
 from fcc_service.conditions import output_matrix
+from fcc_service import ct_mrac
+from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
 from plant_service.trim import input_columns
 
@@ -37,6 +43,11 @@ class LoopConfig:
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
+    law: str = "discrete"                      # "discrete" (chapter 7) or "continuous" (chapters 3-4)
+    continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
+
+
+LAWS = ("discrete", "continuous")
 
 
 @dataclass
@@ -62,15 +73,23 @@ class FlightController:
         A = np.array(op["A"])
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
         self.y0 = self.C @ self.x0                               # outputs at trim
-        self.delay_samples = mrac.interactor_degree - 1
-        Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
-        kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
-        n, m = A.shape[0], len(self.input_names)
-        held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
-        self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held)
-        self.a = np.asarray(mrac.a)
-        # Wm(1) = 1/(1 + ai): with ai ≠ 0 the reference model's DC gain is not one (MracConfig.a)
-        self.reference_gain = 1.0 + self.a if loop.reference_unit_dc_gain else None
+        if loop.law == "continuous":
+            self.delay_samples = 0
+            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop.continuous)
+            # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
+            dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
+        elif loop.law == "discrete":
+            self.delay_samples = mrac.interactor_degree - 1
+            Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
+            kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
+            n, m = A.shape[0], len(self.input_names)
+            held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
+            self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held)
+            # Wm(1) = 1/(1 + ai): with ai ≠ 0 the reference model's DC gain is not one (MracConfig.a)
+            dc = 1.0 + np.asarray(mrac.a)
+        else:
+            raise design.DesignError(f"fcc.law: expected one of {list(LAWS)}, got {loop.law!r}")
+        self.reference_gain = dc if loop.reference_unit_dc_gain else None
         limits = op["design"].get("surface_limits_deg", {})
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
@@ -132,3 +151,12 @@ class FlightController:
 
     def parameter_norms(self) -> dict:
         return self.mrac.parameter_norms()
+
+
+def _continuous_law(Ad, Bd, C, period_s: float, cfg: ContinuousMracConfig) -> ContinuousMRAC:
+    """The chapter-3/4 law on the continuous model behind the operating point's sampled (Ad, Bd)."""
+    A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
+    report = ct_mrac.check(A, B, C, "nominal")
+    if report.problems:                        # refuse to start, naming the condition
+        raise design.DesignError(report.problems[0])
+    return ContinuousMRAC(A, B, C, period_s, report.minor_signs, cfg)

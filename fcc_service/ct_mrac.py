@@ -1,0 +1,260 @@
+"""Continuous-time state-feedback MRAC for output tracking, dissertation chapters 3-4 (pure core).
+
+Plant (4.1.4)-(4.1.5): Δẋ = A Δx + B Δu + f0, Δy = C Δx; A, B, f0 unknown, piecewise constant
+(f0 = 0 is chapter 3). Reference model Δym = Wm(s)[r], Wm = ξm⁻¹ with the diagonal interactor
+ξm(s) = diag{(s + ai)^ρi} (ρi the relative degrees; the GTM's θ, ψ have ρi = 2, §3.5, §4.4:
+ξm = diag{(s+1)², (s+1)²}). Filter h(s) = 1/(s + λ)^ρ̄, ρ̄ = max ρi, so ξm h is proper (§3.3).
+Chapter 11's self-stabilising controller (11.3.1)-(11.3.12) is this law with the offset term.
+
+    Δu    = Θᵀ ω,  ω = [Δxᵀ, rᵀ, 1]ᵀ,  Θᵀ = [K1ᵀ K2 k3]            (3.2.1), (4.3.1)
+    e     = Δy − Δym,  ē = ξm(s) h(s)[e]                             (3.3.8)
+    ζ     = h(s)[ω],  ξ = Θᵀ ζ − h(s)[Δu]                             (3.3.12)
+    ε     = [0, θ2ᵀη2, …, θMᵀηM]ᵀ + Ψ ξ + ē,  ηi = [ē1 … ē_{i−1}]ᵀ    (3.3.11)
+    θ̇i    = −Γθi εi ηi / m²                                           (3.3.14) = (4.3.19)
+    Θ̇ᵀ    = −Ds ε ζᵀ / m²                                             (3.3.15) = (4.3.20)
+    Ψ̇     = −Γ ε ξᵀ / m²                                              (3.3.16) = (4.3.21)
+    m²    = 1 + ζᵀζ + ξᵀξ + Σ ηiᵀηi                                   (4.3.22)
+
+Nominal gains (2.4.17) with ξm,i(s)[yi] = ci (A + ai I)^ρi Δx + ci A^{ρi−1} B Δu for relative degree
+ρi: K1*ᵀ = −Kp⁻¹ K0 (rows of K0: ci (A + ai I)^ρi), K2* = Kp⁻¹, Kp rows ci A^{ρi−1} B (3.2.3)-(3.2.5);
+k3* = −Kp⁻¹ [ci (A + ai I)^{ρi} (A + B K1*ᵀ)⁻¹ f0 ...] is not needed: f0 = 0 at a trim, k3(0) = 0
+(ALGORITHMS.md S3.10), and the law adapts k3 when damage makes f0 ≠ 0 (4.3.3)-(4.3.9).
+
+Discretisation for a digital FCC (the dissertation's laws are continuous): at each sample kT the
+controller outputs Δu(k) = Θᵀ(kT) ω(k), then integrates its own ODEs - every filter, the reference
+model and the three adaptive laws, i.e. the right-hand side of ALGORITHMS.md S3.7 - over
+[kT, (k+1)T] by classical RK4 (`substeps` steps) with Δx(k), r(k) and Δu(k) held: the zero-order
+hold the plant applies, and the commanded Δu in h(s)[Δu] as pitfall 2 requires. Inside a sample
+the held Δu differs from Θᵀ(t)ω by O(T·Θ̇), an error the continuous proofs do not cover; it
+vanishes as T → 0 (tests/test_ct_mrac.py shows the chapter-4 tracking at T = 0.01 and 0.02 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg, signal
+
+from fcc_service import conditions, design
+from fcc_service.mrac import MracStep
+
+
+@dataclass(frozen=True)
+class ContinuousMracConfig:
+    """Tunables ([fcc.continuous]); defaults are the chapter-3/4 GTM values (§3.5.2, §4.4.1)."""
+
+    a: tuple[float, ...] = (1.0, 1.0)          # ξm,i(s) = (s + ai)^ρi, ai > 0
+    h_pole: float = 8.0                        # h(s) = 1/(s + λ)^ρ̄, λ > 0
+    gamma: tuple[float, ...] = (30.0, 30.0)    # |Ds| = diag{γi}; signs from the leading minors of Kp
+    Gamma: float = 10.0                        # Γ = Gamma · I
+    Gamma_theta: float = 10.0                  # Γθi = Gamma_theta · I
+    init_fraction: float = 0.8                 # Θ(0), Ψ(0), θi(0) = this × nominal (k3(0) = 0)
+    adapt: bool = True
+    substeps: int = 1                          # RK4 steps per sample period
+
+
+def from_sampled(Ad, Bd, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The continuous (A, B) whose exact zero-order-hold sampling at period_s is (Ad, Bd): the
+    matrix logarithm of the augmented transition matrix [[Ad, Bd], [0, I]] divided by T."""
+    Ad, Bd = np.asarray(Ad, dtype=float), np.asarray(Bd, dtype=float)
+    n, m = Bd.shape
+    aug = np.block([[Ad, Bd], [np.zeros((m, n)), np.eye(m)]])
+    log = linalg.logm(aug) / period_s
+    if np.max(np.abs(log.imag)) > 1e-8 * max(1.0, np.max(np.abs(log.real))):
+        raise design.DesignError("the sampled model has no real continuous-time equivalent (eigenvalues of Ad "
+                                 "on the negative real axis): the continuous-time law cannot be designed from it")
+    log = log.real
+    return log[:n, :n], log[:n, n:]
+
+
+def check(A, B, C, name: str = "model") -> conditions.Conditions:
+    """The chapter-3/4 conditions (§3.1.2, §4.1): (A1) every transmission zero in Re s < 0;
+    (A2) controllable, observable; (A3) relative degrees (any, diagonal interactor) with Kp
+    nonsingular; (A4) the signs of its leading principal minors."""
+    A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+    problems = []
+    zeros = conditions.transmission_zeros(A, B, C) if B.shape[1] == C.shape[0] else np.array([])
+    if B.shape[1] != C.shape[0]:
+        problems.append(f"(A3): {B.shape[1]} inputs for {C.shape[0]} outputs: the design needs a square plant")
+    unstable = zeros[zeros.real >= 0]
+    if unstable.size:
+        problems.append(f"(A1): transmission zeros in the closed right half-plane: "
+                        f"{', '.join(f'{z:.4g}' for z in unstable)}")
+    ctrb, obsv = conditions.controllable(A, B), conditions.observable(A, C)
+    problems += [] if ctrb else ["(A2): (A, B) is not controllable"]
+    problems += [] if obsv else ["(A2): (A, C) is not observable"]
+    degrees, kp, signs = [], None, []
+    try:
+        degrees = design.relative_degrees(A, B, C)
+        kp = high_frequency_gain(A, B, C, degrees)
+        signs = design.leading_minor_signs(kp)
+    except design.DesignError as exc:
+        problems.append(str(exc))
+    return conditions.Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
+
+
+def high_frequency_gain(A, B, C, degrees) -> np.ndarray:
+    """Kp with rows ci A^{ρi−1} B (3.2.3); DesignError when singular (A3)."""
+    kp = np.array([C[i] @ np.linalg.matrix_power(A, d - 1) @ B for i, d in enumerate(degrees)])
+    if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
+        raise design.DesignError("(A3): Kp is singular")
+    return kp
+
+
+def matching_gains(A, B, C, a, degrees, Ds) -> design.MatchingGains:
+    """Θ* = [K1*ᵀ, K2*, 0]ᵀ for f0 = 0 (2.4.17), and the LDS parameters Ψ* = Ds S, Θ0* = Ls⁻¹ − I
+    of Kp = Ls Ds S (3.3.4)-(3.3.5)."""
+    n, M = A.shape[0], C.shape[0]
+    kp = high_frequency_gain(A, B, C, degrees)
+    K0 = np.array([C[i] @ np.linalg.matrix_power(A + a[i] * np.eye(n), d) for i, d in enumerate(degrees)])
+    kp_inv = np.linalg.inv(kp)
+    theta = np.vstack([(-kp_inv @ K0).T, kp_inv.T, np.zeros((1, M))])
+    Ls, S = design.lds(kp, Ds)
+    return design.MatchingGains(theta=theta, psi=Ds @ S, theta_lower=np.linalg.inv(Ls) - np.eye(M), kp=kp)
+
+
+class _Filters:
+    """Every linear filter of the law as one LTI system ż = F z + G v, with v = [ω; Δu; e; r]:
+    h(s) on each entry of ω (→ ζ) and of Δu (→ h[Δu]), ξm,i h on ei (→ ēi, biproper when ρi = ρ̄),
+    Wm,i on ri (→ Δym,i). Outputs: ζ, h[Δu], ē (= Hē z + e-feedthrough), Δym."""
+
+    def __init__(self, dim_omega: int, a, degrees, lam: float):
+        M = len(degrees)
+        rho = max(degrees)
+        h_den = np.poly(-lam * np.ones(rho))
+        h = signal.tf2ss([1.0], h_den)
+        blocks, outs = [], []          # (F, G) per scalar filter; (name, C, D) per output
+        for _ in range(dim_omega + M):
+            blocks.append(h)
+        for i, d in enumerate(degrees):
+            blocks.append(signal.tf2ss(np.poly(-a[i] * np.ones(d)), h_den))        # ξm,i h
+        for i, d in enumerate(degrees):
+            blocks.append(signal.tf2ss([1.0], np.poly(-a[i] * np.ones(d))))        # Wm,i = 1/(s + ai)^ρi
+        self.F = linalg.block_diag(*(b[0] for b in blocks))
+        nv = dim_omega + 3 * M
+        self.G = np.zeros((self.F.shape[0], nv))
+        self.H = np.zeros((nv, self.F.shape[0]))        # outputs in the order of v: ζ, h[Δu], ē, Δym
+        self.J = np.zeros((nv, nv))                     # feedthrough (only ξm,i h has one)
+        row, ranges = 0, []
+        for j, (_, Gb, Hb, Jb) in enumerate(blocks):
+            size = Gb.shape[0]
+            self.G[row:row + size, j] = Gb[:, 0]
+            self.H[j, row:row + size] = Hb[0]
+            self.J[j, j] = Jb[0, 0]
+            ranges.append(np.arange(row, row + size))
+            row += size
+        self.size = row
+        p = dim_omega
+        self.zeta, self.hu = slice(0, p), slice(p, p + M)
+        self.ebar, self.ym = slice(p + M, p + 2 * M), slice(p + 2 * M, p + 3 * M)
+        self.ebar_feedthrough = np.diag(self.J)[self.ebar]     # 1 where ρi = ρ̄, else 0
+        self._ym_states = ranges[p + 2 * M:]
+
+    def steady_reference(self, z: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """z with each reference model at the equilibrium whose output is offset[i] (its other
+        filters untouched)."""
+        z = z.copy()
+        p_r = self.G.shape[1] - len(offset)
+        for i, idx in enumerate(self._ym_states):
+            F, G, H = self.F[np.ix_(idx, idx)], self.G[idx, p_r + i], self.H[p_r + i, idx]
+            steady = -np.linalg.solve(F, G)                    # state per unit constant input
+            z[idx] = steady * (offset[i] / (H @ steady))
+        return z
+
+
+class ContinuousMRAC:
+    """Same interface as mrac.DiscreteMRAC: step(Δx, r) → MracStep, reengage, parameter_norms."""
+
+    def __init__(self, A, B, C, period_s: float, minor_signs: list[int], config: ContinuousMracConfig | None = None):
+        """A, B: the continuous-time design model (from_sampled of the operating point's)."""
+        cfg = config or ContinuousMracConfig()
+        A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+        self.n, self.M = A.shape[0], C.shape[0]
+        self.C, self.period_s = C, float(period_s)
+        report = check(A, B, C, "nominal")
+        if report.problems:
+            raise design.DesignError(report.problems[0])
+        if report.minor_signs != list(minor_signs):
+            raise design.DesignError(f"(A4): design info says the leading minors of Kp have signs {minor_signs}, "
+                                     f"but the nominal model's Kp has {report.minor_signs}")
+        self.a = np.asarray(cfg.a, dtype=float)
+        gamma = np.asarray(cfg.gamma, dtype=float)
+        if self.a.shape != (self.M,) or np.any(self.a <= 0) or gamma.shape != (self.M,) or np.any(gamma <= 0):
+            raise design.DesignError(f"continuous law: a and gamma need {self.M} positive values each, "
+                                     f"got {cfg.a}, {cfg.gamma}")
+        if not (cfg.h_pole > 0 and cfg.Gamma > 0 and cfg.Gamma_theta > 0 and cfg.substeps >= 1):
+            raise design.DesignError("continuous law: h_pole, Gamma, Gamma_theta must be > 0 and substeps >= 1")
+        self.degrees = report.relative_degrees
+        self.Ds = np.diag(np.array(design.ds_signs(list(minor_signs))) * gamma)
+        design.check_sign_assumption(self.Ds, list(minor_signs))
+        self.Gamma = cfg.Gamma * np.eye(self.M)
+        self.Gamma_theta = cfg.Gamma_theta
+        self.nominal = matching_gains(A, B, C, self.a, self.degrees, self.Ds)
+        f = cfg.init_fraction
+        self.Theta = f * self.nominal.theta
+        self.Psi = f * self.nominal.psi
+        self.theta_lower = f * self.nominal.theta_lower
+        self.adapt = bool(cfg.adapt)
+        self.substeps = int(cfg.substeps)
+        self.filters = _Filters(self.n + self.M + 1, self.a, self.degrees, cfg.h_pole)
+        self.z = np.zeros(self.filters.size)
+        self.k = 0
+
+    def _signals(self, z, Theta, Psi, theta_lower, dx):
+        """ε, m², ζ, ξ, ē, e, Δym at filter state z (ALGORITHMS.md S3.7)."""
+        fl = self.filters
+        ym = fl.H[fl.ym] @ z
+        e = self.C @ dx - ym
+        ebar = fl.H[fl.ebar] @ z + fl.ebar_feedthrough * e
+        zeta = fl.H[fl.zeta] @ z
+        xi = Theta.T @ zeta - fl.H[fl.hu] @ z
+        epsilon = np.tril(theta_lower, -1) @ ebar + Psi @ xi + ebar
+        m2 = 1.0 + zeta @ zeta + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
+        return epsilon, m2, zeta, xi, ebar, e, ym
+
+    def _rhs(self, state, dx, v_in):
+        """d/dt of [z, Θ, Ψ, θ] with the inputs v_in = [ω; Δu; ·; r] held (e is recomputed)."""
+        z, Theta, Psi, theta_lower = state
+        epsilon, m2, zeta, xi, ebar, e, _ = self._signals(z, Theta, Psi, theta_lower, dx)
+        v = v_in.copy()
+        v[self.filters.ebar] = e
+        dz = self.filters.F @ z + self.filters.G @ v
+        if not self.adapt:
+            return dz, 0.0 * Theta, 0.0 * Psi, 0.0 * theta_lower
+        dTheta = -np.outer(zeta, epsilon) @ self.Ds / m2                   # (3.3.15): Θ̇ = −ζ εᵀ Ds / m²
+        dPsi = -self.Gamma @ np.outer(epsilon, xi) / m2                    # (3.3.16)
+        dlower = np.zeros_like(theta_lower)
+        for i in range(1, self.M):                                         # (3.3.14)
+            dlower[i, :i] = -self.Gamma_theta * epsilon[i] * ebar[:i] / m2
+        return dz, dTheta, dPsi, dlower
+
+    def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
+        """Sample k: Δx(k), r(k) in; Δu(k) = Θᵀ(kT) ω(k) out; the ODEs integrated to (k+1)T."""
+        dx, r = np.asarray(dx, dtype=float), np.asarray(r, dtype=float)
+        omega = np.concatenate([dx, r, [1.0]])
+        du = self.Theta.T @ omega
+        fl = self.filters
+        v = np.zeros(fl.G.shape[1])
+        v[fl.zeta], v[fl.hu], v[fl.ym] = omega, du, r
+        epsilon, m2, _, _, _, e, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_lower, dx)
+        state = (self.z, self.Theta, self.Psi, self.theta_lower)
+        h = self.period_s / self.substeps
+        for _ in range(self.substeps):                                     # classical RK4, inputs held
+            k1 = self._rhs(state, dx, v)
+            k2 = self._rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k1)), dx, v)
+            k3 = self._rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k2)), dx, v)
+            k4 = self._rhs(tuple(s + h * d for s, d in zip(state, k3)), dx, v)
+            state = tuple(s + h / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4) for s, d1, d2, d3, d4 in zip(state, k1, k2, k3, k4))
+        self.z, self.Theta, self.Psi, self.theta_lower = state
+        self.k += 1
+        return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
+
+    def reengage(self, output_offset: np.ndarray) -> None:
+        """After a gap (as DiscreteMRAC.reengage; the stack's choice, not the dissertation's):
+        filters restart from zero, the reference models from the measured output Δy."""
+        self.z = self.filters.steady_reference(np.zeros_like(self.z), np.asarray(output_offset, dtype=float))
+
+    def parameter_norms(self) -> dict:
+        return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
+                "theta2_norm": float(np.linalg.norm(np.tril(self.theta_lower, -1)))}
