@@ -124,9 +124,7 @@ class _Filters:
         rho = max(degrees)
         h_den = np.poly(-lam * np.ones(rho))
         h = signal.tf2ss([1.0], h_den)
-        blocks, outs = [], []          # (F, G) per scalar filter; (name, C, D) per output
-        for _ in range(dim_omega + M):
-            blocks.append(h)
+        blocks = [h] * (dim_omega + M)             # (F, G, H, J) per scalar filter, in the order of v
         for i, d in enumerate(degrees):
             blocks.append(signal.tf2ss(np.poly(-a[i] * np.ones(d)), h_den))        # ξm,i h
         for i, d in enumerate(degrees):
