@@ -4,7 +4,8 @@ same model with the aileron added as a third input and φ as a third output (a �
 same structure; the numbers of the third channel are illustrative, its dimensions are real).
 
 Also the `flight` configuration's whole control law on the nonlinear GTM (three channels,
-interactor 2) and the cost of the FCC's per-sample checkpoint.
+interactor 2), the cost of the FCC's per-sample checkpoint, and the FCC variants' laws per sample
+(chapter 3-4 continuous-time MRAC: one RK4 step of its ODEs per sample).
 
     .venv/bin/python bench/bench_mrac.py [--quick]
 """
@@ -18,6 +19,7 @@ import time
 import numpy as np
 
 from fcc_service import design
+from fcc_service.ct_mrac import ContinuousMRAC
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm
 
@@ -35,10 +37,11 @@ def models():
     return {"two channels (θ, ψ)": (m.A, m.B, C2), "three channels (θ, ψ, φ)": (m.A, B3, C3)}
 
 
-def cost_us(A, B, C, samples: int) -> dict:
-    kp = design.high_frequency_gain(A, B, C)
-    mrac = DiscreteMRAC(A, B, C, design.leading_minor_signs(kp),
-                        MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
+def cost_us(A, B, C, samples: int, law=None) -> dict:
+    if law is None:
+        kp = design.high_frequency_gain(A, B, C)
+        law = DiscreteMRAC(A, B, C, design.leading_minor_signs(kp), MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
+    mrac = law
     rng = np.random.default_rng(0)
     dx = rng.normal(size=(samples, A.shape[0])) * 1e-3
     r = rng.normal(size=(samples, C.shape[0])) * 1e-3
@@ -88,6 +91,10 @@ def main() -> None:
     args = parser.parse_args()
     samples = 500 if args.quick else 20000
     result = {name: cost_us(*abc, samples) for name, abc in models().items()}
+    healthy = linear_gtm.continuous(0)
+    A2, B2, C2 = models()["two channels (θ, ψ)"]
+    result["continuous-time law (ch. 3-4), two channels, RK4 1 step"] = cost_us(
+        A2, B2, C2, samples, ContinuousMRAC(healthy.A, healthy.B, C2, 0.02, [-1, 1]))
     with tempfile.TemporaryDirectory() as tmp:
         result.update(flight_costs_us(samples // 4, tmp))
     print(json.dumps(result, indent=1))

@@ -156,7 +156,7 @@ class FlightController:
 def _continuous_law(Ad, Bd, C, period_s: float, cfg: ContinuousMracConfig) -> ContinuousMRAC:
     """The chapter-3/4 law on the continuous model behind the operating point's sampled (Ad, Bd)."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
-    report = ct_mrac.check(A, B, C, "nominal")
+    report = ct_mrac.check(A, B, C, "nominal", ct_mrac.far_zero_radps(period_s))
     if report.problems:                        # refuse to start, naming the condition
         raise design.DesignError(report.problems[0])
     return ContinuousMRAC(A, B, C, period_s, report.minor_signs, cfg)

@@ -40,6 +40,12 @@ from fcc_service import conditions, design
 from fcc_service.mrac import MracStep
 
 
+# ci A^{k−1} B below this (relative) counts as zero: a model recovered from the nonlinear GTM's
+# sampled linearisation has C B ≈ 3e-8 ‖C‖‖B‖ (rounding), where the physics says exactly 0 (θ, ψ
+# are kinematic states: relative degree 2, Kp = C A B ≈ diag{−1.087, −0.597} as (4.4.2))
+RELATIVE_DEGREE_TOL = 1e-6
+
+
 @dataclass(frozen=True)
 class ContinuousMracConfig:
     """Tunables ([fcc.continuous]); defaults are the chapter-3/4 GTM values (§3.5.2, §4.4.1)."""
@@ -68,13 +74,17 @@ def from_sampled(Ad, Bd, period_s: float) -> tuple[np.ndarray, np.ndarray]:
     return log[:n, :n], log[:n, n:]
 
 
-def check(A, B, C, name: str = "model") -> conditions.Conditions:
+def check(A, B, C, name: str = "model", far_zero_radps: float = np.inf) -> conditions.Conditions:
     """The chapter-3/4 conditions (§3.1.2, §4.1): (A1) every transmission zero in Re s < 0;
     (A2) controllable, observable; (A3) relative degrees (any, diagonal interactor) with Kp
-    nonsingular; (A4) the signs of its leading principal minors."""
+    nonsingular; (A4) the signs of its leading principal minors.
+    far_zero_radps: zeros beyond it are dropped as numerically infinite. A model recovered from a
+    sampled linearisation (from_sampled of the nonlinear GTM's) has kinematic rows of B at rounding
+    level instead of exactly 0, which turns its infinite zeros into finite ones near 1e7 rad/s."""
     A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
     problems = []
     zeros = conditions.transmission_zeros(A, B, C) if B.shape[1] == C.shape[0] else np.array([])
+    zeros = zeros[np.abs(zeros) <= far_zero_radps]
     if B.shape[1] != C.shape[0]:
         problems.append(f"(A3): {B.shape[1]} inputs for {C.shape[0]} outputs: the design needs a square plant")
     unstable = zeros[zeros.real >= 0]
@@ -86,12 +96,17 @@ def check(A, B, C, name: str = "model") -> conditions.Conditions:
     problems += [] if obsv else ["(A2): (A, C) is not observable"]
     degrees, kp, signs = [], None, []
     try:
-        degrees = design.relative_degrees(A, B, C)
+        degrees = design.relative_degrees(A, B, C, tol=RELATIVE_DEGREE_TOL)
         kp = high_frequency_gain(A, B, C, degrees)
         signs = design.leading_minor_signs(kp)
     except design.DesignError as exc:
         problems.append(str(exc))
     return conditions.Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
+
+
+def far_zero_radps(period_s: float) -> float:
+    """Beyond 100 × the sample rate [rad/s] a zero cannot matter to a law run at period_s."""
+    return 100.0 / period_s
 
 
 def high_frequency_gain(A, B, C, degrees) -> np.ndarray:
@@ -170,7 +185,7 @@ class ContinuousMRAC:
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M = A.shape[0], C.shape[0]
         self.C, self.period_s = C, float(period_s)
-        report = check(A, B, C, "nominal")
+        report = check(A, B, C, "nominal", far_zero_radps(period_s))
         if report.problems:
             raise design.DesignError(report.problems[0])
         if report.minor_signs != list(minor_signs):
@@ -186,6 +201,7 @@ class ContinuousMRAC:
         self.degrees = report.relative_degrees
         self.Ds = np.diag(np.array(design.ds_signs(list(minor_signs))) * gamma)
         design.check_sign_assumption(self.Ds, list(minor_signs))
+        self.Ds_design = self.Ds.copy()                  # the operator's FTC_GAMMA_SCL scales Ds from it
         self.Gamma = cfg.Gamma * np.eye(self.M)
         self.Gamma_theta = cfg.Gamma_theta
         self.nominal = matching_gains(A, B, C, self.a, self.degrees, self.Ds)

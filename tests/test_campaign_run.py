@@ -212,3 +212,30 @@ at_s = 2.0
     assert scenario["injections"][0]["result"] == M.MAV_RESULT_ACCEPTED
     assert scenario["metrics"]["samples_recorded"] == 201
     assert not (tmp_path / "out" / "bus.json").exists()          # no router of its own
+
+
+def test_the_continuous_time_law_flies_over_the_bus_as_offline_and_is_compared(tmp_path):
+    """An FCC variant through real processes: the chapter-3/4 law's numbers over the bus equal the
+    bus-free loop's, its parameters are served without the chapter-7-only options, and the
+    report compares it with the fixed-gain baseline."""
+    path = tmp_path / "variant.toml"
+    path.write_text(LINEAR.format(name="variant", duration=12.0) + """
+[[scenarios]]
+name = "wing tip"
+controllers = ["fixed", "continuous"]
+[[scenarios.faults]]
+kind = "damage"
+case = 1
+at_s = 6.0
+""")
+    proc = campaign(path, "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    row = report["controllers"]["wing tip"]
+    assert row["continuous"]["status"] == "passed" and row["continuous"]["ratio_after_fault_over_fixed"] > 0
+    assert "## Controllers compared" in (tmp_path / "out" / "report.md").read_text()
+    cs = next(s for s in spec.load(path).scenarios if s.controller == "continuous")
+    tel = np.load(tmp_path / "out" / "001-wing-tip-continuous" / "telemetry.npz")
+    e_offline = np.degrees(offline.run(cs.scenario, detector=False).e[:, 0]).astype(np.float32)
+    np.testing.assert_allclose(tel["tracking/e_theta_deg/v"][:-1], e_offline, rtol=1e-4, atol=1e-9)
+    assert np.abs(e_offline).max() > 1e-3                       # a flight that tracks something

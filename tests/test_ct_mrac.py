@@ -9,6 +9,7 @@ import pytest
 
 from fcc_service import ct_mrac, design
 from fcc_service.controller import FlightController, LoopConfig
+from fcc_service.parameters import Parameters
 from ftc_stack import scenario as scenario_mod
 from plant_service import linear_gtm as lg
 
@@ -123,6 +124,9 @@ def test_the_fcc_selects_the_continuous_law_from_the_scenario():
     op["design"] = {}
     ctl = FlightController(op, sc.loop, sc.fcc)
     assert isinstance(ctl.mrac, ct_mrac.ContinuousMRAC) and ctl.delay_samples == 0
+    params = Parameters(ctl)                                  # the operator's tunables for this law
+    assert "FTC_DEADZONE" not in params.names and params.set("FTC_GAMMA_SCL", 0.5) is None
+    np.testing.assert_allclose(np.diag(ctl.mrac.Ds), [-15.0, -15.0])
     with pytest.raises(scenario_mod.ScenarioError, match="fcc.law"):
         scenario_mod.parse(text + '\n[fcc]\nlaw = "fuzzy"\n' if "[fcc]" not in text
                            else text.replace("[fcc]", '[fcc]\nlaw = "fuzzy"'))

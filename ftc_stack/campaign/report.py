@@ -60,6 +60,7 @@ def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: f
     report["comparison"] = {entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"]),
                                     "rms_after_fault_ratio_error_vector": vector_ratio_after_fault(a["metrics"], f["metrics"])}
                             for entry, (a, f) in pairs.items()}
+    report["controllers"] = controller_table(results)
     (out_dir / "report.json").write_text(json.dumps(_clean(report), indent=1, allow_nan=False))
     for r in results:
         if "metrics" in r:
@@ -77,6 +78,28 @@ def _pairs(results: list[dict]) -> dict[str, tuple[dict, dict]]:
         by_entry.setdefault(r["entry"], {})[r["controller"]] = r
     return {e: (c["adaptive"], c["fixed"]) for e, c in by_entry.items()
             if {"adaptive", "fixed"} <= set(c) and all("metrics" in r for r in c.values())}
+
+
+def controller_table(results: list[dict]) -> dict[str, dict[str, dict]]:
+    """For entries flown by more than the adaptive/fixed pair (FCC variants): per controller, the
+    post-fault and last-60-s RMS per output, the peak bank and surface, and the post-fault ratio
+    to the fixed-gain baseline (worst output)."""
+    by_entry: dict[str, dict[str, dict]] = {}
+    for r in results:
+        by_entry.setdefault(r["entry"], {})[r["controller"]] = r
+    table = {}
+    for entry, runs in by_entry.items():
+        if set(runs) <= {"adaptive", "fixed"}:
+            continue
+        fixed = runs.get("fixed", {}).get("metrics")
+        table[entry] = {c: {"status": r["status"], **({} if "metrics" not in r else {
+            "rms_after_fault_deg": r["metrics"]["tracking_rms_after_fault_deg"],
+            "rms_last_60s_deg": r["metrics"].get("tracking_rms_last_60s_deg"),
+            "max_bank_deg": r["metrics"]["max_bank_deg"],
+            "max_surface_deflection_deg": _worst(r["metrics"]["max_surface_deflection_deg"]),
+            "ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed) if fixed and c != "fixed" else None})}
+            for c, r in runs.items()}
+    return table
 
 
 def _per_output(values: dict) -> str:
@@ -164,6 +187,18 @@ def _markdown(report: dict, pairs: dict) -> str:
         lines.append("")
         for entry in pairs:
             lines += [f"![{entry}: adaptive vs fixed](compare-{slug(entry)}.png)", ""]
+    if report["controllers"]:
+        lines += ["## Controllers compared", "",
+                  "| scenario | controller | status | RMS e after fault θ / ψ (/ φ) [deg] | RMS last 60 s [deg] "
+                  "| ratio to fixed (worst output) | peak φ [deg] | peak surface Δ [deg] |",
+                  "|" + "|".join(["---"] * 8) + "|"]
+        for entry, runs in report["controllers"].items():
+            for c, m in runs.items():
+                lines.append(f"| {entry} | {c} | {m['status']} | {_per_output(m.get('rms_after_fault_deg') or {})} "
+                             f"| {_per_output(m.get('rms_last_60s_deg') or {})} "
+                             f"| {_fmt(m.get('ratio_after_fault_over_fixed'))} | {_fmt(m.get('max_bank_deg'))} "
+                             f"| {_fmt(m.get('max_surface_deflection_deg'))} |")
+        lines.append("")
     lines += ["## Scenarios", ""]
     for r in results:
         lines += [f"### {r['index']}. {r['name']} — {r['status']}", ""]

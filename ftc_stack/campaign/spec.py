@@ -1,7 +1,8 @@
 """Campaign files (TOML): defaults, a list of scenarios, and what each must achieve.
 
     [campaign]    name, description, parallel (scenarios at once; default: CPU cores),
-                  controllers (default ["adaptive"]; "fixed" = the nominal matching gains held)
+                  controllers (default ["adaptive"]; "fixed" = the nominal matching gains held;
+                  "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
@@ -27,7 +28,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed")
+CONTROLLERS = ("adaptive", "fixed", "continuous")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -251,6 +252,8 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
+            elif controller == "continuous":
+                tables["fcc"] = {**tables.get("fcc", {}), "law": "continuous"}
             sc = _validate(tables, entry, defaults, where, loc)
             scenarios.append(CampaignScenario(len(scenarios), label, entry["name"], controller,
                                               str(entry.get("description", "")), tables, sc, expectations))
