@@ -142,14 +142,16 @@ class Operator:
 
 @contextlib.contextmanager
 def operator_flight(tmp_path, scenario_text: str, **stack_options):
-    """A stack flying `scenario_text` and an Operator on its bus, 3 s into the flight."""
+    """A stack flying `scenario_text` and an Operator on its bus, 3 s into the flight. The Operator
+    is on the bus before the stack starts (Zenoh connects once the plant's hub listens): a lockstep
+    flight can be over in two seconds, before an Operator opened afterwards would see it."""
     path = tmp_path / "operator.toml"
     path.write_text(scenario_text)
     stack = Stack(str(path), tmp_path / "run", **stack_options)
     op = None
     try:
-        stack.start()
         op = Operator(stack.hub)
+        stack.start()
         op.wait_for(lambda o: o.status.get("t", 0) >= 3.0, "3 s of flight")
         yield stack, op
     finally:
@@ -159,7 +161,9 @@ def operator_flight(tmp_path, scenario_text: str, **stack_options):
 
 
 def test_parameters_and_setpoint_over_the_bus(tmp_path):
-    with operator_flight(tmp_path, SCENARIO.replace("duration_s = 40.0", "duration_s = 20.0")) as (stack, op):
+    # 100 s of lockstep flight (≈ 8 s of wall time): the Operator's connection (Zenoh retries it
+    # every 1-4 s until the plant's hub listens) and its requests are well inside the flight
+    with operator_flight(tmp_path, SCENARIO.replace("duration_s = 40.0", "duration_s = 100.0")) as (stack, op):
         m = op.codec.messages
         op.send(m.MAVLink_param_request_list_message(1, 1))
         op.wait_for(lambda o: len(o.values) >= 7, "the parameter list")
