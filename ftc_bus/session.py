@@ -49,12 +49,18 @@ class BusConfig:
         return self
 
 
+# A peer started before the hub listens retries its connection; Zenoh's default backoff (1 s, 2 s,
+# 4 s ...) measured 4.0 s from the hub's start to the first delivery, longer than a whole lockstep
+# test flight. On loopback, retry every 50-200 ms instead.
+CONNECT_RETRY = {"connect/retry": {"period_init_ms": 50, "period_max_ms": 200, "period_increase_factor": 2}}
+
+
 def embedded(is_hub: bool, hub: str | None = None) -> BusConfig:
     """The single-machine default: the hub listens on `hub`, every other peer connects to it."""
     hub = hub or os.environ.get(HUB_ENV, DEFAULT_HUB)
     if is_hub:
         return BusConfig("peer", listen=[hub]).validate()
-    return BusConfig("peer", listen=["tcp/127.0.0.1:0"], connect=[hub]).validate()
+    return BusConfig("peer", listen=["tcp/127.0.0.1:0"], connect=[hub], zenoh=dict(CONNECT_RETRY)).validate()
 
 
 def load(path: str | os.PathLike) -> BusConfig:
@@ -102,5 +108,6 @@ def write_peer_config(path, hub: str) -> str:
     """A bus config file for services that connect, as peers, to the router listening on `hub`;
     returns its absolute path (what --bus-config takes)."""
     path = Path(path)
-    path.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"]}))
+    path.write_text(json.dumps({"mode": "peer", "connect": [hub], "listen": ["tcp/127.0.0.1:0"],
+                                "zenoh": dict(CONNECT_RETRY)}))
     return str(path.resolve())
