@@ -25,9 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import design
+from fcc_service import ct_mrac, design
 from fcc_service.conditions import output_matrix
-from fcc_service import ct_mrac
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
 from plant_service.trim import input_columns
@@ -156,7 +155,4 @@ class FlightController:
 def _continuous_law(Ad, Bd, C, period_s: float, cfg: ContinuousMracConfig) -> ContinuousMRAC:
     """The chapter-3/4 law on the continuous model behind the operating point's sampled (Ad, Bd)."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
-    report = ct_mrac.check(A, B, C, "nominal", ct_mrac.far_zero_radps(period_s))
-    if report.problems:                        # refuse to start, naming the condition
-        raise design.DesignError(report.problems[0])
-    return ContinuousMRAC(A, B, C, period_s, report.minor_signs, cfg)
+    return ContinuousMRAC(A, B, C, period_s, None, cfg)   # Kp's minor signs: the nominal model's

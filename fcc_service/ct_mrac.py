@@ -179,16 +179,20 @@ class _Filters:
 class ContinuousMRAC:
     """Same interface as mrac.DiscreteMRAC: step(Δx, r) → MracStep, reengage, parameter_norms."""
 
-    def __init__(self, A, B, C, period_s: float, minor_signs: list[int], config: ContinuousMracConfig | None = None):
-        """A, B: the continuous-time design model (from_sampled of the operating point's)."""
+    def __init__(self, A, B, C, period_s: float, minor_signs: list[int] | None = None,
+                 config: ContinuousMracConfig | None = None):
+        """A, B: the continuous-time design model (from_sampled of the operating point's).
+        minor_signs: the design info's signs of the leading minors of Kp (A4), checked against the
+        nominal model's; None takes the nominal model's."""
         cfg = config or ContinuousMracConfig()
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M = A.shape[0], C.shape[0]
         self.C, self.period_s = C, float(period_s)
         report = check(A, B, C, "nominal", far_zero_radps(period_s))
-        if report.problems:
+        if report.problems:                    # refuse to start, naming the condition
             raise design.DesignError(report.problems[0])
-        if report.minor_signs != list(minor_signs):
+        minor_signs = report.minor_signs if minor_signs is None else list(minor_signs)
+        if report.minor_signs != minor_signs:
             raise design.DesignError(f"(A4): design info says the leading minors of Kp have signs {minor_signs}, "
                                      f"but the nominal model's Kp has {report.minor_signs}")
         self.a = np.asarray(cfg.a, dtype=float)
@@ -199,8 +203,8 @@ class ContinuousMRAC:
         if not (cfg.h_pole > 0 and cfg.Gamma > 0 and cfg.Gamma_theta > 0 and cfg.substeps >= 1):
             raise design.DesignError("continuous law: h_pole, Gamma, Gamma_theta must be > 0 and substeps >= 1")
         self.degrees = report.relative_degrees
-        self.Ds = np.diag(np.array(design.ds_signs(list(minor_signs))) * gamma)
-        design.check_sign_assumption(self.Ds, list(minor_signs))
+        self.Ds = np.diag(np.array(design.ds_signs(minor_signs)) * gamma)
+        design.check_sign_assumption(self.Ds, minor_signs)
         self.Ds_design = self.Ds.copy()                  # the operator's FTC_GAMMA_SCL scales Ds from it
         self.Gamma = cfg.Gamma * np.eye(self.M)
         self.Gamma_theta = cfg.Gamma_theta
