@@ -34,9 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import linalg
 
-from fcc_service import conditions, design
+from fcc_service import conditions, design, filter_bank
 from fcc_service.mrac import MracStep
 
 
@@ -129,51 +129,13 @@ def matching_gains(A, B, C, a, degrees, Ds) -> design.MatchingGains:
     return design.MatchingGains(theta=theta, psi=Ds @ S, theta_lower=np.linalg.inv(Ls) - np.eye(M), kp=kp)
 
 
-class _Filters:
-    """Every linear filter of the law as one LTI system ż = F z + G v, with v = [ω; Δu; e; r]:
-    h(s) on each entry of ω (→ ζ) and of Δu (→ h[Δu]), ξm,i h on ei (→ ēi, biproper when ρi = ρ̄),
-    Wm,i on ri (→ Δym,i). Outputs: ζ, h[Δu], ē (= Hē z + e-feedthrough), Δym."""
-
-    def __init__(self, dim_omega: int, a, degrees, lam: float):
-        M = len(degrees)
-        rho = max(degrees)
-        h_den = np.poly(-lam * np.ones(rho))
-        h = signal.tf2ss([1.0], h_den)
-        blocks = [h] * (dim_omega + M)             # (F, G, H, J) per scalar filter, in the order of v
-        for i, d in enumerate(degrees):
-            blocks.append(signal.tf2ss(np.poly(-a[i] * np.ones(d)), h_den))        # ξm,i h
-        for i, d in enumerate(degrees):
-            blocks.append(signal.tf2ss([1.0], np.poly(-a[i] * np.ones(d))))        # Wm,i = 1/(s + ai)^ρi
-        self.F = linalg.block_diag(*(b[0] for b in blocks))
-        nv = dim_omega + 3 * M
-        self.G = np.zeros((self.F.shape[0], nv))
-        self.H = np.zeros((nv, self.F.shape[0]))        # outputs in the order of v: ζ, h[Δu], ē, Δym
-        self.J = np.zeros((nv, nv))                     # feedthrough (only ξm,i h has one)
-        row, ranges = 0, []
-        for j, (_, Gb, Hb, Jb) in enumerate(blocks):
-            size = Gb.shape[0]
-            self.G[row:row + size, j] = Gb[:, 0]
-            self.H[j, row:row + size] = Hb[0]
-            self.J[j, j] = Jb[0, 0]
-            ranges.append(np.arange(row, row + size))
-            row += size
-        self.size = row
-        p = dim_omega
-        self.zeta, self.hu = slice(0, p), slice(p, p + M)
-        self.ebar, self.ym = slice(p + M, p + 2 * M), slice(p + 2 * M, p + 3 * M)
-        self.ebar_feedthrough = np.diag(self.J)[self.ebar]     # 1 where ρi = ρ̄, else 0
-        self._ym_states = ranges[p + 2 * M:]
-
-    def steady_reference(self, z: np.ndarray, offset: np.ndarray) -> np.ndarray:
-        """z with each reference model at the equilibrium whose output is offset[i] (its other
-        filters untouched)."""
-        z = z.copy()
-        p_r = self.G.shape[1] - len(offset)
-        for i, idx in enumerate(self._ym_states):
-            F, G, H = self.F[np.ix_(idx, idx)], self.G[idx, p_r + i], self.H[p_r + i, idx]
-            steady = -np.linalg.solve(F, G)                    # state per unit constant input
-            z[idx] = steady * (offset[i] / (H @ steady))
-        return z
+def law_filters(dim_omega: int, a, degrees, lam: float) -> filter_bank.FilterBank:
+    """The law's filters: h(s) on each entry of ω (→ ζ) and of Δu (→ h[Δu]), ξm,i h on ei (→ ēi,
+    biproper when ρi = ρ̄), Wm,i = 1/(s + ai)^ρi on ri (→ Δym,i)."""
+    h = ([1.0], filter_bank.repeated_pole(lam, max(degrees)))
+    xi_m = [filter_bank.repeated_pole(ai, d) for ai, d in zip(a, degrees)]
+    return filter_bank.FilterBank([("zeta", [h] * dim_omega), ("hu", [h] * len(degrees)),
+                                   ("ebar", [(x, h[1]) for x in xi_m]), ("ym", [([1.0], x) for x in xi_m])])
 
 
 class ContinuousMRAC:
@@ -215,18 +177,18 @@ class ContinuousMRAC:
         self.theta_lower = f * self.nominal.theta_lower
         self.adapt = bool(cfg.adapt)
         self.substeps = int(cfg.substeps)
-        self.filters = _Filters(self.n + self.M + 1, self.a, self.degrees, cfg.h_pole)
+        self.filters = law_filters(self.n + self.M + 1, self.a, self.degrees, cfg.h_pole)
         self.z = np.zeros(self.filters.size)
         self.k = 0
 
     def _signals(self, z, Theta, Psi, theta_lower, dx):
         """ε, m², ζ, ξ, ē, e, Δym at filter state z (ALGORITHMS.md S3.7)."""
         fl = self.filters
-        ym = fl.H[fl.ym] @ z
+        ym = fl.output("ym", z)
         e = self.C @ dx - ym
-        ebar = fl.H[fl.ebar] @ z + fl.ebar_feedthrough * e
-        zeta = fl.H[fl.zeta] @ z
-        xi = Theta.T @ zeta - fl.H[fl.hu] @ z
+        ebar = fl.output("ebar", z, e)
+        zeta = fl.output("zeta", z)
+        xi = Theta.T @ zeta - fl.output("hu", z)
         epsilon = np.tril(theta_lower, -1) @ ebar + Psi @ xi + ebar
         m2 = 1.0 + zeta @ zeta + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
         return epsilon, m2, zeta, xi, ebar, e, ym
@@ -236,8 +198,8 @@ class ContinuousMRAC:
         z, Theta, Psi, theta_lower = state
         epsilon, m2, zeta, xi, ebar, e, _ = self._signals(z, Theta, Psi, theta_lower, dx)
         v = v_in.copy()
-        v[self.filters.ebar] = e
-        dz = self.filters.F @ z + self.filters.G @ v
+        v[self.filters.group["ebar"]] = e
+        dz = self.filters.derivative(z, v)
         if not self.adapt:
             return dz, 0.0 * Theta, 0.0 * Psi, 0.0 * theta_lower
         dTheta = -np.outer(zeta, epsilon) @ self.Ds / m2                   # (3.3.15): Θ̇ = −ζ εᵀ Ds / m²
@@ -253,25 +215,19 @@ class ContinuousMRAC:
         omega = np.concatenate([dx, r, [1.0]])
         du = self.Theta.T @ omega
         fl = self.filters
-        v = np.zeros(fl.G.shape[1])
-        v[fl.zeta], v[fl.hu], v[fl.ym] = omega, du, r
+        v = np.zeros(fl.inputs)
+        v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, du, r
         epsilon, m2, _, _, _, e, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_lower, dx)
         state = (self.z, self.Theta, self.Psi, self.theta_lower)
-        h = self.period_s / self.substeps
-        for _ in range(self.substeps):                                     # classical RK4, inputs held
-            k1 = self._rhs(state, dx, v)
-            k2 = self._rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k1)), dx, v)
-            k3 = self._rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k2)), dx, v)
-            k4 = self._rhs(tuple(s + h * d for s, d in zip(state, k3)), dx, v)
-            state = tuple(s + h / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4) for s, d1, d2, d3, d4 in zip(state, k1, k2, k3, k4))
-        self.z, self.Theta, self.Psi, self.theta_lower = state
+        self.z, self.Theta, self.Psi, self.theta_lower = filter_bank.rk4(
+            lambda s: self._rhs(s, dx, v), state, self.period_s, self.substeps)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
     def reengage(self, output_offset: np.ndarray) -> None:
         """After a gap (as DiscreteMRAC.reengage; the stack's choice, not the dissertation's):
         filters restart from zero, the reference models from the measured output Δy."""
-        self.z = self.filters.steady_reference(np.zeros_like(self.z), np.asarray(output_offset, dtype=float))
+        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
