@@ -1,0 +1,218 @@
+"""Adaptive sensor-uncertainty compensation, dissertation chapter 6 (pure core).
+
+Plant ẋ = A x + B u, y = C x (6.1.1), A, B unknown; the outputs are measured states (§6.3: y = [vb, φ]).
+Each state sensor reads z_xi = k_xi x_i + Σj b_xij f_xij(t) (6.1.4): an unknown gain k_xi > 0 and
+unknown weights b_xij on known signals f_xij (here "1" for a bias, "sin:W" / "cos:W" for sin(W t)).
+The sensor inverse x_i = θ*_xiᵀ ψ_xi, ψ_xi = [z_xi, f_xi1, …]ᵀ (6.2.1)-(6.2.2) is folded into the gain:
+
+    u      = Kxᵀ ψx + K2 r,   ω = [ψxᵀ, rᵀ]ᵀ,  Θᵀ = [Kxᵀ, K2]                    (6.2.7)
+    ŷi     = θyiᵀ ψyi  (ψyi = ψx of the state that yi is)                      (6.2.12)-(6.2.13)
+    ê      = ŷ − ym,  ẽ = ξm(s) h(s)[ê]                                        (6.2.14), (6.2.16)
+    ξ      = Θᵀ ζ − h(s)[u],  ζ = h(s)[ω]                                      (6.2.18)-(6.2.19)
+    ξyi    = θyiᵀ ζyi − hξii(s)[ŷi],  ζyi = hξii(s)[ψyi]                       (6.2.20)-(6.2.21)
+    ε̃      = ẽ + Ψ ξ + [ξy1, …, ξyM]ᵀ                                          (6.2.17)
+    Ψ̇      = −Γ ε̃ ξᵀ / m²                                                       (6.2.23)
+    Θ̇ᵀ     = −Sp ε̃ ζᵀ / m²                                                      (6.2.24)
+    θ̇yi    = −Γyi ε̃i ζyi / m², first entry projected onto θkyi ≥ θ⁰kyi            (6.2.25)
+    m²     = 1 + ξᵀξ + ζᵀζ + Σ ζyiᵀ ζyi                                          (6.2.26)
+
+ξm(s) = diag{(s + ai)^ρi} is diagonal here, so hξij = 0 for j ≠ i and the sums over j in (6.2.17),
+(6.2.25) and (6.2.26) keep only j = i. Ψ estimates Kp itself (Ψ* = Kp, not an LDS factor: Remark 6.2.3).
+(A3) asks for a known Sp with Γp = Kpᵀ Sp⁻¹ = Γpᵀ > 0; the design takes Sp = Λs Kp0ᵀ from the
+design model's Kp0, which gives Γp = Λs⁻¹ when Kp = Kp0 and is what (6.3.5) is (Λs = diag{5, 10}).
+
+What the theory promises (Thm 6.2.1): bounded signals and ŷ − ym → 0. The true y − ym is not
+claimed to converge (the text: "converges to small values"); tests/test_sensor_mrac.py measures it.
+
+Digital implementation as fcc_service.ct_mrac: u(k) = Θᵀ(kT) ω(k) is sent, then the filters,
+reference model and laws are integrated over the sample by RK4 with ψx, ψy, r and u held (the known
+signals f(t) too, at t = kT); the projection is applied to the derivative inside the step and the
+result clipped to θ⁰ after it (the sampled form of "θkyi never leaves [θ⁰, ∞)").
+The controller starts from the nominal matching gains for ideal sensors (unit gains, no bias:
+Kx(0) = fraction × K1*ᵀ on the z columns, 0 on the known-signal columns), Ψ(0) = fraction × Kp0 and
+θyi(0) = [θky(0), 0, …]: it is not told the sensor faults (the text is silent on these values
+except θky(0) = 1.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcc_service import ct_mrac, design, filter_bank
+from fcc_service.mrac import MracStep
+
+
+@dataclass(frozen=True)
+class SensorMracConfig:
+    """Tunables ([fcc.sensor]); defaults are §6.3's values."""
+
+    a: tuple[float, ...] = (1.0, 1.0)          # ξm,i(s) = (s + ai)^ρi
+    h_pole: float = 1.0                        # h(s) = 1/(s + λ)^ρ̄ (§6.3: 1/(s + 1)²)
+    sp_scale: tuple[float, ...] = (5.0, 10.0)  # Sp = diag(sp_scale) Kp0ᵀ, so Γp = diag(1/sp_scale) (6.3.5)
+    Gamma: float = 1.0                         # Γ = Gamma · I
+    Gamma_y: float = 1.0                       # Γyi = Gamma_y · I
+    theta_ky0: float = 1.2                     # θkyi(0), the output-sensor inverse gains' start
+    theta_ky_lower: float = 1.0                # θ⁰kyi: projection bound, 0 < θ⁰ ≤ 1/k_yi assumed
+    init_fraction: float = 0.8                 # Kx(0), K2(0), Ψ(0) = this × nominal
+    basis: tuple[tuple[str, ...], ...] = ()    # known signals per state (() = none); "1", "sin:W", "cos:W"
+    adapt: bool = True
+    substeps: int = 1                          # RK4 steps per sample period
+
+
+def known_signal(name: str):
+    """f(t) for a basis name: "1" → 1, "sin:W" → sin(W t), "cos:W" → cos(W t) (W in rad/s)."""
+    if name == "1":
+        return lambda t: 1.0
+    kind, _, w = name.partition(":")
+    try:
+        omega = float(w)
+    except ValueError:
+        omega = None
+    if kind in ("sin", "cos") and omega is not None and np.isfinite(omega):
+        return (lambda t: np.sin(omega * t)) if kind == "sin" else (lambda t: np.cos(omega * t))
+    raise design.DesignError(f"sensor law: unknown known-signal {name!r} (expected '1', 'sin:W' or 'cos:W')")
+
+
+def output_states(C) -> list[int]:
+    """The state each output is; DesignError unless every row of C selects one state (§6.3)."""
+    C = np.asarray(C, dtype=float)
+    states = []
+    for i, row in enumerate(C):
+        nonzero = np.flatnonzero(row)
+        if nonzero.size != 1 or row[nonzero[0]] != 1.0:
+            raise design.DesignError(f"sensor law: output {i + 1} is not a measured state (chapter 6 compensates "
+                                     f"the output sensors as state sensors, (6.3.3)); C row {row.tolist()}")
+        states.append(int(nonzero[0]))
+    return states
+
+
+class SensorCompensatingMRAC:
+    """Same interface as mrac.DiscreteMRAC: step(Δz, r) → MracStep (its e is ê = ŷ − ym, the error
+    the law knows; the true error needs the true state), reengage, parameter_norms."""
+
+    def __init__(self, A, B, C, period_s: float, config: SensorMracConfig | None = None):
+        cfg = config or SensorMracConfig()
+        A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
+        self.n, self.M, self.period_s = A.shape[0], C.shape[0], float(period_s)
+        self.outputs = output_states(C)
+        report = ct_mrac.check(A, B, C, "nominal", ct_mrac.far_zero_radps(period_s))
+        if report.problems:
+            raise design.DesignError(report.problems[0])
+        self.a, sp_scale = np.asarray(cfg.a, dtype=float), np.asarray(cfg.sp_scale, dtype=float)
+        if self.a.shape != (self.M,) or np.any(self.a <= 0) or sp_scale.shape != (self.M,) or np.any(sp_scale <= 0):
+            raise design.DesignError(f"sensor law: a and sp_scale need {self.M} positive values each, "
+                                     f"got {cfg.a}, {cfg.sp_scale}")
+        if not (cfg.h_pole > 0 and cfg.Gamma > 0 and cfg.Gamma_y > 0 and 0 < cfg.theta_ky_lower <= cfg.theta_ky0
+                and cfg.substeps >= 1):
+            raise design.DesignError("sensor law: h_pole, Gamma, Gamma_y must be > 0, 0 < theta_ky_lower <= "
+                                     "theta_ky0, substeps >= 1")
+        basis = list(cfg.basis) or [()] * self.n
+        if len(basis) != self.n:
+            raise design.DesignError(f"sensor law: basis needs one list per state ({self.n}), got {len(basis)}")
+        self.basis = [[known_signal(b) for b in per_state] for per_state in basis]
+        self.degrees = report.relative_degrees
+        nominal = ct_mrac.matching_gains(A, B, C, self.a, self.degrees, np.eye(self.M))
+        self.kp = nominal.kp
+        self.Sp = np.diag(sp_scale) @ self.kp.T                       # (A3): Γp = Kp0ᵀ Sp⁻¹ = diag(1/sp_scale)
+        gamma_p = self.kp.T @ np.linalg.inv(self.Sp)
+        if not (np.allclose(gamma_p, gamma_p.T) and np.all(np.linalg.eigvalsh(0.5 * (gamma_p + gamma_p.T)) > 0)):
+            raise design.DesignError("(A3): Kp0ᵀ Sp⁻¹ is not symmetric positive definite")
+        # ψx = [z1, f11, …, z2, f21, …]: where each state's reading sits, and each state's block
+        sizes = [1 + len(b) for b in self.basis]
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+        self._blocks = [np.arange(s, s + size) for s, size in zip(starts, sizes)]
+        self.dim_psi = int(sum(sizes))
+        K1T, K2 = nominal.theta[:self.n].T, nominal.theta[self.n:self.n + self.M].T
+        Kx = np.zeros((self.M, self.dim_psi))
+        Kx[:, starts] = K1T                                           # ideal sensors: x = z
+        f = cfg.init_fraction
+        self.Theta = f * np.hstack([Kx, K2]).T                       # (dim ψx + M) × M
+        self.Psi = f * self.kp
+        self.theta_y = [np.concatenate([[cfg.theta_ky0], np.zeros(sizes[s] - 1)]) for s in self.outputs]
+        self.theta_ky_lower = float(cfg.theta_ky_lower)
+        self.Gamma, self.Gamma_y = cfg.Gamma * np.eye(self.M), float(cfg.Gamma_y)
+        self.adapt, self.substeps = bool(cfg.adapt), int(cfg.substeps)
+        self._y_sizes = [sizes[s] for s in self.outputs]
+        self._y_split = np.cumsum(self._y_sizes)[:-1]
+        h = ([1.0], filter_bank.repeated_pole(cfg.h_pole, max(self.degrees)))
+        xi_m = [filter_bank.repeated_pole(ai, d) for ai, d in zip(self.a, self.degrees)]
+        xi_m_h = [(x, h[1]) for x in xi_m]
+        self.filters = filter_bank.FilterBank([
+            ("zeta", [h] * (self.dim_psi + self.M)), ("hu", [h] * self.M), ("etilde", xi_m_h),
+            ("ym", [([1.0], x) for x in xi_m]),
+            ("zeta_y", [tf for tf, size in zip(xi_m_h, self._y_sizes) for _ in range(size)]),
+            ("h_yhat", xi_m_h)])
+        self.z = np.zeros(self.filters.size)
+        self.k = 0
+
+    def regressor(self, dz: np.ndarray, t_s: float) -> np.ndarray:
+        """ψx (6.2.2): each state's reading followed by its known signals at t_s."""
+        return np.concatenate([[dz[i], *(f(t_s) for f in fs)] for i, fs in enumerate(self.basis)])
+
+    def _signals(self, z, Theta, Psi, theta_y, psi_y):
+        """ε̃, m², ζ, ξ, ζy (per output), ê, ŷ, ym at filter state z."""
+        fl = self.filters
+        ym = fl.output("ym", z)
+        yhat = np.array([th @ p for th, p in zip(theta_y, psi_y)])            # (6.2.12)
+        ehat = yhat - ym                                                       # (6.2.14)
+        etilde = fl.output("etilde", z, ehat)                                  # (6.2.16)
+        zeta = fl.output("zeta", z)
+        xi = Theta.T @ zeta - fl.output("hu", z)                               # (6.2.18)
+        zeta_y = np.split(fl.output("zeta_y", z, np.concatenate(psi_y)), self._y_split)   # (6.2.21)
+        xi_y = np.array([th @ zy for th, zy in zip(theta_y, zeta_y)]) - fl.output("h_yhat", z, yhat)  # (6.2.20)
+        epsilon = etilde + Psi @ xi + xi_y                                     # (6.2.17)
+        m2 = 1.0 + xi @ xi + zeta @ zeta + sum(zy @ zy for zy in zeta_y)       # (6.2.26)
+        return epsilon, m2, zeta, xi, zeta_y, ehat, yhat, ym
+
+    def _rhs(self, state, v_in, psi_y):
+        z, Theta, Psi, *theta_y = state
+        epsilon, m2, zeta, xi, zeta_y, ehat, yhat, _ = self._signals(z, Theta, Psi, theta_y, psi_y)
+        fl, v = self.filters, v_in.copy()
+        v[fl.group["etilde"]], v[fl.group["h_yhat"]] = ehat, yhat
+        dz = fl.derivative(z, v)
+        if not self.adapt:
+            return (dz, 0.0 * Theta, 0.0 * Psi, *(0.0 * th for th in theta_y))
+        dPsi = -self.Gamma @ np.outer(epsilon, xi) / m2                        # (6.2.23)
+        dTheta = -np.outer(zeta, epsilon) @ self.Sp.T / m2                     # (6.2.24): Θ̇ = −ζ ε̃ᵀ Spᵀ / m²
+        dtheta_y = []
+        for i, (th, zy) in enumerate(zip(theta_y, zeta_y)):                     # (6.2.25)
+            g = -self.Gamma_y * epsilon[i] * zy / m2
+            if th[0] <= self.theta_ky_lower and g[0] < 0:                     # projection: f_gi = −g_i
+                g[0] = 0.0
+            dtheta_y.append(g)
+        return (dz, dTheta, dPsi, *dtheta_y)
+
+    def step(self, dz: np.ndarray, r: np.ndarray) -> MracStep:
+        """Sample k: the sensors' Δz(k) and r(k) in; u(k) = Θᵀ(kT) ω(k) out; the ODEs to (k+1)T."""
+        dz, r = np.asarray(dz, dtype=float), np.asarray(r, dtype=float)
+        psi_x = self.regressor(dz, self.k * self.period_s)
+        psi_y = [psi_x[self._blocks[s]] for s in self.outputs]
+        omega = np.concatenate([psi_x, r])
+        u = self.Theta.T @ omega                                               # (6.2.7)
+        fl = self.filters
+        v = np.zeros(fl.inputs)
+        v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, u, r
+        v[fl.group["zeta_y"]] = np.concatenate(psi_y)
+        epsilon, m2, _, _, _, ehat, _, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_y, psi_y)
+        state = filter_bank.rk4(lambda s: self._rhs(s, v, psi_y), (self.z, self.Theta, self.Psi, *self.theta_y),
+                                self.period_s, self.substeps)
+        self.z, self.Theta, self.Psi, *theta_y = state
+        for th in theta_y:
+            th[0] = max(th[0], self.theta_ky_lower)
+        self.theta_y = theta_y
+        self.k += 1
+        return MracStep(du=u, e=ehat, ym=ym, epsilon=epsilon, m2=m2)
+
+    def output_sensor_gains(self) -> np.ndarray:
+        """The identified output-sensor gains k̂yi = 1/θkyi (θ*kyi = 1/kyi, (6.2.10))."""
+        return np.array([1.0 / th[0] for th in self.theta_y])
+
+    def reengage(self, output_offset: np.ndarray) -> None:
+        """After a gap (as ct_mrac): filters restart from zero, the reference models from Δy."""
+        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
+
+    def parameter_norms(self) -> dict:
+        return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
+                "theta2_norm": float(np.linalg.norm(np.concatenate(self.theta_y)))}
