@@ -13,7 +13,9 @@ Design model (from the operating-point file only; the FCC never sees the plant m
 Control law (`law`): "discrete" is the chapter-7 MRAC (fcc_service.mrac, the default); "continuous"
 is the chapter-3/4 continuous-time law (fcc_service.ct_mrac), designed on the continuous model behind
 the sampled one (ct_mrac.from_sampled) and run digitally; it has no whole-sample delay model, so
-interactor_degree and the delayed commands do not apply to it.
+interactor_degree and the delayed commands do not apply to it. "sensor" is chapter 6's
+sensor-uncertainty compensating law (fcc_service.sensor_mrac), designed and run the same way; its
+outputs must be measured states (θ, ψ, φ), and Δx enters as the sensors' Δz.
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -29,6 +31,7 @@ from fcc_service import ct_mrac, design
 from fcc_service.conditions import output_matrix
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
+from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
 from plant_service.trim import input_columns
 
 
@@ -42,11 +45,12 @@ class LoopConfig:
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
-    law: str = "discrete"                      # "discrete" (chapter 7) or "continuous" (chapters 3-4)
+    law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (ch. 3-4), "sensor" (ch. 6)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
+    sensor: SensorMracConfig = SensorMracConfig()               # [fcc.sensor], for law = "sensor"
 
 
-LAWS = ("discrete", "continuous")
+LAWS = ("discrete", "continuous", "sensor")
 
 
 @dataclass
@@ -72,9 +76,9 @@ class FlightController:
         A = np.array(op["A"])
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
         self.y0 = self.C @ self.x0                               # outputs at trim
-        if loop.law == "continuous":
+        if loop.law in ("continuous", "sensor"):
             self.delay_samples = 0
-            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop.continuous)
+            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, tuple(op["state_names"]))
             # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
             dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
         elif loop.law == "discrete":
@@ -152,7 +156,10 @@ class FlightController:
         return self.mrac.parameter_norms()
 
 
-def _continuous_law(Ad, Bd, C, period_s: float, cfg: ContinuousMracConfig) -> ContinuousMRAC:
-    """The chapter-3/4 law on the continuous model behind the operating point's sampled (Ad, Bd)."""
+def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, state_names: tuple[str, ...]):
+    """The chapter-3/4 or chapter-6 law on the continuous model behind the operating point's
+    sampled (Ad, Bd)."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
-    return ContinuousMRAC(A, B, C, period_s, None, cfg)   # Kp's minor signs: the nominal model's
+    if loop.law == "sensor":
+        return SensorCompensatingMRAC(A, B, C, period_s, state_names, loop.sensor)
+    return ContinuousMRAC(A, B, C, period_s, None, loop.continuous)   # Kp's minor signs: the nominal model's

@@ -36,12 +36,14 @@ class Parameters:
         self.controller = controller
         self.reference_source = REFERENCE_PROFILE
         mrac = controller.mrac
-        ds0 = mrac.Ds_design                               # the design's Ds (FTC_GAMMA_SCL scales it)
+        # the adaptation gain the law's bounds name: Ds ((7.3.23), (3.3.15)) or Sp (6.2.24)
+        gain = getattr(mrac, "ADAPTATION_GAIN", "Ds")
+        gain0 = getattr(mrac, f"{gain}_design")            # the design's value (FTC_GAMMA_SCL scales it)
         self._gamma_scale = 1.0
 
         def set_gamma_scale(v: float) -> None:
             self._gamma_scale = v
-            mrac.Ds = ds0 * v
+            setattr(mrac, gain, gain0 * v)
 
         def set_autothrottle(i: int) -> Callable[[float], None]:
             def setter(v: float) -> None:
@@ -56,7 +58,7 @@ class Parameters:
         self.table = {p.name: p for p in (
             Param("FTC_ADAPT", 0, 1, "1: adaptive laws engaged; 0: parameters held where they are",
                   lambda: float(mrac.adapt), lambda v: setattr(mrac, "adapt", bool(v)), integer=True),
-            Param("FTC_GAMMA_SCL", 1e-3, 1.0, "scale of the adaptation gains Ds (≤ 1 keeps Ds S Ds < 2I)",
+            Param("FTC_GAMMA_SCL", 1e-3, 1.0, "scale of the adaptation gains Ds or Sp (≤ 1 keeps Ds S Ds < 2I)",
                   lambda: self._gamma_scale, set_gamma_scale),
             *(() if not hasattr(mrac, "dead_zone") else (      # the chapter-7 law's robust options
                 Param("FTC_DEADZONE", 0.0, 1.0, "dead zone on ‖ε‖/m (0: off)",

@@ -56,7 +56,9 @@ class SensorMracConfig:
     theta_ky0: float = 1.2                     # θkyi(0), the output-sensor inverse gains' start
     theta_ky_lower: float = 1.0                # θ⁰kyi: projection bound, 0 < θ⁰ ≤ 1/k_yi assumed
     init_fraction: float = 0.8                 # Kx(0), K2(0), Ψ(0) = this × nominal
-    basis: tuple[tuple[str, ...], ...] = ()    # known signals per state (() = none); "1", "sin:W", "cos:W"
+    # the known signals f_xij of (6.1.4), "state:signal" with signal "1", "sin:W" or "cos:W" (W rad/s),
+    # e.g. ("v_b_ftps:1", "phi_rad:sin:0.03") for (6.3.2); a state not named has none (z = k x)
+    known_signals: tuple[str, ...] = ()
     adapt: bool = True
     substeps: int = 1                          # RK4 steps per sample period
 
@@ -73,6 +75,18 @@ def known_signal(name: str):
     if kind in ("sin", "cos") and omega is not None and np.isfinite(omega):
         return (lambda t: np.sin(omega * t)) if kind == "sin" else (lambda t: np.cos(omega * t))
     raise design.DesignError(f"sensor law: unknown known-signal {name!r} (expected '1', 'sin:W' or 'cos:W')")
+
+
+def known_signals(specs, state_names) -> list[list]:
+    """Per state, the functions f_xij(t) of its sensor model from "state:signal" specs."""
+    names = list(state_names)
+    basis: list[list] = [[] for _ in names]
+    for spec in specs:
+        state, _, signal = str(spec).partition(":")
+        if state not in names:
+            raise design.DesignError(f"sensor law: known signal {spec!r}: unknown state {state!r}; known: {names}")
+        basis[names.index(state)].append(known_signal(signal))
+    return basis
 
 
 def output_states(C) -> list[int]:
@@ -92,7 +106,10 @@ class SensorCompensatingMRAC:
     """Same interface as mrac.DiscreteMRAC: step(Δz, r) → MracStep (its e is ê = ŷ − ym, the error
     the law knows; the true error needs the true state), reengage, parameter_norms."""
 
-    def __init__(self, A, B, C, period_s: float, config: SensorMracConfig | None = None):
+    ADAPTATION_GAIN = "Sp"                     # what the operator's FTC_GAMMA_SCL scales (Γp → Γp / scale)
+
+    def __init__(self, A, B, C, period_s: float, state_names: tuple[str, ...], config: SensorMracConfig | None = None):
+        """state_names: the names config.known_signals uses, one per state."""
         cfg = config or SensorMracConfig()
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M, self.period_s = A.shape[0], C.shape[0], float(period_s)
@@ -108,14 +125,14 @@ class SensorCompensatingMRAC:
                 and cfg.substeps >= 1):
             raise design.DesignError("sensor law: h_pole, Gamma, Gamma_y must be > 0, 0 < theta_ky_lower <= "
                                      "theta_ky0, substeps >= 1")
-        basis = list(cfg.basis) or [()] * self.n
-        if len(basis) != self.n:
-            raise design.DesignError(f"sensor law: basis needs one list per state ({self.n}), got {len(basis)}")
-        self.basis = [[known_signal(b) for b in per_state] for per_state in basis]
+        if len(state_names) != self.n:
+            raise design.DesignError(f"sensor law: {len(state_names)} state names for {self.n} states")
+        self.basis = known_signals(cfg.known_signals, state_names)
         self.degrees = report.relative_degrees
         nominal = ct_mrac.matching_gains(A, B, C, self.a, self.degrees, np.eye(self.M))
         self.kp = nominal.kp
         self.Sp = np.diag(sp_scale) @ self.kp.T                       # (A3): Γp = Kp0ᵀ Sp⁻¹ = diag(1/sp_scale)
+        self.Sp_design = self.Sp.copy()
         gamma_p = self.kp.T @ np.linalg.inv(self.Sp)
         if not (np.allclose(gamma_p, gamma_p.T) and np.all(np.linalg.eigvalsh(0.5 * (gamma_p + gamma_p.T)) > 0)):
             raise design.DesignError("(A3): Kp0ᵀ Sp⁻¹ is not symmetric positive definite")

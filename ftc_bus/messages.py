@@ -12,6 +12,9 @@ deg); units on the wire are MAVLink's (SI, or as the message definition says).
 |                       |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
 |                       | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
 |                       |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
+|                       | SIM_STATE (when the plant sends      | the simulator's truth, before sensor faults and noise: |
+|                       | truth)                               | phi, theta, psi [rad] -> roll, pitch, yaw; p, q, r     |
+|                       |                                      | [rad/s] -> xgyro, ygyro, zgyro (for metrics only)      |
 |                       | ACTUATOR_OUTPUT_STATUS               | surfaces held over [(k-1)T, kT) (position sensors):    |
 |                       |                                      | actuator[0..3] = elevator, aileron, rudder [deg],      |
 |                       |                                      | throttle [0..1]; actuator[4..11] = each servo of      |
@@ -92,6 +95,9 @@ def _by_type(msgs) -> dict:
 # ---------------------------------------------------------------------------------------------
 # Plant state
 # ---------------------------------------------------------------------------------------------
+TRUTH_FIELDS = ("phi_rad", "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps")
+
+
 @dataclass(frozen=True)
 class PlantState:
     """What the aircraft's sensors report at one sample (absolute values, not perturbations)."""
@@ -118,11 +124,18 @@ class PlantState:
     throttle_frac: float = 0.0
     # each servo's own position sensor [deg], MONITORED_SERVOS order; () for a model without servos
     servo_deg: tuple[float, ...] = ()
+    # the simulator's true (phi, theta, psi) [rad] and (p, q, r) [rad/s], TRUTH_FIELDS order, untouched
+    # by sensor faults; () when not sent. No service controls on it: campaigns score with it
+    truth: tuple[float, ...] = ()
 
     @staticmethod
     def channels() -> tuple[str, ...]:
         """The scalar sensor channels, in field order (what sensor faults and noise address)."""
-        return tuple(f for f in PlantState.__dataclass_fields__ if f not in ("time_usec", "servo_deg"))
+        return tuple(f for f in PlantState.__dataclass_fields__ if f not in ("time_usec", "servo_deg", "truth"))
+
+    def truth_values(self) -> dict:
+        """{"true_theta_rad": …, …} (empty when the plant sent no truth)."""
+        return {f"true_{name}": value for name, value in zip(TRUTH_FIELDS, self.truth)}
 
     def vector(self) -> np.ndarray:
         """The state in the dissertation's order STATE_ORDER (ft/s, rad/s, rad)."""
@@ -199,7 +212,15 @@ def encode_state(codec, state: PlantState) -> bytes:
         surfaces += list(state.servo_deg)
         active |= _SERVOS_ACTIVE
     servo = m.MAVLink_actuator_output_status_message(state.time_usec, active, surfaces + [0.0] * (32 - len(surfaces)))
-    return codec.encode(odometry, hil, servo)
+    if not state.truth:
+        return codec.encode(odometry, hil, servo)
+    if len(state.truth) != len(TRUTH_FIELDS):
+        raise ValueError(f"truth needs {TRUTH_FIELDS}, got {len(state.truth)} values")
+    phi, theta, psi, p, q_rate, r = state.truth
+    truth = m.MAVLink_sim_state_message(*euler_to_quaternion(phi, theta, psi), phi, theta, psi, 0.0, 0.0, 0.0,
+                                        p, q_rate, r, lat, lon, state.altitude_ft * FT_TO_M, 0.0, 0.0,
+                                        *(v_ned * FT_TO_M))
+    return codec.encode(odometry, hil, servo, truth)
 
 
 def decode_state(msgs) -> PlantState:
@@ -216,6 +237,8 @@ def decode_state(msgs) -> PlantState:
     if servo.active & _SERVOS_ACTIVE == _SERVOS_ACTIVE:
         servo_deg = tuple(float(v) for v in servo.actuator[_SERVO_SLOT:_SERVO_SLOT + len(MONITORED_SERVOS)])
     m_to_ft = 1.0 / FT_TO_M
+    sim = by_type.get("SIM_STATE")
+    truth = () if sim is None else (sim.roll, sim.pitch, sim.yaw, sim.xgyro, sim.ygyro, sim.zgyro)
     return PlantState(
         time_usec=odo.time_usec,
         u_b_ftps=odo.vx * m_to_ft, v_b_ftps=odo.vy * m_to_ft, w_b_ftps=odo.vz * m_to_ft,
@@ -224,7 +247,7 @@ def decode_state(msgs) -> PlantState:
         north_ft=odo.x * m_to_ft, east_ft=odo.y * m_to_ft, down_ft=odo.z * m_to_ft,
         airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft,
         elevator_deg=servo.actuator[0], aileron_deg=servo.actuator[1], rudder_deg=servo.actuator[2],
-        throttle_frac=servo.actuator[3], servo_deg=servo_deg)
+        throttle_frac=servo.actuator[3], servo_deg=servo_deg, truth=truth)
 
 
 # ---------------------------------------------------------------------------------------------

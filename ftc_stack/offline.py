@@ -43,6 +43,7 @@ class OfflineRun:
     sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
     kinematic_decisions: list  # the kinematic bank's: (time_s, (channel, kind) or None, onset_s, estimate, confidence)
     effectiveness_events: list  # (time_s, surface, lost?, fraction of baseline × nominal, onset_s)
+    truth: np.ndarray        # the simulator's true (phi, theta, psi, p, q, r) per sample (messages.TRUTH_FIELDS)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -62,7 +63,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
-    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all")}
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all", "truth")}
     decisions = []
     for k in range(sc.samples):
         state = plant.sample()
@@ -115,10 +116,11 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["tn"].append(controller.parameter_norms()["theta_norm"])
         rows["v"].append(state.airspeed_ftps)
         rows["x"].append(x)
+        rows["truth"].append(state.truth)
         rows["held"].append([getattr(state, n) for n in tuple(messages.ACTUATOR_CHANNELS)])
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
     a = {k: np.array(v) for k, v in rows.items()}
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
                       a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0,
-                      sensor_decisions, np.array(sensor_explained), kinematic_decisions, effectiveness_events)
+                      sensor_decisions, np.array(sensor_explained), kinematic_decisions, effectiveness_events, a["truth"])

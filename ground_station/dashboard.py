@@ -6,8 +6,8 @@ viewer and streams to it; `connect` streams to a viewer already running (--conne
 also serves the web viewer on localhost (gRPC server + HTTP). Every mode records the same stream
 to flight.rrd, with the blueprint in it, so what was watched live can be opened again.
 
-Entity paths per vehicle (vehicle/<vid>/...): outputs/, attitude/, surfaces/, tracking/, fcc/,
-detector/ (time series, recorder.py), alerts (text log), pose/ (the aircraft's attitude: shape and
+Entity paths per vehicle (vehicle/<vid>/...): outputs/, attitude/, truth/ (the simulator's, beside
+the sensors'), surfaces/, tracking/, fcc/, detector/ (time series, recorder.py), alerts (text log), pose/ (the aircraft's attitude: shape and
 body axes turned by Transform3D, at the origin) and path (the positions flown, NED in ft). Timelines:
 sim_time (the bus's sample time) and wall_time (when the ground station received it).
 """
@@ -48,9 +48,11 @@ def vehicle_view(vid: int) -> rrb.Container:
             rrb.TextLogView(name=f"{vid}: alerts", origin=f"{v}/alerts"),
             row_shares=[2, 2, 1]),
         rrb.Grid(
-            series(f"{vid}: θ and reference [deg]", "outputs/theta_deg", "outputs/theta_ref_deg"),
-            series(f"{vid}: ψ and reference [deg]", "outputs/psi_deg", "outputs/psi_ref_deg"),
-            series(f"{vid}: φ [deg]", "attitude/phi_deg", "outputs/phi_ref_deg"),
+            series(f"{vid}: θ measured, true and reference [deg]", "outputs/theta_deg", "truth/theta_deg",
+                   "outputs/theta_ref_deg"),
+            series(f"{vid}: ψ measured, true and reference [deg]", "outputs/psi_deg", "truth/psi_deg",
+                   "outputs/psi_ref_deg"),
+            series(f"{vid}: φ measured, true [deg]", "attitude/phi_deg", "truth/phi_deg", "outputs/phi_ref_deg"),
             series(f"{vid}: airspeed [ft/s]", "airspeed_ftps"),
             series(f"{vid}: surfaces [deg] and throttle", "surfaces/**"),
             series(f"{vid}: tracking errors [deg]", "tracking/**"),

@@ -22,7 +22,7 @@ from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, Sample
 from ftc_bus.node import BusNode
 from ftc_stack.scenario import Scenario
 from ground_station.alert_history import AlertHistory
-from ground_station.recorder import DETECTOR_SERIES, FCC_ROLL_SERIES, FCC_SERIES, STATE_SERIES, Recorder
+from ground_station.recorder import DETECTOR_SERIES, FCC_ROLL_SERIES, FCC_SERIES, STATE_SERIES, TRUTH_SERIES, Recorder
 
 log = logging.getLogger("ground_station")
 
@@ -103,6 +103,7 @@ class GroundStationNode:
             s = messages.decode_state(msgs)
             if self._count_state(v, s.time_usec):
                 v.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
+                v.recorder.add(s.time_usec / 1e6, s.truth_values(), TRUTH_SERIES)
                 v.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
                 if self.bridge is not None:
                     self.bridge.on_state(v.vid, s)

@@ -27,6 +27,10 @@ PATH_COLOR = (240, 180, 40)     # the path flown (the web viewer test looks for 
 # (entity under vehicle/<vid>/, source dict key, scale to display unit)
 STATE_SERIES = (("outputs/theta_deg", "theta_rad", math.degrees(1)), ("outputs/psi_deg", "psi_rad", math.degrees(1)),
                 ("attitude/phi_deg", "phi_rad", math.degrees(1)), ("airspeed_ftps", "airspeed_ftps", 1.0))
+# the simulator's truth (SIM_STATE), beside the sensors' view: what a sensor fault hides
+TRUTH_SERIES = (("truth/phi_deg", "true_phi_rad", math.degrees(1)), ("truth/theta_deg", "true_theta_rad", math.degrees(1)),
+                ("truth/psi_deg", "true_psi_rad", math.degrees(1)), ("truth/p_degps", "true_p_radps", math.degrees(1)),
+                ("truth/q_degps", "true_q_radps", math.degrees(1)), ("truth/r_degps", "true_r_radps", math.degrees(1)))
 FCC_SERIES = (("outputs/theta_ref_deg", "ym1_rad", math.degrees(1)), ("outputs/psi_ref_deg", "ym2_rad", math.degrees(1)),
               ("tracking/e_theta_deg", "e1_rad", math.degrees(1)), ("tracking/e_psi_deg", "e2_rad", math.degrees(1)),
               ("surfaces/elevator_deg", "elevator_deg", 1.0), ("surfaces/rudder_deg", "rudder_deg", 1.0),

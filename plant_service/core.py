@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ftc_bus.messages import PlantState
+from ftc_bus.messages import TRUTH_FIELDS, PlantState
 from plant_service.faults import FaultManager
 
 
@@ -49,7 +49,8 @@ class PlantCore:
         held = dict(zip(self.model.input_names, map(float, self.u_held)))   # surface position sensors
         # a model with surface position sensors of its own reports them; otherwise the held command
         readings = {**held, **self.model.sensors(self.x)}
-        return PlantState(time_usec=self.time_usec, **self._corrupt(readings))
+        truth = tuple(readings[name] for name in TRUTH_FIELDS)
+        return PlantState(time_usec=self.time_usec, **self._corrupt(readings), truth=truth)
 
     def _corrupt(self, readings: dict) -> dict:
         """Sensor uncertainty (2.1.17) on the published channels; the true state is untouched."""

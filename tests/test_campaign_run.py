@@ -214,28 +214,43 @@ at_s = 2.0
     assert not (tmp_path / "out" / "bus.json").exists()          # no router of its own
 
 
-def test_the_continuous_time_law_flies_over_the_bus_as_offline_and_is_compared(tmp_path):
-    """An FCC variant through real processes: the chapter-3/4 law's numbers over the bus equal the
-    bus-free loop's, its parameters are served without the chapter-7-only options, and the
-    report compares it with the fixed-gain baseline."""
+def test_the_continuous_time_laws_fly_over_the_bus_as_offline_and_are_scored_on_the_truth(tmp_path):
+    """FCC variants through real processes: the chapter-3/4 and chapter-6 laws' numbers over the bus
+    equal the bus-free loop's, and the report compares them with the fixed-gain baseline on the
+    FCC's own error and on the simulator's truth (SIM_STATE), which a sensor bias separates."""
     path = tmp_path / "variant.toml"
     path.write_text(LINEAR.format(name="variant", duration=12.0) + """
+[defaults.fcc.sensor]
+known_signals = ["theta_rad:1", "psi_rad:1"]
+theta_ky0 = 1.0
+theta_ky_lower = 0.5
 [[scenarios]]
-name = "wing tip"
-controllers = ["fixed", "continuous"]
+name = "pitch sensor bias"
+controllers = ["fixed", "continuous", "sensor"]
 [[scenarios.faults]]
-kind = "damage"
-case = 1
+kind = "sensor"
+channel = "theta_rad"
+bias = 0.01
 at_s = 6.0
 """)
     proc = campaign(path, "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = json.loads((tmp_path / "out" / "report.json").read_text())
-    row = report["controllers"]["wing tip"]
-    assert row["continuous"]["status"] == "passed" and row["continuous"]["ratio_after_fault_over_fixed"] > 0
-    assert "## Controllers compared" in (tmp_path / "out" / "report.md").read_text()
-    cs = next(s for s in spec.load(path).scenarios if s.controller == "continuous")
-    tel = np.load(tmp_path / "out" / "001-wing-tip-continuous" / "telemetry.npz")
-    e_offline = np.degrees(offline.run(cs.scenario, detector=False).e[:, 0]).astype(np.float32)
-    np.testing.assert_allclose(tel["tracking/e_theta_deg/v"][:-1], e_offline, rtol=1e-4, atol=1e-9)
-    assert np.abs(e_offline).max() > 1e-3                       # a flight that tracks something
+    row = report["controllers"]["pitch sensor bias"]
+    for law in ("continuous", "sensor"):
+        assert row[law]["status"] == "passed" and row[law]["ratio_after_fault_over_fixed"] > 0
+        assert row[law]["true_ratio_after_fault_over_fixed"] > 0
+    # the fixed gains track the biased sensor: their own error is small, the true one is the bias
+    fixed = row["fixed"]
+    assert fixed["true_rms_after_fault_deg"]["theta"] > 0.3 > 3 * fixed["rms_after_fault_deg"]["theta"]
+    assert "RMS true e after fault" in (tmp_path / "out" / "report.md").read_text()
+    for law in ("continuous", "sensor"):
+        cs = next(s for s in spec.load(path).scenarios if s.controller == law)
+        tel = np.load(tmp_path / "out" / f"{cs.index:03d}-pitch-sensor-bias-{law}" / "telemetry.npz")
+        run = offline.run(cs.scenario, detector=False)
+        e_offline = np.degrees(run.e[:, 0]).astype(np.float32)
+        np.testing.assert_allclose(tel["tracking/e_theta_deg/v"][:-1], e_offline, rtol=1e-4, atol=1e-9)
+        assert np.abs(e_offline).max() > 1e-3                   # a flight that tracks something
+        np.testing.assert_allclose(tel["truth/theta_deg/v"][:-1], np.degrees(run.truth[:, 1]), rtol=1e-5)
+        # the truth is not the sensors' view once the bias is on
+        assert abs(tel["truth/theta_deg/v"][-1] - tel["outputs/theta_deg/v"][-1]) > 0.5

@@ -308,18 +308,22 @@ def test_ambient_turbulence_from_t0_is_not_a_fault_onset():
 
 def test_a_variant_controller_flies_its_law_and_gets_a_comparison_row():
     from ftc_stack.campaign.report import controller_table
-    c = spec.parse(SMALL.replace('controllers = ["adaptive", "fixed"]', 'controllers = ["adaptive", "fixed", "continuous"]'),
-                   "c.toml")
+    c = spec.parse(SMALL.replace('controllers = ["adaptive", "fixed"]',
+                                 'controllers = ["adaptive", "fixed", "continuous", "sensor"]'), "c.toml")
     by_controller = {cs.controller: cs.scenario for cs in c.scenarios if cs.entry == "a"}
     assert by_controller["continuous"].loop.law == "continuous" and by_controller["adaptive"].loop.law == "discrete"
+    assert by_controller["sensor"].loop.law == "sensor"
     assert by_controller["continuous"].fcc.adapt
     metrics = {"tracking_rms_after_fault_deg": {"theta": 0.5, "psi": 0.1}, "tracking_rms_last_60s_deg": {"theta": 0.2},
                "max_bank_deg": 3.0, "max_surface_deflection_deg": {"elevator_deg": 2.0, "rudder_deg": 4.0}}
-    fixed = {**metrics, "tracking_rms_after_fault_deg": {"theta": 1.0, "psi": 1.0}}
+    metrics["true_tracking_rms_after_fault_deg"] = {"theta": 0.3, "psi": 0.1}
+    fixed = {**metrics, "tracking_rms_after_fault_deg": {"theta": 1.0, "psi": 1.0},
+             "true_tracking_rms_after_fault_deg": {"theta": 2.0, "psi": 0.1}}
     rows = controller_table([{"entry": "a", "controller": "continuous", "status": "passed", "metrics": metrics},
                              {"entry": "a", "controller": "fixed", "status": "passed", "metrics": fixed},
                              {"entry": "b", "controller": "adaptive", "status": "passed", "metrics": metrics}])
     assert set(rows) == {"a"}                                   # b has no variant: no row
     assert rows["a"]["continuous"]["ratio_after_fault_over_fixed"] == pytest.approx(0.5)
+    assert rows["a"]["continuous"]["true_ratio_after_fault_over_fixed"] == pytest.approx(1.0)   # worst: ψ
     assert rows["a"]["continuous"]["max_surface_deflection_deg"] == 4.0
     assert rows["a"]["fixed"]["ratio_after_fault_over_fixed"] is None

@@ -4,12 +4,15 @@ GTM of (4.4.1) (§4.4.1, Figs. 4.2-4.3): Δy tracks Δym before and after the wi
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from fcc_service import ct_mrac, design
 from fcc_service.controller import FlightController, LoopConfig
 from fcc_service.parameters import Parameters
+from fcc_service.sensor_mrac import SensorCompensatingMRAC
 from ftc_stack import scenario as scenario_mod
 from plant_service import linear_gtm as lg
 
@@ -114,19 +117,27 @@ def test_reengage_starts_with_zero_tracking_error():
     np.testing.assert_allclose(step.e, 0.0, atol=1e-12)
 
 
-def test_the_fcc_selects_the_continuous_law_from_the_scenario():
+@pytest.mark.parametrize("law, table, core, gain", [
+    ("continuous", "{ h_pole = 6.0 }", ct_mrac.ContinuousMRAC, "Ds"),
+    ("sensor", '{ h_pole = 6.0, known_signals = ["theta_rad:1"] }', SensorCompensatingMRAC, "Sp")])
+def test_the_fcc_selects_a_continuous_law_from_the_scenario(law, table, core, gain):
     text = scenario_mod.variant_text(duration_s=40.0)
-    sc = scenario_mod.parse(text.replace("[fcc]", '[fcc]\nlaw = "continuous"\ncontinuous = { h_pole = 6.0 }')
-                            if "[fcc]" in text else text + '\n[fcc]\nlaw = "continuous"\n'
-                            'continuous = { h_pole = 6.0 }\n')
-    assert sc.loop.law == "continuous" and sc.loop.continuous.h_pole == 6.0
+    settings = f'law = "{law}"\n{law} = {table}'
+    sc = scenario_mod.parse(text.replace("[fcc]", f"[fcc]\n{settings}") if "[fcc]" in text
+                            else text + f"\n[fcc]\n{settings}\n")
+    assert sc.loop.law == law and getattr(sc.loop, law).h_pole == 6.0
     op = lg.LinearGTM(sc.period_s).operating_point()
     op["design"] = {}
     ctl = FlightController(op, sc.loop, sc.fcc)
-    assert isinstance(ctl.mrac, ct_mrac.ContinuousMRAC) and ctl.delay_samples == 0
+    assert isinstance(ctl.mrac, core) and ctl.delay_samples == 0
     params = Parameters(ctl)                                  # the operator's tunables for this law
     assert "FTC_DEADZONE" not in params.names and params.set("FTC_GAMMA_SCL", 0.5) is None
-    np.testing.assert_allclose(np.diag(ctl.mrac.Ds), [-15.0, -15.0])
+    np.testing.assert_allclose(getattr(ctl.mrac, gain), 0.5 * getattr(ctl.mrac, f"{gain}_design"))
+    if law == "continuous":
+        np.testing.assert_allclose(np.diag(ctl.mrac.Ds), [-15.0, -15.0])
+    else:                                                      # chapter 6 compensates state sensors only
+        with pytest.raises(design.DesignError, match="not a measured state"):
+            FlightController(op, replace(sc.loop, outputs=("theta_rad + 0.3*q_radps", "psi_rad")), sc.fcc)
     with pytest.raises(scenario_mod.ScenarioError, match="fcc.law"):
         scenario_mod.parse(text + '\n[fcc]\nlaw = "fuzzy"\n' if "[fcc]" not in text
                            else text.replace("[fcc]", '[fcc]\nlaw = "fuzzy"'))

@@ -16,7 +16,8 @@ A = np.array([[-0.5395, 11.5510, -117.4354, 32.0436], [-0.5955, -4.8871, 2.0548,
               [0.2076, -0.2891, -1.3130, 0.0], [0.0, 1.0, 0.0903, 0.0]])                   # (6.3.1)
 B = np.array([[-0.0431, 0.3774], [-0.5705, 0.2181], [-0.0045, -0.3569], [0.0, 0.0]])
 C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])                                # y = [vb, φ]
-BASIS = (("1",), (), (), ("sin:0.03",))          # the known signals of (6.3.2)
+STATES = ("v_b_ftps", "p_radps", "r_radps", "phi_rad")
+KNOWN_SIGNALS = ("v_b_ftps:1", "phi_rad:sin:0.03")          # the known signals of (6.3.2)
 PERIOD_S = 0.02
 # sensor inverse x = Θx*ᵀ ψx of (6.3.2) (6.2.1)-(6.2.2), and θ*yi of (6.3.3) (6.2.10)
 THETA_X_STAR = linalg.block_diag([1 / 0.9, -0.2 / 0.9], [1 / 0.9], [1.0], [1 / 0.9, -0.01 / 0.9])
@@ -29,7 +30,7 @@ def _sensors(x, t_s):
 
 
 def _controller(**cfg) -> SensorCompensatingMRAC:
-    return SensorCompensatingMRAC(A, B, C, PERIOD_S, SensorMracConfig(basis=BASIS, **cfg))
+    return SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=KNOWN_SIGNALS, **cfg))
 
 
 def _lyapunov(ctl, theta_star, gamma_p) -> float:
@@ -80,9 +81,11 @@ def test_design_matches_section_6_3():
     np.testing.assert_allclose(poles.real, [-118.33, -1.0, -1.0, -1.0], atol=2e-2)
     assert ctl.theta_y[0][0] == ctl.theta_y[1][0] == 1.2                        # θky(0) of §6.3
     with pytest.raises(design.DesignError, match="not a measured state"):
-        SensorCompensatingMRAC(A, B, np.array([[1.0, 0, 0, 0], [0, 0.5, 0, 1.0]]), PERIOD_S)
+        SensorCompensatingMRAC(A, B, np.array([[1.0, 0, 0, 0], [0, 0.5, 0, 1.0]]), PERIOD_S, STATES)
     with pytest.raises(design.DesignError, match="known-signal"):
-        SensorCompensatingMRAC(A, B, C, PERIOD_S, SensorMracConfig(basis=(("sin:fast",), (), (), ())))
+        SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=("v_b_ftps:sin:fast",)))
+    with pytest.raises(design.DesignError, match="unknown state"):
+        SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=("w_b_ftps:1",)))
 
 
 def test_case_1_lyapunov_decreases_and_the_compensated_output_tracks():
@@ -105,7 +108,7 @@ def test_case_1_lyapunov_decreases_and_the_compensated_output_tracks():
 
 def test_constant_biases_only_the_compensated_error_converges_to_zero():
     """Thm 6.2.1 with the sinusoidal fault removed (known signals then constant): ŷ − ym → 0."""
-    ctl = SensorCompensatingMRAC(A, B, C, PERIOD_S, SensorMracConfig(basis=(("1",), (), (), ())))
+    ctl = SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=("v_b_ftps:1",)))
     aug = linalg.expm(np.block([[A, B], [np.zeros((2, 6))]]) * PERIOD_S)
     x, worst = np.zeros(4), 0.0
     for k in range(int(200 / PERIOD_S)):

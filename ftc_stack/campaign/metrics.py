@@ -11,12 +11,19 @@ import math
 import numpy as np
 
 from ftc_bus import dialect
+from ftc_bus import messages
 from ftc_bus.messages import component_name
+from fcc_service.conditions import output_matrix
 from ftc_stack.campaign.spec import Expectation
 
 FTPS_PER_KT = 1.6878098571
 # the FCC's outputs 1, 2, 3 (θ-like, ψ-like, φ-like; a channel the FCC does not have is absent)
 OUTPUTS = {"theta": "tracking/e_theta_deg", "psi": "tracking/e_psi_deg", "phi": "tracking/e_phi_deg"}
+# the reference-model outputs (absolute) beside them, to score the simulator's true outputs against
+REFERENCES = {"theta": "outputs/theta_ref_deg", "psi": "outputs/psi_ref_deg", "phi": "outputs/phi_ref_deg"}
+# the simulator's truth as the ground station records it (recorder.TRUTH_SERIES), deg and deg/s
+TRUTH = {"phi_rad": "truth/phi_deg", "theta_rad": "truth/theta_deg", "psi_rad": "truth/psi_deg",
+         "p_radps": "truth/p_degps", "q_radps": "truth/q_degps", "r_radps": "truth/r_degps"}
 SURFACES = {"elevator": ("surfaces/elevator_deg", "elevator_deg"), "aileron": ("surfaces/aileron_deg", "aileron_deg"),
             "rudder": ("surfaces/rudder_deg", "rudder_deg")}
 LAST_WINDOW_S = 60.0
@@ -68,6 +75,7 @@ def compute(scenario, telemetry: dict, summary: dict, op: dict, servo_names=(), 
         tracking["max_tracking_error_deg"][name] = _peak(e)
         tracking["peak_transient_after_fault_deg"][name] = _peak(e[after])
     m.update(tracking)
+    m.update(true_tracking(scenario, telemetry, op, onset))
     trim = {**op.get("trim_command", {}), **dict(zip(op["input_names"], op["u0"]))}
     limits = op["design"].get("surface_limits_deg", {})
     surface = {key: {} for key in ("max_surface_deflection_deg", "surface_limit_samples", "peak_surface_rate_degps",
@@ -97,6 +105,33 @@ def compute(scenario, telemetry: dict, summary: dict, op: dict, servo_names=(), 
              theta_norm_final=float(theta_norm[-1]) if theta_norm.size else None)
     m.update(_alerts(summary.get("alerts", []), onset, servo_names, sensor_channels))
     return m
+
+
+def true_tracking(scenario, telemetry: dict, op: dict, onset: float | None) -> dict:
+    """RMS of (true output − reference model) after the fault and over the last 60 s [deg], from the
+    simulator's truth: what a sensor fault hides from the FCC's own error (it tracks its sensors).
+    Empty when the flight has no truth or an output uses a state the truth does not carry."""
+    if "state_names" not in op:
+        return {}
+    outputs = scenario.loop.outputs
+    C = output_matrix("; ".join(outputs), op["state_names"]) if outputs else np.asarray(op["C"], dtype=float)
+    truth_columns = [op["state_names"].index(n) for n in messages.TRUTH_FIELDS]
+    if np.any(np.delete(C, truth_columns, axis=1)):
+        return {}
+    t, truth = _series(telemetry, TRUTH["theta_rad"])
+    if not t.size:
+        return {}
+    truth = np.array([np.interp(t, *_series(telemetry, TRUTH[n])) for n in messages.TRUTH_FIELDS])   # deg, deg/s
+    true_y = C[:, truth_columns] @ truth
+    result = {"true_tracking_rms_after_fault_deg": {}, "true_tracking_rms_last_60s_deg": {}}
+    for i, name in enumerate(list(OUTPUTS)[:C.shape[0]]):
+        t_ref, ym = _series(telemetry, REFERENCES[name])
+        common, in_truth, in_ref = np.intersect1d(t, t_ref, return_indices=True)
+        e = true_y[i, in_truth] - ym[in_ref]
+        result["true_tracking_rms_after_fault_deg"][name] = _rms(e[common >= (onset or 0.0)])
+        result["true_tracking_rms_last_60s_deg"][name] = _rms(e[common >= common[-1] - LAST_WINDOW_S]) \
+            if common.size else None
+    return result
 
 
 def _alerts(alerts: list, onset: float | None, servo_names, sensor_channels) -> dict:

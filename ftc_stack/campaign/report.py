@@ -82,8 +82,9 @@ def _pairs(results: list[dict]) -> dict[str, tuple[dict, dict]]:
 
 def controller_table(results: list[dict]) -> dict[str, dict[str, dict]]:
     """For entries flown by more than the adaptive/fixed pair (FCC variants): per controller, the
-    post-fault and last-60-s RMS per output, the peak bank and surface, and the post-fault ratio
-    to the fixed-gain baseline (worst output)."""
+    post-fault and last-60-s RMS per output (the FCC's own error, and the true outputs' when the
+    flight has the simulator's truth), the peak bank and surface, and the post-fault ratios to the
+    fixed-gain baseline (worst output)."""
     by_entry: dict[str, dict[str, dict]] = {}
     for r in results:
         by_entry.setdefault(r["entry"], {})[r["controller"]] = r
@@ -97,7 +98,11 @@ def controller_table(results: list[dict]) -> dict[str, dict[str, dict]]:
             "rms_last_60s_deg": r["metrics"].get("tracking_rms_last_60s_deg"),
             "max_bank_deg": r["metrics"]["max_bank_deg"],
             "max_surface_deflection_deg": _worst(r["metrics"]["max_surface_deflection_deg"]),
-            "ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed) if fixed and c != "fixed" else None})}
+            "ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed) if fixed and c != "fixed" else None,
+            "true_rms_after_fault_deg": r["metrics"].get("true_tracking_rms_after_fault_deg"),
+            "true_rms_last_60s_deg": r["metrics"].get("true_tracking_rms_last_60s_deg"),
+            "true_ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed, "true_tracking_rms_after_fault_deg")
+            if fixed and c != "fixed" else None})}
             for c, r in runs.items()}
     return table
 
@@ -107,9 +112,10 @@ def _per_output(values: dict) -> str:
     return " / ".join(_fmt(values.get(name)) for name in ("theta", "psi", "phi") if name in values)
 
 
-def ratio_after_fault(adaptive: dict, fixed: dict) -> float | None:
-    """Worst over outputs of RMS e after the fault, adaptive / fixed-gain (< 1: adaptation helps)."""
-    ra, rf = adaptive["tracking_rms_after_fault_deg"], fixed["tracking_rms_after_fault_deg"]
+def ratio_after_fault(adaptive: dict, fixed: dict, key: str = "tracking_rms_after_fault_deg") -> float | None:
+    """Worst over outputs of RMS e after the fault, adaptive / fixed-gain (< 1: adaptation helps);
+    key "true_tracking_rms_after_fault_deg" compares the true outputs' errors."""
+    ra, rf = adaptive.get(key) or {}, fixed.get(key) or {}
     ratios = [ra[k] / rf[k] for k in ra if ra.get(k) is not None and rf.get(k)]
     return max(ratios) if ratios else None
 
@@ -189,14 +195,20 @@ def _markdown(report: dict, pairs: dict) -> str:
             lines += [f"![{entry}: adaptive vs fixed](compare-{slug(entry)}.png)", ""]
     if report["controllers"]:
         lines += ["## Controllers compared", "",
+                  "FCC's error e = measured y − ym; true e = the simulator's true y − ym (they differ under a "
+                  "sensor fault).", "",
                   "| scenario | controller | status | RMS e after fault θ / ψ (/ φ) [deg] | RMS last 60 s [deg] "
-                  "| ratio to fixed (worst output) | peak φ [deg] | peak surface Δ [deg] |",
-                  "|" + "|".join(["---"] * 8) + "|"]
+                  "| ratio to fixed (worst output) | RMS true e after fault [deg] | RMS true e last 60 s [deg] "
+                  "| true ratio to fixed | peak φ [deg] | peak surface Δ [deg] |",
+                  "|" + "|".join(["---"] * 11) + "|"]
         for entry, runs in report["controllers"].items():
             for c, m in runs.items():
                 lines.append(f"| {entry} | {c} | {m['status']} | {_per_output(m.get('rms_after_fault_deg') or {})} "
                              f"| {_per_output(m.get('rms_last_60s_deg') or {})} "
-                             f"| {_fmt(m.get('ratio_after_fault_over_fixed'))} | {_fmt(m.get('max_bank_deg'))} "
+                             f"| {_fmt(m.get('ratio_after_fault_over_fixed'))} "
+                             f"| {_per_output(m.get('true_rms_after_fault_deg') or {})} "
+                             f"| {_per_output(m.get('true_rms_last_60s_deg') or {})} "
+                             f"| {_fmt(m.get('true_ratio_after_fault_over_fixed'))} | {_fmt(m.get('max_bank_deg'))} "
                              f"| {_fmt(m.get('max_surface_deflection_deg'))} |")
         lines.append("")
     lines += ["## Scenarios", ""]

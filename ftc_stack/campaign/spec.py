@@ -2,7 +2,8 @@
 
     [campaign]    name, description, parallel (scenarios at once; default: CPU cores),
                   controllers (default ["adaptive"]; "fixed" = the nominal matching gains held;
-                  "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous")
+                  "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous";
+                  "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
@@ -28,7 +29,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed", "continuous")
+CONTROLLERS = ("adaptive", "fixed", "continuous", "sensor")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -252,8 +253,8 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
-            elif controller == "continuous":
-                tables["fcc"] = {**tables.get("fcc", {}), "law": "continuous"}
+            elif controller in ("continuous", "sensor"):
+                tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
             sc = _validate(tables, entry, defaults, where, loc)
             scenarios.append(CampaignScenario(len(scenarios), label, entry["name"], controller,
                                               str(entry.get("description", "")), tables, sc, expectations))
