@@ -31,12 +31,13 @@ vanishes as T → 0 (tests/test_ct_mrac.py shows the chapter-4 tracking at T = 0
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import linalg
 
-from fcc_service import conditions, design, filter_bank
+from fcc_service import conditions, design, filter_bank, output_feedback
 from fcc_service.mrac import MracStep
 
 
@@ -58,6 +59,12 @@ class ContinuousMracConfig:
     init_fraction: float = 0.8                 # Θ(0), Ψ(0), θi(0) = this × nominal (k3(0) = 0)
     adapt: bool = True
     substeps: int = 1                          # RK4 steps per sample period
+    feedback: str = "state"                    # "state" (3.2.1); "output": chapter 5's (5.3.1) on Δy only
+    nu_bound: int = 0                          # output feedback: ν̄0 (0: the design model's observability index)
+    f_pole: float = 2.0                        # output feedback: Λ(s) = (s + f_pole)^{ν̄0−1} (text silent)
+
+
+FEEDBACKS = ("state", "output")
 
 
 def from_sampled(Ad, Bd, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -129,13 +136,14 @@ def matching_gains(A, B, C, a, degrees, Ds) -> design.MatchingGains:
     return design.MatchingGains(theta=theta, psi=Ds @ S, theta_lower=np.linalg.inv(Ls) - np.eye(M), kp=kp)
 
 
-def law_filters(dim_omega: int, a, degrees, lam: float) -> filter_bank.FilterBank:
+def law_filters(dim_omega: int, a, degrees, lam: float, extra=()) -> filter_bank.FilterBank:
     """The law's filters: h(s) on each entry of ω (→ ζ) and of Δu (→ h[Δu]), ξm,i h on ei (→ ēi,
-    biproper when ρi = ρ̄), Wm,i = 1/(s + ai)^ρi on ri (→ Δym,i)."""
+    biproper when ρi = ρ̄), Wm,i = 1/(s + ai)^ρi on ri (→ Δym,i); then the `extra` groups."""
     h = ([1.0], filter_bank.repeated_pole(lam, max(degrees)))
     xi_m = [filter_bank.repeated_pole(ai, d) for ai, d in zip(a, degrees)]
     return filter_bank.FilterBank([("zeta", [h] * dim_omega), ("hu", [h] * len(degrees)),
-                                   ("ebar", [(x, h[1]) for x in xi_m]), ("ym", [([1.0], x) for x in xi_m])])
+                                   ("ebar", [(x, h[1]) for x in xi_m]), ("ym", [([1.0], x) for x in xi_m]),
+                                   *extra])
 
 
 class ContinuousMRAC:
@@ -171,13 +179,28 @@ class ContinuousMRAC:
         self.Gamma = cfg.Gamma * np.eye(self.M)
         self.Gamma_theta = cfg.Gamma_theta
         self.nominal = matching_gains(A, B, C, self.a, self.degrees, self.Ds)
+        self.output_feedback = cfg.feedback == "output"
+        extra = ()
+        if cfg.feedback not in FEEDBACKS:
+            raise design.DesignError(f"continuous law: feedback must be one of {list(FEEDBACKS)}, got {cfg.feedback!r}")
+        if self.output_feedback:
+            self.nu = int(cfg.nu_bound) or output_feedback.observability_index(A, C)
+            if self.nu < 2 or not cfg.f_pole > 0:
+                raise design.DesignError(f"continuous law: output feedback needs nu_bound >= 2 and f_pole > 0, got "
+                                         f"{self.nu}, {cfg.f_pole}")
+            K1T, K2 = self.nominal.theta[:self.n].T, self.nominal.theta[self.n:self.n + self.M].T
+            T1, T2, T20 = output_feedback.matching(A, B, C, K1T, self.nu, cfg.f_pole)     # (5.3.4)
+            theta = np.vstack([T1.T, T2.T, T20.T, K2.T, np.zeros((1, self.M))])          # Θ4(0) = 0
+            self.nominal = dataclasses.replace(self.nominal, theta=theta)
+            F = output_feedback.regressor_filters(self.M, self.nu, cfg.f_pole)
+            extra = (("omega1", F), ("omega2", F))
         f = cfg.init_fraction
         self.Theta = f * self.nominal.theta
         self.Psi = f * self.nominal.psi
         self.theta_lower = f * self.nominal.theta_lower
         self.adapt = bool(cfg.adapt)
         self.substeps = int(cfg.substeps)
-        self.filters = law_filters(self.n + self.M + 1, self.a, self.degrees, cfg.h_pole)
+        self.filters = law_filters(self.Theta.shape[0], self.a, self.degrees, cfg.h_pole, extra)
         self.z = np.zeros(self.filters.size)
         self.k = 0
 
@@ -212,10 +235,17 @@ class ContinuousMRAC:
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         """Sample k: Δx(k), r(k) in; Δu(k) = Θᵀ(kT) ω(k) out; the ODEs integrated to (k+1)T."""
         dx, r = np.asarray(dx, dtype=float), np.asarray(r, dtype=float)
-        omega = np.concatenate([dx, r, [1.0]])
-        du = self.Theta.T @ omega
         fl = self.filters
         v = np.zeros(fl.inputs)
+        if self.output_feedback:                                           # (5.3.1): ω = [ω1, ω2, Δy, r, 1]
+            dy = self.C @ dx
+            omega = np.concatenate([fl.output("omega1", self.z), fl.output("omega2", self.z), dy, r, [1.0]])
+            v[fl.group["omega2"]] = np.tile(dy, self.nu - 1)
+        else:
+            omega = np.concatenate([dx, r, [1.0]])
+        du = self.Theta.T @ omega
+        if self.output_feedback:
+            v[fl.group["omega1"]] = np.tile(du, self.nu - 1)               # ω1 = F(s)[Δv0], the command sent
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, du, r
         epsilon, m2, _, _, _, e, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_lower, dx)
         state = (self.z, self.Theta, self.Psi, self.theta_lower)

@@ -128,6 +128,8 @@ def true_tracking(scenario, telemetry: dict, op: dict, onset: float | None) -> d
         t_ref, ym = _series(telemetry, REFERENCES[name])
         common, in_truth, in_ref = np.intersect1d(t, t_ref, return_indices=True)
         e = true_y[i, in_truth] - ym[in_ref]
+        if np.count_nonzero(C[i]) == 1 and op["state_names"][int(np.flatnonzero(C[i])[0])].endswith("_rad"):
+            e = (e + 180.0) % 360.0 - 180.0            # an attitude angle: as the sensors' quaternion reads it
         result["true_tracking_rms_after_fault_deg"][name] = _rms(e[common >= (onset or 0.0)])
         result["true_tracking_rms_last_60s_deg"][name] = _rms(e[common >= common[-1] - LAST_WINDOW_S]) \
             if common.size else None
