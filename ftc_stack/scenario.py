@@ -190,6 +190,8 @@ def _dataclass_from(cls, table: dict, where: str, **fixed):
         default = names[key].default
         if isinstance(default, bool):
             values[key] = _get(table, key, bool, where)
+        elif isinstance(default, str):
+            values[key] = _get(table, key, str, where)
         elif isinstance(default, (int, float)):
             values[key] = _get(table, key, float if isinstance(default, float) else int, where)
         elif isinstance(default, tuple) and "str" in str(names[key].type):

@@ -3,6 +3,7 @@
     [campaign]    name, description, parallel (scenarios at once; default: CPU cores),
                   controllers (default ["adaptive"]; "fixed" = the nominal matching gains held;
                   "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous";
+                  "output" = chapter 5's output-feedback form of it, fcc.continuous.feedback = "output";
                   "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
@@ -29,7 +30,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed", "continuous", "sensor")
+CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -255,6 +256,9 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
             elif controller in ("continuous", "sensor"):
                 tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
+            elif controller == "output":
+                fcc = tables.get("fcc", {})
+                tables["fcc"] = {**fcc, "law": "continuous", "continuous": {**fcc.get("continuous", {}), "feedback": "output"}}
             sc = _validate(tables, entry, defaults, where, loc)
             scenarios.append(CampaignScenario(len(scenarios), label, entry["name"], controller,
                                               str(entry.get("description", "")), tables, sc, expectations))
