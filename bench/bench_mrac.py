@@ -5,7 +5,8 @@ same structure; the numbers of the third channel are illustrative, its dimension
 
 Also the `flight` configuration's whole control law on the nonlinear GTM (three channels,
 interactor 2), the cost of the FCC's per-sample checkpoint, and the FCC variants' laws per sample
-(chapter 3-4 continuous-time MRAC: one RK4 step of its ODEs per sample).
+(chapter 3-4 continuous-time MRAC, its chapter-5 output-feedback form and the chapter-6
+sensor-compensating law: one RK4 step of their ODEs per sample).
 
     .venv/bin/python bench/bench_mrac.py [--quick]
 """
@@ -19,8 +20,9 @@ import time
 import numpy as np
 
 from fcc_service import design
-from fcc_service.ct_mrac import ContinuousMRAC
+from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig
+from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
 from plant_service import linear_gtm
 
 from timing import summary_us      # bench/timing.py (the scripts run from bench/)
@@ -95,6 +97,12 @@ def main() -> None:
     A2, B2, C2 = models()["two channels (θ, ψ)"]
     result["continuous-time law (ch. 3-4), two channels, RK4 1 step"] = cost_us(
         A2, B2, C2, samples, ContinuousMRAC(healthy.A, healthy.B, C2, 0.02, [-1, 1]))
+    output_feedback = ContinuousMracConfig(a=(2.0, 1.0), feedback="output", init_fraction=1.0)
+    result["output-feedback law (ch. 5), two channels, ω ∈ R^21, RK4 1 step"] = cost_us(
+        A2, B2, C2, samples, ContinuousMRAC(healthy.A, healthy.B, C2, 0.02, None, output_feedback))
+    sensor = SensorMracConfig(a=(2.0, 1.0), known_signals=("theta_rad:1", "psi_rad:1"), init_fraction=1.0)
+    result["sensor-compensating law (ch. 6), two channels, two biases, RK4 1 step"] = cost_us(
+        A2, B2, C2, samples, SensorCompensatingMRAC(healthy.A, healthy.B, C2, 0.02, linear_gtm.STATE_NAMES, sensor))
     with tempfile.TemporaryDirectory() as tmp:
         result.update(flight_costs_us(samples // 4, tmp))
     print(json.dumps(result, indent=1))

@@ -2,6 +2,7 @@
 
 import math
 import struct
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -32,6 +33,20 @@ def test_state_round_trip(codec):
     assert got.altitude_ft == pytest.approx(STATE.altitude_ft, abs=0.004)       # mm field
     for name in ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac"):
         assert getattr(got, name) == pytest.approx(getattr(STATE, name), rel=1e-6)
+
+
+def test_the_simulators_truth_rides_with_the_state_as_sim_state(codec):
+    truth = (-0.04, 0.09, -0.1, 0.011, -0.019, 0.002)          # what the sensors' faults do not touch
+    msgs = codec.decode(messages.encode_state(codec, replace(STATE, truth=truth)))
+    assert [m.get_type() for m in msgs][-1] == "SIM_STATE"
+    got = messages.decode_state(msgs)
+    np.testing.assert_allclose(got.truth, truth, rtol=1e-6)
+    assert set(got.truth_values()) == {f"true_{n}" for n in messages.TRUTH_FIELDS}
+    assert "truth" not in PlantState.channels()                # no sensor fault can address it
+    assert messages.decode_state(codec.decode(messages.encode_state(codec, STATE))).truth == ()
+    # a non-finite truth is the codec's rejection, not a lost sample
+    nan_truth = codec.decode(messages.encode_state(codec, replace(STATE, truth=(math.nan,) + truth[1:])))
+    assert messages.decode_state(nan_truth).truth == () and codec.rejections
 
 
 def test_state_payload_must_be_complete(codec):
