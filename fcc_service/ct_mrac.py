@@ -27,6 +27,11 @@ model and the three adaptive laws, i.e. the right-hand side of ALGORITHMS.md S3.
 hold the plant applies, and the commanded Δu in h(s)[Δu] as pitfall 2 requires. Inside a sample
 the held Δu differs from Θᵀ(t)ω by O(T·Θ̇), an error the continuous proofs do not cover; it
 vanishes as T → 0 (tests/test_ct_mrac.py shows the chapter-4 tracking at T = 0.01 and 0.02 s).
+With output feedback (chapter 5) the filter F(s)[Δy] is fed Δy extrapolated through the sample from
+the last two samples, Δy(k) + (Δy(k) − Δy(k−1)) τ/T (causal): its nominal gains Θ2* are large
+(entries near 2000 on the GTM), and a held Δy left 0.29° RMS of heading error on (4.4.1) with the
+fixed nominal gains and a sinusoidal reference, against 0.012° extrapolated (the state-feedback
+law's own figure).
 """
 
 from __future__ import annotations
@@ -202,6 +207,7 @@ class ContinuousMRAC:
         self.substeps = int(cfg.substeps)
         self.filters = law_filters(self.Theta.shape[0], self.a, self.degrees, cfg.h_pole, extra)
         self.z = np.zeros(self.filters.size)
+        self._dy_last = None
         self.k = 0
 
     def _signals(self, z, Theta, Psi, theta_lower, dx):
@@ -216,21 +222,24 @@ class ContinuousMRAC:
         m2 = 1.0 + zeta @ zeta + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
         return epsilon, m2, zeta, xi, ebar, e, ym
 
-    def _rhs(self, state, dx, v_in):
-        """d/dt of [z, Θ, Ψ, θ] with the inputs v_in = [ω; Δu; ·; r] held (e is recomputed)."""
-        z, Theta, Psi, theta_lower = state
+    def _rhs(self, state, dx, v_in, dy_slope=None):
+        """d/dt of [z, Θ, Ψ, θ, τ] with the inputs v_in = [ω; Δu; ·; r] held (e is recomputed); τ is
+        the time into the sample, for the output-feedback filter's extrapolated Δy."""
+        z, Theta, Psi, theta_lower, tau = state
         epsilon, m2, zeta, xi, ebar, e, _ = self._signals(z, Theta, Psi, theta_lower, dx)
         v = v_in.copy()
         v[self.filters.group["ebar"]] = e
+        if dy_slope is not None:
+            v[self.filters.group["omega2"]] += np.tile(dy_slope * tau, self.nu - 1)
         dz = self.filters.derivative(z, v)
         if not self.adapt:
-            return dz, 0.0 * Theta, 0.0 * Psi, 0.0 * theta_lower
+            return dz, 0.0 * Theta, 0.0 * Psi, 0.0 * theta_lower, 1.0
         dTheta = -np.outer(zeta, epsilon) @ self.Ds / m2                   # (3.3.15): Θ̇ = −ζ εᵀ Ds / m²
         dPsi = -self.Gamma @ np.outer(epsilon, xi) / m2                    # (3.3.16)
         dlower = np.zeros_like(theta_lower)
         for i in range(1, self.M):                                         # (3.3.14)
             dlower[i, :i] = -self.Gamma_theta * epsilon[i] * ebar[:i] / m2
-        return dz, dTheta, dPsi, dlower
+        return dz, dTheta, dPsi, dlower, 1.0
 
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         """Sample k: Δx(k), r(k) in; Δu(k) = Θᵀ(kT) ω(k) out; the ODEs integrated to (k+1)T."""
@@ -248,9 +257,14 @@ class ContinuousMRAC:
             v[fl.group["omega1"]] = np.tile(du, self.nu - 1)               # ω1 = F(s)[Δv0], the command sent
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, du, r
         epsilon, m2, _, _, _, e, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_lower, dx)
-        state = (self.z, self.Theta, self.Psi, self.theta_lower)
-        self.z, self.Theta, self.Psi, self.theta_lower = filter_bank.rk4(
-            lambda s: self._rhs(s, dx, v), state, self.period_s, self.substeps)
+        slope = None
+        if self.output_feedback:
+            dy_now = self.C @ dx
+            slope = np.zeros(self.M) if self._dy_last is None else (dy_now - self._dy_last) / self.period_s
+            self._dy_last = dy_now
+        state = (self.z, self.Theta, self.Psi, self.theta_lower, 0.0)
+        self.z, self.Theta, self.Psi, self.theta_lower, _ = filter_bank.rk4(
+            lambda s: self._rhs(s, dx, v, slope), state, self.period_s, self.substeps)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
@@ -258,6 +272,7 @@ class ContinuousMRAC:
         """After a gap (as DiscreteMRAC.reengage; the stack's choice, not the dissertation's):
         filters restart from zero, the reference models from the measured output Δy."""
         self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
+        self._dy_last = None
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),

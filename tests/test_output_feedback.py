@@ -77,8 +77,8 @@ def test_chapter_5_pattern_1_locked_segments_then_damage_are_compensated():
     window = lambda a, b: e_deg[(t >= a) & (t < b)].max(axis=0)          # noqa: E731
     assert np.all(window(250, 300) < 1e-3)
     assert np.all(window(300, 350) > 1.0)                                   # the locks are felt
-    assert np.all(window(550, 600) < [0.01, 0.5])                          # measured 0.0022°, 0.24°
+    assert np.all(window(550, 600) < [0.01, 0.5])                          # measured 0.0020°, 0.22°
     assert np.all(np.isfinite(e_deg)) and np.all(window(850, 900) < 0.5 * window(700, 750))
-    assert np.all(window(850, 900) < [0.05, 2.0])                          # measured 0.0054°, 1.1°
-    t_fixed, e_fixed = _fly(_controller(adapt=False), locks, damage_s=np.inf, duration_s=600.0)
-    assert np.all(e_fixed[t_fixed >= 550].max(axis=0) > 10 * window(550, 600))   # 2.1°, 130° steady
+    assert np.all(window(850, 900) < [0.05, 2.0])                          # measured 0.0051°, 0.71°
+    t_fixed, e_fixed = _fly(_controller(adapt=False), locks, damage_s=np.inf, duration_s=420.0)
+    assert np.all(e_fixed[t_fixed >= 380].max(axis=0) > 10 * window(550, 600))   # 2.1°, 130°, steady
