@@ -63,17 +63,31 @@ class SensorMracConfig:
     substeps: int = 1                          # RK4 steps per sample period
 
 
-def known_signal(name: str):
-    """f(t) for a basis name: "1" → 1, "sin:W" → sin(W t), "cos:W" → cos(W t) (W in rad/s)."""
+@dataclass(frozen=True)
+class KnownSignal:
+    """f(t) of a sensor model (6.1.4): 1, sin(W t) or cos(W t), W in rad/s (a plain object, so that
+    the FCC's checkpoint can pickle the law)."""
+
+    kind: str                                  # "1", "sin", "cos"
+    omega_radps: float = 0.0
+
+    def __call__(self, t_s: float) -> float:
+        if self.kind == "1":
+            return 1.0
+        return float(np.sin(self.omega_radps * t_s) if self.kind == "sin" else np.cos(self.omega_radps * t_s))
+
+
+def known_signal(name: str) -> KnownSignal:
+    """The known signal named "1", "sin:W" or "cos:W"."""
     if name == "1":
-        return lambda t: 1.0
+        return KnownSignal("1")
     kind, _, w = name.partition(":")
     try:
         omega = float(w)
     except ValueError:
         omega = None
     if kind in ("sin", "cos") and omega is not None and np.isfinite(omega):
-        return (lambda t: np.sin(omega * t)) if kind == "sin" else (lambda t: np.cos(omega * t))
+        return KnownSignal(kind, omega)
     raise design.DesignError(f"sensor law: unknown known-signal {name!r} (expected '1', 'sin:W' or 'cos:W')")
 
 

@@ -5,6 +5,8 @@ bounded signals and ŷ − ym → 0, and the true error against fixed nominal ga
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from scipy import linalg
@@ -80,6 +82,8 @@ def test_design_matches_section_6_3():
     poles = np.sort_complex(np.linalg.eigvals(A + B @ K1T))
     np.testing.assert_allclose(poles.real, [-118.33, -1.0, -1.0, -1.0], atol=2e-2)
     assert ctl.theta_y[0][0] == ctl.theta_y[1][0] == 1.2                        # θky(0) of §6.3
+    resumed = pickle.loads(pickle.dumps(ctl))                                   # the FCC's checkpoint
+    np.testing.assert_array_equal(resumed.step(np.ones(4), np.ones(2)).du, ctl.step(np.ones(4), np.ones(2)).du)
     with pytest.raises(design.DesignError, match="not a measured state"):
         SensorCompensatingMRAC(A, B, np.array([[1.0, 0, 0, 0], [0, 0.5, 0, 1.0]]), PERIOD_S, STATES)
     with pytest.raises(design.DesignError, match="known-signal"):
