@@ -15,7 +15,11 @@ is the chapter-3/4 continuous-time law (fcc_service.ct_mrac), designed on the co
 the sampled one (ct_mrac.from_sampled) and run digitally; it has no whole-sample delay model, so
 interactor_degree and the delayed commands do not apply to it. "sensor" is chapter 6's
 sensor-uncertainty compensating law (fcc_service.sensor_mrac), designed and run the same way; its
-outputs must be measured states (θ, ψ, φ), and Δx enters as the sensors' Δz.
+outputs must be measured states (θ, ψ, φ), and Δx enters as the sensors' Δz. "piecewise" is
+chapter 10's output-feedback law for a piecewise-linear plant (fcc_service.piecewise_mrac): one
+mode per operating point of the flight (the design's, then each scheduled change's, designed on the
+linearisation the operating-point file carries for it), the mode in effect being the one whose trim
+airspeed is nearest the scheduled trim's (move_trim).
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -31,6 +35,7 @@ from fcc_service import ct_mrac, design
 from fcc_service.conditions import output_matrix
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
+from fcc_service.piecewise_mrac import PiecewiseConfig, PiecewiseMRAC
 from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
 from plant_service.trim import input_columns
 
@@ -48,9 +53,10 @@ class LoopConfig:
     law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (ch. 3-4), "sensor" (ch. 6)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
     sensor: SensorMracConfig = SensorMracConfig()               # [fcc.sensor], for law = "sensor"
+    piecewise: PiecewiseConfig = PiecewiseConfig()              # [fcc.piecewise] (+ [fcc.continuous])
 
 
-LAWS = ("discrete", "continuous", "sensor")
+LAWS = ("discrete", "continuous", "sensor", "piecewise")
 
 
 @dataclass
@@ -76,9 +82,13 @@ class FlightController:
         A = np.array(op["A"])
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
         self.y0 = self.C @ self.x0                               # outputs at trim
-        if loop.law in ("continuous", "sensor"):
+        self._mode_airspeeds_ftps = ()
+        if loop.law in ("continuous", "sensor", "piecewise"):
             self.delay_samples = 0
-            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, tuple(op["state_names"]))
+            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
+            if loop.law == "piecewise":
+                self._mode_airspeeds_ftps = tuple(_airspeed_ftps(p["x0"], op["state_names"])
+                                                  for p in [op, *op.get("schedule", [])])
             # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
             dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
         elif loop.law == "discrete":
@@ -100,8 +110,7 @@ class FlightController:
         self.autothrottle = (loop.autothrottle_kp_per_ftps, loop.autothrottle_ki_per_ft)
         if min(self.autothrottle) < 0:
             raise design.DesignError(f"autothrottle gains must be >= 0, got {self.autothrottle}")
-        self.airspeed0_ftps = float(np.linalg.norm([self.x0[op["state_names"].index(n)]
-                                                    for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]))
+        self.airspeed0_ftps = _airspeed_ftps(self.x0, op["state_names"])
         self._speed_integral_ft = 0.0
         self.saturated_samples = 0
 
@@ -142,6 +151,8 @@ class FlightController:
         self.trim_command = {**self.trim_command, **trim_command}
         self.y0 = self.C @ self.x0
         self.airspeed0_ftps = float(airspeed_ftps)
+        if self._mode_airspeeds_ftps:            # chapter 10's χ: the nearest operating point
+            self.mrac.set_mode(int(np.argmin(np.abs(np.array(self._mode_airspeeds_ftps) - airspeed_ftps))))
 
     def _throttle(self, airspeed_ftps: float) -> float:
         kp, ki = self.autothrottle
@@ -156,10 +167,23 @@ class FlightController:
         return self.mrac.parameter_norms()
 
 
-def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, state_names: tuple[str, ...]):
-    """The chapter-3/4 or chapter-6 law on the continuous model behind the operating point's
-    sampled (Ad, Bd)."""
+def _airspeed_ftps(x0, state_names) -> float:
+    return float(np.linalg.norm([x0[list(state_names).index(n)] for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]))
+
+
+def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):
+    """The chapter-3/4, 6 or 10 law on the continuous model behind the operating point's sampled
+    (Ad, Bd); chapter 10's also on each scheduled operating point's."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
     if loop.law == "sensor":
-        return SensorCompensatingMRAC(A, B, C, period_s, state_names, loop.sensor)
+        return SensorCompensatingMRAC(A, B, C, period_s, tuple(op["state_names"]), loop.sensor)
+    if loop.law == "piecewise":
+        models = [(A, B)]
+        for point in op.get("schedule", []):
+            if point.get("A") is None or point.get("B_by_input") is None:
+                raise design.DesignError("fcc.law = \"piecewise\": the operating-point file's schedule has no "
+                                         "linearisation for its changes (write it again with this version)")
+            Bi, _ = input_columns({**op, "B_by_input": point["B_by_input"]}, input_names)
+            models.append(ct_mrac.from_sampled(np.array(point["A"]), Bi, period_s))
+        return PiecewiseMRAC(models, C, period_s, loop.continuous, loop.piecewise)
     return ContinuousMRAC(A, B, C, period_s, None, loop.continuous)   # Kp's minor signs: the nominal model's

@@ -13,9 +13,10 @@ One file is read by every service; each takes its own table. Errors name the off
                  and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
-                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-4) | "sensor" (ch. 6)
+                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
+    [fcc.piecewise]   PiecewiseConfig fields (fcc_service.piecewise_mrac), for law = "piecewise"
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,
                  safe_hold_max_s (how long the plant flies at trim without an FCC before it ends
@@ -44,6 +45,7 @@ from detector_service.core import DetectorConfig
 from fcc_service.controller import LAWS, LoopConfig
 from fcc_service.ct_mrac import ContinuousMracConfig
 from fcc_service.mrac import MracConfig
+from fcc_service.piecewise_mrac import PiecewiseConfig
 from fcc_service.sensor_mrac import SensorMracConfig
 
 MODELS = ("linear", "gtm")
@@ -434,7 +436,7 @@ def _loop_config(table: dict) -> LoopConfig:
         values["law"] = _get(table, "law", str, "fcc")
         if values["law"] not in LAWS:
             raise ScenarioError(f"fcc.law: expected one of {list(LAWS)}, got {values['law']!r}")
-    for key, cls in (("continuous", ContinuousMracConfig), ("sensor", SensorMracConfig)):
+    for key, cls in (("continuous", ContinuousMracConfig), ("sensor", SensorMracConfig), ("piecewise", PiecewiseConfig)):
         if key in table:
             if not isinstance(table[key], dict):
                 raise ScenarioError(f"fcc.{key}: expected a table, got {table[key]!r}")

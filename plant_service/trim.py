@@ -108,13 +108,16 @@ def write(model, path: str | Path, scenario=None) -> dict:
 
 
 def schedule(scenario) -> list[dict]:
-    """Each [[operating_points]] change with the trim it moves to (x0, trim_command, airspeed)."""
+    """Each [[operating_points]] change with the trim it moves to (x0, trim_command, airspeed) and
+    the sampled linearisation there (A, B_by_input)."""
     out = []
     for change in scenario.operating_points:
         moved = dataclasses.replace(scenario, plant={**scenario.plant, "eas_kts": change.eas_kts})
         target = model_for(moved).operating_point()
         out.append({"at_s": change.at_s, "ramp_s": change.ramp_s, "eas_kts": change.eas_kts, "x0": target["x0"],
-                    "trim_command": target["trim_command"], "state_names": target["state_names"]})
+                    "trim_command": target["trim_command"], "state_names": target["state_names"],
+                    # the linearisation there: chapter 10's per-mode design model (fcc.law = "piecewise")
+                    "A": target["A"], "B_by_input": target.get("B_by_input")})
     return out
 
 

@@ -4,7 +4,8 @@
                   controllers (default ["adaptive"]; "fixed" = the nominal matching gains held;
                   "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous";
                   "output" = chapter 5's output-feedback form of it, fcc.continuous.feedback = "output";
-                  "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor")
+                  "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor";
+                  "piecewise" = chapter 10's per-operating-point law, fcc.law = "piecewise")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
@@ -30,7 +31,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor")
+CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -254,7 +255,7 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
-            elif controller in ("continuous", "sensor"):
+            elif controller in ("continuous", "sensor", "piecewise"):
                 tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
             elif controller == "output":
                 fcc = tables.get("fcc", {})
