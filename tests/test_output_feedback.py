@@ -62,6 +62,8 @@ def test_output_feedback_matching_needs_the_observability_index():
     assert ctl.Theta.shape == (2 * 2 * 4 + 2 + 2 + 1, 2)                     # ω ∈ R^21
     with pytest.raises(design.DesignError, match="observability index"):
         _controller(nu_bound=4)
+    with pytest.raises(design.DesignError, match="feedback must be one of"):
+        _controller(feedback="observer")
     # the nominal Θ* realises the state-feedback matching: fixed gains track from rest
     t, e_deg = _fly(_controller(adapt=False), locks=(), damage_s=np.inf, duration_s=60.0)
     assert e_deg[t >= 50].max() < 1e-3
