@@ -49,7 +49,13 @@ class GtmState:
 class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
                  altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
-                 ideal_actuators: bool = False, seed: int = 0, delay_scale: float = 1.0):
+                 ideal_actuators: bool = False, seed: int = 0, delay_scale: float = 1.0,
+                 dead_zone_deg: dict | None = None):
+        """dead_zone_deg: an actuator nonlinearity between chosen servos and their surfaces (the
+        plant side of chapter 8): servo name → half-width b, or [b_l, b_r] (b_l ≤ 0 ≤ b_r), of a
+        dead-zone about the servo's trim position, surface = trim + N(servo − trim) with
+        N(v) = v − b_r for v ≥ b_r, 0 for b_l < v < b_r, v − b_l for v ≤ b_l (slopes 1; the text only
+        cites dead-zone parametrisations, (2.1.18)). The servo's own position sensor reads the servo."""
         self.ideal_actuators = bool(ideal_actuators)
         self._rng = np.random.default_rng(seed)      # turbulence: the same run twice gives the same gusts
         if integration_step_s is None:
@@ -72,6 +78,7 @@ class NonlinearGTM:
                           else actuators.spec(self.gtm.params, integration_step_s, delay_scale))
         self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
+        self._dead_zone = _dead_zone(dead_zone_deg or {}, self._servo_commands(self.u_trim))
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
         lag = self.gtm.params["engines"]["throttle_lag_state_space"]
@@ -119,6 +126,8 @@ class NonlinearGTM:
         throttle_cmd_pct = 100.0 * u[3]
         for _ in range(self.substeps):
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
+            if self._dead_zone is not None:
+                surfaces = _apply_dead_zone(surfaces, *self._dead_zone)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
             lag = self._lag_a @ lag + self._lag_b * throttle_cmd_pct
             controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(self._lag_c @ lag)
@@ -223,3 +232,26 @@ class NonlinearGTM:
                           f"{self.gamma_deg}°, discretise-then-linearise at period_s (§7.1–7.2)",
             }
         return self._op
+
+
+def _dead_zone(spec: dict, trim_deg: np.ndarray):
+    """(index, trim, b_l, b_r) arrays of the configured dead-zones, None without any."""
+    if not spec:
+        return None
+    rows = []
+    for name, width in spec.items():
+        if name not in actuators.SERVO_SURFACES:
+            raise ValueError(f"dead_zone_deg: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
+        b_l, b_r = (-float(width), float(width)) if np.isscalar(width) else map(float, width)
+        if not (np.isfinite(b_l) and np.isfinite(b_r) and b_l <= 0.0 <= b_r):
+            raise ValueError(f"dead_zone_deg[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
+        i = actuators.SERVO_SURFACES.index(name)
+        rows.append((i, trim_deg[i], b_l, b_r))
+    return tuple(np.array(col) for col in zip(*rows))
+
+
+def _apply_dead_zone(surfaces: np.ndarray, index, trim, b_l, b_r) -> np.ndarray:
+    v = surfaces[index] - trim
+    out = surfaces.copy()
+    out[index] = trim + np.where(v >= b_r, v - b_r, np.where(v <= b_l, v - b_l, 0.0))
+    return out

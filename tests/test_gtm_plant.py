@@ -174,3 +174,32 @@ def test_validity_reports_extrapolated_tables_and_divergence(realistic):
     assert "extrapolated" in realistic.validity(dataclasses.replace(x, rigid=steep))
     steep[4] = np.nan
     assert realistic.validity(dataclasses.replace(x, rigid=steep)).startswith("diverged")
+
+
+def test_a_dead_zone_between_servo_and_surface_swallows_small_commands():
+    """The plant side of chapter 8: a ±1° dead-zone on every elevator segment (about trim). A 0.5°
+    elevator doublet moves nothing; a 3° one moves the aircraft as a 2° one without the dead-zone;
+    the servos' own sensors still read the command."""
+    elevators = ("ELLOB", "ELLIB", "ELRIB", "ELROB")
+    kw = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
+    dead = NonlinearGTM(T, dead_zone_deg={name: 1.0 for name in elevators}, **kw)
+    free = NonlinearGTM(T, **kw)
+
+    def fly(model, amplitude_deg):
+        core = PlantCore(model, FaultManager(model.damage_cases))
+        u = model.u_trim.copy()
+        for k in range(int(4 / T)):
+            core.sample()
+            u[0] = model.u_trim[0] + (amplitude_deg if k * T < 2 else -amplitude_deg)
+            core.advance(u)
+        return core.sample()
+
+    still, held = fly(dead, 0.5), fly(free, 0.0)
+    np.testing.assert_allclose(still.vector(), held.vector(), atol=1e-9)
+    assert abs(still.elevator_deg - (dead.u_trim[0] - 0.5)) < 1e-9             # the servo moved
+    np.testing.assert_allclose(fly(dead, 3.0).vector(), fly(free, 2.0).vector(), atol=1e-9)
+    assert np.abs(fly(free, 2.0).vector() - held.vector()).max() > 1e-2          # a 2° doublet is felt
+    with pytest.raises(ValueError, match="b_l <= 0 <= b_r"):
+        NonlinearGTM(T, dead_zone_deg={"ELLOB": [0.5, 1.0]}, **kw)
+    with pytest.raises(ValueError, match="unknown servo"):
+        NonlinearGTM(T, dead_zone_deg={"FLAP": 1.0}, **kw)

@@ -65,3 +65,13 @@ def test_detector_inputs_are_a_list_of_names():
     assert sc.detector.inputs == ("elevator_deg", "rudder_deg")
     with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.inputs: expected a list of strings"):
         scenario_mod.parse(text.replace("[detector]", "[detector]\ninputs = [1, 2]"))
+
+
+def test_a_plant_dead_zone_is_checked_where_it_is_written():
+    text = scenario_text(model="gtm")
+    table = "\n[plant]\nparameter_set = \"2009\"\ndead_zone_deg = {dz}\n"
+    sc = scenario_mod.parse(text + table.format(dz="{ ELLOB = 0.5, RUDU = [-0.25, 0.5] }"))
+    assert sc.plant["dead_zone_deg"] == {"ELLOB": 0.5, "RUDU": [-0.25, 0.5]}
+    for bad in ("{ ELLOB = -0.5 }", "{ RUDU = [0.25, 0.5] }", '{ ELLOB = "wide" }', "{ ELLOB = [1, 2, 3] }"):
+        with pytest.raises(scenario_mod.ScenarioError, match=r"plant\.dead_zone_deg\.(ELLOB|RUDU)"):
+            scenario_mod.parse(text + table.format(dz=bad))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import os
 import re
 import tomllib
@@ -285,15 +286,15 @@ def _check_fields(table, where: tuple, loc: _Locator, allow_entry: bool) -> None
 
 
 @functools.lru_cache(maxsize=16)
-def _model(model: str, period_s: float, plant: tuple):
+def _model(model: str, period_s: float, plant_json: str):
     from plant_service import trim
-    return trim.build_model(model, period_s, **dict(plant))
+    return trim.build_model(model, period_s, **json.loads(plant_json))
 
 
 def check_model(sc: scenario_mod.Scenario):
     """A plant model of the scenario's kind to check faults against (surfaces, damage cases, air
     data): built once per kind, not per scenario."""
-    return _model(sc.model, sc.period_s, tuple(sorted(sc.plant.items())))
+    return _model(sc.model, sc.period_s, json.dumps(sc.plant, sort_keys=True))     # hashable, nested tables too
 
 
 def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Locator) -> scenario_mod.Scenario:
