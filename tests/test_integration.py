@@ -247,7 +247,10 @@ def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_r
             np.testing.assert_array_equal(tm2[name], tm1[name], err_msg=name)
     t_res = tm2["detector/healthy_statistic/t"]
     assert t_res.min() < lost["time_s"] and t_res.max() == SC.duration_s - SC.period_s   # before and after
-    assert not np.any((t_res > lost["time_s"] + 0.1) & (t_res < back["time_s"] - 0.1))   # nothing while down
+    # nothing while down: one gap from the kill to the new detector's first sample. That sample may
+    # come before the ground station sees the new liveliness token ("BACK"), never long after it
+    gap_start, gap_end = t_res[t_res <= lost["time_s"] + 0.1].max(), t_res[t_res > lost["time_s"] + 0.1].min()
+    assert gap_end - gap_start > 1.0 and gap_end <= back["time_s"] + 1.0
     assert "detector lost" in (tmp_path / "run" / "plant.log").read_text()
 
 
