@@ -164,11 +164,11 @@ def main() -> int:
     progress("per-part costs")
     parts = per_part_costs(sc)
     progress("lockstep runs")
-    lock_s = 40.0 if args.quick else 90.0
+    lock_s = 31.0 if args.quick else 90.0       # the demo scenario damages at 30 s
     lockstep = stack_stats(scenario_mod.variant_text(duration_s=lock_s))
     lockstep_fcc_only = stack_stats(scenario_mod.variant_text(duration_s=lock_s, lockstep__participants=[]))
     progress("real-time run")
-    realtime = stack_stats(scenario_mod.variant_text(duration_s=40.0 if args.quick else 60.0, clock="realtime"))
+    realtime = stack_stats(scenario_mod.variant_text(duration_s=31.0 if args.quick else 60.0, clock="realtime"))
     rtt_median = float(np.median(rtt))
     cycle_us = lockstep["wall_s"] / lockstep["samples"] * 1e6
     cycle_fcc_only_us = lockstep_fcc_only["wall_s"] / lockstep_fcc_only["samples"] * 1e6
