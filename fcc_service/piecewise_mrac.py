@@ -61,17 +61,18 @@ class PiecewiseMRAC:
             raise design.DesignError("piecewise law: delta0 > 0, sigma0 >= 0, sigma_m0 > 0")
         nu = cfg.nu_bound or max(output_feedback.observability_index(A, C) for A, _ in models)
         cfg = dataclasses.replace(cfg, nu_bound=nu)
-        self.designs = [ContinuousMRAC(A, B, C, period_s, None, cfg) for A, B in models]   # per-mode design checks
-        first = self.designs[0]
-        if any(d.degrees != first.degrees for d in self.designs):
+        # per-mode design checks and nominal parameters (not kept: the checkpoint pickles the law every sample)
+        designs = [ContinuousMRAC(A, B, C, period_s, None, cfg) for A, B in models]
+        first = designs[0]
+        if any(d.degrees != first.degrees for d in designs):
             raise design.DesignError("(A4) of §10.1: every mode needs the same ξm (relative degrees differ)")
         self.C, self.M, self.n, self.nu, self.period_s = C, C.shape[0], C.shape[1], nu, float(period_s)
         self.a, self.degrees = first.a, first.degrees
-        self.Theta = [d.Theta.copy() for d in self.designs]
-        self.Theta0 = [d.Theta.copy() for d in self.designs]
-        self.Psi = [d.Psi.copy() for d in self.designs]
-        self.theta_lower = [d.theta_lower.copy() for d in self.designs]
-        self.Ds = [d.Ds.copy() for d in self.designs]
+        self.Theta = [d.Theta.copy() for d in designs]
+        self.Theta0 = [d.Theta.copy() for d in designs]
+        self.Psi = [d.Psi.copy() for d in designs]
+        self.theta_lower = [d.theta_lower.copy() for d in designs]
+        self.Ds = [d.Ds.copy() for d in designs]
         self._Ds_design = [d.copy() for d in self.Ds]
         self.Ds_scale_design, self._Ds_scale = 1.0, 1.0
         self.Gamma, self.Gamma_theta = first.Gamma, first.Gamma_theta
