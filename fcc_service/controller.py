@@ -50,7 +50,7 @@ class LoopConfig:
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
-    law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (ch. 3-4), "sensor" (ch. 6)
+    law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6), "piecewise" (10)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
     sensor: SensorMracConfig = SensorMracConfig()               # [fcc.sensor], for law = "sensor"
     piecewise: PiecewiseConfig = PiecewiseConfig()              # [fcc.piecewise] (+ [fcc.continuous])
