@@ -19,7 +19,10 @@ outputs must be measured states (θ, ψ, φ), and Δx enters as the sensors' Δz
 chapter 10's output-feedback law for a piecewise-linear plant (fcc_service.piecewise_mrac): one
 mode per operating point of the flight (the design's, then each scheduled change's, designed on the
 linearisation the operating-point file carries for it), the mode in effect being the one whose trim
-airspeed is nearest the scheduled trim's (move_trim).
+airspeed is nearest the scheduled trim's (move_trim). "disturbance" is chapter 9's adaptive
+disturbance rejection: the chapter-3/4 law with the known signals of the disturbance model in its
+regressor (fcc_service.ct_mrac, disturbance_freqs_radps), configured by its own table so that a
+campaign can fly it next to the chapter-4 law.
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -50,13 +53,16 @@ class LoopConfig:
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
-    law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6), "piecewise" (10)
+    law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6),
+    #                                            "piecewise" (10), "disturbance" (9)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
     sensor: SensorMracConfig = SensorMracConfig()               # [fcc.sensor], for law = "sensor"
     piecewise: PiecewiseConfig = PiecewiseConfig()              # [fcc.piecewise] (+ [fcc.continuous])
+    disturbance: ContinuousMracConfig = ct_mrac.DISTURBANCE_REJECTION   # [fcc.disturbance], for law = "disturbance"
 
 
-LAWS = ("discrete", "continuous", "sensor", "piecewise")
+LAWS = ("discrete", "continuous", "sensor", "piecewise", "disturbance")
+CONTINUOUS_LAWS = ("continuous", "sensor", "piecewise", "disturbance")     # designed on from_sampled's model
 
 
 @dataclass
@@ -83,7 +89,7 @@ class FlightController:
         self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
         self.y0 = self.C @ self.x0                               # outputs at trim
         self._mode_airspeeds_ftps = ()
-        if loop.law in ("continuous", "sensor", "piecewise"):
+        if loop.law in CONTINUOUS_LAWS:
             self.delay_samples = 0
             self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
             if loop.law == "piecewise":
@@ -172,7 +178,7 @@ def _airspeed_ftps(x0, state_names) -> float:
 
 
 def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):
-    """The chapter-3/4, 6 or 10 law on the continuous model behind the operating point's sampled
+    """The chapter-3/4, 6, 9 or 10 law on the continuous model behind the operating point's sampled
     (Ad, Bd); chapter 10's also on each scheduled operating point's."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
     if loop.law == "sensor":
@@ -186,4 +192,5 @@ def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, inpu
             Bi, _ = input_columns({**op, "B_by_input": point["B_by_input"]}, input_names)
             models.append(ct_mrac.from_sampled(np.array(point["A"]), Bi, period_s))
         return PiecewiseMRAC(models, C, period_s, loop.continuous, loop.piecewise)
-    return ContinuousMRAC(A, B, C, period_s, None, loop.continuous)   # Kp's minor signs: the nominal model's
+    config = loop.disturbance if loop.law == "disturbance" else loop.continuous
+    return ContinuousMRAC(A, B, C, period_s, None, config)   # Kp's minor signs: the nominal model's

@@ -67,9 +67,19 @@ class ContinuousMracConfig:
     feedback: str = "state"                    # "state" (3.2.1); "output": chapter 5's (5.3.1) on Δy only
     nu_bound: int = 0                          # output feedback: ν̄0 (0: the design model's observability index)
     f_pole: float = 2.0                        # output feedback: Λ(s) = (s + f_pole)^{ν̄0−1} (text silent)
+    disturbance_freqs_radps: tuple[float, ...] = ()   # chapter 9: known frequencies ω_jk of d(t) (9.1.2)
+    disturbance_basis_amplitude: float = 1.0   # g: chapter 9's known signals Ψ = g·[1, sin ω1 t, cos ω1 t, …]
 
 
 FEEDBACKS = ("state", "output")
+
+# Chapter 9's law as the FCC flies it by default (fcc.law = "disturbance"; frequencies are the user's):
+# the known signals at amplitude g = 1000 with γ = 1 adapt the disturbance rows g² times faster than
+# the feedback rows. With the chapter-4 values (g = 1, γ = 30) the rows for a constant-plus-0.5 rad/s
+# gust on (4.4.1) had moved 2 % of the way to their matching values after 500 s (ζ = h[Ψ] and ē are
+# 1/64 of Ψ and e through h = 1/(s+8)²), and raising γ alone moves the feedback rows instead
+# (tests/test_disturbance_mrac.py has the study).
+DISTURBANCE_REJECTION = ContinuousMracConfig(gamma=(1.0, 1.0), init_fraction=1.0, disturbance_basis_amplitude=1000.0)
 
 
 def from_sampled(Ad, Bd, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -199,6 +209,16 @@ class ContinuousMRAC:
             self.nominal = dataclasses.replace(self.nominal, theta=theta)
             F = output_feedback.regressor_filters(self.M, self.nu, cfg.f_pole)
             extra = (("omega1", F), ("omega2", F))
+        self.disturbance_freqs = np.asarray(cfg.disturbance_freqs_radps, dtype=float).reshape(-1)
+        if self.disturbance_freqs.size and (self.output_feedback or not np.all(self.disturbance_freqs > 0)):
+            raise design.DesignError("continuous law: disturbance_freqs_radps (chapter 9) need state feedback and "
+                                     f"positive frequencies, got {cfg.disturbance_freqs_radps}")
+        if not (np.isfinite(cfg.disturbance_basis_amplitude) and cfg.disturbance_basis_amplitude > 0):
+            raise design.DesignError("continuous law: disturbance_basis_amplitude must be > 0, got "
+                                     f"{cfg.disturbance_basis_amplitude}")
+        self.basis_amplitude = float(cfg.disturbance_basis_amplitude)
+        self.nominal = dataclasses.replace(self.nominal, theta=np.vstack(
+            [self.nominal.theta, np.zeros((2 * self.disturbance_freqs.size, self.M))]))   # K3*(0) = 0: d unknown
         f = cfg.init_fraction
         self.Theta = f * self.nominal.theta
         self.Psi = f * self.nominal.psi
@@ -209,6 +229,11 @@ class ContinuousMRAC:
         self.z = np.zeros(self.filters.size)
         self._dy_last = None
         self.k = 0
+
+    def _disturbance_basis(self) -> np.ndarray:
+        """Ψ(t) = g·[1, sin ω1 t, cos ω1 t, …] at t = kT (9.2.32), the constant being chapter 4's."""
+        wt = self.disturbance_freqs * self.k * self.period_s
+        return self.basis_amplitude * np.concatenate([[1.0], np.column_stack([np.sin(wt), np.cos(wt)]).ravel()])
 
     def _signals(self, z, Theta, Psi, theta_lower, dx):
         """ε, m², ζ, ξ, ē, e, Δym at filter state z (ALGORITHMS.md S3.7)."""
@@ -251,7 +276,7 @@ class ContinuousMRAC:
             omega = np.concatenate([fl.output("omega1", self.z), fl.output("omega2", self.z), dy, r, [1.0]])
             v[fl.group["omega2"]] = np.tile(dy, self.nu - 1)
         else:
-            omega = np.concatenate([dx, r, [1.0]])
+            omega = np.concatenate([dx, r, self._disturbance_basis()])
         du = self.Theta.T @ omega
         if self.output_feedback:
             v[fl.group["omega1"]] = np.tile(du, self.nu - 1)               # ω1 = F(s)[Δv0], the command sent

@@ -13,8 +13,9 @@ One file is read by every service; each takes its own table. Errors name the off
                  and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
-                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10)
+                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
+    [fcc.disturbance] the same fields for law = "disturbance" (chapter 9; defaults ct_mrac.DISTURBANCE_REJECTION)
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
     [fcc.piecewise]   PiecewiseConfig fields (fcc_service.piecewise_mrac), for law = "piecewise"
     [detector]   DetectorConfig fields except period_s (detector_service.core)
@@ -45,7 +46,7 @@ import numpy as np
 
 from detector_service.core import DetectorConfig
 from fcc_service.controller import LAWS, LoopConfig
-from fcc_service.ct_mrac import ContinuousMracConfig
+from fcc_service.ct_mrac import DISTURBANCE_REJECTION, ContinuousMracConfig
 from fcc_service.mrac import MracConfig
 from fcc_service.piecewise_mrac import PiecewiseConfig
 from fcc_service.sensor_mrac import SensorMracConfig
@@ -182,10 +183,11 @@ def _get(table: dict, key: str, kind, where: str, default=dataclasses.MISSING):
     return value
 
 
-def _dataclass_from(cls, table: dict, where: str, **fixed):
+def _dataclass_from(cls, table: dict, where: str, base=None, **fixed):
     """Build a config dataclass from a TOML table, checking each value against the field's default:
     numbers must be finite numbers, sequences must be lists of finite numbers (or of such lists),
-    or of strings where the default is."""
+    or of strings where the default is. base: an instance whose values stand for the fields the
+    table leaves out (else the class defaults)."""
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = set(table) - set(names) - set(fixed)
     if unknown:
@@ -210,7 +212,7 @@ def _dataclass_from(cls, table: dict, where: str, **fixed):
     if missing:
         raise ScenarioError(f"{where}: required fields missing: {', '.join(missing)}")
     try:
-        return cls(**values)
+        return cls(**values) if base is None else dataclasses.replace(base, **values)
     except TypeError as exc:
         raise ScenarioError(f"{where}: {exc}") from exc
 
@@ -259,7 +261,8 @@ def _reference(table: dict, n_outputs: int) -> Reference:
 
 
 WIND_FIELDS = ("north_ftps", "east_ftps", "down_ftps", "sigma_u_ftps", "sigma_v_ftps", "sigma_w_ftps",
-               "scale_length_ft")
+               "scale_length_ft", "periodic_north_ftps", "periodic_east_ftps", "periodic_down_ftps",
+               "periodic_freq_radps")
 SENSOR_FIELDS = {"gain": float, "bias": float, "signal_bias": float, "signal_freq_radps": float,
                  "drift_per_s": float, "stuck": bool, "noise_std": float}
 
@@ -446,11 +449,12 @@ def _loop_config(table: dict) -> LoopConfig:
         values["law"] = _get(table, "law", str, "fcc")
         if values["law"] not in LAWS:
             raise ScenarioError(f"fcc.law: expected one of {list(LAWS)}, got {values['law']!r}")
-    for key, cls in (("continuous", ContinuousMracConfig), ("sensor", SensorMracConfig), ("piecewise", PiecewiseConfig)):
+    for key, base in (("continuous", ContinuousMracConfig()), ("sensor", SensorMracConfig()),
+                      ("piecewise", PiecewiseConfig()), ("disturbance", DISTURBANCE_REJECTION)):
         if key in table:
             if not isinstance(table[key], dict):
                 raise ScenarioError(f"fcc.{key}: expected a table, got {table[key]!r}")
-            values[key] = _dataclass_from(cls, table[key], f"fcc.{key}")
+            values[key] = _dataclass_from(type(base), table[key], f"fcc.{key}", base)
     loop = LoopConfig(**values)
     if loop.outputs and len(loop.outputs) > len(REFERENCE_CHANNELS):
         raise ScenarioError(f"fcc.outputs: at most {len(REFERENCE_CHANNELS)} outputs, got {len(loop.outputs)}")

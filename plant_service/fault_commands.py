@@ -15,7 +15,8 @@ Any published channel (θ, φ, body velocities, …) through the project command
 a bias times a known signal b_f sin(ω t) through FTC_CMD_SET_SENSOR_SIGNAL_BIAS (index, b_f, ω),
 added to what the channel already has: `signal_bias_command`.
 Wind and turbulence through FTC_CMD_SET_WIND (NED wind, σ u v w, scale length; all zero clears):
-`wind_command`. Damage through FTC_CMD_SET_DAMAGE (param1 case, 0 clears).
+`wind_command`; a periodic gust A sin(ω t) onto it through FTC_CMD_SET_WIND_PERIODIC (NED amplitudes,
+ω; zero amplitudes remove it): `periodic_wind_command`. Damage through FTC_CMD_SET_DAMAGE (param1 case, 0 clears).
 
 `commands_for` is the inverse, for operators' tools (the campaign runner): the commands that set or
 clear one fault, preferring MAV_CMD_INJECT_FAILURE wherever the table above can express it.
@@ -129,6 +130,16 @@ def wind_command(params) -> ScheduledFault:
     return ScheduledFault(0, "wind", "air", wind)
 
 
+def periodic_wind_command(params) -> ScheduledFault:
+    """FTC_CMD_SET_WIND_PERIODIC → ((north, east, down) amplitudes [ft/s], ω [rad/s]) for the wind."""
+    north, east, down, freq = (float(v) for v in params[:4])
+    if not all(math.isfinite(v) for v in (north, east, down, freq)):
+        raise Unsupported("parameters must be finite")
+    if any((north, east, down)) and not freq > 0:
+        raise Unsupported(f"a periodic gust needs a frequency > 0 rad/s, got {freq}")
+    return ScheduledFault(0, "wind_periodic", "air", ((north, east, down), freq))
+
+
 def commands_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
                  sensor_channels: tuple[str, ...]) -> list[tuple[int, tuple[float, ...]]]:
     """The (MAV_CMD, params) to send, in order, to make the plant set `fault` on `target` (fault
@@ -141,6 +152,11 @@ def commands_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
                   (float(sensor_channels.index(target)), fault.signal_bias, fault.signal_freq_radps))
         return ([] if rest == SensorFault() else [_command_for(m, kind, target, rest, servo_names, sensor_channels)]) \
             + [signal]
+    if kind == "wind" and fault is not None and any(fault.periodic_ftps):
+        rest = replace(fault, periodic_north_ftps=0.0, periodic_east_ftps=0.0, periodic_down_ftps=0.0,
+                       periodic_freq_radps=0.0)
+        return [_command_for(m, kind, target, rest, servo_names, sensor_channels),
+                (m.FTC_CMD_SET_WIND_PERIODIC, (*fault.periodic_ftps, fault.periodic_freq_radps))]
     return [_command_for(m, kind, target, fault, servo_names, sensor_channels)]
 
 

@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
+import numpy as np
+
 log = logging.getLogger(__name__)
 
 MAV_RESULT_ACCEPTED = 0
@@ -65,7 +67,9 @@ class SensorFault:
 @dataclass(frozen=True)
 class Wind:
     """Constant wind (NED, ft/s, the direction the air moves to) plus Dryden turbulence in body axes
-    (plant_service.gtm.turbulence) with standard deviations sigma_* [ft/s] and one scale length [ft]."""
+    (plant_service.gtm.turbulence) with standard deviations sigma_* [ft/s] and one scale length [ft],
+    plus a periodic gust periodic_*_ftps · sin(periodic_freq_radps · t) (NED, t the simulated time):
+    a disturbance of known frequency, the model of chapter 9 (9.1.2)."""
 
     north_ftps: float = 0.0
     east_ftps: float = 0.0
@@ -74,12 +78,27 @@ class Wind:
     sigma_v_ftps: float = 0.0
     sigma_w_ftps: float = 0.0
     scale_length_ft: float = 1750.0
+    periodic_north_ftps: float = 0.0
+    periodic_east_ftps: float = 0.0
+    periodic_down_ftps: float = 0.0
+    periodic_freq_radps: float = 0.0
 
     def __post_init__(self):
         values = (self.north_ftps, self.east_ftps, self.down_ftps, self.sigma_u_ftps, self.sigma_v_ftps,
-                  self.sigma_w_ftps, self.scale_length_ft)
+                  self.sigma_w_ftps, self.scale_length_ft, *self.periodic_ftps, self.periodic_freq_radps)
         if not all(math.isfinite(v) for v in values) or min(values[3:6]) < 0 or self.scale_length_ft <= 0:
             raise ValueError(f"wind needs finite values, sigmas >= 0 and a positive scale length: {self}")
+        if any(self.periodic_ftps) and not self.periodic_freq_radps > 0:
+            raise ValueError(f"a periodic gust needs a frequency > 0 rad/s: {self}")
+
+    @property
+    def periodic_ftps(self) -> tuple[float, float, float]:
+        return self.periodic_north_ftps, self.periodic_east_ftps, self.periodic_down_ftps
+
+    def ned_ftps(self, time_s: float) -> np.ndarray:
+        """The wind velocity at time_s without the turbulence, NED [ft/s]."""
+        return (np.array([self.north_ftps, self.east_ftps, self.down_ftps])
+                + np.array(self.periodic_ftps) * math.sin(self.periodic_freq_radps * time_s))
 
 
 @dataclass(frozen=True)
@@ -99,7 +118,7 @@ class ScheduledFault:
     name, or a sensor channel (PlantState field)."""
 
     time_usec: int
-    kind: str = field(compare=False)              # "damage" | "actuator" | "sensor" | "sensor_signal" | "wind"
+    kind: str = field(compare=False)   # "damage" | "actuator" | "sensor" | "sensor_signal" | "wind" | "wind_periodic"
     target: str = field(compare=False, default="")
     fault: object = field(compare=False, default=None)
 
@@ -136,7 +155,7 @@ class FaultManager:
         if item.kind in ("sensor", "sensor_signal"):
             return None if item.target in self.sensor_channels else \
                 f"no sensor channel {item.target!r}; known: {list(self.sensor_channels)}"
-        if item.kind == "wind":
+        if item.kind in ("wind", "wind_periodic"):
             return None if self.supports_wind else "this model has no air data: wind is not simulated"
         return f"unknown fault kind {item.kind!r}"
 
@@ -158,6 +177,11 @@ class FaultManager:
             a = replace(a, damage_case=int(item.fault or 0))
         elif item.kind == "wind":
             a = replace(a, wind=item.fault)
+        elif item.kind == "wind_periodic":       # (amplitudes NED, ω) onto the wind, the rest kept
+            (north, east, down), freq = item.fault
+            wind = replace(a.wind or Wind(), periodic_north_ftps=north, periodic_east_ftps=east,
+                           periodic_down_ftps=down, periodic_freq_radps=freq)
+            a = replace(a, wind=None if wind == Wind() else wind)
         elif item.kind == "actuator":
             actuators = dict(a.actuators)
             if item.fault is None:

@@ -44,6 +44,7 @@ class GtmState:
     turbulence: np.ndarray = field(default_factory=lambda: np.zeros(turbulence.N_STATES))   # Dryden filters
     gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis gust velocity now
     engine_lag: np.ndarray | None = None      # throttle lag states (both engines share the command)
+    time_s: float = 0.0                       # simulated time, for the wind's periodic gust
 
 
 class NonlinearGTM:
@@ -123,6 +124,7 @@ class NonlinearGTM:
         rigid, servos, sensed, lag = x.rigid, x.servos, deque(x.sensed), x.engine_lag
         filters, gust = x.turbulence, x.gust_ftps
         h = self.period_s / self.substeps
+        t_s = x.time_s
         throttle_cmd_pct = 100.0 * u[3]
         for _ in range(self.substeps):
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
@@ -134,12 +136,12 @@ class NonlinearGTM:
             wind_body = np.zeros(3)
             if faults.wind is not None:
                 filters, gust = turbulence.step(filters, faults.wind, float(np.linalg.norm(rigid[:3])), h, self._rng)
-                w = faults.wind
-                wind_body = dcm_body_from_ned(*rigid[9:12]) @ np.array([w.north_ftps, w.east_ftps, w.down_ftps]) + gust
+                wind_body = dcm_body_from_ned(*rigid[9:12]) @ faults.wind.ned_ftps(t_s + h / 2) + gust
             rigid = self._rk4(rigid, controls, faults.damage_case, gains, wind_body)
+            t_s += h
             sensed.append((rigid, servos.position, wind_body))
             sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag)
+        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag, t_s)
 
     def validity(self, x: "GtmState") -> str | None:
         """Why the simulation is no longer trustworthy, or None: a non-finite state, or α/β outside

@@ -109,6 +109,7 @@ class PlantNode:
             m.FTC_CMD_SET_SENSOR_FAULT: lambda p: fault_commands.sensor_command(p, channels),
             m.FTC_CMD_SET_SENSOR_SIGNAL_BIAS: lambda p: fault_commands.signal_bias_command(p, channels),
             m.FTC_CMD_SET_WIND: fault_commands.wind_command,
+            m.FTC_CMD_SET_WIND_PERIODIC: fault_commands.periodic_wind_command,
             m.MAV_CMD_INJECT_FAILURE: lambda p: fault_commands.translate(m, int(p[0]), int(p[1]), int(p[2]), p[3],
                                                                          servos),
         }

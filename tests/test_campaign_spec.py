@@ -166,6 +166,27 @@ def test_faults_become_the_commands_the_plant_translates_back():
     assert fault_commands.wind_command(fault_commands.commands_for(M, "wind", "air", None, (), ())[0][1]).fault is None
 
 
+def test_a_periodic_gust_is_a_second_command_that_adds_to_the_wind():
+    """Chapter 9's known-frequency disturbance: FTC_CMD_SET_WIND, then FTC_CMD_SET_WIND_PERIODIC; the
+    fault manager composes them into the scenario file's wind, and zero amplitudes remove the gust."""
+    from plant_service.faults import FaultManager, Wind
+    wind = Wind(east_ftps=-4.0, sigma_w_ftps=1.0, periodic_down_ftps=2.0, periodic_freq_radps=1.5)
+    commands = fault_commands.commands_for(M, "wind", "air", wind, (), ())
+    assert [c for c, _ in commands] == [M.FTC_CMD_SET_WIND, M.FTC_CMD_SET_WIND_PERIODIC]
+    manager = FaultManager({}, supports_wind=True)
+    manager.request(fault_commands.wind_command(commands[0][1]))
+    manager.request(fault_commands.periodic_wind_command(commands[1][1]))
+    manager.at_sample(20_000)
+    assert manager.active.wind == wind
+    manager.request(fault_commands.periodic_wind_command((0.0, 0.0, 0.0, 0.0)))
+    manager.at_sample(40_000)
+    assert manager.active.wind == Wind(east_ftps=-4.0, sigma_w_ftps=1.0)
+    for bad in [(1.0, 0.0, 0.0, 0.0), (float("nan"), 0.0, 0.0, 1.0)]:      # no frequency; not finite
+        with pytest.raises(fault_commands.Unsupported):
+            fault_commands.periodic_wind_command(bad)
+    assert FaultManager({}).request(fault_commands.periodic_wind_command((1.0, 0, 0, 1.0))) != 0   # no air data
+
+
 def test_a_signal_bias_is_a_second_command_that_adds_to_the_channels_fault():
     """(2.1.17) z = k x + b + b_f sin(ω t): FTC_CMD_SET_SENSOR_FAULT, then FTC_CMD_SET_SENSOR_SIGNAL_BIAS;
     the fault manager composes them at the sample boundary into the scenario file's fault."""

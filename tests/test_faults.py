@@ -171,6 +171,25 @@ def test_constant_headwind_raises_the_airspeed_reading_and_turbulence_is_seeded(
     assert not np.array_equal(first, other) and first.std() > 0.5      # gusts reach the airframe
 
 
+def test_a_periodic_gust_oscillates_the_airspeed_reading_at_its_frequency():
+    """Chapter 9's disturbance on the nonlinear GTM: a ±6 ft/s headwind at 2 rad/s (heading east)."""
+    from plant_service.faults import Wind
+    plant = NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True)
+    gust = Wind(periodic_east_ftps=-6.0, periodic_freq_radps=2.0)
+    core = PlantCore(plant, FaultManager(plant.damage_cases, [ScheduledFault(0, "wind", "air", gust)],
+                                         SERVO_SURFACES, CHANNELS, supports_wind=True))
+    calm = core.model.sensors(core.x)["airspeed_ftps"]
+    t, airspeed = [], []
+    for _ in range(int(np.pi / T)):                      # one period, open loop (the aircraft barely moves)
+        sample = core.sample()
+        t.append(sample.time_usec / 1e6)
+        airspeed.append(sample.airspeed_ftps - calm)
+        core.advance()
+    fit, *_ = np.linalg.lstsq(np.column_stack([np.sin(2.0 * np.array(t)), np.cos(2.0 * np.array(t))]),
+                              np.array(airspeed), rcond=None)
+    assert fit == pytest.approx([6.0, 0.0], abs=0.3)     # in phase with sin(ω t) of the simulated time
+
+
 def test_redundant_sensors_vote_and_one_failed_copy_shifts_the_vote_by_its_weight(plant):
     weights = (0.5, 0.3, 0.2)
     channels = CHANNELS + ("theta_rad#1", "theta_rad#2", "theta_rad#3")

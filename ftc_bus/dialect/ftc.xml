@@ -76,6 +76,13 @@
         <param index="2" label="Amplitude">b_f, in the channel's unit.</param>
         <param index="3" label="Frequency" units="rad/s">w.</param>
       </entry>
+      <entry value="42704" name="FTC_CMD_SET_WIND_PERIODIC">
+        <description>A periodic gust A sin(w t) (t the simulated time) added to the plant's wind, the disturbance model of dissertation chapter 9; keeps the wind's other parts (send them first with FTC_CMD_SET_WIND). Zero amplitudes remove it.</description>
+        <param index="1" label="North" units="ft/s">Amplitude toward north.</param>
+        <param index="2" label="East" units="ft/s">Amplitude toward east.</param>
+        <param index="3" label="Down" units="ft/s">Amplitude downward.</param>
+        <param index="4" label="Frequency" units="rad/s">w.</param>
+      </entry>
     </enum>
   </enums>
   <messages>

@@ -5,7 +5,8 @@
                   "continuous" = the chapter-3/4 continuous-time law, fcc.law = "continuous";
                   "output" = chapter 5's output-feedback form of it, fcc.continuous.feedback = "output";
                   "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor";
-                  "piecewise" = chapter 10's per-operating-point law, fcc.law = "piecewise")
+                  "piecewise" = chapter 10's per-operating-point law, fcc.law = "piecewise";
+                  "disturbance" = chapter 9's disturbance-rejecting law, fcc.law = "disturbance")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
@@ -32,7 +33,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise")
+CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise", "disturbance")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -256,7 +257,7 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
-            elif controller in ("continuous", "sensor", "piecewise"):
+            elif controller in ("continuous", "sensor", "piecewise", "disturbance"):
                 tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
             elif controller == "output":
                 fcc = tables.get("fcc", {})
