@@ -20,6 +20,17 @@ Nominal gains (2.4.17) with ξm,i(s)[yi] = ci (A + ai I)^ρi Δx + ci A^{ρi−1
 k3* = −Kp⁻¹ [ci (A + ai I)^{ρi} (A + B K1*ᵀ)⁻¹ f0 ...] is not needed: f0 = 0 at a trim, k3(0) = 0
 (ALGORITHMS.md S3.10), and the law adapts k3 when damage makes f0 ≠ 0 (4.3.3)-(4.3.9).
 
+Chapter 9 (adaptive disturbance rejection, `disturbance_freqs_radps`): the plant gains Bd d(t) with
+d = Φ*ᵀΨ(t), Ψ = [1, sin ω1 t, cos ω1 t, …] of known frequencies (9.1.1)-(9.1.2), (9.2.32); the law is
+the one above with ω = [Δxᵀ, rᵀ, ω3ᵀ]ᵀ and the same adaptive laws (9.3.1), (9.3.18)-(9.3.20). The text's
+ω3 = [(Aψ(s)/Λ(s)[Ψ])ᵀ, Ψᵀ]ᵀ (9.2.35) holds n·nψ filtered copies of Ψ besides Ψ; here ω3 = g·Ψ. The
+reading: Ψ's span is closed under d/dt (a constant and sin/cos pairs), so Aψ(s)/Λ(s)[Ψ] = M Ψ plus a
+term decaying as Λ's stable roots, and K3*ᵀω3 = K̄3ᵀΨ plus that vanishing term (a d that vanishes,
+which the proof of Thm 9.3.1 absorbs). The filtered copies span no new signal after the transient, so
+their rows (27 per output on the GTM's 9 states) could never be excited. The amplitude g > 0 (any
+known Ψ serves (9.1.2)) sets how fast those rows adapt relative to the feedback rows (about g²; see
+DISTURBANCE_REJECTION).
+
 Discretisation for a digital FCC (the dissertation's laws are continuous): at each sample kT the
 controller outputs Δu(k) = Θᵀ(kT) ω(k), then integrates its own ODEs - every filter, the reference
 model and the three adaptive laws, i.e. the right-hand side of ALGORITHMS.md S3.7 - over
