@@ -130,8 +130,9 @@ def check(A, B, C, name: str = "model", far_zero_radps: float = np.inf) -> condi
     degrees, kp, signs = [], None, []
     try:
         degrees = design.relative_degrees(A, B, C, tol=RELATIVE_DEGREE_TOL)
-        kp = high_frequency_gain(A, B, C, degrees)
-        signs = design.leading_minor_signs(kp)
+        if B.shape[1] == C.shape[0]:                 # else (A3) is already reported
+            kp = high_frequency_gain(A, B, C, degrees)
+            signs = design.leading_minor_signs(kp)
     except design.DesignError as exc:
         problems.append(str(exc))
     return conditions.Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
