@@ -6,8 +6,8 @@ same structure; the numbers of the third channel are illustrative, its dimension
 Also the `flight` configuration's whole control law on the nonlinear GTM (three channels,
 interactor 2), the cost of the FCC's per-sample checkpoint, and the FCC variants' laws per sample
 (chapter 3-4 continuous-time MRAC, its chapter-5 output-feedback form, the chapter-6
-sensor-compensating law, chapter 9's disturbance-rejecting law and chapter 10's two-mode law: one
-RK4 step of their ODEs per sample).
+sensor-compensating law, chapter 8's adaptive-inverse law, chapter 9's disturbance-rejecting law
+and chapter 10's two-mode law: one RK4 step of their ODEs per sample).
 
     .venv/bin/python bench/bench_mrac.py [--quick]
 """
@@ -23,6 +23,7 @@ import numpy as np
 
 from fcc_service import design
 from fcc_service.ct_mrac import DISTURBANCE_REJECTION, ContinuousMRAC, ContinuousMracConfig
+from fcc_service.inverse_mrac import InverseCompensatingMRAC, InverseMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from fcc_service.piecewise_mrac import PiecewiseMRAC
 from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
@@ -108,6 +109,8 @@ def main() -> None:
     disturbance = replace(DISTURBANCE_REJECTION, disturbance_freqs_radps=(0.8,))
     result["disturbance-rejecting law (ch. 9), two channels, one frequency, RK4 1 step"] = cost_us(
         A2, B2, C2, samples, ContinuousMRAC(healthy.A, healthy.B, C2, 0.02, None, disturbance))
+    result["adaptive-inverse law (ch. 8), two channels, dead-zones, RK4 1 step"] = cost_us(
+        A2, B2, C2, samples, InverseCompensatingMRAC(healthy.A, healthy.B, C2, 0.02, InverseMracConfig()))
     sensor = SensorMracConfig(a=(2.0, 1.0), known_signals=("theta_rad:1", "psi_rad:1"), init_fraction=1.0)
     result["sensor-compensating law (ch. 6), two channels, two biases, RK4 1 step"] = cost_us(
         A2, B2, C2, samples, SensorCompensatingMRAC(healthy.A, healthy.B, C2, 0.02, linear_gtm.STATE_NAMES, sensor))

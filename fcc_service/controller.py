@@ -22,7 +22,9 @@ linearisation the operating-point file carries for it), the mode in effect being
 airspeed is nearest the scheduled trim's (move_trim). "disturbance" is chapter 9's adaptive
 disturbance rejection: the chapter-3/4 law with the known signals of the disturbance model in its
 regressor (fcc_service.ct_mrac, disturbance_freqs_radps), configured by its own table so that a
-campaign can fly it next to the chapter-4 law.
+campaign can fly it next to the chapter-4 law. "inverse" is chapter 8's output-feedback law with an
+adaptive inverse of the actuator nonlinearity (fcc_service.inverse_mrac; the GTM plant's
+`dead_zone_deg`), its command being the nonlinearity's input about trim.
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -37,6 +39,7 @@ import numpy as np
 from fcc_service import ct_mrac, design
 from fcc_service.conditions import output_matrix
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
+from fcc_service.inverse_mrac import InverseCompensatingMRAC, InverseMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
 from fcc_service.piecewise_mrac import PiecewiseConfig, PiecewiseMRAC
 from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
@@ -54,15 +57,16 @@ class LoopConfig:
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
     law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6),
-    #                                            "piecewise" (10), "disturbance" (9)
+    #                                            "piecewise" (10), "disturbance" (9), "inverse" (8)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
     sensor: SensorMracConfig = SensorMracConfig()               # [fcc.sensor], for law = "sensor"
     piecewise: PiecewiseConfig = PiecewiseConfig()              # [fcc.piecewise] (+ [fcc.continuous])
     disturbance: ContinuousMracConfig = ct_mrac.DISTURBANCE_REJECTION   # [fcc.disturbance], for law = "disturbance"
+    inverse: InverseMracConfig = InverseMracConfig()                     # [fcc.inverse], for law = "inverse"
 
 
-LAWS = ("discrete", "continuous", "sensor", "piecewise", "disturbance")
-CONTINUOUS_LAWS = ("continuous", "sensor", "piecewise", "disturbance")     # designed on from_sampled's model
+LAWS = ("discrete", "continuous", "sensor", "piecewise", "disturbance", "inverse")
+CONTINUOUS_LAWS = ("continuous", "sensor", "piecewise", "disturbance", "inverse")   # designed on from_sampled's model
 
 
 @dataclass
@@ -178,9 +182,11 @@ def _airspeed_ftps(x0, state_names) -> float:
 
 
 def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):
-    """The chapter-3/4, 6, 9 or 10 law on the continuous model behind the operating point's sampled
+    """The chapter-3/4, 6, 8, 9 or 10 law on the continuous model behind the operating point's sampled
     (Ad, Bd); chapter 10's also on each scheduled operating point's."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
+    if loop.law == "inverse":
+        return InverseCompensatingMRAC(A, B, C, period_s, loop.inverse)
     if loop.law == "sensor":
         return SensorCompensatingMRAC(A, B, C, period_s, tuple(op["state_names"]), loop.sensor)
     if loop.law == "piecewise":

@@ -13,11 +13,12 @@ One file is read by every service; each takes its own table. Errors name the off
                  and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
-                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9)
+                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
     [fcc.disturbance] the same fields for law = "disturbance" (chapter 9; defaults ct_mrac.DISTURBANCE_REJECTION)
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
     [fcc.piecewise]   PiecewiseConfig fields (fcc_service.piecewise_mrac), for law = "piecewise"
+    [fcc.inverse]     InverseMracConfig fields (fcc_service.inverse_mrac), for law = "inverse"
     [detector]   DetectorConfig fields except period_s (detector_service.core)
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,
                  safe_hold_max_s (how long the plant flies at trim without an FCC before it ends
@@ -48,6 +49,7 @@ from detector_service.core import DetectorConfig
 from fcc_service.controller import LAWS, LoopConfig
 from fcc_service.ct_mrac import DISTURBANCE_REJECTION, ContinuousMracConfig
 from fcc_service.mrac import MracConfig
+from fcc_service.inverse_mrac import InverseMracConfig
 from fcc_service.piecewise_mrac import PiecewiseConfig
 from fcc_service.sensor_mrac import SensorMracConfig
 
@@ -450,7 +452,8 @@ def _loop_config(table: dict) -> LoopConfig:
         if values["law"] not in LAWS:
             raise ScenarioError(f"fcc.law: expected one of {list(LAWS)}, got {values['law']!r}")
     for key, base in (("continuous", ContinuousMracConfig()), ("sensor", SensorMracConfig()),
-                      ("piecewise", PiecewiseConfig()), ("disturbance", DISTURBANCE_REJECTION)):
+                      ("piecewise", PiecewiseConfig()), ("disturbance", DISTURBANCE_REJECTION),
+                      ("inverse", InverseMracConfig())):
         if key in table:
             if not isinstance(table[key], dict):
                 raise ScenarioError(f"fcc.{key}: expected a table, got {table[key]!r}")

@@ -32,7 +32,7 @@ def test_campaign_benchmark_runs():
 
 def test_mrac_benchmark_runs():
     result = run("bench_mrac.py")
-    assert all(v["median_us"] > 0 for v in result.values()) and len(result) == 9
+    assert all(v["median_us"] > 0 for v in result.values()) and len(result) == 10
     assert any(name.startswith("checkpoint save") for name in result)
 
 

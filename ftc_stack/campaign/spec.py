@@ -6,7 +6,8 @@
                   "output" = chapter 5's output-feedback form of it, fcc.continuous.feedback = "output";
                   "sensor" = the chapter-6 sensor-compensating law, fcc.law = "sensor";
                   "piecewise" = chapter 10's per-operating-point law, fcc.law = "piecewise";
-                  "disturbance" = chapter 9's disturbance-rejecting law, fcc.law = "disturbance")
+                  "disturbance" = chapter 9's disturbance-rejecting law, fcc.law = "disturbance";
+                  "inverse" = chapter 8's adaptive-inverse law, fcc.law = "inverse")
     [defaults]    any scenario field, flattened: model, period_s, duration_s, seed, and the tables
                   plant, reference, fcc, detector, sensors, lockstep, faults (array), expect
     [[scenarios]] name (unique), description, controllers, and overrides of any default; tables are
@@ -33,7 +34,7 @@ from pathlib import Path
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection
 
-CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise", "disturbance")
+CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise", "disturbance", "inverse")
 # name -> (type, what it asks)
 EXPECTATIONS = {
     "finished": (bool, "the run flew every sample (no abort)"),
@@ -257,7 +258,7 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
             tables = _scenario_tables(merged, label)
             if controller == "fixed":
                 tables["fcc"] = {**tables.get("fcc", {}), "adapt": False, "init_fraction": 1.0}
-            elif controller in ("continuous", "sensor", "piecewise", "disturbance"):
+            elif controller in ("continuous", "sensor", "piecewise", "disturbance", "inverse"):
                 tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
             elif controller == "output":
                 fcc = tables.get("fcc", {})
