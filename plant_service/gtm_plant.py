@@ -51,12 +51,17 @@ class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
                  altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
                  ideal_actuators: bool = False, seed: int = 0, delay_scale: float = 1.0,
-                 dead_zone_deg: dict | None = None):
+                 dead_zone_deg: dict | None = None, sja: dict | None = None):
         """dead_zone_deg: an actuator nonlinearity between chosen servos and their surfaces (the
         plant side of chapter 8): servo name → half-width b, or [b_l, b_r] (b_l ≤ 0 ≤ b_r), of a
         dead-zone about the servo's trim position, surface = trim + N(servo − trim) with
         N(v) = v − b_r for v ≥ b_r, 0 for b_l < v < b_r, v − b_l for v ≤ b_l (slopes 1; the text only
-        cites dead-zone parametrisations, (2.1.18)). The servo's own position sensor reads the servo."""
+        cites dead-zone parametrisations, (2.1.18)). The servo's own position sensor reads the servo.
+        sja: chapter 8's synthetic-jet actuator in place of chosen surfaces, servo name → [θ1, θ2]
+        (θ1 > 0): the command v about trim (the squared peak-to-peak voltage, V²) gives the virtual
+        deflection trim + θ2 − θ1/v [deg] (8.1.13). The text states no range; v is held at or above
+        θ1/(θ2 + SJA_LOWEST_DEG) so that the deflection stays above −SJA_LOWEST_DEG (v ≤ 0, no jet
+        command, gives that lowest value)."""
         self.ideal_actuators = bool(ideal_actuators)
         self._rng = np.random.default_rng(seed)      # turbulence: the same run twice gives the same gusts
         if integration_step_s is None:
@@ -80,6 +85,7 @@ class NonlinearGTM:
         self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
         self._dead_zone = _dead_zone(dead_zone_deg or {}, self._servo_commands(self.u_trim))
+        self._sja = _sja(sja or {}, self._servo_commands(self.u_trim), set(dead_zone_deg or {}))
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
         lag = self.gtm.params["engines"]["throttle_lag_state_space"]
@@ -130,6 +136,8 @@ class NonlinearGTM:
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
             if self._dead_zone is not None:
                 surfaces = _apply_dead_zone(surfaces, *self._dead_zone)
+            if self._sja is not None:
+                surfaces = _apply_sja(surfaces, *self._sja)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
             lag = self._lag_a @ lag + self._lag_b * throttle_cmd_pct
             controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(self._lag_c @ lag)
@@ -250,6 +258,32 @@ def _dead_zone(spec: dict, trim_deg: np.ndarray):
         i = actuators.SERVO_SURFACES.index(name)
         rows.append((i, trim_deg[i], b_l, b_r))
     return tuple(np.array(col) for col in zip(*rows))
+
+
+SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
+
+
+def _sja(spec: dict, trim_deg: np.ndarray, dead_zoned: set):
+    """(index, trim, θ1, θ2) arrays of the configured SJAs, None without any."""
+    if not spec:
+        return None
+    rows = []
+    for name, pair in spec.items():
+        if name not in actuators.SERVO_SURFACES or name in dead_zoned:
+            raise ValueError(f"sja: {name!r} is not a servo without a dead-zone; servos: {list(actuators.SERVO_SURFACES)}")
+        theta1, theta2 = map(float, pair)
+        if not (np.isfinite(theta1) and np.isfinite(theta2) and theta1 > 0 and theta2 > -SJA_LOWEST_DEG):
+            raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; got {pair!r}")
+        i = actuators.SERVO_SURFACES.index(name)
+        rows.append((i, trim_deg[i], theta1, theta2))
+    return tuple(np.array(col) for col in zip(*rows))
+
+
+def _apply_sja(surfaces: np.ndarray, index, trim, theta1, theta2) -> np.ndarray:
+    v = np.maximum(surfaces[index] - trim, theta1 / (theta2 + SJA_LOWEST_DEG))
+    out = surfaces.copy()
+    out[index] = trim + theta2 - theta1 / v
+    return out
 
 
 def _apply_dead_zone(surfaces: np.ndarray, index, trim, b_l, b_r) -> np.ndarray:

@@ -203,3 +203,29 @@ def test_a_dead_zone_between_servo_and_surface_swallows_small_commands():
         NonlinearGTM(T, dead_zone_deg={"ELLOB": [0.5, 1.0]}, **kw)
     with pytest.raises(ValueError, match="unknown servo"):
         NonlinearGTM(T, dead_zone_deg={"FLAP": 1.0}, **kw)
+
+
+def test_an_sja_in_place_of_a_surface_gives_the_chapter_8_deflection():
+    """(8.1.13) on the rudder: the command v about trim gives trim + θ2 − θ1/v; v at or below zero
+    holds the deflection at its lowest, −SJA_LOWEST_DEG about trim; bad parameters are refused."""
+    from plant_service import gtm_plant
+    kw = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
+    jets = NonlinearGTM(T, sja={"RUDU": [3.0, 4.0], "RUDL": [3.0, 4.0]}, **kw)
+    free = NonlinearGTM(T, **kw)
+
+    def fly(model, rudder_deg):
+        core = PlantCore(model, FaultManager(model.damage_cases))
+        u = model.u_trim.copy()
+        u[2] = model.u_trim[2] + rudder_deg
+        for _ in range(int(1 / T)):
+            core.sample()
+            core.advance(u)
+        return core.sample()
+
+    np.testing.assert_allclose(fly(jets, 1.5).vector(), fly(free, 4.0 - 3.0 / 1.5).vector(), atol=1e-9)   # v = 1.5
+    np.testing.assert_allclose(fly(jets, 0.0).vector(), fly(free, -gtm_plant.SJA_LOWEST_DEG).vector(), atol=1e-9)
+    for bad, match in [({"RUDU": [0.0, 4.0]}, "θ1 > 0"), ({"FLAP": [1.0, 1.0]}, "not a servo")]:
+        with pytest.raises(ValueError, match=match):
+            NonlinearGTM(T, sja=bad, **kw)
+    with pytest.raises(ValueError, match="not a servo without a dead-zone"):
+        NonlinearGTM(T, sja={"RUDU": [1.0, 1.0]}, dead_zone_deg={"RUDU": 0.5}, **kw)
