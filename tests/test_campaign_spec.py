@@ -330,10 +330,12 @@ def test_ambient_turbulence_from_t0_is_not_a_fault_onset():
 def test_a_variant_controller_flies_its_law_and_gets_a_comparison_row():
     from ftc_stack.campaign.report import controller_table
     c = spec.parse(SMALL.replace('controllers = ["adaptive", "fixed"]',
-                                 'controllers = ["adaptive", "fixed", "continuous", "sensor", "disturbance"]'), "c.toml")
+                                 'controllers = ["adaptive", "fixed", "continuous", "sensor", "disturbance", "inverse"]'),
+                   "c.toml")
     by_controller = {cs.controller: cs.scenario for cs in c.scenarios if cs.entry == "a"}
     assert by_controller["continuous"].loop.law == "continuous" and by_controller["adaptive"].loop.law == "discrete"
     assert by_controller["sensor"].loop.law == "sensor" and by_controller["disturbance"].loop.law == "disturbance"
+    assert by_controller["inverse"].loop.law == "inverse"
     assert by_controller["continuous"].fcc.adapt
     metrics = {"tracking_rms_after_fault_deg": {"theta": 0.5, "psi": 0.1}, "tracking_rms_last_60s_deg": {"theta": 0.2},
                "max_bank_deg": 3.0, "max_surface_deflection_deg": {"elevator_deg": 2.0, "rudder_deg": 4.0}}
