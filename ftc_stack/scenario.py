@@ -32,7 +32,8 @@ One file is read by every service; each takes its own table. Errors name the off
                  ideal_actuators (default false: 5 Hz servos, rate/position limits, delays),
                  delay_scale (default 1: multiplies the 5/10/15 ms loop delays), dead_zone_deg =
                  {ELLOB = 0.5, RUDU = [-0.2, 0.4], ...} (a dead-zone between servo and surface about
-                 trim, plant_service.gtm_plant), sja = {RUDU = [θ1, θ2], ...} (chapter 8's synthetic-jet
+                 trim, plant_service.gtm_plant), backlash_deg = {...} (a backlash there, same form),
+                 sja = {RUDU = [θ1, θ2], ...} (chapter 8's synthetic-jet
                  actuator in place of the surface: the command about trim is its input v)
 """
 
@@ -59,7 +60,7 @@ MODELS = ("linear", "gtm")
 PLANT_OPTIONS = {"linear": {},
                  "gtm": {"parameter_set": str, "eas_kts": float, "altitude_ft": float, "gamma_deg": float,
                          "integration_step_s": float, "ideal_actuators": bool, "delay_scale": float,
-                         "dead_zone_deg": dict, "sja": dict}}
+                         "dead_zone_deg": dict, "backlash_deg": dict, "sja": dict}}
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 # A granting participant (the campaign runner) says how far the plant may go instead of what it has
@@ -383,13 +384,14 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
     if extra:
         raise ScenarioError(f"plant: unknown fields {sorted(extra)} for model {model!r}; known: {sorted(allowed)}")
     plant = {key: _get(plant_table, key, kind, "plant") for key, kind in allowed.items() if key in plant_table}
-    for servo, width in plant.get("dead_zone_deg", {}).items():
-        pair = [width] if isinstance(width, (int, float)) and not isinstance(width, bool) else width
-        if not (isinstance(pair, list) and len(pair) in (1, 2) and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
-                and (pair[0] >= 0 if len(pair) == 1 else pair[0] <= 0 <= pair[1])):
-            raise ScenarioError(f"plant.dead_zone_deg.{servo}: a half-width >= 0 or [b_l, b_r] with "
-                                f"b_l <= 0 <= b_r, got {width!r}")
+    for option in ("dead_zone_deg", "backlash_deg"):
+        for servo, width in plant.get(option, {}).items():
+            pair = [width] if isinstance(width, (int, float)) and not isinstance(width, bool) else width
+            if not (isinstance(pair, list) and len(pair) in (1, 2) and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
+                    and (pair[0] >= 0 if len(pair) == 1 else pair[0] <= 0 <= pair[1])):
+                raise ScenarioError(f"plant.{option}.{servo}: a half-width >= 0 or [b_l, b_r] with "
+                                    f"b_l <= 0 <= b_r, got {width!r}")
     for servo, pair in plant.get("sja", {}).items():
         if not (isinstance(pair, list) and len(pair) == 2 and all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pair)

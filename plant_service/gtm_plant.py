@@ -45,18 +45,23 @@ class GtmState:
     gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis gust velocity now
     engine_lag: np.ndarray | None = None      # throttle lag states (both engines share the command)
     time_s: float = 0.0                       # simulated time, for the wind's periodic gust
+    backlash_deg: np.ndarray | None = None    # surfaces behind a backlash: deflection about trim now
 
 
 class NonlinearGTM:
     def __init__(self, period_s: float, parameter_set: str = "v1308", eas_kts: float = 90.0,
                  altitude_ft: float = 800.0, gamma_deg: float = 0.0, integration_step_s: float | None = None,
                  ideal_actuators: bool = False, seed: int = 0, delay_scale: float = 1.0,
-                 dead_zone_deg: dict | None = None, sja: dict | None = None):
+                 dead_zone_deg: dict | None = None, backlash_deg: dict | None = None, sja: dict | None = None):
         """dead_zone_deg: an actuator nonlinearity between chosen servos and their surfaces (the
         plant side of chapter 8): servo name → half-width b, or [b_l, b_r] (b_l ≤ 0 ≤ b_r), of a
         dead-zone about the servo's trim position, surface = trim + N(servo − trim) with
         N(v) = v − b_r for v ≥ b_r, 0 for b_l < v < b_r, v − b_l for v ≤ b_l (slopes 1; the text only
         cites dead-zone parametrisations, (2.1.18)). The servo's own position sensor reads the servo.
+        backlash_deg: a backlash (a gap in the linkage) between chosen servos and their surfaces, in
+        the same form: the surface stays where it is until the servo has taken up the gap, then is
+        dragged along with slope 1; y ← min(max(y, v − b_r), v − b_l) about trim, checked every
+        integration step. Both start centred at trim.
         sja: chapter 8's synthetic-jet actuator in place of chosen surfaces, servo name → [θ1, θ2]
         (θ1 > 0): the command v about trim (the squared peak-to-peak voltage, V²) gives the virtual
         deflection trim + θ2 − θ1/v [deg] (8.1.13). The text states no range; v is held at or above
@@ -84,8 +89,15 @@ class NonlinearGTM:
                           else actuators.spec(self.gtm.params, integration_step_s, delay_scale))
         self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
-        self._dead_zone = _dead_zone(dead_zone_deg or {}, self._servo_commands(self.u_trim))
-        self._sja = _sja(sja or {}, self._servo_commands(self.u_trim), set(dead_zone_deg or {}))
+        trim_deg = self._servo_commands(self.u_trim)
+        self._dead_zone = _gap(dead_zone_deg or {}, trim_deg, "dead_zone_deg")
+        self._backlash = _gap(backlash_deg or {}, trim_deg, "backlash_deg")
+        self._sja = _sja(sja or {}, trim_deg)
+        named = [*(dead_zone_deg or {}), *(backlash_deg or {}), *(sja or {})]
+        twice = sorted({name for name in named if named.count(name) > 1})
+        if twice:
+            raise ValueError(f"servos {twice} have more than one of dead_zone_deg, backlash_deg, sja: "
+                             "one nonlinearity per servo")
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
         lag = self.gtm.params["engines"]["throttle_lag_state_space"]
@@ -99,7 +111,8 @@ class NonlinearGTM:
         throttle_pct = 100.0 * self.u_trim[3]
         return GtmState(self.trim.x.copy(), servos,
                         ((self.trim.x.copy(), servos.position, np.zeros(3)),) * (self.actuators.sensor_delay_steps + 1),
-                        engine_lag=np.array([0.0, throttle_pct / 0.7314]))      # steady state (unit DC gain)
+                        engine_lag=np.array([0.0, throttle_pct / 0.7314]),      # steady state (unit DC gain)
+                        backlash_deg=None if self._backlash is None else np.zeros(len(self._backlash[0])))
 
     def _servo_commands(self, u: np.ndarray) -> np.ndarray:
         controls = self.controls(u)
@@ -128,7 +141,7 @@ class NonlinearGTM:
         failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
         gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
         rigid, servos, sensed, lag = x.rigid, x.servos, deque(x.sensed), x.engine_lag
-        filters, gust = x.turbulence, x.gust_ftps
+        filters, gust, backlash = x.turbulence, x.gust_ftps, x.backlash_deg
         h = self.period_s / self.substeps
         t_s = x.time_s
         throttle_cmd_pct = 100.0 * u[3]
@@ -136,6 +149,8 @@ class NonlinearGTM:
             servos, surfaces = actuators.step(self.actuators, servos, command, failures)
             if self._dead_zone is not None:
                 surfaces = _apply_dead_zone(surfaces, *self._dead_zone)
+            if self._backlash is not None:
+                surfaces, backlash = _apply_backlash(surfaces, backlash, *self._backlash)
             if self._sja is not None:
                 surfaces = _apply_sja(surfaces, *self._sja)
             controls.update(zip(actuators.SERVO_SURFACES, surfaces))
@@ -149,7 +164,7 @@ class NonlinearGTM:
             t_s += h
             sensed.append((rigid, servos.position, wind_body))
             sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag, t_s)
+        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag, t_s, backlash)
 
     def validity(self, x: "GtmState") -> str | None:
         """Why the simulation is no longer trustworthy, or None: a non-finite state, or α/β outside
@@ -244,17 +259,17 @@ class NonlinearGTM:
         return self._op
 
 
-def _dead_zone(spec: dict, trim_deg: np.ndarray):
-    """(index, trim, b_l, b_r) arrays of the configured dead-zones, None without any."""
+def _gap(spec: dict, trim_deg: np.ndarray, option: str):
+    """(index, trim, b_l, b_r) arrays of the configured dead-zones or backlashes, None without any."""
     if not spec:
         return None
     rows = []
     for name, width in spec.items():
         if name not in actuators.SERVO_SURFACES:
-            raise ValueError(f"dead_zone_deg: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
+            raise ValueError(f"{option}: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
         b_l, b_r = (-float(width), float(width)) if np.isscalar(width) else map(float, width)
         if not (np.isfinite(b_l) and np.isfinite(b_r) and b_l <= 0.0 <= b_r):
-            raise ValueError(f"dead_zone_deg[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
+            raise ValueError(f"{option}[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
         i = actuators.SERVO_SURFACES.index(name)
         rows.append((i, trim_deg[i], b_l, b_r))
     return tuple(np.array(col) for col in zip(*rows))
@@ -263,14 +278,14 @@ def _dead_zone(spec: dict, trim_deg: np.ndarray):
 SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
 
 
-def _sja(spec: dict, trim_deg: np.ndarray, dead_zoned: set):
+def _sja(spec: dict, trim_deg: np.ndarray):
     """(index, trim, θ1, θ2) arrays of the configured SJAs, None without any."""
     if not spec:
         return None
     rows = []
     for name, pair in spec.items():
-        if name not in actuators.SERVO_SURFACES or name in dead_zoned:
-            raise ValueError(f"sja: {name!r} is not a servo without a dead-zone; servos: {list(actuators.SERVO_SURFACES)}")
+        if name not in actuators.SERVO_SURFACES:
+            raise ValueError(f"sja: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
         theta1, theta2 = map(float, pair)
         if not (np.isfinite(theta1) and np.isfinite(theta2) and theta1 > 0 and theta2 > -SJA_LOWEST_DEG):
             raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; got {pair!r}")
@@ -291,3 +306,12 @@ def _apply_dead_zone(surfaces: np.ndarray, index, trim, b_l, b_r) -> np.ndarray:
     out = surfaces.copy()
     out[index] = trim + np.where(v >= b_r, v - b_r, np.where(v <= b_l, v - b_l, 0.0))
     return out
+
+
+def _apply_backlash(surfaces: np.ndarray, held, index, trim, b_l, b_r):
+    """The surfaces behind a backlash and their new deflections about trim."""
+    v = surfaces[index] - trim
+    y = np.minimum(np.maximum(held, v - b_r), v - b_l)
+    out = surfaces.copy()
+    out[index] = trim + y
+    return out, y

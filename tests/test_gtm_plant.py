@@ -224,8 +224,36 @@ def test_an_sja_in_place_of_a_surface_gives_the_chapter_8_deflection():
 
     np.testing.assert_allclose(fly(jets, 1.5).vector(), fly(free, 4.0 - 3.0 / 1.5).vector(), atol=1e-9)   # v = 1.5
     np.testing.assert_allclose(fly(jets, 0.0).vector(), fly(free, -gtm_plant.SJA_LOWEST_DEG).vector(), atol=1e-9)
-    for bad, match in [({"RUDU": [0.0, 4.0]}, "θ1 > 0"), ({"FLAP": [1.0, 1.0]}, "not a servo")]:
+    for bad, match in [({"RUDU": [0.0, 4.0]}, "θ1 > 0"), ({"FLAP": [1.0, 1.0]}, "unknown servo")]:
         with pytest.raises(ValueError, match=match):
             NonlinearGTM(T, sja=bad, **kw)
-    with pytest.raises(ValueError, match="not a servo without a dead-zone"):
+    with pytest.raises(ValueError, match="one nonlinearity per servo"):
         NonlinearGTM(T, sja={"RUDU": [1.0, 1.0]}, dead_zone_deg={"RUDU": 0.5}, **kw)
+
+
+def test_a_backlash_holds_the_surface_until_the_servo_takes_up_the_gap():
+    """A ±1° backlash on every elevator segment, starting centred at trim. Elevator commands about
+    trim of +0.5°, +3°, +2.5°, 0° move the surfaces by 0°, +2°, +2° (held), +1° (dragged back): the
+    aircraft flies as one without backlash given 0, 2, 2, 1. A dead-zone would give 0 for the last
+    command; that difference is the memory."""
+    elevators = ("ELLOB", "ELLIB", "ELRIB", "ELROB")
+    kw = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
+    loose = NonlinearGTM(T, backlash_deg={name: 1.0 for name in elevators}, **kw)
+    free = NonlinearGTM(T, **kw)
+
+    def fly(model, elevator_deg):
+        core = PlantCore(model, FaultManager(model.damage_cases))
+        u = model.u_trim.copy()
+        for k in range(int(4 / T)):
+            core.sample()
+            u[0] = model.u_trim[0] + elevator_deg[int(k * T)]
+            core.advance(u)
+        return core.sample()
+
+    np.testing.assert_allclose(fly(loose, [0.5, 3.0, 2.5, 0.0]).vector(), fly(free, [0.0, 2.0, 2.0, 1.0]).vector(),
+                               atol=1e-9)
+    assert np.abs(fly(free, [0.0, 2.0, 2.0, 0.0]).vector() - fly(free, [0.0, 2.0, 2.0, 1.0]).vector()).max() > 1e-3
+    with pytest.raises(ValueError, match=r"backlash_deg\['ELLOB'\]: need b_l <= 0 <= b_r"):
+        NonlinearGTM(T, backlash_deg={"ELLOB": [0.5, 1.0]}, **kw)
+    with pytest.raises(ValueError, match="one nonlinearity per servo"):
+        NonlinearGTM(T, backlash_deg={"ELLOB": 0.5}, dead_zone_deg={"ELLOB": 0.5}, **kw)

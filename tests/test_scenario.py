@@ -69,12 +69,13 @@ def test_detector_inputs_are_a_list_of_names():
 
 def test_a_plant_dead_zone_is_checked_where_it_is_written():
     text = scenario_text(model="gtm")
-    table = "\n[plant]\nparameter_set = \"2009\"\ndead_zone_deg = {dz}\n"
-    sc = scenario_mod.parse(text + table.format(dz="{ ELLOB = 0.5, RUDU = [-0.25, 0.5] }"))
-    assert sc.plant["dead_zone_deg"] == {"ELLOB": 0.5, "RUDU": [-0.25, 0.5]}
-    for bad in ("{ ELLOB = -0.5 }", "{ RUDU = [0.25, 0.5] }", '{ ELLOB = "wide" }', "{ ELLOB = [1, 2, 3] }"):
-        with pytest.raises(scenario_mod.ScenarioError, match=r"plant\.dead_zone_deg\.(ELLOB|RUDU)"):
-            scenario_mod.parse(text + table.format(dz=bad))
+    for option in ("dead_zone_deg", "backlash_deg"):
+        table = f"\n[plant]\nparameter_set = \"2009\"\n{option} = {{dz}}\n"
+        sc = scenario_mod.parse(text + table.format(dz="{ ELLOB = 0.5, RUDU = [-0.25, 0.5] }"))
+        assert sc.plant[option] == {"ELLOB": 0.5, "RUDU": [-0.25, 0.5]}
+        for bad in ("{ ELLOB = -0.5 }", "{ RUDU = [0.25, 0.5] }", '{ ELLOB = "wide" }', "{ ELLOB = [1, 2, 3] }"):
+            with pytest.raises(scenario_mod.ScenarioError, match=rf"plant\.{option}\.(ELLOB|RUDU)"):
+                scenario_mod.parse(text + table.format(dz=bad))
     jets = "\n[plant]\nparameter_set = \"2009\"\nsja = {sja}\n"
     assert scenario_mod.parse(text + jets.format(sja="{ RUDU = [3.0, 4.0] }")).plant["sja"] == {"RUDU": [3.0, 4.0]}
     for bad in ("{ RUDU = [0.0, 4.0] }", "{ RUDU = 3.0 }", "{ RUDU = [1.0, true] }"):
