@@ -119,6 +119,46 @@ def test_the_adaptive_dead_zone_inverse_halves_what_the_dead_zone_costs_but_does
     assert abs(ctl.phi[0][1] - DEAD_ZONES[0][1]) > 0.3           # elevator b_r: estimate still far from 0.8
 
 
+TOY_MODE = np.array([[0.0, 1.0], [-2.0, -3.0]])                 # 1/((s+1)(s+2))
+TOY_PLANTS = {
+    "siso": (TOY_MODE, np.array([[0.0], [2.0]]), np.array([[1.0, 0.0]])),
+    "coupled 2x2": (np.kron(np.eye(2), TOY_MODE), np.array([[0, 0], [2.0, 0.5], [0, 0], [0.4, 1.5]]),
+                    np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])),
+}
+
+
+@pytest.mark.parametrize("plant, break_point_tol", [("siso", 0.06), ("coupled 2x2", 0.2)])
+def test_the_dead_zone_inverse_identifies_its_break_points_where_the_regressor_is_excited(plant, break_point_tol):
+    """Is the slow identification above the law's or the implementation's? The same law on small
+    plants built from 2/((s+1)(s+2)) (11, and 22 / 18, parameters per row instead of 52 / 48), one
+    coupled through B, with the same dead-zones (−0.5 … 0.8 and ±0.3, slopes 1, break points unknown)
+    and zero-mean multi-sines that drive v across the break points. In 400 s the slopes come within
+    5 %, the break points within 0.06 (SISO: 1.05, 0.83, 1.02, −0.55) or 0.2 (2×2: the first input's
+    b_l ends at −0.68, the others within 0.03), and the error falls 1.7–8×. So the implementation,
+    coupling rows included, identifies when excited. On (4.4.1), a one-off run of the same law with
+    a rich multi-sine for 900 s left the elevator's b_r at 0.10 of 0.8 and the rudder's at 0.18 of
+    0.3: there the excitation is missing. Thm 8.2.1 promises boundedness, not convergence of θ_N."""
+    A, B, C_toy = TOY_PLANTS[plant]
+    M = C_toy.shape[0]
+    cfg = inverse_mrac.InverseMracConfig(nonlinearity="dead_zone", a=(2.0,) * M, nu_bound=2, theta_n0=UNKNOWN_DEAD_ZONE[:M])
+    ctl = inverse_mrac.InverseCompensatingMRAC(A, B, C_toy, PERIOD_S, cfg)
+    Ad, Bu = zoh(A, B, PERIOD_S)
+    t = np.arange(int(400 / PERIOD_S)) * PERIOD_S
+    x, e = np.zeros(A.shape[0]), np.zeros((t.size, M))
+    for k, tk in enumerate(t):
+        r = 3.0 * np.array([np.sin(0.5 * tk) + 0.7 * np.sin(1.3 * tk + 1) + 0.4 * np.sin(2.9 * tk),
+                            np.sin(0.43 * tk + 2) + 0.7 * np.sin(1.1 * tk) + 0.4 * np.sin(2.3 * tk + 1)])
+        step = ctl.step(x, r[:M])
+        u = [inverse_mrac.DeadZoneInverse.plant(np.array(z), v) for z, v in zip(DEAD_ZONES, step.du)]
+        x = Ad @ x + Bu @ np.array(u)
+        e[k] = np.abs(step.e)
+    for phi, true in zip(ctl.phi, DEAD_ZONES):
+        m_r, mb_r, m_l, mb_l = phi[:4]
+        np.testing.assert_allclose([m_r, m_l], [true[0], true[2]], rtol=0.05)
+        np.testing.assert_allclose([mb_r / m_r, mb_l / m_l], [true[1], true[3]], atol=break_point_tol)
+    assert np.all(e[t >= 380].max(0) < e[(t >= 20) & (t < 40)].max(0) / 1.5)
+
+
 def test_the_design_is_checked():
     with pytest.raises(design.DesignError, match="theta_n0"):
         inverse_mrac.InverseCompensatingMRAC(HEALTHY.A, HEALTHY.B, C, PERIOD_S,
