@@ -35,6 +35,7 @@ class DetectorConfig:
     coupling_drift: float = 0.0      # ν > 0: damage from the coupling CUSUM, healthy_threshold on g (decision.py)
     disturbance_persistence_s: float = 0.0   # 0: persistence_s (decision.py)
     damage_hold_s: float = 0.0       # coupling CUSUM: a declared damage held at least this long (decision.py)
+    damage_latch: bool = False       # a declared damage is never cleared; its evidence ending is reported (decision.py)
     # nominal amplitudes (RMS of the high-passed signals in healthy flight of the shipped scenario):
     # residual scaling S and regressor scaling Γ = μ / scale²
     state_scale: tuple[float, ...] = (10.0, 0.7, 0.008, 0.03, 1.1, 0.014, 0.09, 0.08, 0.085)
@@ -131,7 +132,7 @@ def decision_config(config: DetectorConfig) -> DecisionConfig:
         hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
         disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
                                          if config.disturbance_persistence_s > 0 else 0),
-        hold_samples=int(round(config.damage_hold_s / config.period_s)))
+        hold_samples=int(round(config.damage_hold_s / config.period_s)), latch=config.damage_latch)
 
 
 class DamageDetector:

@@ -9,7 +9,12 @@ persistence time before it is declared:
     J1 > η1 and J2 ≤ η2            → damaged (the coupled model explains the data, the healthy one not)
     J2 > η2                        → disturbance (neither model explains the data: no damage decision)
 Hysteresis: a declared state is left only when the statistics return below hysteresis × η.
-A declared damage is latched against the disturbance rule (see `_raw`).
+A declared damage is latched against the disturbance rule (see `_raw`). With `latch` it is latched
+for good: structural damage does not heal, but the healthy model re-adapts to the damaged aircraft
+(on the GTM its evidence ended 26–46 s after the declaration for the flap and the stabilizer) and
+the §11.3.2.3 rule would then read "healthy". A latched decision stays DAMAGED; the moment the rule
+would have cleared it is reported once (`Decision.evidence_ended`), so the operator learns that the
+models now fit the damaged aircraft instead of reading that the damage went away.
 Onset: the first sample, after the last quiet interval, at which ‖S em1‖ exceeded η1.
 Decisions are inhibited during the settling time after start (parameters converging).
 
@@ -69,6 +74,7 @@ class DecisionConfig:
     disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to the window so that
                                                # one transient (it inflates J2 for one window) is not one
     hold_samples: int = 0           # coupling CUSUM: least hold of a declared damage (its cap, above)
+    latch: bool = False             # a declared damage is never cleared (module docstring)
 
     def validate(self) -> "DecisionConfig":
         for name in ("window_samples", "persistence_samples", "quiet_samples"):
@@ -112,6 +118,7 @@ class Decision:
     healthy_statistic: float
     damaged_statistic: float
     onset_sample: int | None
+    evidence_ended: bool = False    # latched damage: the rule would have cleared it at this sample (once)
 
 
 class DamageDecision:
@@ -129,6 +136,7 @@ class DamageDecision:
         self._jumps: deque[int] = deque()       # recent samples whose d alone exceeded η1
         self.k = 0
         self._inhibit_until = 0
+        self.latched = False                    # a latched damage whose evidence has ended
 
     def inhibit(self, samples: int) -> None:
         """No decision for the next `samples` samples, and the CUSUM restarts from zero: a
@@ -207,10 +215,13 @@ class DamageDecision:
             self._candidate_count += 1
         else:
             self._candidate, self._candidate_count = raw, 1
-        changed = False
+        changed = ended = False
         needed = (self.cfg.disturbance_persistence_samples or self.cfg.persistence_samples
                   if raw == Status.DISTURBANCE else self.cfg.persistence_samples)
         if raw != self.status and self._candidate_count >= needed:
-            self.status, changed = raw, True
+            if self.cfg.latch and self.status == Status.DAMAGED:
+                ended, self.latched = not self.latched, True
+            else:
+                self.status, changed = raw, True
         onset = onset_of() if (changed and self.status == Status.DAMAGED) else None
-        return Decision(self.status, changed, j1, j2, onset)
+        return Decision(self.status, changed, j1, j2, onset, ended)

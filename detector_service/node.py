@@ -149,6 +149,8 @@ class DetectorNode:
             "decision": int(d.status)}))
         if d.changed:
             self.limiter.offer(d.status, (t_usec, d))
+        if d.evidence_ended:
+            self._latched_alert(t_usec, d.healthy_statistic)
         due = self.limiter.due(t_usec / 1e6)
         if due is not None:
             self._alert(*due)
@@ -262,6 +264,15 @@ class DetectorNode:
             text = f"HEALTHY again t={t_usec / 1e6:.2f}s"
             statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
         self._publish(t_usec, onset_usec, severity, kind, state, text, statistic, threshold)
+
+    def _latched_alert(self, t_usec: int, statistic: float) -> None:
+        """A latched damage whose evidence ended (the models have re-adapted to the damaged
+        aircraft): the same condition, updated, not cleared (decision.py)."""
+        m, raised = self.m, next((a for a in reversed(self.alerts) if a.source == "detector.damage"), None)
+        if raised is None or raised.kind != m.FTC_FAULT_KIND_DAMAGE or raised.state != m.FTC_ALERT_STATE_RAISED:
+            return          # the declaration itself is still held back by the rate limit
+        self._publish(t_usec, raised.onset_usec, raised.severity, raised.kind, raised.state,
+                      f"DAMAGE latched t={t_usec / 1e6:.2f}s: models re-adapted", statistic, raised.threshold)
 
     def _publish(self, t_usec: int, onset_usec: int, severity: int, kind: int, state: int, text: str,
                  statistic: float, threshold: float, source: str = "detector.damage", **fields) -> None:

@@ -124,6 +124,20 @@ def test_a_declared_damage_is_held_for_its_hold_time_once_the_evidence_stops():
         DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=1.0, hold_samples=-1))
 
 
+def test_a_latched_damage_stays_declared_and_says_once_that_its_evidence_ended():
+    """latch: the decision that would clear (the healthy model has re-adapted) keeps DAMAGED and
+    reports evidence_ended at that sample, once, however often the evidence comes back and ends."""
+    floor, extra = 5.0, np.sqrt(5.0 ** 2 + 0.5)
+    d = DamageDecision(cfg(healthy_threshold=2.0, damaged_threshold=100.0, coupling_drift=0.1, latch=True))
+    declared = feed(d, [(extra, floor)] * 200)
+    assert [o.status for o in declared if o.changed] == [Status.DAMAGED]
+    out = feed(d, ([(floor, floor)] * 300 + [(extra, floor)] * 200) * 2)
+    assert all(o.status == Status.DAMAGED and not o.changed for o in out)
+    ended = [i for i, o in enumerate(out) if o.evidence_ended]
+    assert len(ended) == 1 and ended[0] < 40                # when the unlatched decision clears (test above)
+    assert out[ended[0]].healthy_statistic <= 0.5 * 2.0 + 1e-9
+
+
 def test_coupling_onset_is_the_jump_before_the_evidence_when_there_is_one():
     """A sudden damage: one sample whose extra power alone exceeds η1 (the jump at the onset), the
     coupled model's transient resets g, the steady evidence builds up later; the onset estimate is
@@ -203,7 +217,7 @@ def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     """The shipped GTM detection scenario (realistic servos, sensor noise, light turbulence, the
     coupling CUSUM with its multi-seed calibration), left stabilizer lost at 60 s: nothing before the
     onset, damage declared within 5 s after it (persistence 2 s), onset estimated at the loss, and
-    held to the end although the healthy model re-adapts within seconds (damage_hold_s)."""
+    held to the end although the healthy model re-adapts within seconds (damage_hold_s, damage_latch)."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=70.0, damage=(dataclasses.replace(sc.damage[0], case=6),))
     run = offline.run(sc)
