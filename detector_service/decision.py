@@ -35,7 +35,9 @@ ONSET_LOOKBACK_WINDOWS windows before that had d > η1 on its own (the jump a su
 models re-converge and the steady evidence builds up): then the latest such sample. The disturbance rule
 stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
 what both models share). A damage onset spikes both residuals, and the spike holds J2 up for one
-window: disturbance_persistence (set to the window) keeps that from being declared a disturbance.
+window, the transient right after it a few samples longer: disturbance_persistence (set to the
+window plus the persistence) keeps that from being declared a disturbance (at the window alone,
+the GTM's flap loss at 100 kt was a DISTURBANCE for 2 s, declared the sample the spike left).
 """
 
 from __future__ import annotations
@@ -71,8 +73,8 @@ class DecisionConfig:
     hysteresis: float = 0.8
     quiet_samples: int = 50         # consecutive quiet samples that end an excursion (onset estimate)
     coupling_drift: float = 0.0     # ν of the coupling CUSUM (0: the windowed J1 rule)
-    disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to the window so that
-                                               # one transient (it inflates J2 for one window) is not one
+    disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to window + persistence so
+                                               # that one transient (it inflates J2 for one window) is not one
     hold_samples: int = 0           # coupling CUSUM: least hold of a declared damage (its cap, above)
     latch: bool = False             # a declared damage is never cleared (module docstring)
 
