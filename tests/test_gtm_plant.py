@@ -176,23 +176,31 @@ def test_validity_reports_extrapolated_tables_and_divergence(realistic):
     assert realistic.validity(dataclasses.replace(x, rigid=steep)).startswith("diverged")
 
 
+ELEVATORS = ("ELLOB", "ELLIB", "ELRIB", "ELROB")
+IDEAL_2009 = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
+
+
+def fly_elevator(model, elevator_deg, seconds=4):
+    """The state after `seconds` with the elevator command trim + elevator_deg[whole second]."""
+    core = PlantCore(model, FaultManager(model.damage_cases))
+    u = model.u_trim.copy()
+    for k in range(int(seconds / T)):
+        core.sample()
+        u[0] = model.u_trim[0] + elevator_deg[int(k * T)]
+        core.advance(u)
+    return core.sample()
+
+
 def test_a_dead_zone_between_servo_and_surface_swallows_small_commands():
     """The plant side of chapter 8: a ±1° dead-zone on every elevator segment (about trim). A 0.5°
     elevator doublet moves nothing; a 3° one moves the aircraft as a 2° one without the dead-zone;
     the servos' own sensors still read the command."""
-    elevators = ("ELLOB", "ELLIB", "ELRIB", "ELROB")
-    kw = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
-    dead = NonlinearGTM(T, dead_zone_deg={name: 1.0 for name in elevators}, **kw)
+    kw = IDEAL_2009
+    dead = NonlinearGTM(T, dead_zone_deg={name: 1.0 for name in ELEVATORS}, **kw)
     free = NonlinearGTM(T, **kw)
 
     def fly(model, amplitude_deg):
-        core = PlantCore(model, FaultManager(model.damage_cases))
-        u = model.u_trim.copy()
-        for k in range(int(4 / T)):
-            core.sample()
-            u[0] = model.u_trim[0] + (amplitude_deg if k * T < 2 else -amplitude_deg)
-            core.advance(u)
-        return core.sample()
+        return fly_elevator(model, [amplitude_deg] * 2 + [-amplitude_deg] * 2)
 
     still, held = fly(dead, 0.5), fly(free, 0.0)
     np.testing.assert_allclose(still.vector(), held.vector(), atol=1e-9)
@@ -236,20 +244,10 @@ def test_a_backlash_holds_the_surface_until_the_servo_takes_up_the_gap():
     trim of +0.5°, +3°, +2.5°, 0° move the surfaces by 0°, +2°, +2° (held), +1° (dragged back): the
     aircraft flies as one without backlash given 0, 2, 2, 1. A dead-zone would give 0 for the last
     command; that difference is the memory."""
-    elevators = ("ELLOB", "ELLIB", "ELRIB", "ELROB")
-    kw = dict(parameter_set="2009", eas_kts=90.0, altitude_ft=800.0, gamma_deg=1.0, ideal_actuators=True)
-    loose = NonlinearGTM(T, backlash_deg={name: 1.0 for name in elevators}, **kw)
+    kw = IDEAL_2009
+    loose = NonlinearGTM(T, backlash_deg={name: 1.0 for name in ELEVATORS}, **kw)
     free = NonlinearGTM(T, **kw)
-
-    def fly(model, elevator_deg):
-        core = PlantCore(model, FaultManager(model.damage_cases))
-        u = model.u_trim.copy()
-        for k in range(int(4 / T)):
-            core.sample()
-            u[0] = model.u_trim[0] + elevator_deg[int(k * T)]
-            core.advance(u)
-        return core.sample()
-
+    fly = fly_elevator
     np.testing.assert_allclose(fly(loose, [0.5, 3.0, 2.5, 0.0]).vector(), fly(free, [0.0, 2.0, 2.0, 1.0]).vector(),
                                atol=1e-9)
     assert np.abs(fly(free, [0.0, 2.0, 2.0, 0.0]).vector() - fly(free, [0.0, 2.0, 2.0, 1.0]).vector()).max() > 1e-3
