@@ -14,7 +14,7 @@ larger drift ν buys the margin more cheaply than a larger η1:
    first DAMAGE after each damage onset.
 
     .venv/bin/python bench/detector_tradeoff.py --speed "90 kt" --calibration-seeds 1,4,5,6 \\
-        --test-seeds 2,3,7,8 --duration 600 [--drifts 0.02,0.05,0.1] [--cache runs/tradeoff]
+        --test-seeds 2,3,7-20 --duration 600 [--drifts 0.02,0.05,0.1] [--cache runs/tradeoff]
 
 The flights take most of the time (≈ 12 ms per sample: the GTM plant); --cache keeps each flight's
 residuals so that other drifts and margins replay in seconds.
@@ -78,12 +78,21 @@ def replay(r: np.ndarray, detector_cfg, drift: float, eta1: float, eta2: float) 
     return changes, np.array(stats)
 
 
+def seed_list(text: str) -> list[int]:
+    """"2,3,7-20" → [2, 3, 7, 8, …, 20]."""
+    seeds = []
+    for part in (p for p in text.split(",") if p):
+        first, _, last = part.partition("-")
+        seeds += list(range(int(first), int(last or first) + 1))
+    return seeds
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--campaign", default=str(Path(__file__).resolve().parent.parent / "campaigns/detector_gtm.toml"))
     parser.add_argument("--speed", default="90 kt", help="prefix of the campaign entries flown ('90 kt')")
     parser.add_argument("--calibration-seeds", default="1,4,5,6")
-    parser.add_argument("--test-seeds", default="2,3,7,8")
+    parser.add_argument("--test-seeds", default="2,3,7-20", help="comma-separated seeds or ranges (the shipped ν's evidence)")
     parser.add_argument("--duration", type=float, default=600.0, help="of each nominal flight [s]")
     parser.add_argument("--cases", default="2,3,4,6", help="damage cases flown (the coupling ones)")
     parser.add_argument("--drifts", default="0.02,0.05,0.1,0.2")
@@ -96,8 +105,7 @@ def main() -> int:
     template = next(cs.scenario for cs in entries if "nominal" in cs.entry)
     cases = [int(c) for c in args.cases.split(",") if c]
     damaged = {c: next(cs.scenario for cs in entries if f"(case {c})" in cs.entry) for c in cases}
-    seeds = {"calibration": [int(s) for s in args.calibration_seeds.split(",")],
-             "test": [int(s) for s in args.test_seeds.split(",")]}
+    seeds = {"calibration": seed_list(args.calibration_seeds), "test": seed_list(args.test_seeds)}
     cache = Path(args.cache) if args.cache else None
     if cache:
         cache.mkdir(parents=True, exist_ok=True)
