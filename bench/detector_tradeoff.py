@@ -91,8 +91,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--campaign", default=str(Path(__file__).resolve().parent.parent / "campaigns/detector_gtm.toml"))
     parser.add_argument("--speed", default="90 kt", help="prefix of the campaign entries flown ('90 kt')")
-    parser.add_argument("--calibration-seeds", default="1,4,5,6")
-    parser.add_argument("--test-seeds", default="2,3,7-20", help="comma-separated seeds or ranges (the shipped ν's evidence)")
+    parser.add_argument("--calibration-seeds", type=seed_list, default="1,4,5,6")
+    parser.add_argument("--test-seeds", type=seed_list, default="2,3,7-20",
+                        help="comma-separated seeds or ranges (the shipped ν's evidence)")
     parser.add_argument("--duration", type=float, default=600.0, help="of each nominal flight [s]")
     parser.add_argument("--cases", default="2,3,4,6", help="damage cases flown (the coupling ones)")
     parser.add_argument("--drifts", default="0.02,0.05,0.1,0.2")
@@ -105,7 +106,7 @@ def main() -> int:
     template = next(cs.scenario for cs in entries if "nominal" in cs.entry)
     cases = [int(c) for c in args.cases.split(",") if c]
     damaged = {c: next(cs.scenario for cs in entries if f"(case {c})" in cs.entry) for c in cases}
-    seeds = {"calibration": seed_list(args.calibration_seeds), "test": seed_list(args.test_seeds)}
+    seeds = {"calibration": args.calibration_seeds, "test": args.test_seeds}
     cache = Path(args.cache) if args.cache else None
     if cache:
         cache.mkdir(parents=True, exist_ok=True)

@@ -259,39 +259,41 @@ class NonlinearGTM:
         return self._op
 
 
-def _gap(spec: dict, trim_deg: np.ndarray, option: str):
-    """(index, trim, b_l, b_r) arrays of the configured dead-zones or backlashes, None without any."""
+def _servo_table(spec: dict, trim_deg: np.ndarray, option: str, parameters):
+    """(index, trim, p1, p2) arrays of one nonlinearity's servos, None without any; parameters(name,
+    value) → (p1, p2) checks one entry."""
     if not spec:
         return None
     rows = []
-    for name, width in spec.items():
+    for name, value in spec.items():
         if name not in actuators.SERVO_SURFACES:
             raise ValueError(f"{option}: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
+        i = actuators.SERVO_SURFACES.index(name)
+        rows.append((i, trim_deg[i], *parameters(name, value)))
+    return tuple(np.array(col) for col in zip(*rows))
+
+
+def _gap(spec: dict, trim_deg: np.ndarray, option: str):
+    """(index, trim, b_l, b_r) of the configured dead-zones or backlashes."""
+    def widths(name, width):
         b_l, b_r = (-float(width), float(width)) if np.isscalar(width) else map(float, width)
         if not (np.isfinite(b_l) and np.isfinite(b_r) and b_l <= 0.0 <= b_r):
             raise ValueError(f"{option}[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
-        i = actuators.SERVO_SURFACES.index(name)
-        rows.append((i, trim_deg[i], b_l, b_r))
-    return tuple(np.array(col) for col in zip(*rows))
+        return b_l, b_r
+    return _servo_table(spec, trim_deg, option, widths)
 
 
 SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
 
 
 def _sja(spec: dict, trim_deg: np.ndarray):
-    """(index, trim, θ1, θ2) arrays of the configured SJAs, None without any."""
-    if not spec:
-        return None
-    rows = []
-    for name, pair in spec.items():
-        if name not in actuators.SERVO_SURFACES:
-            raise ValueError(f"sja: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
+    """(index, trim, θ1, θ2) of the configured SJAs."""
+    def thetas(name, pair):
         theta1, theta2 = map(float, pair)
         if not (np.isfinite(theta1) and np.isfinite(theta2) and theta1 > 0 and theta2 > -SJA_LOWEST_DEG):
             raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; got {pair!r}")
-        i = actuators.SERVO_SURFACES.index(name)
-        rows.append((i, trim_deg[i], theta1, theta2))
-    return tuple(np.array(col) for col in zip(*rows))
+        return theta1, theta2
+    return _servo_table(spec, trim_deg, "sja", thetas)
 
 
 def _apply_sja(surfaces: np.ndarray, index, trim, theta1, theta2) -> np.ndarray:
