@@ -19,7 +19,9 @@ One file is read by every service; each takes its own table. Errors name the off
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
     [fcc.piecewise]   PiecewiseConfig fields (fcc_service.piecewise_mrac), for law = "piecewise"
     [fcc.inverse]     InverseMracConfig fields (fcc_service.inverse_mrac), for law = "inverse"
-    [detector]   DetectorConfig fields except period_s (detector_service.core)
+    [detector]   DetectorConfig fields except period_s (detector_service.core); calibration =
+                 "<name>" takes the measured scales and thresholds of ftc_stack/calibrations/<name>.toml
+                 (`gtm_90kt`, `gtm_100kt`) under the table's own fields
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,
                  safe_hold_max_s (how long the plant flies at trim without an FCC before it ends
                  the run; 0: no safe hold, the run aborts at the time-out)
@@ -317,6 +319,33 @@ def _faults(raw, duration_s: float):
     return damage, events
 
 
+CALIBRATIONS = Path(__file__).with_name("calibrations")
+# what a calibration file may set: the values `ftc calibrate` and bench/detector_tradeoff.py measure
+CALIBRATED_FIELDS = ("inputs", "state_scale", "input_scale", "coupling_drift", "healthy_threshold",
+                     "damaged_threshold", "kinematic_thresholds", "effectiveness_baseline")
+
+
+def calibrated_detector_table(table) -> dict:
+    """[detector] with `calibration = "<name>"` resolved: the fields of ftc_stack/calibrations/<name>.toml,
+    then the table's own on top (one source of truth for numbers measured once per operating point)."""
+    if not isinstance(table, dict) or "calibration" not in table:
+        return table
+    name = table["calibration"]
+    known = sorted(p.stem for p in CALIBRATIONS.glob("*.toml"))
+    if name not in known:
+        raise ScenarioError(f"detector.calibration: unknown calibration {name!r}; known: {known}")
+    path = CALIBRATIONS / f"{name}.toml"
+    try:
+        values = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(f"detector.calibration: cannot read {path}: {exc}") from exc
+    extra = set(values) - set(CALIBRATED_FIELDS)
+    if extra:
+        raise ScenarioError(f"detector.calibration: {path} sets {sorted(extra)}; a calibration holds only "
+                            f"{list(CALIBRATED_FIELDS)}")
+    return {**values, **{k: v for k, v in table.items() if k != "calibration"}}
+
+
 TABLES = ("scenario", "faults", "reference", "fcc", "detector", "lockstep", "plant", "sensors", "operating_points")
 
 
@@ -364,7 +393,8 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
     loop = _loop_config({k: fcc_table.pop(k) for k in LOOP_FIELDS if k in fcc_table})
     reference = _reference(raw.get("reference", {}), len(loop.outputs) or 2)
     fcc = _dataclass_from(MracConfig, fcc_table, "fcc")
-    detector = _dataclass_from(DetectorConfig, raw.get("detector", {}), "detector", period_s=period_s)
+    detector_table = calibrated_detector_table(raw.get("detector", {}))
+    detector = _dataclass_from(DetectorConfig, detector_table, "detector", period_s=period_s)
     ls = raw.get("lockstep", {})
     unknown = set(ls) - {f.name for f in dataclasses.fields(Lockstep)}
     if unknown:

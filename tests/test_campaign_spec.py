@@ -96,6 +96,7 @@ def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables
     (('channel = "theta_rad"', 'channel = "nose_cone"'), "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
     (("case = 1", "case = 7"), "c.toml:14: scenarios[0].faults: scheduled fault at t=5.0 s: damage case 7"),
     (("damaged_threshold = 0.05", "damaged_threshold = nan"), "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
+    (("damaged_threshold = 0.05", 'damaged_threshold = 0.05\ncalibration = "gtm_95kt"'), "c.toml:11: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
     (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""), "c.toml:23: scenarios[1].fcc.gamma:"),
 ])
 def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):

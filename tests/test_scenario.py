@@ -1,6 +1,7 @@
 """Scenario and bus config files: a bad file gets an error that names the field."""
 
 import json
+import tomllib
 
 import pytest
 
@@ -81,3 +82,32 @@ def test_a_plant_dead_zone_is_checked_where_it_is_written():
     for bad in ("{ RUDU = [0.0, 4.0] }", "{ RUDU = 3.0 }", "{ RUDU = [1.0, true] }"):
         with pytest.raises(scenario_mod.ScenarioError, match=r"plant\.sja\.RUDU"):
             scenario_mod.parse(text + jets.format(sja=bad))
+
+
+def test_a_detector_calibration_is_taken_by_name_and_the_table_s_own_fields_win(tmp_path, monkeypatch):
+    text = scenario_text()
+    plain = scenario_mod.parse(text).detector
+    taken = scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "gtm_100kt"')).detector
+    assert taken.coupling_drift == 0.02 and taken.effectiveness_baseline == (0.296, 0.818)
+    assert taken.inputs == ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac") != plain.inputs
+    assert taken.healthy_threshold == plain.healthy_threshold == 0.0046       # the table sets it: the table's wins
+    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.calibration: unknown calibration 'gtm_1kt'.*gtm_90kt"):
+        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "gtm_1kt"'))
+    monkeypatch.setattr(scenario_mod, "CALIBRATIONS", tmp_path)     # a calibration may hold only measured values
+    (tmp_path / "loose.toml").write_text("healthy_threshold = 3.0\nwindow_s = 5.0\n")
+    (tmp_path / "broken.toml").write_text("healthy_threshold = \n")
+    with pytest.raises(scenario_mod.ScenarioError, match=r"loose\.toml sets \['window_s'\]"):
+        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "loose"'))
+    with pytest.raises(scenario_mod.ScenarioError, match=r"cannot read .*broken\.toml"):
+        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "broken"'))
+
+
+def test_every_shipped_calibration_is_whole():
+    """Each file sets every measured field, with one input scale per input and one kinematic
+    threshold per pattern, so that no scenario flies half-calibrated."""
+    from detector_service import kinematic_bank
+    for path in sorted(scenario_mod.CALIBRATIONS.glob("*.toml")):
+        values = tomllib.loads(path.read_text())
+        assert set(values) == set(scenario_mod.CALIBRATED_FIELDS), path
+        assert len(values["input_scale"]) == len(values["inputs"]) and len(values["state_scale"]) == 9, path
+        assert len(values["kinematic_thresholds"]) == len(kinematic_bank.PATTERNS), path
