@@ -81,6 +81,7 @@ class DetectorConfig:
     effectiveness_baseline: tuple[float, ...] = ()     # b̂ / b_nominal in nominal flight (`ftc calibrate`); (): 1
     kinematic_thresholds: tuple[float, ...] = ()
     kinematic_persistence_s: float = 2.0
+    kinematic_isolation_confidence: float = 0.0   # below it a certain fault is raised UNISOLATED (kinematic_bank.py)
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.period_s)))

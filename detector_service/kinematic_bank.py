@@ -24,7 +24,11 @@ time, and isolated as the pattern that explains most of the residual among those
 fault at a time: a bank of 9 models, linear in the sensors). A gyro's gain and the gain of the
 attitude it integrates into (q and θ, p and φ, r and ψ) differ only through the cross terms of E
 (sin φ, tan θ: small in near-level flight): they form ambiguity pairs, and the confidence
-1 − R(second) / R(isolated) says how well the pair was told apart.
+1 − R(second) / R(isolated) says how well the pair was told apart. So do a gyro bias and the gain of
+the attitude it integrates into while that rate keeps one sign over the window (r bias and ψ gain in
+a steady turn). With isolation_confidence > 0 a fault is declared as soon as it is certain, but as
+UNISOLATED (naming the two candidates) while the confidence is below it; the pattern is named once
+it is told apart (a status that names a pattern is not sent back to UNISOLATED).
 
 Samples outside the flight envelope (in_envelope: bank, pitch, body rates) are skipped and
 counted: in a departure the trapezoid rule's own error is larger than a sensor fault's residual
@@ -46,6 +50,7 @@ ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
 PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name in RATES + ATTITUDE])
 ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(30.0)
 ENVELOPE_ACCEL_RADPS2 = 1.0       # nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines)
+UNISOLATED = ("", "unisolated")    # a fault certain, two patterns explaining it alike
 QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
 _RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
 _ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
@@ -69,19 +74,24 @@ def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class KinematicDecision:
-    pattern: tuple[str, str] | None     # (channel, "bias" | "gain"), None: healthy
+    pattern: tuple[str, str] | None     # (channel, "bias" | "gain"), UNISOLATED, None: healthy
     changed: bool
     statistic: float                    # max_i Ri / ηi
     estimate: float                     # β̂ of the isolated pattern: gyro bias (rad/s), gyro 1 − 1/k, attitude k − 1
     onset_sample: int | None
     confidence: float = 0.0             # 1 − R(second) / R(isolated): low when two patterns explain alike
+    candidates: tuple = ()              # UNISOLATED: the two patterns that explain most, best first
 
 
 class KinematicBank:
     def __init__(self, period_s: float, window_samples: int, thresholds=None, persistence_samples: int = 30,
-                 hysteresis: float = 0.5, residual_limit: float = 3e-3):
+                 hysteresis: float = 0.5, residual_limit: float = 3e-3, isolation_confidence: float = 0.0):
         """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs); residual_limit [rad]:
-        the clip of one sample's residual (3e-3: ~4 × its RMS with IMU-grade noise, 7e-4)."""
+        the clip of one sample's residual (3e-3: ~4 × its RMS with IMU-grade noise, 7e-4);
+        isolation_confidence: below it a certain fault is UNISOLATED (0: always the best pattern)."""
+        if not 0.0 <= isolation_confidence < 1.0:
+            raise ValueError(f"kinematic bank: isolation_confidence must be in [0, 1), got {isolation_confidence}")
+        self.isolation_confidence = float(isolation_confidence)
         self.T = float(period_s)
         self.residual_limit = float(residual_limit)
         self.window = int(window_samples)
@@ -96,6 +106,7 @@ class KinematicBank:
         self.k = 0
         self.status: tuple[str, str] | None = None
         self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
+        self._leaders: tuple = ()                # the two patterns that explain most, at the last detection
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
         self.rejected = 0                                  # samples skipped: kinematics not finite, or out of envelope
 
@@ -144,8 +155,11 @@ class KinematicBank:
         if best > limit:
             i = int(np.argmax(np.where(stats > limit, explained, -1.0)))
             raw = PATTERNS[i]
-            second = float(np.max(np.delete(explained, i)))
-            self._confidence = float(np.clip(1.0 - second / explained[i], 0.0, 1.0)) if explained[i] > 0 else 0.0
+            j = int(np.argmax(np.where(np.arange(len(PATTERNS)) == i, -1.0, explained)))
+            self._leaders = (PATTERNS[i], PATTERNS[j])
+            self._confidence = float(np.clip(1.0 - explained[j] / explained[i], 0.0, 1.0)) if explained[i] > 0 else 0.0
+            if self._confidence < self.isolation_confidence and self.status in (None, UNISOLATED):
+                raw = UNISOLATED
         if best < QUIET_LEVEL:
             self._quiet = self.k
         if raw == self._candidate:
@@ -155,10 +169,12 @@ class KinematicBank:
         changed = raw != self.status and self._count >= self.persistence
         if changed:
             self.status = raw
-        j = PATTERNS.index(self.status) if self.status else 0
-        return KinematicDecision(self.status, changed, best, float(beta[j]) if self.status else 0.0,
+        named = self.status not in (None, UNISOLATED)
+        j = PATTERNS.index(self.status) if named else 0
+        return KinematicDecision(self.status, changed, best, float(beta[j]) if named else 0.0,
                                  self._quiet if changed and raw is not None else None,
-                                 self._confidence if self.status else 0.0)
+                                 self._confidence if self.status else 0.0,
+                                 self._leaders if self.status == UNISOLATED else ())
 
 
 def kinematic_bank_for(cfg) -> KinematicBank | None:
@@ -167,4 +183,4 @@ def kinematic_bank_for(cfg) -> KinematicBank | None:
         return None
     thresholds = cfg.kinematic_thresholds or None
     return KinematicBank(cfg.period_s, cfg.samples(cfg.kinematic_window_s), thresholds,
-                         cfg.samples(cfg.kinematic_persistence_s))
+                         cfg.samples(cfg.kinematic_persistence_s), isolation_confidence=cfg.kinematic_isolation_confidence)

@@ -18,7 +18,7 @@ from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_fo
 from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
 from detector_service.decision import Status
-from detector_service.kinematic_bank import kinematic_bank_for
+from detector_service.kinematic_bank import UNISOLATED, kinematic_bank_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
@@ -136,7 +136,8 @@ class DetectorNode:
         if self.kinematic is not None:
             kin = self.kinematic.step(x)
             self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
-                                  {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0)
+                                  {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
+                                  kin.candidates)
         d = out.decision
         cfg = self.detector.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -213,23 +214,33 @@ class DetectorNode:
             self._sensor_alerts(*due)
 
     def _sensor_alerts(self, t_usec: int, source: str, now: set, onset_sample: int | None, confidence: float,
-                       statistic: float, threshold: float) -> None:
+                       statistic: float, threshold: float, candidates: tuple = ()) -> None:
         """One alert per faulty sensor, now = {(channel, "bias" | "gain")} of this source: those no
         longer in it cleared, the new ones raised (component = 1 + the channel's index in
-        PlantState.channels())."""
+        PlantState.channels()). kinematic_bank.UNISOLATED: a sensor fault is certain but not yet
+        which (component 0, pattern UNISOLATED, the candidates in the text)."""
         m = self.m
         onset_usec = t_usec if onset_sample is None else onset_sample * self.period
         before = self.sensor_faults.get(source, set())
-        patterns = {"bias": m.FTC_FAULT_PATTERN_SENSOR_BIAS, "gain": m.FTC_FAULT_PATTERN_SENSOR_GAIN}
+        patterns = {"bias": m.FTC_FAULT_PATTERN_SENSOR_BIAS, "gain": m.FTC_FAULT_PATTERN_SENSOR_GAIN,
+                    UNISOLATED[1]: m.FTC_FAULT_PATTERN_UNISOLATED}
+
+        def component(channel: str) -> int:
+            return 1 + messages.PlantState.channels().index(channel) if channel else 0
+
+        def name(channel: str, kind: str) -> str:
+            return f"{channel} {kind}" if channel else "fault (not isolated: " + " or ".join(
+                f"{c} {k}" for c, k in candidates) + ")"
         for channel, kind in sorted(before - now):
+            what = (f"{channel} {kind} gone" if channel else "fault isolated as " + ", ".join(
+                f"{c} {k}" for c, k in sorted(now)) if now else "fault gone")
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
-                          f"SENSOR {channel} {kind} gone t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
-                          component=1 + messages.PlantState.channels().index(channel), pattern=patterns[kind])
+                          f"SENSOR {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
+                          source=source, component=component(channel), pattern=patterns[kind])
         for channel, kind in sorted(now - before):
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
-                          f"SENSOR {channel} {kind} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
-                          component=1 + messages.PlantState.channels().index(channel), pattern=patterns[kind],
-                          confidence=confidence)
+                          f"SENSOR {name(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
+                          component=component(channel), pattern=patterns[kind], confidence=confidence)
         self.sensor_faults[source] = now
 
     def _effectiveness_alert(self, t_usec: int, surface: str, lost: bool, fraction: float, onset_usec: int) -> None:

@@ -266,8 +266,9 @@ def synthetic_run(detector_alerts=(), finished=True, e_after=0.1):
            "surfaces/elevator_deg/t": t, "surfaces/elevator_deg/v": np.where(t > 15, 20.0, 1.0),
            "surfaces/rudder_deg/t": t, "surfaces/rudder_deg/v": np.zeros_like(t),
            "attitude/phi_deg/t": t, "attitude/phi_deg/v": np.sin(t) * 12}
-    alerts = [{"time_s": ts, "onset_s": ts - 1, "kind": kind, "component": comp, "state": 1,
-               "source": "detector.damage", "text": "x"} for ts, kind, comp in detector_alerts]
+    alerts = [{"time_s": ts, "onset_s": ts - 1, "kind": kind, "component": comp, "state": 1, "pattern": pattern,
+               "source": "detector.damage", "text": "x"} for ts, kind, comp, pattern in
+              (a if len(a) == 4 else (*a, 0) for a in detector_alerts)]
     summary = {"run_state": "finished" if finished else "aborted", "samples_received": t.size,
                "samples_missed": 0, "alerts": alerts}
     op = {"input_names": ["elevator_deg", "rudder_deg"], "u0": [1.0, 0.0],
@@ -294,6 +295,18 @@ def test_damage_within_one_surface_is_named_by_its_control_channel():
     m = synthetic_run([(12.5, 1, 3)])                 # component 3 = the rudder (ACTUATOR_CHANNELS)
     assert m["isolated"] == "DAMAGE/rudder"
     assert synthetic_run([(12.5, 1, 0)])["isolated"] == "DAMAGE"
+
+
+def test_an_unisolated_alert_detects_and_the_first_that_names_a_fault_isolates():
+    sensor, unisolated, bias = M.FTC_FAULT_KIND_SENSOR, M.FTC_FAULT_PATTERN_UNISOLATED, M.FTC_FAULT_PATTERN_SENSOR_BIAS
+    m = synthetic_run([(11.0, sensor, 0, unisolated), (14.5, sensor, 1, bias)])
+    assert m["detection_delay_s"] == pytest.approx(1.0) and m["isolation_delay_s"] == pytest.approx(4.5)
+    assert m["isolated"] == "SENSOR/theta_rad/SENSOR_BIAS"
+    only = synthetic_run([(11.0, sensor, 0, unisolated)])
+    assert only["isolated"] == "SENSOR/UNISOLATED" and only["isolation_delay_s"] is None
+    passed = [r["passed"] for r in metrics.evaluate((spec.Expectation("isolated", "SENSOR"),
+                                                     spec.Expectation("isolated", "SENSOR/theta_rad")), only)]
+    assert passed == [True, False]       # the kind is known, the sensor is not
 
 
 def test_expectations_pass_and_fail_on_the_numbers():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from detector_service.decision import ONSET_LOOKBACK_WINDOWS, DamageDecision, DecisionConfig, Status
+from detector_service.kinematic_bank import UNISOLATED
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 
@@ -268,19 +269,21 @@ def test_operating_schedule_moves_linearly_and_is_checked():
 
 @pytest.mark.parametrize("channel, fault, pattern", [
     ("q_radps", {"bias": 0.002}, {("q_radps", "bias")}),                           # 0.11 °/s gyro bias
-    ("theta_rad", {"gain": 1.1}, {("theta_rad", "gain"), ("q_radps", "gain")}),     # its ambiguity pair
+    ("theta_rad", {"gain": 1.1}, {("theta_rad", "gain"), ("q_radps", "gain"), UNISOLATED}),
 ])
 def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, pattern):
     """The shipped GTM detection scenario (noise, turbulence, manoeuvre), the kinematic bank with its
-    calibrated thresholds: nothing before the fault at 60 s, the faulty sensor named after it."""
+    calibrated thresholds and isolation confidence: nothing before the fault at 60 s, detected within
+    20 s, and no sensor named but the faulty one or its ambiguity pair. The q bias is named; the
+    θ gain, which a q bias explains alike over a 20 s window of this manoeuvre, stays UNISOLATED."""
     from plant_service.faults import SensorFault
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=110.0, damage=(), faults=sc.faults + (
         scenario_mod.FaultEvent("sensor", channel, SensorFault(**fault), 60.0),))
     run = offline.run(sc)
     assert run.kinematic_decisions and all(t > 60.0 for t, *_ in run.kinematic_decisions)
-    t_last, isolated, _onset, _estimate, _confidence = run.kinematic_decisions[-1]
-    assert isolated in pattern and run.kinematic_decisions[0][0] < 80.0
+    assert all(named in pattern | {None} for _t, named, *_ in run.kinematic_decisions)
+    assert run.kinematic_decisions[-1][1] in pattern and run.kinematic_decisions[0][0] < 80.0
 
 
 @pytest.mark.parametrize("case, surface", [(1, "rudder_deg"), (5, "elevator_deg")])

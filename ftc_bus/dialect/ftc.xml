@@ -27,7 +27,7 @@
       <entry value="1" name="FTC_FAULT_PATTERN_LOCK_IN_PLACE"><description>Actuator locked at a constant position (5.1.2).</description></entry>
       <entry value="2" name="FTC_FAULT_PATTERN_HARD_OVER"><description>Actuator ran to a position limit and stays there.</description></entry>
       <entry value="3" name="FTC_FAULT_PATTERN_FLOAT"><description>Actuator lost its drive and is faired (servo input zero).</description></entry>
-      <entry value="4" name="FTC_FAULT_PATTERN_UNISOLATED"><description>A fault is certain but no pattern of the bank explains it.</description></entry>
+      <entry value="4" name="FTC_FAULT_PATTERN_UNISOLATED"><description>A fault is certain but no pattern of the bank explains it, or two explain it alike (the text names them); a later alert isolates it.</description></entry>
       <entry value="5" name="FTC_FAULT_PATTERN_SENSOR_BIAS"><description>Sensor bias (2.1.17), constant or times a known signal.</description></entry>
       <entry value="6" name="FTC_FAULT_PATTERN_SENSOR_GAIN"><description>Sensor gain k_s other than 1 (2.1.17).</description></entry>
     </enum>

@@ -32,6 +32,7 @@ _M = dialect.load()
 FAULT_KINDS = dialect.enum_names("FTC_FAULT_KIND")
 FAULT_PATTERNS = dialect.enum_names("FTC_FAULT_PATTERN")
 ALERT_RAISED = _M.FTC_ALERT_STATE_RAISED
+UNISOLATED = _M.FTC_FAULT_PATTERN_UNISOLATED
 
 
 def _series(tel: dict, entity: str) -> tuple[np.ndarray, np.ndarray]:
@@ -143,18 +144,24 @@ def _alerts(alerts: list, onset: float | None, servo_names, sensor_channels) -> 
     before = [a for a in detector if onset is None or a["time_s"] < onset]
     after = [a for a in detector if onset is not None and a["time_s"] >= onset]
     first = after[0] if after else None
-    isolated = None
-    if first is not None:
-        kind = FAULT_KINDS.get(first.get("kind"), str(first.get("kind")))
-        component = component_name(kind, int(first.get("component", 0)), servo_names, sensor_channels)
-        pattern = int(first.get("pattern", 0))
-        isolated = "/".join([kind] + ([component] if component else [])
-                            + ([FAULT_PATTERNS.get(pattern, str(pattern))] if pattern else []))
+    # an UNISOLATED alert says that a fault is certain, not which: isolation is the first alert that
+    # names one (else the first alert: its kind, "/UNISOLATED")
+    naming = next((a for a in after if int(a.get("pattern", 0)) != UNISOLATED), None)
+    isolated = None if first is None else _label(naming or first, servo_names, sensor_channels)
     return {"detector_alerts": len(detector), "false_alarms": len(before),
             "detection_time_s": None if first is None else first["time_s"],
             "detection_delay_s": None if first is None else first["time_s"] - onset,
             "onset_estimate_s": None if first is None else first.get("onset_s"),
-            "isolated": isolated, "other_alerts": [f"{a['source']}: {a['text']}" for a in other]}
+            "isolated": isolated, "isolation_delay_s": None if naming is None else naming["time_s"] - onset,
+            "other_alerts": [f"{a['source']}: {a['text']}" for a in other]}
+
+
+def _label(alert: dict, servo_names, sensor_channels) -> str:
+    """KIND[/component][/PATTERN] of an alert: "ACTUATOR/ELLOB/LOCK_IN_PLACE", "DAMAGE"."""
+    kind = FAULT_KINDS.get(alert.get("kind"), str(alert.get("kind")))
+    component = component_name(kind, int(alert.get("component", 0)), servo_names, sensor_channels)
+    pattern = int(alert.get("pattern", 0))
+    return "/".join([kind] + ([component] if component else []) + ([FAULT_PATTERNS.get(pattern, str(pattern))] if pattern else []))
 
 
 def _worst(values: dict) -> float | None:

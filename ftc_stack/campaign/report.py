@@ -130,8 +130,8 @@ def vector_ratio_after_fault(adaptive: dict, fixed: dict) -> float | None:
 
 def summary_rows(results: list[dict]) -> list[str]:
     head = ("| # | scenario | status | finished | RMS e after fault θ / ψ (/ φ) [deg] | peak surface Δ [deg] "
-            "| peak φ [deg] | detection delay [s] | false alarms | failed expectations |")
-    rows = [head, "|" + "|".join(["---"] * 10) + "|"]
+            "| peak φ [deg] | detection delay [s] | isolated (delay [s]) | false alarms | failed expectations |")
+    rows = [head, "|" + "|".join(["---"] * 11) + "|"]
     for r in results:
         m = r.get("metrics", {})
         rms = m.get("tracking_rms_after_fault_deg", {})
@@ -139,9 +139,16 @@ def summary_rows(results: list[dict]) -> list[str]:
         rows.append(f"| {r['index']} | {r['name']} | {r['status']} | {_fmt(m.get('finished'))} "
                     f"| {_per_output(rms)} "
                     f"| {_fmt(_worst(m.get('max_surface_deflection_deg')))} | {_fmt(m.get('max_bank_deg'))} "
-                    f"| {_fmt(m.get('detection_delay_s'))} | {_fmt(m.get('false_alarms'))} "
+                    f"| {_fmt(m.get('detection_delay_s'))} | {_isolation(m)} | {_fmt(m.get('false_alarms'))} "
                     f"| {', '.join(failed) or ('–' if not r.get('error') else r['error'])} |")
     return rows
+
+
+def _isolation(m: dict) -> str:
+    if not m.get("isolated"):
+        return "–"
+    delay = m.get("isolation_delay_s")
+    return m["isolated"] + ("" if delay is None else f" ({_fmt(delay)})")
 
 
 def control_rows(results: list[dict]) -> list[str]:

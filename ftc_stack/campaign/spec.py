@@ -41,7 +41,8 @@ EXPECTATIONS = {
     "no_false_alarm": (bool, "no detector alert before the first fault onset (none at all without faults)"),
     "no_alarm": (bool, "no detector alert during the whole run"),
     "detected_within_s": (float, "a detector alert within this many seconds of the first fault onset"),
-    "isolated": (str, "the first detector alert after the onset names this fault kind (DAMAGE, ACTUATOR, "
+    "isolated": (str, "the first detector alert after the onset that isolates (not UNISOLATED: that one "
+                      "says a fault is certain, not which; without one the first alert, KIND/UNISOLATED) names this fault kind (DAMAGE, ACTUATOR, "
                       "SENSOR, ...), optionally with a component and the isolated pattern: \"ACTUATOR/ELLOB\", "
                       "\"ACTUATOR/RUDU/LOCK_IN_PLACE\""),
     "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
