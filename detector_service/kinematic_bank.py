@@ -27,8 +27,12 @@ attitude it integrates into (q and θ, p and φ, r and ψ) differ only through t
 1 − R(second) / R(isolated) says how well the pair was told apart. So do a gyro bias and the gain of
 the attitude it integrates into while that rate keeps one sign over the window (r bias and ψ gain in
 a steady turn). With isolation_confidence > 0 a fault is declared as soon as it is certain, but as
-UNISOLATED (naming the two candidates) while the confidence is below it; the pattern is named once
-it is told apart (a status that names a pattern is not sent back to UNISOLATED).
+UNISOLATED (with the two patterns leading at that moment) while the confidence is below it; the pattern is named once
+it is told apart (a status that names a pattern is not sent back to UNISOLATED). When the two
+leaders are one axis's gain pair (q gain and θ gain) and together lead the third by
+pair_confidence, the fault is isolated to that axis, (θ, AXIS_GAIN): as far as near-level flight
+can tell. An r bias in a steady turn first looks like the yaw pair (r ≈ constant), but leads the
+third by 0.3 at most; the gain faults' pairs lead it by 0.57–0.99 (README).
 
 Samples outside the flight envelope (in_envelope: bank, pitch, body rates) are skipped and
 counted: in a departure the trapezoid rule's own error is larger than a sensor fault's residual
@@ -51,6 +55,9 @@ PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name i
 ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(30.0)
 ENVELOPE_ACCEL_RADPS2 = 1.0       # nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines)
 UNISOLATED = ("", "unisolated")    # a fault certain, two patterns explaining it alike
+AXIS_GAIN = "axis gain"            # (attitude channel, AXIS_GAIN): that attitude's or its gyro's gain
+# a gyro's gain and the gain of the attitude it integrates into: told apart only through E's cross terms
+AXIS_PAIRS = {frozenset({(rate, "gain"), (angle, "gain")}): angle for rate, angle in zip(RATES, ATTITUDE)}
 QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
 _RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
 _ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
@@ -74,7 +81,7 @@ def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class KinematicDecision:
-    pattern: tuple[str, str] | None     # (channel, "bias" | "gain"), UNISOLATED, None: healthy
+    pattern: tuple[str, str] | None     # (channel, "bias" | "gain"), (attitude, AXIS_GAIN), UNISOLATED, None: healthy
     changed: bool
     statistic: float                    # max_i Ri / ηi
     estimate: float                     # β̂ of the isolated pattern: gyro bias (rad/s), gyro 1 − 1/k, attitude k − 1
@@ -85,13 +92,16 @@ class KinematicDecision:
 
 class KinematicBank:
     def __init__(self, period_s: float, window_samples: int, thresholds=None, persistence_samples: int = 30,
-                 hysteresis: float = 0.5, residual_limit: float = 3e-3, isolation_confidence: float = 0.0):
+                 hysteresis: float = 0.5, residual_limit: float = 3e-3, isolation_confidence: float = 0.0,
+                 pair_confidence: float = 0.5):
         """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs); residual_limit [rad]:
         the clip of one sample's residual (3e-3: ~4 × its RMS with IMU-grade noise, 7e-4);
-        isolation_confidence: below it a certain fault is UNISOLATED (0: always the best pattern)."""
-        if not 0.0 <= isolation_confidence < 1.0:
-            raise ValueError(f"kinematic bank: isolation_confidence must be in [0, 1), got {isolation_confidence}")
-        self.isolation_confidence = float(isolation_confidence)
+        isolation_confidence: below it a certain fault is UNISOLATED (0: always the best pattern);
+        pair_confidence: 1 − R(third) / R(second) from which two leaders of one axis isolate its gain."""
+        if not (0.0 <= isolation_confidence < 1.0 and 0.0 < pair_confidence < 1.0):
+            raise ValueError(f"kinematic bank: isolation_confidence must be in [0, 1) and pair_confidence in (0, 1), "
+                             f"got {isolation_confidence}, {pair_confidence}")
+        self.isolation_confidence, self.pair_confidence = float(isolation_confidence), float(pair_confidence)
         self.T = float(period_s)
         self.residual_limit = float(residual_limit)
         self.window = int(window_samples)
@@ -107,6 +117,7 @@ class KinematicBank:
         self.status: tuple[str, str] | None = None
         self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
         self._leaders: tuple = ()                # the two patterns that explain most, at the last detection
+        self._present = 0                        # samples in a row with some pattern above threshold
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
         self.rejected = 0                                  # samples skipped: kinematics not finite, or out of envelope
 
@@ -155,26 +166,42 @@ class KinematicBank:
         if best > limit:
             i = int(np.argmax(np.where(stats > limit, explained, -1.0)))
             raw = PATTERNS[i]
-            j = int(np.argmax(np.where(np.arange(len(PATTERNS)) == i, -1.0, explained)))
+            j, k = [int(n) for n in np.argsort(explained)[::-1] if n != i][:2]
             self._leaders = (PATTERNS[i], PATTERNS[j])
-            self._confidence = float(np.clip(1.0 - explained[j] / explained[i], 0.0, 1.0)) if explained[i] > 0 else 0.0
-            if self._confidence < self.isolation_confidence and self.status in (None, UNISOLATED):
-                raw = UNISOLATED
+            self._confidence = _margin(explained[i], explained[j])
+            vague = self.status is None or self.status[1] in (UNISOLATED[1], AXIS_GAIN)
+            if self._confidence < self.isolation_confidence and vague:
+                axis = AXIS_PAIRS.get(frozenset(self._leaders))
+                if axis is not None and _margin(explained[j], explained[k]) >= self.pair_confidence:
+                    raw, self._confidence = (axis, AXIS_GAIN), _margin(explained[j], explained[k])
+                elif self.status is not None and self.status[1] == AXIS_GAIN:
+                    raw = self.status                    # an isolated axis is not sent back to UNISOLATED
+                else:
+                    raw = UNISOLATED
         if best < QUIET_LEVEL:
             self._quiet = self.k
         if raw == self._candidate:
             self._count += 1
         else:
             self._candidate, self._count = raw, 1
-        changed = raw != self.status and self._count >= self.persistence
+        self._present = self._present + 1 if raw is not None else 0
+        # a fault is declared once some pattern has been above threshold for the persistence time,
+        # whichever leads; a change of what is declared needs the new one to persist
+        changed = raw != self.status and (self._count >= self.persistence
+                                          or self.status is None and self._present >= self.persistence)
         if changed:
             self.status = raw
         named = self.status not in (None, UNISOLATED)
-        j = PATTERNS.index(self.status) if named else 0
+        j = PATTERNS.index((self.status[0], "gain") if named and self.status[1] == AXIS_GAIN else self.status) if named else 0
         return KinematicDecision(self.status, changed, best, float(beta[j]) if named else 0.0,
                                  self._quiet if changed and raw is not None else None,
                                  self._confidence if self.status else 0.0,
                                  self._leaders if self.status == UNISOLATED else ())
+
+
+def _margin(larger: float, smaller: float) -> float:
+    """1 − smaller / larger, in [0, 1]: how clearly one explained power leads another."""
+    return float(np.clip(1.0 - smaller / larger, 0.0, 1.0)) if larger > 0 else 0.0
 
 
 def kinematic_bank_for(cfg) -> KinematicBank | None:

@@ -18,7 +18,7 @@ from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_fo
 from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
 from detector_service.decision import Status
-from detector_service.kinematic_bank import UNISOLATED, kinematic_bank_for
+from detector_service.kinematic_bank import ATTITUDE, AXIS_GAIN, RATES, UNISOLATED, kinematic_bank_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
@@ -217,30 +217,36 @@ class DetectorNode:
                        statistic: float, threshold: float, candidates: tuple = ()) -> None:
         """One alert per faulty sensor, now = {(channel, "bias" | "gain")} of this source: those no
         longer in it cleared, the new ones raised (component = 1 + the channel's index in
-        PlantState.channels()). kinematic_bank.UNISOLATED: a sensor fault is certain but not yet
-        which (component 0, pattern UNISOLATED, the candidates in the text)."""
+        PlantState.channels()). From the kinematic bank also UNISOLATED (a sensor fault is certain,
+        not yet which: component 0, pattern UNISOLATED, the leading candidates in the text) and
+        (attitude, AXIS_GAIN) (a gain of that attitude sensor or of its gyro: component 0, pattern
+        SENSOR_GAIN, both named in the text)."""
         m = self.m
         onset_usec = t_usec if onset_sample is None else onset_sample * self.period
         before = self.sensor_faults.get(source, set())
         patterns = {"bias": m.FTC_FAULT_PATTERN_SENSOR_BIAS, "gain": m.FTC_FAULT_PATTERN_SENSOR_GAIN,
-                    UNISOLATED[1]: m.FTC_FAULT_PATTERN_UNISOLATED}
+                    AXIS_GAIN: m.FTC_FAULT_PATTERN_SENSOR_GAIN, UNISOLATED[1]: m.FTC_FAULT_PATTERN_UNISOLATED}
 
-        def component(channel: str) -> int:
-            return 1 + messages.PlantState.channels().index(channel) if channel else 0
+        def component(channel: str, kind: str) -> int:
+            one_sensor = kind in ("bias", "gain")
+            return 1 + messages.PlantState.channels().index(channel) if one_sensor else 0
 
-        def name(channel: str, kind: str) -> str:
-            return f"{channel} {kind}" if channel else "fault (not isolated: " + " or ".join(
-                f"{c} {k}" for c, k in candidates) + ")"
+        def label(channel: str, kind: str) -> str:
+            if kind == UNISOLATED[1]:
+                return "fault, not isolated yet (leading: " + ", ".join(label(*c) for c in candidates) + ")"
+            if kind == AXIS_GAIN:
+                return f"{channel} or {RATES[ATTITUDE.index(channel)]} gain (one axis: near-level flight cannot tell them apart)"
+            return f"{channel} {kind}"
         for channel, kind in sorted(before - now):
-            what = (f"{channel} {kind} gone" if channel else "fault isolated as " + ", ".join(
-                f"{c} {k}" for c, k in sorted(now)) if now else "fault gone")
+            what = (f"{label(channel, kind)} gone" if kind != UNISOLATED[1] else "fault isolated as " + ", ".join(
+                label(*c) for c in sorted(now)) if now else "fault gone")
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
                           f"SENSOR {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
-                          source=source, component=component(channel), pattern=patterns[kind])
+                          source=source, component=component(channel, kind), pattern=patterns[kind])
         for channel, kind in sorted(now - before):
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
-                          f"SENSOR {name(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
-                          component=component(channel), pattern=patterns[kind], confidence=confidence)
+                          f"SENSOR {label(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
+                          component=component(channel, kind), pattern=patterns[kind], confidence=confidence)
         self.sensor_faults[source] = now
 
     def _effectiveness_alert(self, t_usec: int, surface: str, lost: bool, fraction: float, onset_usec: int) -> None:

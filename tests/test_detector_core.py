@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from detector_service.decision import ONSET_LOOKBACK_WINDOWS, DamageDecision, DecisionConfig, Status
-from detector_service.kinematic_bank import UNISOLATED
+from detector_service.kinematic_bank import AXIS_GAIN, UNISOLATED
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 
@@ -267,23 +267,23 @@ def test_operating_schedule_moves_linearly_and_is_checked():
         scenario_mod.parse(linear + "\n[[operating_points]]\nat_s = 10.0\neas_kts = 100.0\n")
 
 
-@pytest.mark.parametrize("channel, fault, pattern", [
-    ("q_radps", {"bias": 0.002}, {("q_radps", "bias")}),                           # 0.11 °/s gyro bias
-    ("theta_rad", {"gain": 1.1}, {("theta_rad", "gain"), ("q_radps", "gain"), UNISOLATED}),
+@pytest.mark.parametrize("channel, fault, final", [
+    ("q_radps", {"bias": 0.002}, ("q_radps", "bias")),                             # 0.11 °/s gyro bias
+    ("theta_rad", {"gain": 1.1}, ("theta_rad", AXIS_GAIN)),
 ])
-def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, pattern):
+def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, final):
     """The shipped GTM detection scenario (noise, turbulence, manoeuvre), the kinematic bank with its
     calibrated thresholds and isolation confidence: nothing before the fault at 60 s, detected within
-    20 s, and no sensor named but the faulty one or its ambiguity pair. The q bias is named; the
-    θ gain, which a q bias explains alike over a 20 s window of this manoeuvre, stays UNISOLATED."""
+    20 s, no sensor named but the faulty one: the q bias is named; the θ gain, which a q bias
+    explains alike at first, is UNISOLATED, then isolated to the pitch axis (θ or q gain)."""
     from plant_service.faults import SensorFault
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=110.0, damage=(), faults=sc.faults + (
         scenario_mod.FaultEvent("sensor", channel, SensorFault(**fault), 60.0),))
     run = offline.run(sc)
     assert run.kinematic_decisions and all(t > 60.0 for t, *_ in run.kinematic_decisions)
-    assert all(named in pattern | {None} for _t, named, *_ in run.kinematic_decisions)
-    assert run.kinematic_decisions[-1][1] in pattern and run.kinematic_decisions[0][0] < 80.0
+    assert all(named in (final, UNISOLATED) for _t, named, *_ in run.kinematic_decisions)
+    assert run.kinematic_decisions[-1][1] == final and run.kinematic_decisions[0][0] < 80.0
 
 
 @pytest.mark.parametrize("case, surface", [(1, "rudder_deg"), (5, "elevator_deg")])

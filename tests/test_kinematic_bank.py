@@ -4,7 +4,7 @@ noise, faults injected on the sensed values; thresholds calibrated on a nominal 
 import numpy as np
 import pytest
 
-from detector_service.kinematic_bank import PATTERNS, UNISOLATED, KinematicBank, kinematics_matrix
+from detector_service.kinematic_bank import AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, kinematics_matrix
 from ftc_bus.messages import STATE_ORDER
 
 T_S, WINDOW, PERSIST = 0.03, 667, 67
@@ -88,19 +88,22 @@ def test_a_gain_fault_is_isolated_to_its_ambiguity_pair_and_estimated(thresholds
         assert d.estimate == pytest.approx(0.1, abs=0.05)
 
 
-def test_an_ambiguous_fault_is_raised_unisolated_and_named_only_once_told_apart(thresholds):
-    """The θ gain above, with an isolation confidence of 0.1: the plain bank names the q gain, then the
-    θ gain (confidence ≈ 0.05: near-level flight hardly tells them apart). Gated, the fault is raised
-    no later, UNISOLATED with that pair as its candidates, and no pattern is named while the pair
-    explains alike; a clear case (a q-gyro bias, confidence ≈ 0.99) is named at once."""
+def test_an_ambiguous_fault_is_raised_unisolated_then_isolated_to_its_axis(thresholds):
+    """The θ gain above, with an isolation confidence of 0.1: the plain bank names the θ gain, the
+    q gain, the θ gain again, each by a margin of ≈ 5 % (near-level flight hardly tells them
+    apart). Gated, the fault is raised at the same sample but UNISOLATED, with that pair as its
+    candidates, then isolated to the pitch axis (θ or q gain) once the pair leads the third pattern
+    by the pair confidence; no single sensor is ever named. A clear case (a q-gyro bias,
+    confidence ≈ 0.99) is named at once."""
     zs = flight(150.0, seed=4, fault=("theta_rad", "gain", 1.1))
     plain, gated = decisions(thresholds, zs), decisions(thresholds, zs, isolation_confidence=0.1)
-    assert [d.pattern for _t, d in plain] == [("q_radps", "gain"), ("theta_rad", "gain")]
+    assert {d.pattern for _t, d in plain} == {("q_radps", "gain"), ("theta_rad", "gain")} and len(plain) >= 2
     assert max(d.confidence for _t, d in plain) < 0.1
-    (t0, first) = gated[0]
-    assert first.pattern == UNISOLATED and t0 <= plain[0][0] and first.estimate == 0.0
+    (t0, first), (t1, axis) = gated[0], gated[-1]
+    assert first.pattern == UNISOLATED and t0 == plain[0][0] and first.estimate == 0.0
     assert set(first.candidates) == {("q_radps", "gain"), ("theta_rad", "gain")}
-    assert all(d.pattern in (None, UNISOLATED) or d.confidence >= 0.1 for _t, d in gated)
+    assert axis.pattern == ("theta_rad", AXIS_GAIN) and t0 < t1 < 80.0 and axis.confidence >= 0.5
+    assert axis.estimate > 0.0 and len(gated) == 2       # β̂ = k − 1 of the θ gain, diluted in a window not yet all fault
     clear = decisions(thresholds, flight(120.0, seed=3, fault=("q_radps", "bias", 0.002)), isolation_confidence=0.1)
     assert clear[0][1].pattern == ("q_radps", "bias") and clear[0][1].candidates == ()
 
@@ -109,9 +112,9 @@ def test_thresholds_must_fit_the_bank():
     for bad in ([1.0] * (len(PATTERNS) - 1), [0.0] * len(PATTERNS)):
         with pytest.raises(ValueError):
             KinematicBank(T_S, WINDOW, bad)
-    for bad in (-0.1, 1.0):
+    for bad in ({"isolation_confidence": -0.1}, {"isolation_confidence": 1.0}, {"pair_confidence": 0.0}):
         with pytest.raises(ValueError, match="isolation_confidence"):
-            KinematicBank(T_S, WINDOW, None, isolation_confidence=bad)
+            KinematicBank(T_S, WINDOW, None, **bad)
 
 
 def test_a_vertical_attitude_is_skipped_and_counted_not_a_crash(thresholds):
