@@ -191,12 +191,18 @@ class KinematicBank:
                                           or self.status is None and self._present >= self.persistence)
         if changed:
             self.status = raw
-        named = self.status not in (None, UNISOLATED)
-        j = PATTERNS.index((self.status[0], "gain") if named and self.status[1] == AXIS_GAIN else self.status) if named else 0
-        return KinematicDecision(self.status, changed, best, float(beta[j]) if named else 0.0,
+        estimated = _estimated_pattern(self.status)
+        return KinematicDecision(self.status, changed, best, float(beta[PATTERNS.index(estimated)]) if estimated else 0.0,
                                  self._quiet if changed and raw is not None else None,
                                  self._confidence if self.status else 0.0,
                                  self._leaders if self.status == UNISOLATED else ())
+
+
+def _estimated_pattern(status) -> tuple[str, str] | None:
+    """The pattern whose β̂ a decision reports: the named one; for an axis, its attitude's gain."""
+    if status is None or status == UNISOLATED:
+        return None
+    return (status[0], "gain") if status[1] == AXIS_GAIN else status
 
 
 def _margin(larger: float, smaller: float) -> float:

@@ -238,8 +238,10 @@ class DetectorNode:
                 return f"{channel} or {RATES[ATTITUDE.index(channel)]} gain (one axis: near-level flight cannot tell them apart)"
             return f"{channel} {kind}"
         for channel, kind in sorted(before - now):
-            what = (f"{label(channel, kind)} gone" if kind != UNISOLATED[1] else "fault isolated as " + ", ".join(
-                label(*c) for c in sorted(now)) if now else "fault gone")
+            if kind != UNISOLATED[1]:
+                what = f"{label(channel, kind)} gone"
+            else:                                  # superseded by what isolates it, or gone unisolated
+                what = "fault isolated as " + ", ".join(label(*c) for c in sorted(now)) if now else "fault gone"
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
                           f"SENSOR {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
                           source=source, component=component(channel, kind), pattern=patterns[kind])

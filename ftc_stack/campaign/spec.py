@@ -42,8 +42,8 @@ EXPECTATIONS = {
     "no_alarm": (bool, "no detector alert during the whole run"),
     "detected_within_s": (float, "a detector alert within this many seconds of the first fault onset"),
     "isolated": (str, "the first detector alert after the onset that isolates (not UNISOLATED: that one "
-                      "says a fault is certain, not which; without one the first alert, KIND/UNISOLATED) names this fault kind (DAMAGE, ACTUATOR, "
-                      "SENSOR, ...), optionally with a component and the isolated pattern: \"ACTUATOR/ELLOB\", "
+                      "says a fault is certain, not which; without one the first alert, KIND/UNISOLATED) "
+                      "names this fault kind (DAMAGE, ACTUATOR, SENSOR, ...), optionally with a component and the isolated pattern: \"ACTUATOR/ELLOB\", "
                       "\"ACTUATOR/RUDU/LOCK_IN_PLACE\""),
     "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
     "tracking_rms_after_fault_deg": (float, "RMS of each output's tracking error from the first onset <= this (deg)"),
