@@ -34,9 +34,14 @@ pair_confidence, the fault is isolated to that axis, (θ, AXIS_GAIN): as far as 
 can tell. An r bias in a steady turn first looks like the yaw pair (r ≈ constant), but leads the
 third by 0.3 at most; the gain faults' pairs lead it by 0.57–0.99 (README).
 
-Samples outside the flight envelope (in_envelope: bank, pitch, body rates) are skipped and
-counted: in a departure the trapezoid rule's own error is larger than a sensor fault's residual
-(GTM case 2 tumbled and the bank named one gyro or attitude gain after another).
+Samples outside the flight envelope (in_envelope: bank, pitch, body rates, angular acceleration)
+are skipped and counted: in a departure the trapezoid rule's own error is larger than a sensor
+fault's residual (GTM case 2 tumbled and the bank named one gyro or attitude gain after another).
+Skipping has a price: over an unbroken run of samples the attitude sensors' noise telescopes,
+Σ (a(k+1) − a(k)) = a(last) − a(first), and every skipped sample breaks the run and adds about
+√2 σ of that noise to the window's sums. Skipping a damaged aircraft's roll ringing (90 isolated
+samples in 80 s) raised a false q-bias alert this way, on kinematics consistent to 3e-5 rad (README).
+So the envelope keeps every sample whose trapezoid error is below the noise, and only those.
 
 Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
 """
@@ -53,7 +58,10 @@ RATES = ("p_radps", "q_radps", "r_radps")
 ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
 PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name in RATES + ATTITUDE])
 ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(30.0)
-ENVELOPE_ACCEL_RADPS2 = 1.0       # nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines)
+# nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines); a damaged aircraft's
+# ringing 1–1.5. In the 22 campaign flights every in-envelope sample whose trapezoid error (on the
+# simulator's truth) exceeds 2e-4 rad changes its rates at 3 rad/s² or more: start-up, damage onsets
+ENVELOPE_ACCEL_RADPS2 = 2.0
 UNISOLATED = ("", "unisolated")    # a fault certain, two patterns explaining it alike
 AXIS_GAIN = "axis gain"            # (attitude channel, AXIS_GAIN): that attitude's or its gyro's gain
 # a gyro's gain and the gain of the attitude it integrates into: told apart only through E's cross terms

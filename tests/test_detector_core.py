@@ -1,6 +1,7 @@
 """The chapter-11 damage detector alone (no bus), on the shipped scenario's closed loop."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -298,3 +299,16 @@ def test_gtm_damage_inside_a_block_is_seen_as_lost_effectiveness(case, surface):
     assert events and events[0][1:3] == (surface, True) and 60.0 < events[0][0] < 80.0
     ratio = sc.detector.effectiveness_ratio[sc.detector.effectiveness_inputs.index(surface)]
     assert {e[1] for e in events} == {surface} and events[0][3] < ratio and 55.0 <= events[0][4] <= events[0][0]
+
+
+def test_gtm_flap_loss_at_100_kt_raises_no_sensor_alert():
+    """detector_gtm.toml's 100 kt flap loss (damage at 60 s), healthy sensors: the damage is declared
+    and the kinematic bank names nothing. With the envelope's acceleration limit at 1 rad/s² it
+    skipped 152 samples of the damaged aircraft's roll ringing, each breaking the telescoping of the
+    attitude noise, and raised "SENSOR q_radps bias" at 133.2 s (README)."""
+    from ftc_stack.campaign import spec
+    campaign = spec.load(Path(__file__).parents[1] / "campaigns" / "detector_gtm.toml")
+    entry = next(c for c in campaign.scenarios if c.name == "100 kt: left outboard flap off (case 3)")
+    run = offline.run(dataclasses.replace(entry.scenario, duration_s=150.0))
+    assert [d[1] for d in run.decisions] == ["DAMAGED"] and run.decisions[0][0] > 60.0
+    assert run.kinematic_decisions == []

@@ -4,7 +4,7 @@ noise, faults injected on the sensed values; thresholds calibrated on a nominal 
 import numpy as np
 import pytest
 
-from detector_service.kinematic_bank import AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, kinematics_matrix
+from detector_service.kinematic_bank import AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, in_envelope, kinematics_matrix
 from ftc_bus.messages import STATE_ORDER
 
 T_S, WINDOW, PERSIST = 0.03, 667, 67
@@ -138,3 +138,14 @@ def test_a_departure_is_outside_the_envelope_and_raises_no_sensor_fault(threshol
     seen = [bank.step(z) for z in flight(70.0, seed=6, rates=tumbling)]
     assert not any(d.changed for d in seen)
     assert bank.rejected >= 0.8 * 15.0 / T_S
+
+
+def test_the_envelope_keeps_a_damaged_aircrafts_ringing_and_skips_onsets():
+    """Measured on the 100 kt flap-loss flight (T = 0.03 s): its roll ringing changes p by up to
+    0.046 rad/s in a sample (1.5 rad/s²) on kinematics consistent to 5e-5 rad, and must be kept (a
+    skipped sample breaks the telescoping of the attitude noise); the start-up and damage-onset
+    samples (0.09 to 0.28 rad/s in a sample) leave 1e-3 rad of trapezoid error and are skipped."""
+    attitude, rates = np.radians([2.0, 1.0, 85.0]), np.array([-0.16, 0.016, 0.006])
+    assert in_envelope(attitude, rates, np.array([0.046, 0.005, 0.003]), 0.03)
+    assert not in_envelope(attitude, rates, np.array([-0.09, 0.001, -0.001]), 0.03)
+    assert not in_envelope(attitude, rates, np.array([-0.163, 0.026, -0.007]), 0.03)
