@@ -41,7 +41,10 @@ Skipping has a price: over an unbroken run of samples the attitude sensors' nois
 Σ (a(k+1) − a(k)) = a(last) − a(first), and every skipped sample breaks the run and adds about
 √2 σ of that noise to the window's sums. Skipping a damaged aircraft's roll ringing (90 isolated
 samples in 80 s) raised a false q-bias alert this way, on kinematics consistent to 3e-5 rad (README).
-So the envelope keeps every sample whose trapezoid error is below the noise, and only those.
+So the envelope keeps every sample whose trapezoid error is below the noise, and only those, and
+a missing sample (lost on the bus, a reading not finite) does not break the run: the next usable
+sample's residual spans the gap, e = a(j) − a(i) − (j − i) T/2 (E(i) ω(i) + E(j) ω(j)), up to
+MAX_BRIDGED_SAMPLES missing (a q reading lost once a second raised q-bias, r-bias and gain alerts).
 
 Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
 """
@@ -66,6 +69,7 @@ UNISOLATED = ("", "unisolated")    # a fault certain, two patterns explaining it
 AXIS_GAIN = "axis gain"            # (attitude channel, AXIS_GAIN): that attitude's or its gyro's gain
 # a gyro's gain and the gain of the attitude it integrates into: told apart only through E's cross terms
 AXIS_PAIRS = {frozenset({(rate, "gain"), (angle, "gain")}): angle for rate, angle in zip(RATES, ATTITUDE)}
+MAX_BRIDGED_SAMPLES = 2  # a residual spans up to this many missing samples; after a longer gap the run restarts
 QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
 _RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
 _ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
@@ -120,37 +124,46 @@ class KinematicBank:
         self.persistence, self.hysteresis = int(persistence_samples), float(hysteresis)
         self._he = np.zeros((self.window, len(PATTERNS)))     # hᵀe and hᵀh of the last samples
         self._hh = np.zeros((self.window, len(PATTERNS)))
-        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None   # a, ω, E of the last sample
+        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None   # a, ω, E of the last usable sample
+        self._missing = 0                        # samples missing since it (lost, or unusable)
         self.k = 0
         self.status: tuple[str, str] | None = None
         self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
         self._leaders: tuple = ()                # the two patterns that explain most, at the last detection
         self._present = 0                        # samples in a row with some pattern above threshold
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
-        self.rejected = 0                                  # samples skipped: kinematics not finite, or out of envelope
+        self.rejected = 0                                  # samples skipped: not finite, E singular, or out of envelope
 
-    def step(self, z: np.ndarray) -> KinematicDecision:
-        """z: the sensed state (absolute, STATE_ORDER) at sample k."""
+    def step(self, z: np.ndarray, lost: int = 0) -> KinematicDecision:
+        """z: the sensed state (absolute, STATE_ORDER) at sample k; lost: samples that never arrived
+        just before it (the bus's losses)."""
         a, w = np.asarray(z, float)[_ATT_INDEX], np.asarray(z, float)[_RATE_INDEX]
         E = kinematics_matrix(a[0], a[1])
-        prev, self._previous = self._previous, (a, w, E)
-        if prev is None:
+        self._missing += int(lost)
+        # a reading not finite, or |θ| near 90° (E singular: 1/cos θ, tan θ beyond 100 within ~0.6°
+        # of vertical): the sample is missing, the residual bridges it from the last usable one
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(w)) and np.abs(E).max() < 100.0):
+            self.rejected += 1
+            self._missing += 1
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
+        prev, self._previous = self._previous, (a, w, E)
+        missing, self._missing = self._missing, 0
+        if prev is None or missing > MAX_BRIDGED_SAMPLES:
+            return KinematicDecision(self.status, False, 0.0, 0.0, None)
+        span = (missing + 1) * self.T                              # T, or the gap's length
         a0, w0, E0 = prev
         da = a - a0
         da[2] = (da[2] + np.pi) % (2 * np.pi) - np.pi              # heading wraps
         # one sample's residual is clipped: a jump of a reading (a gain fault's (k − 1) x0 at its
         # onset, a glitch) would otherwise sit in the window for its whole length as a "bias"
-        e = np.clip(da - 0.5 * self.T * (E0 @ w0 + E @ w), -self.residual_limit, self.residual_limit)
+        e = np.clip(da - 0.5 * span * (E0 @ w0 + E @ w), -self.residual_limit, self.residual_limit)
         h = np.zeros((len(PATTERNS), 3))
-        h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
-        h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
-        h[6:] = np.diag(0.5 * self.T * (E0 @ w0 + E @ w))            # attitude gains: the change the gyros say
-        # |θ| near 90°: E is singular (1/cos θ, tan θ beyond 100, within ~0.6° of vertical); outside
-        # the envelope (a departure: GTM case 2 tumbles) the trapezoid rule's error, ∝ T² × the
-        # angular acceleration, is no longer small against a sensor fault's residual
-        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(h)) and max(np.abs(E0).max(), np.abs(E).max()) < 100.0
-                and in_envelope(a, w, w - w0, self.T)):
+        h[:3] = -0.5 * span * (E0 + E).T                            # gyro biases: the columns of E
+        h[3:6] = -0.5 * span * (E0 * w0 + E * w).T                  # gyro gains: the columns times the rate
+        h[6:] = np.diag(0.5 * span * (E0 @ w0 + E @ w))              # attitude gains: the change the gyros say
+        # outside the envelope (a departure: GTM case 2 tumbles) the trapezoid rule's error, ∝ T² ×
+        # the angular acceleration, is no longer small against a sensor fault's residual
+        if not in_envelope(a, w, (w - w0) / (missing + 1), self.T):
             self.rejected += 1
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
         row = self.k % self.window

@@ -52,6 +52,7 @@ class DetectorNode:
         self._suppressed_logged = 0
         self._model_every = max(1, int(round(MODEL_EVERY_S / scenario.period_s)))
         self._previous: messages.PlantState | None = None
+        self._lost_before_previous = 0          # samples lost just before it (the kinematic bank's gap)
         self.tracker = SampleTracker(self.period)
         self.alerts: list[Alert] = []
         self.finished_at: int | None = None
@@ -119,7 +120,11 @@ class DetectorNode:
         elif prev is not None:
             u = np.array([getattr(state, n) for n in self.input_names])
             self._process(prev.time_usec, prev.vector(), u)
-        self._previous = state
+        if prev is not None and self.kinematic is not None:
+            # the kinematic rows need no command: prev is used even before a loss, and the residual
+            # after it spans the samples lost
+            self._kinematic_step(prev.time_usec, prev.vector(), self._lost_before_previous)
+        self._previous, self._lost_before_previous = state, missed
         if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
             self._ack(t)
 
@@ -133,11 +138,6 @@ class DetectorNode:
             now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
             self._sensor_decision(self.sensor_limiter, sensed.changed, sensed.biased, t_usec, "detector.sensor", now,
                                   sensed.onset_sample, sensed.confidence, sensed.explained, self.sensor_bank.cfg.threshold)
-        if self.kinematic is not None:
-            kin = self.kinematic.step(x)
-            self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
-                                  {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
-                                  kin.candidates)
         d = out.decision
         cfg = self.detector.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -162,6 +162,12 @@ class DetectorNode:
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
                 self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
 
+
+    def _kinematic_step(self, t_usec: int, x: np.ndarray, lost: int) -> None:
+        kin = self.kinematic.step(x, lost)
+        self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
+                              {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
+                              kin.candidates)
     def _monitor_actuators(self) -> None:
         """Positions reported at (k+1)T against the command that answered sample k, in sample order;
         a command that has not come after COMMAND_WAIT_SAMPLES later states is taken as lost and the

@@ -149,3 +149,32 @@ def test_the_envelope_keeps_a_damaged_aircrafts_ringing_and_skips_onsets():
     assert in_envelope(attitude, rates, np.array([0.046, 0.005, 0.003]), 0.03)
     assert not in_envelope(attitude, rates, np.array([-0.09, 0.001, -0.001]), 0.03)
     assert not in_envelope(attitude, rates, np.array([-0.163, 0.026, -0.007]), 0.03)
+
+
+def test_a_lost_sample_is_bridged_by_a_residual_over_the_gap(thresholds):
+    """One sample in 3 s never arrives (healthy sensors). Told how many were lost, the bank's next
+    residual spans the gap and nothing is declared; integrated over one period as if nothing were
+    lost, the gap reads as a fault (each lost sample leaves ≈ T ω of residual)."""
+    def fly(tell: bool, seed: int) -> list:
+        bank, seen, lost = KinematicBank(T_S, WINDOW, thresholds, PERSIST), [], 0
+        for k, z in enumerate(flight(100.0, seed=seed)):
+            if k >= 30.0 / T_S and k % int(3.0 / T_S) == 0:
+                lost += 1
+                continue
+            seen.append(bank.step(z, lost if tell else 0))
+            lost = 0
+        return [d for d in seen if d.changed]
+    for seed in (6, 7):
+        assert fly(True, seed) == []
+        assert fly(False, seed) != []
+
+
+def test_an_unusable_reading_is_skipped_and_counted_and_bridged(thresholds):
+    """A q reading not finite once every 3 s: each is counted, and the residual after it spans it."""
+    zs = flight(100.0, seed=6)
+    bad = np.arange(int(30.0 / T_S), len(zs), int(3.0 / T_S))
+    zs[bad, STATE_ORDER.index("q_radps")] = np.nan
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    seen = [bank.step(z) for z in zs]
+    assert bank.rejected == len(bad)
+    assert not any(d.changed for d in seen) and np.all(np.isfinite(bank.max_explained))
