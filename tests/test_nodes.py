@@ -145,3 +145,25 @@ def test_a_flapping_decision_is_rate_limited_by_the_node():
         node._on_state(s)
     alerts = [messages.decode_alert(msgs) for key, msgs in bus.published if key.endswith("/alerts")]
     assert len(alerts) == 3 and node.limiter.suppressed >= 36
+
+
+def test_detector_tells_the_kinematic_bank_how_many_samples_were_lost_before_each():
+    """The kinematic rows need no command: the state before a loss is still used, and the one after
+    it comes with the number lost (its residual spans the gap). A recording stand-in for the bank."""
+    from detector_service.kinematic_bank import KinematicDecision
+
+    class RecordingBank:
+        def __init__(self):
+            self.calls = []
+
+        def step(self, z, lost=0):
+            self.calls.append((z[0], lost))
+            return KinematicDecision(None, False, 0.0, 0.0, None)
+
+    node = DetectorNode(SC, OP, RecordingBus())
+    node.kinematic = bank = RecordingBank()
+    T = SC.period_usec
+    x0 = np.array(OP["x0"])
+    for k in (0, 1, 2, 5, 6, 7):                     # 3T and 4T never arrive
+        node._on_state(messages.PlantState.from_vector(k * T, x0 + ([k] + [0.0] * (len(x0) - 1))))
+    assert bank.calls == [(x0[0] + k, lost) for k, lost in ((0, 0), (1, 0), (2, 0), (5, 2), (6, 0))]
