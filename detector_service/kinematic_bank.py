@@ -44,7 +44,8 @@ samples in 80 s) raised a false q-bias alert this way, on kinematics consistent 
 So the envelope keeps every sample whose trapezoid error is below the noise, and only those, and
 a missing sample (lost on the bus, a reading not finite) does not break the run: the next usable
 sample's residual spans the gap, e = a(j) − a(i) − (j − i) T/2 (E(i) ω(i) + E(j) ω(j)), up to
-MAX_BRIDGED_SAMPLES missing (a q reading lost once a second raised q-bias, r-bias and gain alerts).
+MAX_BRIDGED_SAMPLES missing (one sample in 3 s lost and integrated over one period, as if nothing
+were missing, raised a false fault on every test seed; spanned, none).
 
 Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
 """

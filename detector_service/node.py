@@ -162,7 +162,6 @@ class DetectorNode:
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
                 self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
 
-
     def _kinematic_step(self, t_usec: int, x: np.ndarray, lost: int) -> None:
         kin = self.kinematic.step(x, lost)
         self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
