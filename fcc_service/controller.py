@@ -25,6 +25,14 @@ regressor (fcc_service.ct_mrac, disturbance_freqs_radps), configured by its own 
 campaign can fly it next to the chapter-4 law. "inverse" is chapter 8's output-feedback law with an
 adaptive inverse of the actuator nonlinearity (fcc_service.inverse_mrac; the GTM plant's
 `dead_zone_deg`), its command being the nonlinearity's input about trim.
+Re-engagement (not in the dissertation; the stack's choice): after a gap in the samples (the FCC
+restarted, the plant flew its safe hold) the reference model restarts from the measured output
+(DiscreteMRAC.reengage) and the reference fades from that output to the scheduled one,
+    r(k) = r_sched(k) + (dc·y(k0) − r_sched(k0))·exp(−(k − k0)T/τ),   τ = reengage_fade_s,
+dc the reference model's DC gain correction (so that ym stays at y(k0) at first). A step back onto
+the schedule (τ = 0) asks Wm = 1/z for the whole drift in one sample: after 4.6 s of safe hold on
+the linear GTM that saturated both surfaces and left them chattering between their limits for the
+rest of the flight (tests/test_fcc_operator.py).
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -54,6 +62,7 @@ class LoopConfig:
     outputs: tuple[str, ...] = ()              # "theta_rad + 0.5*q_radps", one per input; (): the op's C
     adapt_delay_gains: bool = True             # False: the gains on Δu(k−1)… stay at their design values
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
+    reengage_fade_s: float = 1.0               # τ of the reference's fade back to the schedule after a gap; 0: a step
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
     law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6),
@@ -113,6 +122,9 @@ class FlightController:
         else:
             raise design.DesignError(f"fcc.law: expected one of {list(LAWS)}, got {loop.law!r}")
         self.reference_gain = dc if loop.reference_unit_dc_gain else None
+        self._holding_dc = np.asarray(dc, dtype=float)    # r = dc·Δy holds ym at Δy
+        self.reengage_fade_s = float(loop.reengage_fade_s)
+        self._fade = None                                  # (offset, samples since re-engaging) while fading
         limits = op["design"].get("surface_limits_deg", {})
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
@@ -129,6 +141,7 @@ class FlightController:
         dx = np.asarray(x, dtype=float) - self.x0
         if self.reference_gain is not None:
             r = self.reference_gain * np.asarray(r, dtype=float)
+        r = self._faded(np.asarray(r, dtype=float), dx)
         step = self.mrac.step(np.concatenate([dx, *self._delayed]), r)
         u = self.u0 + step.du
         u_sent = np.clip(u, self.lower, self.upper)
@@ -149,6 +162,19 @@ class FlightController:
         self.mrac.reengage(self.C @ dx)
         held = np.array([applied[n] for n in self.input_names]) - self.u0
         self._delayed = [held.copy() for _ in self._delayed]
+        self._fade = (None, 0) if self.reengage_fade_s > 0 else None
+
+    def _faded(self, r: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """The reference after a re-engagement (module docstring): the offset is taken at the first
+        sample, and dropped once it has decayed by e^-12 (below float32 resolution of any angle)."""
+        if self._fade is None:
+            return r
+        offset, n = self._fade
+        if offset is None:
+            offset = self._holding_dc * (self.C @ dx) - r
+        decay = np.exp(-n * self.period_s / self.reengage_fade_s)
+        self._fade = (offset, n + 1) if decay > np.exp(-12.0) else None
+        return r + offset * decay
 
     def move_trim(self, x0: np.ndarray, trim_command: dict, airspeed_ftps: float) -> None:
         """A scheduled operating-point change (plant_service.trim.OperatingSchedule, §11.4.2 case III):

@@ -13,7 +13,8 @@ One file is read by every service; each takes its own table. Errors name the off
                  and LoopConfig fields (fcc_service.controller): inputs = ["elevator_deg", ...],
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
-                 autothrottle_ki_per_ft, law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
+                 autothrottle_ki_per_ft, reengage_fade_s (τ of the fade back to the reference after a
+                 gap, default 1 s; 0 steps back), law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
     [fcc.disturbance] the same fields for law = "disturbance" (chapter 9; defaults ct_mrac.DISTURBANCE_REJECTION)
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
@@ -480,7 +481,7 @@ def _loop_config(table: dict) -> LoopConfig:
     for key in ("adapt_delay_gains", "reference_unit_dc_gain"):
         if key in table:
             values[key] = _get(table, key, bool, "fcc")
-    for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft"):
+    for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft", "reengage_fade_s"):
         if key in table:
             values[key] = _get(table, key, float, "fcc")
             if values[key] < 0:

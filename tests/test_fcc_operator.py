@@ -16,7 +16,9 @@ from fcc_service.mrac import MracConfig
 from ftc_bus import keys, messages, session
 from ftc_bus.codec import Codec
 from ftc_stack.launcher import Stack
+from ftc_stack.scenario import parse
 from plant_service.linear_gtm import LinearGTM
+from plant_service.trim import model_for, operating_point, plant_core_for
 
 OP = LinearGTM(0.02).operating_point()
 OP["design"] = {"surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]}}
@@ -52,6 +54,40 @@ def test_attitude_setpoint_is_a_reference_from_trim():
     far = messages.euler_to_quaternion(trim["phi_rad"], trim["theta_rad"] + math.radians(40), trim["psi_rad"])
     with pytest.raises(ValueError, match="beyond"):
         parameters.attitude_reference(far, x0, names, 3)
+
+
+def _fly_with_a_gap(gap_s: float, fade_s: float):
+    """The operator scenario flown by the pure cores with the FCC gone from 10 s for gap_s (the
+    plant at trim meanwhile, as in its safe hold). Returns (time_s, |e_θ| deg, saturated) after the gap."""
+    sc = parse(SCENARIO.replace("gamma_fraction = 0.3", f"gamma_fraction = 0.3\nreengage_fade_s = {fade_s}"))
+    model = model_for(sc)
+    plant = plant_core_for(sc, model)
+    ctl = FlightController(operating_point(model), sc.loop, sc.fcc)
+    gone, back = round(10.0 / sc.period_s), round((10.0 + gap_s) / sc.period_s)
+    rows = []
+    for k in range(sc.samples):
+        state = plant.sample()
+        if gone <= k < back:
+            plant.advance(np.array(model.u_trim, dtype=float))
+            continue
+        if k == back:
+            ctl.reengage(state.vector(), {n: getattr(state, n) for n in ctl.input_names})
+        step = ctl.step(state.vector(), sc.reference.at(k * sc.period_s), state.airspeed_ftps)
+        rows.append((k * sc.period_s, abs(math.degrees(step.mrac.e[0])), step.saturated))
+        plant.advance(np.array([step.commands.get(n, u) for n, u in zip(model.input_names, model.u_trim)]))
+    t, e, saturated = np.array(rows).T
+    return t[t >= 10.0 + gap_s], e[t >= 10.0 + gap_s], saturated[t >= 10.0 + gap_s]
+
+
+@pytest.mark.parametrize("gap_s", [4.6, 8.0, 15.0])
+def test_a_long_gap_is_flown_back_to_the_reference_without_saturating(gap_s):
+    """After the FCC's gap the reference fades from the measured attitude to the schedule
+    (controller.py, re-engagement). A step back onto the schedule (fade 0) asks Wm = 1/z for the
+    whole drift in one sample: the surfaces saturate and keep chattering between their limits."""
+    t, e, saturated = _fly_with_a_gap(gap_s, 1.0)
+    assert not saturated[t > t[0] + 1.0].any() and e[t > t[0] + 10.0].max() < 1e-3
+    t, e, saturated = _fly_with_a_gap(gap_s, 0.0)
+    assert saturated[t > t[0] + 10.0].sum() > 100 and e[t > t[0] + 10.0].max() > 0.05
 
 
 def test_checkpoint_round_trip_and_refusals(tmp_path):
@@ -233,9 +269,12 @@ def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tm
     # resumed, not restarted: it started from the checkpoint of the sample before the hold (above) and
     # kept the operator's dead zone (a fresh FCC has 0; checked over the bus before the run ended);
     # that the checkpoint restores Θ, Ψ exactly: test_checkpoint_round_trip_and_refusals
+    # the aircraft drifted off the reference in the hold; the reference fades back to it from the
+    # measured attitude (test_a_long_gap_is_flown_back_to_the_reference_without_saturating): no
+    # surface at a limit from 1 s after the hold, and tracking as before it
     e = np.abs(tel["tracking/e_theta_deg/v"])
-    # the aircraft drifted off the reference in the hold: a transient (Wm = 1/z asks for the
-    # reference in one sample), then tracking as before
-    assert 0.1 < e[(t > hold["end_s"]) & (t < hold["end_s"] + 1.0)].max() < 20.0
-    assert e[(t > hold["end_s"] + 5.0) & (t < hold["end_s"] + 10.0)].max() < 0.05
+    assert e[t > hold["end_s"] - 0.1][0] < 1e-3                                     # bumpless
+    saturated = tel["fcc/saturated_samples/v"][tel["fcc/saturated_samples/t"] > hold["end_s"] + 1.0]
+    assert saturated.max() == saturated.min()
+    assert e[(t > hold["end_s"] + 5.0) & (t < hold["end_s"] + 10.0)].max() < 1e-3
     assert "re-engaged" in fcc_log and "Traceback" not in fcc_log
