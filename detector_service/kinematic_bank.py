@@ -47,7 +47,24 @@ sample's residual spans the gap, e = a(j) − a(i) − (j − i) T/2 (E(i) ω(i)
 MAX_BRIDGED_SAMPLES missing (one sample in 3 s lost and integrated over one period, as if nothing
 were missing, raised a false fault on every test seed; spanned, none).
 
-Not seen: a constant attitude bias (it cancels in a(k+1) − a(k)), biases of the other channels.
+Telling an attitude gain from its gyro's gain: the navigation rows. The position kinematics are as
+exact as the attitude ones, and they take the attitude itself rather than its change: with the
+GTM's earth-relative body velocities v_b (the state's u, v, w; wind changes the air data, not them),
+
+    d/dt p_NED = R(φ, θ, ψ) v_b,   e_nav(k) = p(k+1) − p(k) − T/2 (R(k) v_b(k) + R(k+1) v_b(k+1)).
+
+A gain k on attitude a_j (z = k a) puts e_nav ≈ β g_j with g_j = −T/2 Σ a_j ∂(R v_b)/∂a_j over the two
+samples and β = k − 1, the attitude rows' estimate; a gain on its gyro puts nothing there. So when
+the attitude rows isolate an axis's gain pair, the navigation β̂_nav = Σ g_jᵀe_nav / Σ g_jᵀg_j over
+the same window names the sensor: the attitude's gain when β̂_nav / β̂ > NAV_SPLIT_RATIO, the gyro's
+below, once |β̂| exceeds NAV_SIGNIFICANCE standard errors of β̂_nav (the residual's own RMS, which
+bounds the noise, times √2: a velocity reading's noise enters two residuals). Measured on the
+campaign's 90 kt flights: a θ gain of 1.1 gives β̂_nav = 0.09 (standard error 0.002) within 5 s of
+the onset, a φ gain 0.07–0.09 (0.006); the gyros' gains ≈ 0 (README). Without positions (a model
+that reports none) the axis stays the answer.
+
+Not seen: a constant attitude bias (it cancels in a(k+1) − a(k); the navigation rows would see it,
+the bank does not model it), biases of the other channels.
 """
 
 from __future__ import annotations
@@ -72,8 +89,11 @@ AXIS_GAIN = "axis gain"            # (attitude channel, AXIS_GAIN): that attitud
 AXIS_PAIRS = {frozenset({(rate, "gain"), (angle, "gain")}): angle for rate, angle in zip(RATES, ATTITUDE)}
 MAX_BRIDGED_SAMPLES = 2  # a residual spans up to this many missing samples; after a longer gap the run restarts
 QUIET_LEVEL = 0.2       # a statistic below this is nominal: the onset estimate is the sample after the last such
+NAV_SIGNIFICANCE = 4.0  # |β̂| in standard errors of the navigation β̂ needed to split an axis pair
+NAV_SPLIT_RATIO = 0.5   # β̂_nav / β̂ above: the attitude sensor's gain; below: its gyro's
 _RATE_INDEX = [STATE_ORDER.index(n) for n in RATES]
 _ATT_INDEX = [STATE_ORDER.index(n) for n in ATTITUDE]
+_VELOCITY_INDEX = [STATE_ORDER.index(n) for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]
 
 
 def in_envelope(attitude: np.ndarray, rates: np.ndarray, rate_change: np.ndarray, period_s: float) -> bool:
@@ -90,6 +110,19 @@ def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
     """E(φ, θ): Euler-angle rates from body rates (ZYX)."""
     sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
     return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+def navigation_rates(attitude: np.ndarray, velocity_body_ftps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R(φ, θ, ψ) v_b, S) with R body-to-NED (ZYX) and row j of S = a_j ∂(R v_b)/∂a_j [ft/s]: the
+    NED velocity and what a gain on attitude a_j adds to it per unit of k − 1."""
+    (cf, sf), (ct, st), (cp, sp) = ((np.cos(x), np.sin(x)) for x in attitude)
+    rx, ry, rz = (np.array([[1, 0, 0], [0, cf, -sf], [0, sf, cf]]), np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]]),
+                  np.array([[cp, -sp, 0], [sp, cp, 0], [0, 0, 1]]))
+    drx, dry, drz = (np.array([[0, 0, 0], [0, -sf, -cf], [0, cf, -sf]]), np.array([[-st, 0, ct], [0, 0, 0], [-ct, 0, -st]]),
+                     np.array([[-sp, -cp, 0], [cp, -sp, 0], [0, 0, 0]]))
+    v = np.asarray(velocity_body_ftps, dtype=float)
+    sensitivity = np.array([rz @ ry @ drx @ v, rz @ dry @ rx @ v, drz @ ry @ rx @ v]) * np.asarray(attitude)[:, None]
+    return rz @ ry @ rx @ v, sensitivity
 
 
 @dataclass(frozen=True)
@@ -125,7 +158,8 @@ class KinematicBank:
         self.persistence, self.hysteresis = int(persistence_samples), float(hysteresis)
         self._he = np.zeros((self.window, len(PATTERNS)))     # hᵀe and hᵀh of the last samples
         self._hh = np.zeros((self.window, len(PATTERNS)))
-        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None   # a, ω, E of the last usable sample
+        self._nav = np.zeros((self.window, 8))     # g_jᵀe_nav (3), g_jᵀg_j (3), e_navᵀe_nav, 1 if usable
+        self._previous: tuple | None = None        # a, ω, E, position, R v_b, S of the last usable sample
         self._missing = 0                        # samples missing since it (lost, or unusable)
         self.k = 0
         self.status: tuple[str, str] | None = None
@@ -135,9 +169,10 @@ class KinematicBank:
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
         self.rejected = 0                                  # samples skipped: not finite, E singular, or out of envelope
 
-    def step(self, z: np.ndarray, lost: int = 0) -> KinematicDecision:
+    def step(self, z: np.ndarray, lost: int = 0, position_ned_ft=None) -> KinematicDecision:
         """z: the sensed state (absolute, STATE_ORDER) at sample k; lost: samples that never arrived
-        just before it (the bus's losses)."""
+        just before it (the bus's losses); position_ned_ft: (north, east, down) for the navigation
+        rows (None: the axis pairs stay unsplit)."""
         a, w = np.asarray(z, float)[_ATT_INDEX], np.asarray(z, float)[_RATE_INDEX]
         E = kinematics_matrix(a[0], a[1])
         self._missing += int(lost)
@@ -147,12 +182,15 @@ class KinematicBank:
             self.rejected += 1
             self._missing += 1
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
-        prev, self._previous = self._previous, (a, w, E)
+        p = None if position_ned_ft is None else np.asarray(position_ned_ft, dtype=float)
+        v = np.asarray(z, float)[_VELOCITY_INDEX]
+        nav = navigation_rates(a, v) if p is not None and np.all(np.isfinite(p)) and np.all(np.isfinite(v)) else None
+        prev, self._previous = self._previous, (a, w, E, p, nav)
         missing, self._missing = self._missing, 0
         if prev is None or missing > MAX_BRIDGED_SAMPLES:
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
         span = (missing + 1) * self.T                              # T, or the gap's length
-        a0, w0, E0 = prev
+        a0, w0, E0, p0, nav0 = prev
         da = a - a0
         da[2] = (da[2] + np.pi) % (2 * np.pi) - np.pi              # heading wraps
         # one sample's residual is clipped: a jump of a reading (a gain fault's (k − 1) x0 at its
@@ -169,6 +207,11 @@ class KinematicBank:
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
         row = self.k % self.window
         self._he[row], self._hh[row] = h @ e, np.einsum("ij,ij->i", h, h)
+        self._nav[row] = 0.0
+        if nav is not None and nav0 is not None:
+            e_nav = p - p0 - 0.5 * span * (nav0[0] + nav[0])
+            g = -0.5 * span * (nav0[1] + nav[1])
+            self._nav[row] = [*(g @ e_nav), *np.einsum("ij,ij->i", g, g), e_nav @ e_nav, 1.0]
         self.k += 1
         he, hh = self._he.sum(axis=0), self._hh.sum(axis=0)
         explained = np.where(hh > 0, he ** 2 / np.where(hh > 0, hh, 1.0), 0.0)
@@ -192,11 +235,16 @@ class KinematicBank:
             self._leaders = (PATTERNS[i], PATTERNS[j])
             self._confidence = _margin(explained[i], explained[j])
             vague = self.status is None or self.status[1] in (UNISOLATED[1], AXIS_GAIN)
-            if self._confidence < self.isolation_confidence and vague:
-                axis = AXIS_PAIRS.get(frozenset(self._leaders))
-                if axis is not None and _margin(explained[j], explained[k]) >= self.pair_confidence:
-                    raw, self._confidence = (axis, AXIS_GAIN), _margin(explained[j], explained[k])
-                elif self.status is not None and self.status[1] == AXIS_GAIN:
+            axis = AXIS_PAIRS.get(frozenset(self._leaders))
+            pair_margin = _margin(explained[j], explained[k])
+            if (self._confidence < self.isolation_confidence and axis is not None and pair_margin >= self.pair_confidence
+                    and (vague or self.status in self._leaders)):
+                # one axis's gain pair: the navigation rows name the sensor, else the axis (or the
+                # pair's sensor already named) stands
+                kept = self.status if self.status in self._leaders else (axis, AXIS_GAIN)
+                raw, self._confidence = self._navigation_split(axis, beta) or kept, pair_margin
+            elif self._confidence < self.isolation_confidence and vague:
+                if self.status is not None and self.status[1] == AXIS_GAIN:
                     raw = self.status                    # an isolated axis is not sent back to UNISOLATED
                 else:
                     raw = UNISOLATED
@@ -218,6 +266,22 @@ class KinematicBank:
                                  self._quiet if changed and raw is not None else None,
                                  self._confidence if self.status else 0.0,
                                  self._leaders if self.status == UNISOLATED else ())
+
+
+    def _navigation_split(self, angle: str, beta: np.ndarray) -> tuple[str, str] | None:
+        """(angle, "gain") or (its gyro, "gain") from the navigation rows (module docstring), None
+        while they cannot tell: too few usable samples, or β̂ within NAV_SIGNIFICANCE standard errors."""
+        j = ATTITUDE.index(angle)
+        sums = self._nav.sum(axis=0)
+        gg, usable = sums[3 + j], sums[7]
+        if usable < 2 or gg <= 0:
+            return None
+        beta_nav = sums[j] / gg
+        standard_error = np.sqrt(2.0 * sums[6] / (3.0 * usable) / gg)
+        beta_att = beta[PATTERNS.index((angle, "gain"))]
+        if abs(beta_att) < NAV_SIGNIFICANCE * standard_error:
+            return None
+        return (angle, "gain") if beta_nav / beta_att > NAV_SPLIT_RATIO else (RATES[j], "gain")
 
 
 def _estimated_pattern(status) -> tuple[str, str] | None:

@@ -123,7 +123,7 @@ class DetectorNode:
         if prev is not None and self.kinematic is not None:
             # the kinematic rows need no command: prev is used even before a loss, and the residual
             # after it spans the samples lost
-            self._kinematic_step(prev.time_usec, prev.vector(), self._lost_before_previous)
+            self._kinematic_step(prev, self._lost_before_previous)
         self._previous, self._lost_before_previous = state, missed
         if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
             self._ack(t)
@@ -162,8 +162,9 @@ class DetectorNode:
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
                 self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
 
-    def _kinematic_step(self, t_usec: int, x: np.ndarray, lost: int) -> None:
-        kin = self.kinematic.step(x, lost)
+    def _kinematic_step(self, state: messages.PlantState, lost: int) -> None:
+        t_usec = state.time_usec
+        kin = self.kinematic.step(state.vector(), lost, (state.north_ft, state.east_ft, state.down_ft))
         self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
                               {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
                               kin.candidates)

@@ -63,7 +63,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
-    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all", "truth")}
+    rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all", "truth",
+                            "position")}
     decisions = []
     for k in range(sc.samples):
         state = plant.sample()
@@ -93,7 +94,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                                              None if sd.biased is None else tuple(messages.STATE_ORDER[i] for i in sd.biased),
                                              None if sd.onset_sample is None else sd.onset_sample * sc.period_s))
             if kinematic is not None:
-                kd = kinematic.step(rows["x"][-1])
+                kd = kinematic.step(rows["x"][-1], position_ned_ft=rows["position"][-1])
                 if kd.changed:
                     kinematic_decisions.append(((k - 1) * sc.period_s, kd.pattern,
                                                 None if kd.onset_sample is None else kd.onset_sample * sc.period_s,
@@ -116,6 +117,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["tn"].append(controller.parameter_norms()["theta_norm"])
         rows["v"].append(state.airspeed_ftps)
         rows["x"].append(x)
+        rows["position"].append((state.north_ft, state.east_ft, state.down_ft))
         rows["truth"].append(state.truth)
         rows["held"].append([getattr(state, n) for n in tuple(messages.ACTUATOR_CHANNELS)])
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from detector_service.decision import ONSET_LOOKBACK_WINDOWS, DamageDecision, DecisionConfig, Status
-from detector_service.kinematic_bank import AXIS_GAIN, UNISOLATED
+from detector_service.kinematic_bank import UNISOLATED
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 
@@ -270,13 +270,14 @@ def test_operating_schedule_moves_linearly_and_is_checked():
 
 @pytest.mark.parametrize("channel, fault, final", [
     ("q_radps", {"bias": 0.002}, ("q_radps", "bias")),                             # 0.11 °/s gyro bias
-    ("theta_rad", {"gain": 1.1}, ("theta_rad", AXIS_GAIN)),
+    ("theta_rad", {"gain": 1.1}, ("theta_rad", "gain")),
 ])
 def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, final):
     """The shipped GTM detection scenario (noise, turbulence, manoeuvre), the kinematic bank with its
     calibrated thresholds and isolation confidence: nothing before the fault at 60 s, detected within
     20 s, no sensor named but the faulty one: the q bias is named; the θ gain, which a q bias
-    explains alike at first, is UNISOLATED, then isolated to the pitch axis (θ or q gain)."""
+    explains alike at first, is UNISOLATED, then named by the navigation rows (without them it
+    was isolated to the pitch axis only, θ or q gain: test_kinematic_bank)."""
     from plant_service.faults import SensorFault
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=110.0, damage=(), faults=sc.faults + (

@@ -4,7 +4,9 @@ noise, faults injected on the sensed values; thresholds calibrated on a nominal 
 import numpy as np
 import pytest
 
-from detector_service.kinematic_bank import AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, in_envelope, kinematics_matrix
+from detector_service.kinematic_bank import (AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, in_envelope, kinematics_matrix,
+                                             navigation_rates)
+from ftc_bus import messages
 from ftc_bus.messages import STATE_ORDER
 
 T_S, WINDOW, PERSIST = 0.03, 667, 67
@@ -17,15 +19,27 @@ def rates(t: float) -> np.ndarray:
                      0.02 + 0.03 * np.sin(0.5 * t)])
 
 
-def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rates) -> np.ndarray:
+def velocity_body_ftps(t: float) -> np.ndarray:
+    """Earth-relative body velocity (u, v, w) of a 90 kt transport with the probing sines."""
+    return np.array([150.0 + 2.0 * np.sin(0.3 * t), 0.5 * np.sin(0.6 * t), 9.0 + 1.0 * np.sin(0.8 * t)])
+
+
+def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rates, with_position: bool = False):
     """Sensed states (STATE_ORDER) at T_S; fault = (channel, "bias" | "gain", value) from at_s.
-    Heading starts near π so that it wraps; rates(t): the true body rates."""
+    Heading starts near π so that it wraps; rates(t): the true body rates. with_position: the
+    velocities too (0.1 ft/s of noise, as the GTM campaigns), and (states, NED positions [ft])
+    integrated with the attitude (d/dt p = R v_b) is returned."""
     rng = np.random.default_rng(seed)
     att, h = np.array([0.02, 0.05, np.pi - 0.05]), T_S / 10
+    pos, positions = np.zeros(3), []
+    velocity = [STATE_ORDER.index(n) for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]
     out = []
     for k in range(int(seconds / T_S)):
         t = k * T_S
         z = np.zeros(len(STATE_ORDER))
+        if with_position:
+            z[velocity] = velocity_body_ftps(t) + 0.1 * rng.standard_normal(3)
+            positions.append(pos.copy())
         z[[STATE_ORDER.index(n) for n in ("p_radps", "q_radps", "r_radps")]] = rates(t)
         z[[STATE_ORDER.index(n) for n in ("phi_rad", "theta_rad", "psi_rad")]] = att
         z[STATE_ORDER.index("psi_rad")] = (att[2] + np.pi) % (2 * np.pi) - np.pi
@@ -34,15 +48,18 @@ def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rate
             z[i] = z[i] + fault[2] if fault[1] == "bias" else z[i] * fault[2]
         z += NOISE * rng.standard_normal(len(z))
         out.append(z)
-        for j in range(10):                          # RK4 of d/dt att = E(att) ω
+        for j in range(10):                          # RK4 of d/dt [att, p] = [E(att) ω, R(att) v_b]
             s = t + j * h
-            f = lambda a, s: kinematics_matrix(a[0], a[1]) @ rates(s)   # noqa: E731
-            k1 = f(att, s)
-            k2 = f(att + h / 2 * k1, s + h / 2)
-            k3 = f(att + h / 2 * k2, s + h / 2)
-            k4 = f(att + h * k3, s + h)
-            att = att + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return np.array(out)
+            x = np.concatenate([att, pos])
+            f = lambda x, s: np.concatenate([kinematics_matrix(x[0], x[1]) @ rates(s),   # noqa: E731
+                                             navigation_rates(x[:3], velocity_body_ftps(s))[0]])
+            k1 = f(x, s)
+            k2 = f(x + h / 2 * k1, s + h / 2)
+            k3 = f(x + h / 2 * k2, s + h / 2)
+            k4 = f(x + h * k3, s + h)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            att, pos = x[:3], x[3:]
+    return (np.array(out), np.array(positions)) if with_position else np.array(out)
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +123,39 @@ def test_an_ambiguous_fault_is_raised_unisolated_then_isolated_to_its_axis(thres
     assert axis.estimate > 0.0 and len(gated) == 2       # β̂ = k − 1 of the θ gain, diluted in a window not yet all fault
     clear = decisions(thresholds, flight(120.0, seed=3, fault=("q_radps", "bias", 0.002)), isolation_confidence=0.1)
     assert clear[0][1].pattern == ("q_radps", "bias") and clear[0][1].candidates == ()
+
+
+def test_navigation_rates_are_the_body_to_ned_rotation_and_its_attitude_sensitivities():
+    attitude, v = np.array([0.3, -0.2, 2.5]), np.array([150.0, 3.0, 9.0])
+    velocity, sensitivity = navigation_rates(attitude, v)
+    assert np.allclose(velocity, messages.body_to_ned(*attitude, v))
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = 1e-6
+        numeric = (messages.body_to_ned(*(attitude + step), v) - messages.body_to_ned(*(attitude - step), v)) / 2e-6
+        assert np.allclose(sensitivity[j], attitude[j] * numeric, atol=1e-6)
+
+
+@pytest.mark.parametrize("channel, gain", [("theta_rad", 1.1), ("q_radps", 1.3)])
+def test_the_navigation_rows_name_the_sensor_of_an_axis_gain(thresholds, channel, gain):
+    """With positions the pitch axis's gain pair is split: a θ gain moves the NED velocity computed
+    from the attitude (R(θ) v_b), a q gain does not; no decision names the other sensor. The same
+    flight without positions is isolated to the axis only (as the previous test), and a NaN
+    position is a usable attitude sample without the navigation row."""
+    zs, positions = flight(150.0, seed=4, fault=(channel, "gain", gain), with_position=True)
+    positions[4000] = np.nan
+    for with_position in (True, False):
+        bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, isolation_confidence=0.1)
+        found = [d for z, p in zip(zs, positions)
+                 if (d := bank.step(z, position_ned_ft=p if with_position else None)).changed]
+        named = {d.pattern for d in found} - {UNISOLATED}
+        if with_position:
+            assert named == {(channel, "gain")} and found[-1].pattern == (channel, "gain"), found
+            # β̂: k − 1 for the θ gain, 1 − 1/k for the gyro's, diluted by the window's healthy part
+            expected = gain - 1.0 if channel == "theta_rad" else 1.0 - 1.0 / gain
+            assert 0.0 < found[-1].estimate < 1.3 * expected
+        else:
+            assert named == {("theta_rad", AXIS_GAIN)}, found
 
 
 def test_thresholds_must_fit_the_bank():

@@ -156,7 +156,7 @@ def test_detector_tells_the_kinematic_bank_how_many_samples_were_lost_before_eac
         def __init__(self):
             self.calls = []
 
-        def step(self, z, lost=0):
+        def step(self, z, lost=0, position_ned_ft=None):
             self.calls.append((z[0], lost))
             return KinematicDecision(None, False, 0.0, 0.0, None)
 
