@@ -4,7 +4,7 @@ their adaptive laws, the decision statistics and, where configured, the effectiv
 least squares every 0.3 s), the actuator monitor (servo model and, while a servo
 is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
 linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos)
-(with the kinematic sensor bank) and the §12.3 scenario (sensor bank of 4 patterns over the 9-state
+(with the kinematic sensor bank, without and with the navigation rows) and the §12.3 scenario (sensor bank of 4 patterns over the 9-state
 model, least squares).
 
     .venv/bin/python bench/bench_detector.py [--quick]
@@ -63,7 +63,11 @@ def cost_us(file_name: str, samples: int) -> dict:
     kinematic = kinematic_bank_for(sc.detector)
     if kinematic is not None:
         x = np.asarray(op["x0"]) + dx
+        positions = np.cumsum(rng.normal(size=(samples, 3)), axis=0)
         out["kinematic bank, 9 patterns"] = timed(lambda k: kinematic.step(x[k]), samples)
+        kinematic = kinematic_bank_for(sc.detector)
+        out["kinematic bank, 9 patterns + navigation rows"] = timed(
+            lambda k: kinematic.step(x[k], position_ned_ft=positions[k]), samples)
     return out
 
 

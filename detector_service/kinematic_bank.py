@@ -69,6 +69,7 @@ the bank does not model it), biases of the other channels.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,17 +113,24 @@ def kinematics_matrix(phi: float, theta: float) -> np.ndarray:
     return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
 
 
-def navigation_rates(attitude: np.ndarray, velocity_body_ftps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def navigation_rates(attitude, velocity_body_ftps) -> tuple[np.ndarray, np.ndarray]:
     """(R(φ, θ, ψ) v_b, S) with R body-to-NED (ZYX) and row j of S = a_j ∂(R v_b)/∂a_j [ft/s]: the
-    NED velocity and what a gain on attitude a_j adds to it per unit of k − 1."""
-    (cf, sf), (ct, st), (cp, sp) = ((np.cos(x), np.sin(x)) for x in attitude)
-    rx, ry, rz = (np.array([[1, 0, 0], [0, cf, -sf], [0, sf, cf]]), np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]]),
-                  np.array([[cp, -sp, 0], [sp, cp, 0], [0, 0, 1]]))
-    drx, dry, drz = (np.array([[0, 0, 0], [0, -sf, -cf], [0, cf, -sf]]), np.array([[-st, 0, ct], [0, 0, 0], [-ct, 0, -st]]),
-                     np.array([[-sp, -cp, 0], [cp, -sp, 0], [0, 0, 0]]))
-    v = np.asarray(velocity_body_ftps, dtype=float)
-    sensitivity = np.array([rz @ ry @ drx @ v, rz @ dry @ rx @ v, drz @ ry @ rx @ v]) * np.asarray(attitude)[:, None]
-    return rz @ ry @ rx @ v, sensitivity
+    NED velocity and what a gain on attitude a_j adds to it per unit of k − 1 (closed form: ∂/∂ψ
+    turns (N, E) into (−E, N))."""
+    phi, theta, psi = (float(x) for x in attitude)
+    u, v, w = (float(x) for x in velocity_body_ftps)
+    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    y1, z1 = cf * v - sf * w, sf * v + cf * w                # Rx(φ) v_b: its y and z
+    x2, down = ct * u + st * z1, -st * u + ct * z1           # then Ry(θ): x and z (down)
+    north, east = cp * x2 - sp * y1, sp * x2 + cp * y1        # then Rz(ψ)
+    dy1_phi, dz1_phi = -sf * v - cf * w, y1                   # ∂/∂φ of Rx(φ) v_b
+    dx2_phi, ddown_phi = st * dz1_phi, ct * dz1_phi
+    dx2_theta, ddown_theta = -st * u + ct * z1, -ct * u - st * z1
+    sensitivity = np.array([
+        [phi * (cp * dx2_phi - sp * dy1_phi), phi * (sp * dx2_phi + cp * dy1_phi), phi * ddown_phi],
+        [theta * cp * dx2_theta, theta * sp * dx2_theta, theta * ddown_theta],
+        [-psi * east, psi * north, 0.0]])
+    return np.array([north, east, down]), sensitivity
 
 
 @dataclass(frozen=True)
@@ -159,7 +167,7 @@ class KinematicBank:
         self._he = np.zeros((self.window, len(PATTERNS)))     # hᵀe and hᵀh of the last samples
         self._hh = np.zeros((self.window, len(PATTERNS)))
         self._nav = np.zeros((self.window, 8))     # g_jᵀe_nav (3), g_jᵀg_j (3), e_navᵀe_nav, 1 if usable
-        self._previous: tuple | None = None        # a, ω, E, position, R v_b, S of the last usable sample
+        self._previous: tuple | None = None        # a, ω, E, position, (R v_b, S) of the last usable sample
         self._missing = 0                        # samples missing since it (lost, or unusable)
         self.k = 0
         self.status: tuple[str, str] | None = None
@@ -266,7 +274,6 @@ class KinematicBank:
                                  self._quiet if changed and raw is not None else None,
                                  self._confidence if self.status else 0.0,
                                  self._leaders if self.status == UNISOLATED else ())
-
 
     def _navigation_split(self, angle: str, beta: np.ndarray) -> tuple[str, str] | None:
         """(angle, "gain") or (its gyro, "gain") from the navigation rows (module docstring), None
