@@ -3,9 +3,9 @@
 their adaptive laws, the decision statistics and, where configured, the effectiveness monitor's
 least squares every 0.3 s), the actuator monitor (servo model and, while a servo
 is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
-linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos)
-(with the kinematic sensor bank, without and with the navigation rows) and the §12.3 scenario (sensor bank of 4 patterns over the 9-state
-model, least squares).
+linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos;
+the kinematic sensor bank without and with the navigation rows) and the §12.3 scenario (sensor
+bank of 4 patterns over the 9-state model, least squares).
 
     .venv/bin/python bench/bench_detector.py [--quick]
 """
