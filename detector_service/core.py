@@ -79,6 +79,18 @@ class DetectorConfig:
     effectiveness_persistence_s: float = 3.0
     effectiveness_inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
     effectiveness_baseline: tuple[float, ...] = ()     # b̂ / b_nominal in nominal flight (`ftc calibrate`); (): 1
+    # output-sensor check of §12.2.2.2 (detector_service/output_sensor.py): off without a channel;
+    # output_sensor_order: the plant's order from output_sensor_inputs (default the detector's) to it
+    output_sensor_channel: str = ""
+    output_sensor_inputs: tuple[str, ...] = ()
+    output_sensor_order: int = 0
+    output_sensor_signal_radps: float = 0.0       # the known bias signal: sin(ω t), 0: a constant
+    output_sensor_filter_s: float = 1.0           # τΛ of Λ(z) = (z − exp(−T/τΛ))^n
+    output_sensor_window_s: float = 10.0
+    output_sensor_threshold: float = 1e-4
+    output_sensor_min_confidence: float = 0.5
+    output_sensor_persistence_s: float = 12.0     # longer than the window (output_sensor.py)
+    output_sensor_settle_s: float = 20.0
     kinematic_thresholds: tuple[float, ...] = ()
     kinematic_persistence_s: float = 2.0
     kinematic_isolation_confidence: float = 0.0   # below it a certain fault is raised UNISOLATED (kinematic_bank.py)

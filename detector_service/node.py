@@ -19,6 +19,7 @@ from detector_service.alerts import AlertRateLimiter, damage_text
 from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
 from detector_service.decision import Status
 from detector_service.kinematic_bank import ATTITUDE, AXIS_GAIN, RATES, UNISOLATED, kinematic_bank_for
+from detector_service.output_sensor import output_check_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
@@ -68,6 +69,8 @@ class DetectorNode:
         self.sensor_bank = bank_for(scenario.detector, op)        # ValueError: config does not fit op
         self.trim = TrimFollower(OperatingSchedule(op), scenario.detector, self.x0, self.u0)
         self.sensor_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
+        self.output_check = output_check_for(scenario.detector)   # ValueError: config does not fit
+        self.output_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
         self.kinematic = kinematic_bank_for(scenario.detector)
         self.kinematic_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
         self.sensor_faults: dict[str, set] = {}                   # per source: the faulty sensors last alerted
@@ -138,6 +141,13 @@ class DetectorNode:
             now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
             self._sensor_decision(self.sensor_limiter, sensed.changed, sensed.biased, t_usec, "detector.sensor", now,
                                   sensed.onset_sample, sensed.confidence, sensed.explained, self.sensor_bank.cfg.threshold)
+        if self.output_check is not None:
+            check, channel, columns = self.output_check
+            checked = check.step(x[channel] - self.x0[channel], (u - self.u0)[list(columns)])
+            now = {(messages.STATE_ORDER[channel], "bias")} if checked.biased else set()
+            status = messages.STATE_ORDER[channel] if checked.biased else None
+            self._sensor_decision(self.output_limiter, checked.changed, status, t_usec, "detector.output", now,
+                                  checked.onset_sample, checked.confidence, checked.explained, check.cfg.threshold)
         d = out.decision
         cfg = self.detector.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -230,6 +240,7 @@ class DetectorNode:
         m = self.m
         onset_usec = t_usec if onset_sample is None else onset_sample * self.period
         before = self.sensor_faults.get(source, set())
+        sensor = "SENSOR output" if source == "detector.output" else "SENSOR"     # §12.2.2.2's check
         patterns = {"bias": m.FTC_FAULT_PATTERN_SENSOR_BIAS, "gain": m.FTC_FAULT_PATTERN_SENSOR_GAIN,
                     AXIS_GAIN: m.FTC_FAULT_PATTERN_SENSOR_GAIN, UNISOLATED[1]: m.FTC_FAULT_PATTERN_UNISOLATED}
 
@@ -249,11 +260,11 @@ class DetectorNode:
             else:                                  # superseded by what isolates it, or gone unisolated
                 what = "fault isolated as " + ", ".join(label(*c) for c in sorted(now)) if now else "fault gone"
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_CLEARED,
-                          f"SENSOR {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
+                          f"{sensor} {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
                           source=source, component=component(channel, kind), pattern=patterns[kind])
         for channel, kind in sorted(now - before):
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
-                          f"SENSOR {label(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
+                          f"{sensor} {label(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
                           component=component(channel, kind), pattern=patterns[kind], confidence=confidence)
         self.sensor_faults[source] = now
 

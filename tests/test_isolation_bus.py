@@ -1,6 +1,7 @@
 """Fault isolation over the bus: the services as processes on Zenoh. Actuators: the plant reports
 each servo's position in ACTUATOR_OUTPUT_STATUS, the detector names the surface and the pattern.
-Sensors: the chapter-12 bank on the §12.3 sensor pattern (linear GTM), alerts naming the channel."""
+Sensors: the chapter-12 bank and the output-sensor check on the §12.3 sensor pattern (linear GTM),
+alerts naming the channel."""
 
 import json
 from pathlib import Path
@@ -60,13 +61,18 @@ def test_locked_elevator_segment_and_rudder_are_named_with_their_onsets(tmp_path
 
 def test_the_sensor_bank_names_only_biased_sensors_of_the_12_3_pattern(tmp_path):
     """zx2 = 1.1 w_b + 2 sin t, zx4 = 0.9 θ + 1° sin 2t from 30 s: every sensor alert is raised after
-    the onset, is a SENSOR_BIAS and names w_b or θ; w_b, whose bias the dynamics show most, is named."""
+    the onset, is a SENSOR_BIAS and names w_b or θ; w_b, whose bias the dynamics show most, is named.
+    The output-sensor check of §12.2.2.2 on θ (the FCC's output) declares θ's bias, once, and keeps it."""
     summary = fly(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml"), tmp_path / "run")
     sensor = [a for a in summary["alerts"] if a["kind"] == M.FTC_FAULT_KIND_SENSOR]
     raised = [a for a in sensor if a["state"] == M.FTC_ALERT_STATE_RAISED]
-    channels = messages.PlantState.channels()
-    named = {channels[a["component"] - 1] for a in raised}
-    assert "w_b_ftps" in named and named <= {"w_b_ftps", "theta_rad"}
     assert all(a["time_s"] > 30.0 and a["pattern"] == M.FTC_FAULT_PATTERN_SENSOR_BIAS and 0 < a["confidence"] <= 1
                and a["severity"] == M.MAV_SEVERITY_CRITICAL for a in raised)
-    assert all(abs(a["onset_s"] - 30.0) <= 1.0 for a in raised)
+    channels = messages.PlantState.channels()
+    bank = [a for a in raised if a["source"] == "detector.sensor"]
+    named = {channels[a["component"] - 1] for a in bank}
+    assert "w_b_ftps" in named and named <= {"w_b_ftps", "theta_rad"}
+    assert all(abs(a["onset_s"] - 30.0) <= 1.0 for a in bank)
+    output = [a for a in sensor if a["source"] == "detector.output"]
+    assert [(channels[a["component"] - 1], a["state"]) for a in output] == [("theta_rad", M.FTC_ALERT_STATE_RAISED)]
+    assert 30.0 <= output[0]["onset_s"] < output[0]["time_s"] and "SENSOR output theta_rad bias" in output[0]["text"]
