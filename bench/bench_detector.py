@@ -5,7 +5,7 @@ least squares every 0.3 s), the actuator monitor (servo model and, while a servo
 is suspect or failed, the four pattern models) and the chapter-12 sensor bank, for the shipped
 linear scenario (two inputs), the GTM detection scenario (four inputs, coupling CUSUM, eight servos;
 the kinematic sensor bank without and with the navigation rows) and the §12.3 scenario (sensor
-bank of 4 patterns over the 9-state model, least squares).
+bank of 4 patterns over the 9-state model, least squares; the §12.2.2.2 output-sensor check).
 
     .venv/bin/python bench/bench_detector.py [--quick]
 """
@@ -22,6 +22,7 @@ import numpy as np
 from detector_service.actuator_monitor import monitor_for
 from detector_service.core import DamageDetector
 from detector_service.kinematic_bank import kinematic_bank_for
+from detector_service.output_sensor import output_check_for
 from detector_service.sensor_bank import bank_for
 from ftc_bus.messages import MONITORED_SERVOS
 from ftc_stack import scenario as scenario_mod
@@ -60,6 +61,11 @@ def cost_us(file_name: str, samples: int) -> dict:
     bank = bank_for(sc.detector, op)
     if bank is not None:
         out[f"sensor bank, {len(bank.models)} models"] = timed(lambda k: bank.step(dx[k], du[k]), samples)
+    output = output_check_for(sc.detector)
+    if output is not None:
+        check, channel, columns = output
+        out[f"output-sensor check, order {check.cfg.order}"] = timed(
+            lambda k: check.step(dx[k, channel], du[k, list(columns)]), samples)
     kinematic = kinematic_bank_for(sc.detector)
     if kinematic is not None:
         x = np.asarray(op["x0"]) + dx
