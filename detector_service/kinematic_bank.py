@@ -45,7 +45,10 @@ So the envelope keeps every sample whose trapezoid error is below the noise, and
 a missing sample (lost on the bus, a reading not finite) does not break the run: the next usable
 sample's residual spans the gap, e = a(j) − a(i) − (j − i) T/2 (E(i) ω(i) + E(j) ω(j)), up to
 MAX_BRIDGED_SAMPLES missing (one sample in 3 s lost and integrated over one period, as if nothing
-were missing, raised a false fault on every test seed; spanned, none).
+were missing, raised a false fault on every test seed; spanned, none). The spanning residual enters
+the window's sums with one period's regressors, as the samples it spans would (hᵀe, n hᵀh): so the
+weights stay smooth across the gap and the attitude noise still telescopes (weighted by its span,
+one sample lost every second raised false faults on 2 of 3 seeds; now not one in 0.3 s does).
 
 Telling an attitude gain from its gyro's gain: the navigation rows. The position kinematics are as
 exact as the attitude ones, and they take the attitude itself rather than its change: with the
@@ -204,22 +207,29 @@ class KinematicBank:
         # one sample's residual is clipped: a jump of a reading (a gain fault's (k − 1) x0 at its
         # onset, a glitch) would otherwise sit in the window for its whole length as a "bias"
         e = np.clip(da - 0.5 * span * (E0 @ w0 + E @ w), -self.residual_limit, self.residual_limit)
+        # the regressors of one period, h: a residual over a gap of n periods is n h β, and it enters
+        # the sums as n samples would, hᵀe and n hᵀh. Weighting it by its own span (n h) instead
+        # made the weights jump at every gap, and the attitude noise, which telescopes through
+        # Σ hᵀe while h varies smoothly, no longer cancelled (a sample lost every second: false
+        # faults on 2 of 3 seeds)
         h = np.zeros((len(PATTERNS), 3))
-        h[:3] = -0.5 * span * (E0 + E).T                            # gyro biases: the columns of E
-        h[3:6] = -0.5 * span * (E0 * w0 + E * w).T                  # gyro gains: the columns times the rate
-        h[6:] = np.diag(0.5 * span * (E0 @ w0 + E @ w))              # attitude gains: the change the gyros say
+        h[:3] = -0.5 * self.T * (E0 + E).T                          # gyro biases: the columns of E
+        h[3:6] = -0.5 * self.T * (E0 * w0 + E * w).T                # gyro gains: the columns times the rate
+        h[6:] = np.diag(0.5 * self.T * (E0 @ w0 + E @ w))            # attitude gains: the change the gyros say
         # outside the envelope (a departure: GTM case 2 tumbles) the trapezoid rule's error, ∝ T² ×
         # the angular acceleration, is no longer small against a sensor fault's residual
         if not in_envelope(a, w, (w - w0) / (missing + 1), self.T):
             self.rejected += 1
             return KinematicDecision(self.status, False, 0.0, 0.0, None)
         row = self.k % self.window
-        self._he[row], self._hh[row] = h @ e, np.einsum("ij,ij->i", h, h)
+        periods = missing + 1
+        self._he[row], self._hh[row] = h @ e, periods * np.einsum("ij,ij->i", h, h)
         self._nav[row] = 0.0
         if nav is not None and nav0 is not None:
             e_nav = p - p0 - 0.5 * span * (nav0[0] + nav[0])
-            g = -0.5 * span * (nav0[1] + nav[1])
-            self._nav[row] = [*(g @ e_nav), *np.einsum("ij,ij->i", g, g), e_nav @ e_nav, 1.0]
+            g = -0.5 * self.T * (nav0[1] + nav[1])                   # one period's, as h
+            self._nav[row] = [*(g @ e_nav), *(periods * np.einsum("ij,ij->i", g, g)), e_nav @ e_nav / periods,
+                              periods]
         self.k += 1
         he, hh = self._he.sum(axis=0), self._hh.sum(axis=0)
         explained = np.where(hh > 0, he ** 2 / np.where(hh > 0, hh, 1.0), 0.0)

@@ -201,22 +201,26 @@ def test_the_envelope_keeps_a_damaged_aircrafts_ringing_and_skips_onsets():
     assert not in_envelope(attitude, rates, np.array([-0.163, 0.026, -0.007]), 0.03)
 
 
-def test_a_lost_sample_is_bridged_by_a_residual_over_the_gap(thresholds):
-    """One sample in 3 s never arrives (healthy sensors). Told how many were lost, the bank's next
-    residual spans the gap and nothing is declared; integrated over one period as if nothing were
-    lost, the gap reads as a fault (each lost sample leaves ≈ T ω of residual)."""
-    def fly(tell: bool, seed: int) -> list:
+@pytest.mark.parametrize("every_s", [3.0, 0.3])
+def test_a_lost_sample_is_bridged_by_a_residual_over_the_gap(thresholds, every_s):
+    """One sample in 3 s, or in 0.3 s, never arrives (healthy sensors). Told how many were lost, the
+    bank's next residual spans the gap and nothing is declared: the largest statistic stays that of
+    an unbroken run (< 0.7 here); integrated over one period as if nothing were lost, the gap reads
+    as a fault (each lost sample leaves ≈ T ω of residual). Weighted by the gap's span rather than
+    one period's, the statistic reached 1.7 (one in 3 s) and 13 (one in 0.3 s)."""
+    def fly(tell: bool, seed: int) -> tuple[list, float]:
         bank, seen, lost = KinematicBank(T_S, WINDOW, thresholds, PERSIST), [], 0
         for k, z in enumerate(flight(100.0, seed=seed)):
-            if k >= 30.0 / T_S and k % int(3.0 / T_S) == 0:
+            if k >= 30.0 / T_S and k % int(every_s / T_S) == 0:
                 lost += 1
                 continue
             seen.append(bank.step(z, lost if tell else 0))
             lost = 0
-        return [d for d in seen if d.changed]
+        return [d for d in seen if d.changed], max(d.statistic for d in seen)
     for seed in (6, 7):
-        assert fly(True, seed) == []
-        assert fly(False, seed) != []
+        changes, largest = fly(True, seed)
+        assert changes == [] and largest < 0.7
+        assert fly(False, seed)[0] != []
 
 
 def test_an_unusable_reading_is_skipped_and_counted_and_bridged(thresholds):
