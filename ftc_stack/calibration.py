@@ -13,7 +13,9 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
   of each pattern (detector_service/kinematic_bank.py) over the flights;
 - effectiveness_baseline (with effectiveness_ratio set): per watched surface the mean of its
   least-squares effectiveness b̂ / b_nominal over the flights (detector_service/effectiveness.py),
-  and its smallest value as a fraction of that mean (the margin the declaration ratio has).
+  and its smallest value as a fraction of that mean (the margin the declaration ratio has);
+- output_sensor_threshold (with output_sensor_channel set): margin × the largest R = P_bias-free −
+  P_total of the §12.2.2.2 check over the flights (detector_service/output_sensor.py).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from detector_service.core import DamageDetector, HighPass
 from detector_service.kinematic_bank import PATTERNS, kinematic_bank_for
+from detector_service.output_sensor import output_check_for
 from ftc_stack import offline
 from ftc_stack.scenario import Scenario
 from plant_service.trim import model_for, operating_point
@@ -40,6 +43,7 @@ class Calibration:
     kinematic_thresholds: tuple[float, ...] = ()
     effectiveness_baseline: tuple[float, ...] = ()
     effectiveness_lowest: tuple[float, ...] = ()      # the smallest b̂ / (b_nominal · baseline) seen
+    output_sensor_threshold: float = 0.0               # 0: no output-sensor check configured
 
     def toml(self) -> str:
         def numbers(values):
@@ -48,7 +52,8 @@ class Calibration:
                 f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n"
                 + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n" if self.kinematic_thresholds else "")
                 + (f"effectiveness_baseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal flight: "
-                   f"{numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else ""))
+                   f"{numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else "")
+                + (f"output_sensor_threshold = {self.output_sensor_threshold:.4g}\n" if self.output_sensor_threshold else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
@@ -80,7 +85,13 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
     stats, fractions = [], []
     kinematic = np.zeros(len(PATTERNS))
+    output_largest = 0.0
     for dx, du, x in flights:
+        output = output_check_for(dataclasses.replace(cfg, output_sensor_threshold=float("inf")))
+        if output is not None:
+            check, channel, columns = output
+            for a, b in zip(dx, du):      # R is 0 until the settling time and a full window
+                output_largest = max(output_largest, check.step(a[channel], b[list(columns)]).explained)
         bank = kinematic_bank_for(dataclasses.replace(cfg, kinematic_thresholds=()))
         if bank is not None:
             for z in x:
@@ -103,7 +114,8 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     eta = margin * np.quantile(stats, quantile, axis=0)
     kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic_window_s > 0 else ()
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
-                       stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()))
+                       stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()),
+                       margin * max(output_largest, 1e-12) if cfg.output_sensor_channel else 0.0)
 
 
 def signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
