@@ -68,7 +68,7 @@ class OutputSensorConfig:
     filter_tau_s: float = 1.0                # Λ(z) = (z − λ)^n, λ = exp(−T / τΛ)
     window_samples: int = 500
     threshold: float = 1e-4                  # on R = P_bias-free − P_total (scaled units²)
-    persistence_samples: int = 50
+    persistence_samples: int = 600           # longer than the window (module docstring)
     settle_samples: int = 1000
     min_confidence: float = 0.5              # and 1 − P_total / P_bias-free at least this
     solve_every_samples: int = 10
@@ -120,10 +120,8 @@ class OutputSensorCheck:
         self._filter_z = LaguerreChain(cfg.order, pole, 1)
         self._u_scale = np.asarray(cfg.input_scale, float)
         self._n_free = cfg.order * (len(cfg.input_scale) + 1)          # φu, φz: the bias-free model's columns
-        n_total = self._n_free + (1 if cfg.signal.omega_radps == 0.0 else 3)
         self._phi_next: np.ndarray | None = None                        # φ(k + 1), built at k
         self._rows: deque = deque(maxlen=cfg.window_samples)           # [φ(k), zy(k)] of the window
-        self._width = n_total
         self.k = 0
         self.rejected = 0                    # samples not finite: skipped, counted
         self.biased = False
