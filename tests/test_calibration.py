@@ -28,11 +28,11 @@ def test_reproduces_the_shipped_linear_threshold_and_scales():
 
 def test_the_output_sensor_threshold_is_measured_and_the_shipped_one_has_its_margin():
     """sensor_12_3_linear.toml's output-sensor check: 2 × the largest R of its healthy flight is
-    printed; the shipped threshold is 6.6 × that R (README). A scenario without the check prints none."""
+    printed; the shipped threshold is 10.8 × that R (README). A scenario without the check prints none."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml"))
     measured = calibration.calibrate(sc, margin=2.0, rescale=False)
     assert 0 < measured.output_sensor_threshold < sc.detector.output_sensor_threshold
-    assert sc.detector.output_sensor_threshold / (measured.output_sensor_threshold / 2) == pytest.approx(6.6, rel=0.05)
+    assert sc.detector.output_sensor_threshold / (measured.output_sensor_threshold / 2) == pytest.approx(10.8, rel=0.05)
     assert "output_sensor_threshold = " in measured.toml()
     assert "output_sensor" not in calibration.calibrate(dataclasses.replace(SC, duration_s=40.0), rescale=False).toml()
 
