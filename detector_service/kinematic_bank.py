@@ -82,7 +82,11 @@ from ftc_bus.messages import STATE_ORDER
 RATES = ("p_radps", "q_radps", "r_radps")
 ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
 PATTERNS = tuple([(name, "bias") for name in RATES] + [(name, "gain") for name in RATES + ATTITUDE])
-ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(30.0)
+# rates: nominal flight stays within a few °/s. The 90 kt vertical-tail departure builds r to 30°/s
+# in 0.8 s, and its samples between 15 and 30°/s (trapezoid errors of 2–5e-5 rad, of one sign, on
+# the r-gain regressor ∝ r) took that pattern to 1.64 × its threshold with a 30°/s limit; 0.85 ×
+# with 15°/s. The 22 campaign flights and 6 nominal ones decide exactly as with 30°/s (README)
+ENVELOPE_PHI_RAD, ENVELOPE_THETA_RAD, ENVELOPE_RATE_RADPS = np.radians(45.0), np.radians(30.0), np.radians(15.0)
 # nominal: ≈ 0.03 (IMU noise over one sample) to 0.1 (the probing sines); a damaged aircraft's
 # ringing 1–1.5. In the 22 campaign flights every in-envelope sample whose trapezoid error (on the
 # simulator's truth) exceeds 2e-4 rad changes its rates at 3 rad/s² or more: start-up, damage onsets
