@@ -188,6 +188,9 @@ def output_check_for(cfg) -> tuple[OutputSensorCheck, int, tuple[int, ...]] | No
     if unknown:
         raise ValueError(f"output-sensor check: output_sensor_channel must be a state name {STATE_ORDER} and "
                          f"output_sensor_inputs detector inputs {list(cfg.inputs)}; got {unknown}")
+    if cfg.output_sensor_order < 1:
+        raise ValueError(f"output-sensor check: output_sensor_order (the plant's order from {list(inputs)} to "
+                         f"{cfg.output_sensor_channel}) must be >= 1, got {cfg.output_sensor_order}")
     channel, columns = STATE_ORDER.index(cfg.output_sensor_channel), tuple(cfg.inputs.index(u) for u in inputs)
     check = OutputSensorCheck(OutputSensorConfig(
         period_s=cfg.period_s, order=cfg.output_sensor_order, input_scale=tuple(cfg.input_scale[j] for j in columns),

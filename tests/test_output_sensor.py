@@ -10,7 +10,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from detector_service.output_sensor import OutputSensorCheck, OutputSensorConfig
+from detector_service.core import DetectorConfig
+from detector_service.output_sensor import OutputSensorCheck, OutputSensorConfig, output_check_for
 from detector_service.sensor_bank import KnownSignal
 from tests.test_sensor_bank import AD, BD, K_LQR, T_S
 
@@ -92,3 +93,14 @@ def test_non_finite_readings_are_counted_and_skipped():
 def test_bad_configurations_are_refused(bad):
     with pytest.raises(ValueError, match="output-sensor check"):
         OutputSensorCheck(dataclasses.replace(CONFIG, **bad))
+
+
+@pytest.mark.parametrize("field, value", [("output_sensor_order", 0), ("output_sensor_channel", "theta"),
+                                          ("output_sensor_inputs", ("aileron_deg",))])
+def test_a_detector_configuration_that_does_not_fit_names_the_field(field, value):
+    base = DetectorConfig(period_s=T_S, healthy_threshold=1.0, damaged_threshold=1.0, output_sensor_channel="theta_rad",
+                          output_sensor_order=4)
+    assert output_check_for(dataclasses.replace(base, output_sensor_channel="")) is None     # off
+    assert output_check_for(base)[1:] == (3, (0, 1))           # θ, the detector's two inputs
+    with pytest.raises(ValueError, match=field):
+        output_check_for(dataclasses.replace(base, **{field: value}))
