@@ -10,6 +10,11 @@ Design model (from the operating-point file only; the FCC never sees the plant m
     law try to invert the unmodelled 5 Hz servos, which on the realistic GTM started a 3-4 Hz
     aileron limit cycle about 6 s after the wing-tip loss (the FCC issue's study in the README);
     damage changes those entries of Θ* only through C·A·B-like products (a small error).
+Adaptation weights (`adaptation_weights`, the stack's, not the dissertation's): Γζ, a weight in (0, 1]
+per state on the adaptation of that state's row of Θ ((7.3.23), mrac.DiscreteMRAC._update). In ft/s the
+velocities dominate ζᵀζ, and with a periodic reference their gains drift in directions the
+error hardly sees: on the realistic GTM the elevator's gain on Δw reached 4.4 × its design value by
+120 s, and a 0.8 Hz pitch burst followed (README, "The FCC on the nonlinear GTM").
 Control law (`law`): "discrete" is the chapter-7 MRAC (fcc_service.mrac, the default); "continuous"
 is the chapter-3/4 continuous-time law (fcc_service.ct_mrac), designed on the continuous model behind
 the sampled one (ct_mrac.from_sampled) and run digitally; it has no whole-sample delay model, so
@@ -33,6 +38,15 @@ dc the reference model's DC gain correction (so that ym stays at y(k0) at first)
 the schedule (τ = 0) asks Wm = 1/z for the whole drift in one sample: after 4.6 s of safe hold on
 the linear GTM that saturated both surfaces and left them chattering between their limits for the
 rest of the flight (tests/test_fcc_operator.py).
+Heading through the bank (not in the dissertation; a conventional outer loop, on for both the adaptive
+and the fixed-gain law): the bank channel's reference gets the heading channel's tracking error,
+    r_φ(k) = r_φ,sched(k) − kψ eψ(k−1) − kI Σ eψ T,    eψ = yψ − ymψ (the previous sample's),
+so that when the yaw channel loses its authority (the rudder gone) the heading is still flown by
+turning; with the rudder working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of
+bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
+error after the damage wound the integral up (33° of bank after the elevator loss, a departure after
+the stabilizer loss). The heading and bank channels are the outputs whose first term is psi_rad and
+phi_rad.
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -65,6 +79,9 @@ class LoopConfig:
     reengage_fade_s: float = 1.0               # τ of the reference's fade back to the schedule after a gap; 0: a step
     autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
     autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
+    heading_to_bank_kp: float = 0.0            # rad of bank reference per rad of heading-channel error
+    heading_to_bank_ki_per_s: float = 0.0      # rad of bank reference per rad·s of integrated heading error
+    adaptation_weights: tuple[tuple[str, float], ...] = ()   # (state name, Γζ weight in (0, 1]); others 1
     law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6),
     #                                            "piecewise" (10), "disturbance" (9), "inverse" (8)
     continuous: ContinuousMracConfig = ContinuousMracConfig()   # [fcc.continuous], for law = "continuous"
@@ -116,11 +133,15 @@ class FlightController:
             kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
             n, m = A.shape[0], len(self.input_names)
             held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
-            self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held)
+            weights = _row_weights(loop.adaptation_weights, op["state_names"], Ad.shape[0] + m + 1)
+            self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held,
+                                     row_weights=weights)
             # Wm(1) = 1/(1 + ai): with ai ≠ 0 the reference model's DC gain is not one (MracConfig.a)
             dc = 1.0 + np.asarray(mrac.a)
         else:
             raise design.DesignError(f"fcc.law: expected one of {list(LAWS)}, got {loop.law!r}")
+        if loop.adaptation_weights and loop.law != "discrete":
+            raise design.DesignError(f"fcc.adaptation_weights: only the discrete law has them, not {loop.law!r}")
         self.reference_gain = dc if loop.reference_unit_dc_gain else None
         self._holding_dc = np.asarray(dc, dtype=float)    # r = dc·Δy holds ym at Δy
         self.reengage_fade_s = float(loop.reengage_fade_s)
@@ -134,6 +155,10 @@ class FlightController:
             raise design.DesignError(f"autothrottle gains must be >= 0, got {self.autothrottle}")
         self.airspeed0_ftps = _airspeed_ftps(self.x0, op["state_names"])
         self._speed_integral_ft = 0.0
+        self.heading_to_bank = (loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s)
+        self._heading_channels = _heading_and_bank_channels(loop) if any(self.heading_to_bank) else None
+        self._heading_error = (0.0, 0.0)          # eψ(k−1) (rad), Σ eψ T (rad·s)
+        self.bank_from_heading_rad = 0.0          # the loop's last correction of the bank reference
         self.saturated_samples = 0
 
     def step(self, x: np.ndarray, r: np.ndarray, airspeed_ftps: float | None = None) -> ControlStep:
@@ -142,7 +167,12 @@ class FlightController:
         if self.reference_gain is not None:
             r = self.reference_gain * np.asarray(r, dtype=float)
         r = self._faded(np.asarray(r, dtype=float), dx)
+        if self._heading_channels is not None:
+            r = self._bank_from_heading(r)
         step = self.mrac.step(np.concatenate([dx, *self._delayed]), r)
+        if self._heading_channels is not None:
+            e_psi = float(step.e[self._heading_channels[0]])
+            self._heading_error = (e_psi, self._heading_error[1] + e_psi * self.period_s)
         u = self.u0 + step.du
         u_sent = np.clip(u, self.lower, self.upper)
         saturated = bool(np.any(u_sent != u))
@@ -190,6 +220,15 @@ class FlightController:
         if self._mode_airspeeds_ftps:            # chapter 10's χ: the nearest operating point
             self.mrac.set_mode(int(np.argmin(np.abs(np.array(self._mode_airspeeds_ftps) - airspeed_ftps))))
 
+    def _bank_from_heading(self, r: np.ndarray) -> np.ndarray:
+        """The bank channel's reference with the heading loop's correction (module docstring)."""
+        heading, bank = self._heading_channels
+        (kp, ki), (e_psi, integral) = self.heading_to_bank, self._heading_error
+        self.bank_from_heading_rad = -(kp * e_psi + ki * integral)
+        r = r.copy()
+        r[bank] += self.bank_from_heading_rad
+        return r
+
     def _throttle(self, airspeed_ftps: float) -> float:
         kp, ki = self.autothrottle
         error = self.airspeed0_ftps - airspeed_ftps
@@ -205,6 +244,30 @@ class FlightController:
 
 def _airspeed_ftps(x0, state_names) -> float:
     return float(np.linalg.norm([x0[list(state_names).index(n)] for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]))
+
+
+def _row_weights(weights: tuple, state_names, dim_omega: int) -> np.ndarray:
+    """Γζ's diagonal over ω = [Δx, Δu(k−1)…, r, 1]: the named states' weights, 1 elsewhere."""
+    w = np.ones(dim_omega)
+    for name, weight in weights:
+        if name not in state_names:
+            raise design.DesignError(f"fcc.adaptation_weights: unknown state {name!r}; states: {list(state_names)}")
+        if not 0.0 < weight <= 1.0:
+            raise design.DesignError(f"fcc.adaptation_weights.{name}: must be in (0, 1], got {weight}")
+        w[list(state_names).index(name)] = weight
+    return w
+
+
+def _heading_and_bank_channels(loop: LoopConfig) -> tuple[int, int]:
+    """Indices of the outputs led by psi_rad and by phi_rad (the heading loop's channels)."""
+    if min(loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s) < 0:
+        raise design.DesignError("heading_to_bank_kp and heading_to_bank_ki_per_s must be >= 0, got "
+                                 f"{(loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s)}")
+    leading = [o.replace(" ", "").split("+")[0].split("-")[0] for o in loop.outputs]
+    if leading.count("psi_rad") != 1 or leading.count("phi_rad") != 1:
+        raise design.DesignError("heading_to_bank needs one output led by psi_rad and one led by phi_rad "
+                                 f"(fcc.outputs), got {list(loop.outputs)}")
+    return leading.index("psi_rad"), leading.index("phi_rad")
 
 
 def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):

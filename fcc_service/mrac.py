@@ -86,9 +86,11 @@ class MracStep:
 
 class DiscreteMRAC:
     def __init__(self, A, B, C, minor_signs: list[int], config: MracConfig | None = None,
-                 held_rows: tuple[int, ...] = ()):
+                 held_rows: tuple[int, ...] = (), row_weights=None):
         """held_rows: rows of Θ (entries of ω) held at Θ(0), a projection onto the parameters the
-        design knows (the controller holds the gains of the delayed commands this way)."""
+        design knows (the controller holds the gains of the delayed commands this way).
+        row_weights: Γζ = diag(w), 0 < wj ≤ 1 per entry of ω (None: all 1), the adaptation gain of
+        row j of Θ relative to the others (_update)."""
         cfg = config or MracConfig()
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M = A.shape[0], C.shape[0]
@@ -142,6 +144,9 @@ class DiscreteMRAC:
         self.projection_radius = cfg.projection_radius
         self.held_rows = list(held_rows)
         dim_omega = self.n + self.M + 1
+        self.row_weights = np.ones(dim_omega) if row_weights is None else np.asarray(row_weights, dtype=float)
+        if self.row_weights.shape != (dim_omega,) or not np.all((self.row_weights > 0) & (self.row_weights <= 1)):
+            raise design.DesignError(f"row weights must be {dim_omega} numbers in (0, 1], got {row_weights}")
         # h(z) = z^{−(ρ−1)} · 1/(z + c): the first-order filter states, then ρ − 1 samples of delay
         self._zeta_line = [np.zeros(dim_omega) for _ in range(self.degree)]   # newest last
         self._phi_line = [np.zeros(self.M) for _ in range(self.degree)]
@@ -212,9 +217,12 @@ class DiscreteMRAC:
         # θi(k+1) = θi(k) − Γθi (εi ηi / m² + σs (θi − θi(0)))                       (7.3.22)
         for i in range(1, self.M):
             self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ (ebar[:i] * epsilon[i] / m2 + leak[2][i, :i])
-        # Θᵀ(k+1) = Θᵀ(k) − Ds ε ζᵀ / m² − σs |Ds| (Θ − Θ(0))ᵀ                       (7.3.23)
+        # Θᵀ(k+1) = Θᵀ(k) − (Ds ε ζᵀ / m² + σs |Ds| (Θ − Θ(0))ᵀ) Γζ                  (7.3.23)
         # (the leak takes the gain magnitudes γi, not the signs of Ds: those belong to the error term)
-        self.Theta -= np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0]
+        # Γζ = diag(row_weights) is the stack's, not the text's (Γζ = I there): a gradient law with a
+        # positive-definite gain on the regressor side; with 0 < Γζ ≤ I, ζᵀΓζζ ≤ ζᵀζ < m², so the
+        # step bound 0 < Ds S Ds < 2I of the proof still holds.
+        self.Theta -= self.row_weights[:, None] * (np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0])
         # Ψ(k+1) = Ψ(k) − Γ (ε ξᵀ / m² + σs (Ψ − Ψ(0)))                             (7.3.24)
         self.Psi -= self.Gamma @ (np.outer(epsilon, xi) / m2 + leak[1])
         if self.held_rows:

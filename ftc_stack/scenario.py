@@ -14,7 +14,9 @@ One file is read by every service; each takes its own table. Errors name the off
                  outputs = ["theta_rad + 0.3*q_radps", ...] (output i tracks reference channel i
                  of theta, psi, phi), adapt_delay_gains, reference_unit_dc_gain, autothrottle_kp_per_ftps,
                  autothrottle_ki_per_ft, reengage_fade_s (τ of the fade back to the reference after a
-                 gap, default 1 s; 0 steps back), law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
+                 gap, default 1 s; 0 steps back), heading_to_bank_kp, heading_to_bank_ki_per_s (the
+                 heading loop through the bank reference), adaptation_weights = {w_b_ftps = 0.1, ...}
+                 (Γζ per state, in (0, 1]), law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
     [fcc.disturbance] the same fields for law = "disturbance" (chapter 9; defaults ct_mrac.DISTURBANCE_REJECTION)
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"
@@ -481,11 +483,18 @@ def _loop_config(table: dict) -> LoopConfig:
     for key in ("adapt_delay_gains", "reference_unit_dc_gain"):
         if key in table:
             values[key] = _get(table, key, bool, "fcc")
-    for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft", "reengage_fade_s"):
+    for key in ("autothrottle_kp_per_ftps", "autothrottle_ki_per_ft", "reengage_fade_s", "heading_to_bank_kp",
+                "heading_to_bank_ki_per_s"):
         if key in table:
             values[key] = _get(table, key, float, "fcc")
             if values[key] < 0:
                 raise ScenarioError(f"fcc.{key}: must be >= 0, got {values[key]}")
+    if "adaptation_weights" in table:
+        weights = table["adaptation_weights"]
+        if not isinstance(weights, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                    for v in weights.values()):
+            raise ScenarioError(f"fcc.adaptation_weights: expected a table of state name = weight, got {weights!r}")
+        values["adaptation_weights"] = tuple((k, float(v)) for k, v in weights.items())
     if "law" in table:
         values["law"] = _get(table, "law", str, "fcc")
         if values["law"] not in LAWS:

@@ -67,6 +67,37 @@ def test_bad_configurations_are_refused(flight_op):
         FlightController(flight_op, LoopConfig(inputs=("elevator_deg", "elevator_deg")), MracConfig())
 
 
+def test_heading_loop_banks_against_the_heading_error(flight_scenario, flight_op):
+    """A heading 0.01 rad right of the reference (eψ > 0) asks for a left bank: the bank reference
+    moves by −(kψ eψ + kI Σ eψ T), from the sample after the error is seen."""
+    loop = dataclasses.replace(flight_scenario.loop, heading_to_bank_kp=2.0, heading_to_bank_ki_per_s=0.5)
+    ctl = FlightController(flight_op, loop, flight_scenario.fcc)
+    plain = FlightController(flight_op, dataclasses.replace(loop, heading_to_bank_kp=0.0, heading_to_bank_ki_per_s=0.0),
+                             flight_scenario.fcc)
+    x = np.array(flight_op["x0"])
+    x[flight_op["state_names"].index("psi_rad")] += 0.01
+    corrections, aileron_difference = [], []
+    for _ in range(6):
+        a, b = ctl.step(x, np.zeros(3), ctl.airspeed0_ftps), plain.step(x, np.zeros(3), plain.airspeed0_ftps)
+        corrections.append(ctl.bank_from_heading_rad)
+        aileron_difference.append(a.commands["aileron_deg"] - b.commands["aileron_deg"])
+    T = ctl.period_s
+    assert corrections == pytest.approx([0.0] + [-(2.0 * 0.01 + 0.5 * 0.01 * T * k) for k in range(1, 6)], rel=1e-9)
+    assert plain.bank_from_heading_rad == 0.0 and aileron_difference[0] == 0.0
+    assert any(d != 0.0 for d in aileron_difference[1:])          # the roll channel acts on it
+    with pytest.raises(design.DesignError, match="heading_to_bank_kp"):
+        FlightController(flight_op, dataclasses.replace(loop, heading_to_bank_kp=-1.0), flight_scenario.fcc)
+    with pytest.raises(design.DesignError, match="led by psi_rad"):
+        FlightController(flight_op, dataclasses.replace(loop, outputs=("theta_rad + 0.3*q_radps", "0.3*r_radps + psi_rad",
+                                                                       "phi_rad + 0.3*p_radps")),
+                         flight_scenario.fcc)
+    with pytest.raises(design.DesignError, match="unknown state 'alpha'"):
+        FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("alpha", 0.1),)), flight_scenario.fcc)
+    with pytest.raises(design.DesignError, match=r"w_b_ftps: must be in \(0, 1\]"):
+        FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("w_b_ftps", 0.0),)),
+                         flight_scenario.fcc)
+
+
 def _fly(sc, duration_s, **loop_changes):
     sc = dataclasses.replace(sc, duration_s=duration_s, loop=dataclasses.replace(sc.loop, **loop_changes))
     return offline.run(sc, through_codec=False, detector=False)

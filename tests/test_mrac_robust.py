@@ -154,7 +154,35 @@ def test_held_rows_stay_at_their_design_values():
     assert not np.allclose(ctl.Theta[:9], ctl.initial[0][:9])
 
 
+def test_row_weights_scale_each_row_of_the_update_and_only_that_row():
+    """Γζ of (7.3.23): on the same signals, row j of Θ moves by wj times what it moves unweighted
+    (weight 1 is the text's law, bit for bit), leak included (switching σ on, past M0)."""
+    Ad, Bd, Cd = design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1)
+    config = MracConfig(interactor_degree=2, gamma_fraction=0.3, sigma0=0.1, sigma_m0=1e-3)
+    weights = np.ones(11 + 2 + 1)
+    weights[[0, 1]] = 0.1
+    plain = DiscreteMRAC(Ad, Bd, Cd, [-1, 1], config)
+    ones = DiscreteMRAC(Ad, Bd, Cd, [-1, 1], config, row_weights=np.ones(14))
+    weighted = DiscreteMRAC(Ad, Bd, Cd, [-1, 1], config, row_weights=weights)
+    rng = np.random.default_rng(3)
+    for k in range(50):
+        # each step starts from the plain law's parameters, so both see the same signals
+        before_plain = plain.Theta.copy()
+        weighted.Theta = before_plain.copy()
+        dx, r = rng.standard_normal(11) * 1e-2, reference(k * T)
+        for ctl in (plain, ones, weighted):
+            ctl.step(dx, r)
+        assert np.array_equal(ones.Theta, plain.Theta)
+        moved, moved_weighted = plain.Theta - before_plain, weighted.Theta - before_plain
+        assert np.allclose(moved_weighted, weights[:, None] * moved, rtol=1e-12, atol=1e-15)
+    assert np.abs(moved[:2]).max() > 0
+
+
 def test_bad_robust_options_are_refused():
+    Ad, Bd, Cd = design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1)
+    for bad in (np.zeros(14), np.full(14, 1.5), np.ones(13)):
+        with pytest.raises(design.DesignError, match="row weights"):
+            DiscreteMRAC(Ad, Bd, Cd, [-1, 1], MracConfig(interactor_degree=2), row_weights=bad)
     with pytest.raises(design.DesignError, match="dead_zone"):
         DiscreteMRAC(NOMINAL.A, NOMINAL.B, C, [-1, 1], MracConfig(dead_zone=-1.0))
     with pytest.raises(design.DesignError, match="interactor_degree"):

@@ -45,6 +45,17 @@ def test_unknown_tables_and_fields_are_named():
         scenario_mod.parse("[scenario\nname=")
 
 
+@pytest.mark.parametrize("line, field", [("heading_to_bank_kp = -1.0", "fcc.heading_to_bank_kp"),
+                                         ("heading_to_bank_ki_per_s = \"fast\"", "fcc.heading_to_bank_ki_per_s"),
+                                         ("adaptation_weights = 0.1", "fcc.adaptation_weights"),
+                                         ("adaptation_weights = {w_b_ftps = \"low\"}", "fcc.adaptation_weights")])
+def test_bad_loop_fields_are_named(line, field):
+    text = scenario_text().replace("[fcc]\n", f"[fcc]\n{line}\n", 1)
+    assert line in text
+    with pytest.raises(scenario_mod.ScenarioError, match=field.replace(".", r"\.")):
+        scenario_mod.parse(text)
+
+
 def test_bus_config_file(tmp_path):
     good = tmp_path / "bus.json"
     good.write_text(json.dumps({"mode": "client", "connect": ["tcp/10.0.0.1:7447"]}))
