@@ -41,8 +41,9 @@ rest of the flight (tests/test_fcc_operator.py).
 Heading through the bank (not in the dissertation; a conventional outer loop, on for both the adaptive
 and the fixed-gain law): the bank channel's reference gets the heading channel's tracking error,
     r_φ(k) = r_φ,sched(k) − kψ eψ(k−1) − kI Σ eψ T,    eψ = yψ − ymψ (the previous sample's),
-so that when the yaw channel loses its authority (the rudder gone) the heading is still flown by
-turning; with the rudder working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of
+added to r after the DC-gain scaling of reference_unit_dc_gain (so with aφ = −0.3 the bank
+reference model's output settles (kψ eψ + …)/(1 + aφ) = 1.43 kψ eψ away), so that when the yaw
+channel loses its authority (the rudder gone) the heading is still flown by turning; with the rudder working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of
 bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
 error after the damage wound the integral up (33° of bank after the elevator loss, a departure after
 the stabilizer loss). The heading and bank channels are the outputs whose first term is psi_rad and
@@ -222,7 +223,7 @@ class FlightController:
 
     def _bank_from_heading(self, r: np.ndarray) -> np.ndarray:
         """The bank channel's reference with the heading loop's correction (module docstring)."""
-        heading, bank = self._heading_channels
+        bank = self._heading_channels[1]
         (kp, ki), (e_psi, integral) = self.heading_to_bank, self._heading_error
         self.bank_from_heading_rad = -(kp * e_psi + ki * integral)
         r = r.copy()
