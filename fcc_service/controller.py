@@ -46,8 +46,8 @@ reference model's output settles (kψ eψ + …)/(1 + aφ) = 1.43 kψ eψ away),
 channel loses its authority (the rudder gone) the heading is still flown by turning; with the rudder working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of
 bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
 error after the damage wound the integral up (33° of bank after the elevator loss, a departure after
-the stabilizer loss). The heading and bank channels are the outputs whose first term is psi_rad and
-phi_rad.
+the stabilizer loss). The heading and bank channels are the outputs that contain psi_rad and phi_rad
+(each in exactly one).
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
     throttle = trim + kp·(V0 − V) + ki·Σ(V0 − V)·T, clipped to [0, 1], V the measured airspeed in ft/s,
     V0 the trim airspeed; with kp = ki = 0 the throttle stays at trim.
@@ -157,7 +157,8 @@ class FlightController:
         self.airspeed0_ftps = _airspeed_ftps(self.x0, op["state_names"])
         self._speed_integral_ft = 0.0
         self.heading_to_bank = (loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s)
-        self._heading_channels = _heading_and_bank_channels(loop) if any(self.heading_to_bank) else None
+        self._heading_channels = (_heading_and_bank_channels(self.heading_to_bank, self.C, op["state_names"])
+                                  if any(self.heading_to_bank) else None)
         self._heading_error = (0.0, 0.0)          # eψ(k−1) (rad), Σ eψ T (rad·s)
         self.bank_from_heading_rad = 0.0          # the loop's last correction of the bank reference
         self.saturated_samples = 0
@@ -259,16 +260,19 @@ def _row_weights(weights: tuple, state_names, dim_omega: int) -> np.ndarray:
     return w
 
 
-def _heading_and_bank_channels(loop: LoopConfig) -> tuple[int, int]:
-    """Indices of the outputs led by psi_rad and by phi_rad (the heading loop's channels)."""
-    if min(loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s) < 0:
-        raise design.DesignError("heading_to_bank_kp and heading_to_bank_ki_per_s must be >= 0, got "
-                                 f"{(loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s)}")
-    leading = [o.replace(" ", "").split("+")[0].split("-")[0] for o in loop.outputs]
-    if leading.count("psi_rad") != 1 or leading.count("phi_rad") != 1:
-        raise design.DesignError("heading_to_bank needs one output led by psi_rad and one led by phi_rad "
-                                 f"(fcc.outputs), got {list(loop.outputs)}")
-    return leading.index("psi_rad"), leading.index("phi_rad")
+def _heading_and_bank_channels(gains: tuple[float, float], C: np.ndarray, state_names) -> tuple[int, int]:
+    """Indices of the one output that contains psi_rad and the one that contains phi_rad (rows of C):
+    the heading loop's channels."""
+    if min(gains) < 0:
+        raise design.DesignError(f"heading_to_bank_kp and heading_to_bank_ki_per_s must be >= 0, got {gains}")
+    channels = []
+    for state in ("psi_rad", "phi_rad"):
+        rows = np.flatnonzero(C[:, list(state_names).index(state)])
+        if len(rows) != 1:
+            raise design.DesignError(f"heading_to_bank needs {state} in exactly one output (fcc.outputs), "
+                                     f"found it in {len(rows)}")
+        channels.append(int(rows[0]))
+    return channels[0], channels[1]
 
 
 def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):

@@ -87,9 +87,9 @@ def test_heading_loop_banks_against_the_heading_error(flight_scenario, flight_op
     assert any(d != 0.0 for d in aileron_difference[1:])          # the roll channel acts on it
     with pytest.raises(design.DesignError, match="heading_to_bank_kp"):
         FlightController(flight_op, dataclasses.replace(loop, heading_to_bank_kp=-1.0), flight_scenario.fcc)
-    with pytest.raises(design.DesignError, match="led by psi_rad"):
-        FlightController(flight_op, dataclasses.replace(loop, outputs=("theta_rad + 0.3*q_radps", "0.3*r_radps + psi_rad",
-                                                                       "phi_rad + 0.3*p_radps")),
+    with pytest.raises(design.DesignError, match="psi_rad in exactly one output"):
+        FlightController(flight_op, dataclasses.replace(loop, outputs=("theta_rad + 0.3*q_radps", "psi_rad + 0.3*r_radps",
+                                                                       "phi_rad + 0.3*p_radps + 0.1*psi_rad")),
                          flight_scenario.fcc)
     with pytest.raises(design.DesignError, match="unknown state 'alpha'"):
         FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("alpha", 0.1),)), flight_scenario.fcc)
