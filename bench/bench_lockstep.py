@@ -36,6 +36,9 @@ from ftc_stack import scenario as scenario_mod  # noqa: E402
 from ftc_stack.launcher import Stack, free_loopback_port  # noqa: E402
 
 
+STACK_RUN_TIMEOUT_S = 240.0     # one stack run (the longest takes ≈ 70 s on this machine)
+
+
 def echo(hub: str) -> None:
     """Child process: answer every ping with the same payload."""
     s = session.open_session(session.embedded(is_hub=True, hub=hub))
@@ -53,7 +56,8 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
     """Round trips [µs] to an echo process; with period_s > 0, one ping per period (idle between,
     as in real time), else back to back."""
     hub = f"tcp/127.0.0.1:{free_loopback_port()}"
-    child = subprocess.Popen([sys.executable, __file__, "--echo", hub], stdin=subprocess.PIPE)
+    child = subprocess.Popen([sys.executable, __file__, "--echo", hub], stdin=subprocess.PIPE,
+                             stdout=subprocess.DEVNULL)
     s = session.open_session(session.embedded(is_hub=False, hub=hub))
     q: queue.SimpleQueue = queue.SimpleQueue()
     sub = s.declare_subscriber("bench/pong", lambda sample: q.put(None))
@@ -82,7 +86,12 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
         pub.undeclare()
         s.close()
         child.stdin.close()
-        child.wait(timeout=10)
+        try:
+            child.wait(timeout=10)
+        except subprocess.TimeoutExpired:       # never leave it behind (it would hold our stderr open)
+            child.kill()
+            child.wait()
+            raise RuntimeError("the echo process did not exit within 10 s of its stdin's end")
     return np.array(rtt) * 1e6
 
 
@@ -133,7 +142,7 @@ def stack_stats(text: str) -> dict:
         stack = Stack(str(path), Path(tmp) / "run", log_level="info")
         try:
             stack.start()
-            codes = stack.wait(timeout_s=600)
+            codes = stack.wait(timeout_s=STACK_RUN_TIMEOUT_S)
         finally:
             stack.stop()
         log = (Path(tmp) / "run" / "plant.log").read_text()
@@ -156,7 +165,8 @@ def main() -> int:
         return 0
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
     state_payload = messages.encode_state(Codec(1, messages.COMP_PLANT), messages.PlantState.from_vector(0, [1.0] * 9))
-    progress = lambda text: print(f"bench: {text}", file=sys.stderr, flush=True)  # noqa: E731
+    t0 = time.monotonic()
+    progress = lambda text: print(f"bench: {time.monotonic() - t0:6.1f} s {text}", file=sys.stderr, flush=True)  # noqa: E731
     progress("ping-pong back to back")
     rtt = ping_pong(1000 if args.quick else 5000, state_payload)
     progress("ping-pong at 50 Hz")

@@ -324,7 +324,7 @@ class DetectorNode:
             self.bus.codec, SampleAck(t_usec, self.tracker.received, self.tracker.missed)))
 
     def run(self) -> int:
-        idle_after_finish = 0
+        idle_after_finish, code = 0, 0
         while not self.bus.stop_event.is_set():
             try:
                 kind, msgs = self.inbox.get(timeout=0.2)
@@ -333,6 +333,10 @@ class DetectorNode:
                     idle_after_finish += 1
                     if idle_after_finish >= FINISH_GRACE_POLLS:   # aborted run: the rest never comes
                         break
+                elif self.bus.plant_gone(self.vid):
+                    log.error("detector: ending the run: %s", self.bus.plant_gone(self.vid))
+                    code = 1
+                    break
                 continue
             try:
                 self._handle(kind, msgs)
@@ -340,9 +344,10 @@ class DetectorNode:
                 self.bus.codec.reject(exc.kind, exc.detail)
             if self.finished_at is not None and self.tracker.newest_usec >= self.finished_at:
                 break
-        self._ack(self.tracker.newest_usec)
+        if self.tracker.newest_usec >= 0:           # a run that never reached us has nothing to acknowledge
+            self._ack(self.tracker.newest_usec)
         log.info("detector done: %d samples, %d missed, %d alerts (%d decision changes rate-limited), rejections %s, "
                  "servo position reports unusable %d", self.tracker.received, self.tracker.missed, len(self.alerts),
                  self.limiter.suppressed + sum(x.suppressed for x in self.actuator_limiters.values()),
                  dict(self.bus.codec.rejections), self.actuator_monitor.rejected if self.actuator_monitor else 0)
-        return 0
+        return code

@@ -26,6 +26,10 @@ from ftc_bus.session import BusConfig, open_session
 
 log = logging.getLogger(__name__)
 SECURITY_ALERT_PERIOD_S = 5.0
+# A consumer (FCC, detector, ground station) ends its run by itself when the plant has left without an
+# end-of-run status it saw, or never came up: a lost status must not leave it waiting for ever.
+PLANT_GONE_S = 30.0             # beyond any link cut a run survives (the plant's token returns)
+PLANT_NEVER_UP_S = 180.0        # beyond the campaign runner's start-up allowance (120 s)
 GOODBYE_S = 0.05                # between the goodbye heartbeat and the tokens' end (keeps them in order)
 
 
@@ -53,6 +57,7 @@ class BusNode:
         self._heartbeat_thread: threading.Thread | None = None
         self._closed = False
         self._put_lock = threading.Lock()
+        self._plant_gone_since: dict[int, tuple[float | None, bool]] = {}
 
     # -- publishing ---------------------------------------------------------------------------
     def publisher(self, key: str) -> zenoh.Publisher:
@@ -146,6 +151,28 @@ class BusNode:
 
         self._entities.append(self.session.liveliness().declare_subscriber(
             keys.liveliness(vehicle_id, "*"), on_sample, history=True))
+
+    def watch_plant(self, vehicle_id: int) -> None:
+        """Follow vehicle_id's plant token, for plant_gone."""
+        self._plant_gone_since[vehicle_id] = (time.monotonic(), False)    # (since, ever seen)
+
+        def on_change(service: str, alive: bool) -> None:
+            if service == "plant":
+                self._plant_gone_since[vehicle_id] = (None if alive else time.monotonic(), True)
+
+        self.watch_liveliness(vehicle_id, on_change)
+
+    def plant_gone(self, vehicle_id: int) -> str | None:
+        """Why to stop waiting for vehicle_id's plant (watch_plant), or None: it is on the bus, or it
+        left less than PLANT_GONE_S ago, or it has not come up for less than PLANT_NEVER_UP_S."""
+        since, seen = self._plant_gone_since.get(vehicle_id, (None, True))
+        if since is None:
+            return None
+        limit = PLANT_GONE_S if seen else PLANT_NEVER_UP_S
+        if time.monotonic() - since < limit:
+            return None
+        return (f"the plant of vehicle {vehicle_id} left {limit:.0f} s ago without an end of run we saw" if seen
+                else f"the plant of vehicle {vehicle_id} did not come up within {limit:.0f} s")
 
     def undeclare(self, entity) -> None:
         if entity in self._entities:

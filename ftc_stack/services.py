@@ -53,6 +53,8 @@ def run_service(service: str, args) -> int:
             print(f"ftc {service}: refusing to start: {exc}", file=sys.stderr)
             return 2
         for v in fleet:              # after the subscribers: seeing the token means they exist
+            if service != "plant":
+                bus.watch_plant(v.vehicle_id)
             bus.declare_alive(v.vehicle_id)
         bus.start_heartbeat()
         return _run(service, node, bus)
@@ -107,6 +109,10 @@ def _run(service: str, node, bus) -> int:
             if node.run_ended.is_set():       # the closing sample gets a moment to arrive, no more
                 node.finished.wait(FCC_CLOSING_SAMPLE_WAIT_S)
                 break
+            gone = bus.plant_gone(node.vid)
+            if gone:
+                log.error("fcc: ending the run: %s", gone)
+                return 1
         log.info("fcc done: %d samples missed, %d saturated, rejections %s", node.samples_missed,
                  node.saturated_samples, dict(bus.codec.rejections))
         return 0

@@ -54,6 +54,7 @@ class VehicleTrack:
         self.leaving: set[str] = set()              # services that said goodbye (MAV_STATE_POWEROFF)
         self.pending_loss: dict[str, tuple[float, int]] = {}   # token gone: since (monotonic s), at sim time
         self.first_sample_s: float | None = None    # > 0 for a ground station that joined mid-run
+        self.plant_gone_logged = False
 
 
 class GroundStationNode:
@@ -165,6 +166,15 @@ class GroundStationNode:
                     v.lost.add(service)
                     self._participant_alert(v, service, alive=False, t_usec=t_usec)
 
+    def _plant_gone(self, v: VehicleTrack) -> bool:
+        """The plant left without an end of run this station saw (ftc_bus.node.PLANT_GONE_S): the
+        run ends for this vehicle, its summary says run_state "unknown"."""
+        gone = self.bus.plant_gone(v.vid)
+        if gone and not v.plant_gone_logged:
+            v.plant_gone_logged = True
+            log.error("ground station: ending the run: %s", gone)
+        return gone is not None
+
     def _participant_alert(self, v: VehicleTrack, service: str, alive: bool, t_usec: int) -> None:
         m = self.m
         severity = (m.MAV_SEVERITY_NOTICE if alive else
@@ -228,14 +238,15 @@ class GroundStationNode:
                     self._on_liveliness(key, msgs)
                 else:
                     self._on(key, msgs)
-                last_arrival = time.monotonic()      # rejected input does not keep the run open
+                if not key.endswith("/heartbeat"):   # the plant beats on until we leave (it leaves last)
+                    last_arrival = time.monotonic()  # rejected input does not keep the run open
             except queue.Empty:
                 pass
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
             self._judge_losses()
             # after the end of every run, stragglers (the last FCC status, alerts) until the bus is quiet
-            if all(v.finished is not None for v in self.vehicles.values()) \
+            if all(v.finished is not None or self._plant_gone(v) for v in self.vehicles.values()) \
                     and time.monotonic() - last_arrival > STRAGGLER_WAIT_S and self.inbox.empty():
                 break
         for v in self.vehicles.values():

@@ -6,7 +6,12 @@ longer waited for, and one that comes back is credited from the sample it joins 
 token disappears the plant enters a **safe hold**: from the first sample left unanswered it holds
 the trim surfaces and throttle (model.u_trim), paced by the wall clock (an operator's time to bring
 the FCC back is real time), raises a SAFE HOLD alert and says FTC_RUN_STATE_SAFE_HOLD; it leaves
-the hold as soon as an FCC answers again, and ends the run after lockstep.safe_hold_max_s."""
+the hold as soon as an FCC answers again, and ends the run after lockstep.safe_hold_max_s.
+
+The plant leaves the bus last: after its end-of-run status it waits (at most LEAVE_LAST_S) for the
+other services of its vehicle to leave, each on seeing that status. Closing at once could drop the
+status while it still sits in the plant's send queue to a busy peer, which would then wait for it
+(every consumer also ends its run once the plant has been gone PLANT_GONE_S: ftc_bus.node)."""
 
 from __future__ import annotations
 
@@ -29,6 +34,8 @@ from plant_service.trim import model_for, plant_core_for
 log = logging.getLogger("plant")
 
 STARTUP_TIMEOUT_S = 60.0
+LEAVE_LAST_S = 5.0             # after the end of the run, the longest the plant waits for the others to leave
+CONSUMERS = frozenset(messages.SERVICE_COMPONENTS) - {"plant"}   # the services that act on the end of the run
 STATE_REPEAT_S = 0.5           # lockstep: the pending state again on state_repeat after this long without an answer
 _WAKE = (None, None)           # put in the actuator queue when a token changes: the wait looks again
 
@@ -94,6 +101,20 @@ class PlantNode:
         if self._running and (service == "fcc" or service in self._credit):
             log.warning("%s %s at t=%.3f s", service, "is back" if alive else "lost (liveliness token gone)",
                         self._published_usec / 1e6)
+
+    def _leave_last(self) -> None:
+        """Wait until no other service of this vehicle is on the bus (they saw the end of the run),
+        at most LEAVE_LAST_S."""
+        self._running = False            # their leaving is no loss
+        deadline = time.monotonic() + LEAVE_LAST_S
+        with self._credit_changed:
+            while self._alive & CONSUMERS and not self.bus.stop_event.is_set():
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    log.warning("leaving before %s (still on the bus %.0f s after the end of the run)",
+                                ", ".join(sorted(self._alive & CONSUMERS)), LEAVE_LAST_S)
+                    return
+                self._credit_changed.wait(min(remaining, 0.2))
 
     def _fcc_lost(self) -> bool:
         """True when the run should fly on in safe hold: the FCC's token is gone and holds are allowed."""
@@ -297,12 +318,14 @@ class PlantNode:
             log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
                      self.late_answers, dict(self.bus.codec.rejections))
             log.info("run stats %s", json.dumps(self.stats(time.monotonic() - start)))
+            self._leave_last()
             return 0
         except RunAborted as exc:
             prefix = "LOCKSTEP ABORT" if exc.kind == "PARTICIPANT_LOST" else "RUN ABORT"
             self._alert(getattr(self.m, f"FTC_FAULT_KIND_{exc.kind}"), f"{prefix}: {exc}"[:50], t_usec)
             log.error("run aborted: %s", exc)
             self._run_status(self.m.FTC_RUN_STATE_ABORTED, t_usec)
+            self._leave_last()
             return 1
         finally:
             self._running = False

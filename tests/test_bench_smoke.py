@@ -1,16 +1,35 @@
 """The benchmarks still run (short versions; no timing is asserted here, that is bench/'s job)."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 270          # inside pytest's 300 s, so a stuck benchmark fails here with its own progress lines
 
 
 def run(script: str) -> dict:
-    out = subprocess.run([sys.executable, str(ROOT / "bench" / script), "--quick"], capture_output=True, text=True,
-                         timeout=600, check=True).stdout
+    """The benchmark's JSON result. It runs in a process group of its own: on a time-out every
+    process it started is killed (none is left holding our pipes), and the failure shows its stderr."""
+    proc = subprocess.Popen([sys.executable, str(ROOT / "bench" / script), "--quick"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        pytest.fail(f"{script} --quick still running after {TIMEOUT_S} s; its stderr:\n{err[-4000:]}")
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)       # whatever it left behind
+        except ProcessLookupError:
+            pass
+    assert proc.returncode == 0, f"{script} --quick exited {proc.returncode}; its stderr:\n{err[-4000:]}"
     return json.loads(out[out.index("{"):])
 
 
