@@ -173,6 +173,8 @@ class FccNode:
                   "elevator_deg": cmd.elevator_deg, "aileron_deg": cmd.aileron_deg, "rudder_deg": cmd.rudder_deg,
                   "throttle_frac": cmd.throttle_frac, "saturated_samples": self.controller.saturated_samples,
                   "channels": len(r), "adapting": float(self.controller.mrac.adapt),
+                  # r_i below are the schedule's; the heading loop's correction of the bank one is this
+                  "bank_from_heading_rad": self.controller.bank_from_heading_rad,
                   **self.controller.parameter_norms()}
         for i in range(len(r)):
             status.update({f"r{i + 1}_rad": r[i], f"ym{i + 1}_rad": step.ym[i], f"y{i + 1}_rad": step.y[i],

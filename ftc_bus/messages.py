@@ -317,7 +317,7 @@ FCC_STATUS = FloatArrayLayout("FCC_STAT", 1, (
     "theta_norm", "psi_norm", "theta2_norm", "m2", "epsilon_norm",
     "elevator_deg", "rudder_deg", "saturated_samples",
     "r3_rad", "ym3_rad", "y3_rad", "e3_rad", "aileron_deg", "throttle_frac", "epsilon_over_m",
-    "channels", "adapting"))
+    "channels", "adapting", "bank_from_heading_rad"))
 
 DETECTOR_RESIDUALS = FloatArrayLayout("DET_RESID", 2, (
     "healthy_residual_norm", "damaged_residual_norm", "healthy_statistic", "damaged_statistic",

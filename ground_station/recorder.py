@@ -38,7 +38,8 @@ FCC_SERIES = (("outputs/theta_ref_deg", "ym1_rad", math.degrees(1)), ("outputs/p
               ("fcc/theta_norm", "theta_norm", 1.0), ("fcc/psi_norm", "psi_norm", 1.0),
               ("fcc/epsilon_over_m", "epsilon_over_m", 1.0), ("fcc/saturated_samples", "saturated_samples", 1.0))
 # the roll channel, when the FCC has one (status field channels = 3)
-FCC_ROLL_SERIES = (("outputs/phi_ref_deg", "ym3_rad", math.degrees(1)), ("tracking/e_phi_deg", "e3_rad", math.degrees(1)))
+FCC_ROLL_SERIES = (("outputs/phi_ref_deg", "ym3_rad", math.degrees(1)), ("tracking/e_phi_deg", "e3_rad", math.degrees(1)),
+                   ("fcc/bank_from_heading_deg", "bank_from_heading_rad", math.degrees(1)))
 DETECTOR_SERIES = (("detector/healthy_statistic", "healthy_statistic", 1.0),
                    ("detector/damaged_statistic", "damaged_statistic", 1.0),
                    ("detector/healthy_threshold", "healthy_threshold", 1.0),

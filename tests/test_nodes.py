@@ -167,3 +167,27 @@ def test_detector_tells_the_kinematic_bank_how_many_samples_were_lost_before_eac
     for k in (0, 1, 2, 5, 6, 7):                     # 3T and 4T never arrive
         node._on_state(messages.PlantState.from_vector(k * T, x0 + ([k] + [0.0] * (len(x0) - 1))))
     assert bank.calls == [(x0[0] + k, lost) for k, lost in ((0, 0), (1, 0), (2, 0), (5, 2), (6, 0))]
+
+
+def test_the_fcc_status_says_how_much_of_the_bank_reference_the_heading_loop_added():
+    """flight_gtm.toml flies heading through the bank (r_φ −= kψ eψ(k−1)): the status's r3 is the
+    schedule's, bank_from_heading_rad the loop's correction, as the controller applied it."""
+    from fcc_service.node import FccNode
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
+    op = operating_point(model_for(sc))
+    bus = RecordingBus()
+    fcc = FccNode(sc, op, bus)
+    x0 = np.array(op["x0"])
+    psi = op["state_names"].index("psi_rad")
+    for k in range(3):
+        x = x0.copy()
+        x[psi] += np.radians(1.0)                  # 1° right of the heading the reference asks for
+        fcc._on_state("ftc/1/plant/state", bus.codec.decode(messages.encode_state(
+            bus.codec, messages.PlantState.from_vector(k * sc.period_usec, x))))
+    statuses = [messages.FCC_STATUS.decode(msgs)[1] for key, msgs in bus.published if key.endswith("/status")]
+    assert len(statuses) == 3 and statuses[0]["bank_from_heading_rad"] == 0.0     # eψ(−1) = 0
+    last = statuses[-1]
+    assert last["bank_from_heading_rad"] == pytest.approx(fcc.controller.bank_from_heading_rad, abs=1e-6)
+    assert last["bank_from_heading_rad"] == pytest.approx(-2.0 * statuses[-2]["e2_rad"], rel=1e-5)
+    assert last["bank_from_heading_rad"] < -0.01                                  # a left bank, ≈ 2° of it
+    assert last["r3_rad"] == pytest.approx(sc.reference.at(2 * sc.period_s)[2], abs=1e-6)
