@@ -333,8 +333,8 @@ class DetectorNode:
                     idle_after_finish += 1
                     if idle_after_finish >= FINISH_GRACE_POLLS:   # aborted run: the rest never comes
                         break
-                elif self.bus.plant_gone(self.vid):
-                    log.error("detector: ending the run: %s", self.bus.plant_gone(self.vid))
+                elif gone := self.bus.plant_gone(self.vid):
+                    log.error("detector: ending the run: %s", gone)
                     code = 1
                     break
                 continue

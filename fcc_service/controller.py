@@ -43,8 +43,8 @@ and the fixed-gain law): the bank channel's reference gets the heading channel's
     r_φ(k) = r_φ,sched(k) − kψ eψ(k−1) − kI Σ eψ T,    eψ = yψ − ymψ (the previous sample's),
 added to r after the DC-gain scaling of reference_unit_dc_gain (so with aφ = −0.3 the bank
 reference model's output settles (kψ eψ + …)/(1 + aφ) = 1.43 kψ eψ away), so that when the yaw
-channel loses its authority (the rudder gone) the heading is still flown by turning; with the rudder working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of
-bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
+channel loses its authority (the rudder gone) the heading is still flown by turning; with the rudder
+working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
 error after the damage wound the integral up (33° of bank after the elevator loss, a departure after
 the stabilizer loss). The heading and bank channels are the outputs that contain psi_rad and phi_rad
 (each in exactly one).
