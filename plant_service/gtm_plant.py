@@ -14,15 +14,15 @@ Trim and linearization always use the ideal path (AERO_MODEL.md §10).
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ftc_bus.messages import MONITORED_SERVOS
-from plant_service.gtm import actuators, turbulence
+from plant_service.gtm import actuators, aero, kernel, sample_step
 from plant_service.gtm import trim as gtm_trim
-from plant_service.gtm.model import GTM, dcm_body_from_ned
+from plant_service.gtm.model import GTM
+from plant_service.gtm.sample_step import SJA_LOWEST_DEG
 from plant_service.sampling import zoh
 
 # Plant inputs (all of HIL_ACTUATOR_CONTROLS' surfaces) and the ones the chapter-7 FCC adapts.
@@ -34,18 +34,50 @@ STATE_NAMES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_ra
                "phi_rad", "psi_rad")
 
 
-@dataclass(frozen=True)
-class GtmState:
-    """Plant state: rigid body, servos, and the sensor delay line."""
+class GtmState(NamedTuple):
+    """Plant state as one flat vector (sample_step.Layout): rigid body, servos, turbulence filters,
+    gust, engine lag, time, the delay lines and the backlash positions. Immutable by convention:
+    NonlinearGTM.step returns a new one."""
 
-    rigid: np.ndarray
-    servos: actuators.ActuatorState
-    sensed: tuple            # (rigid state, servo positions, wind_body) now and of the last sensor-delay steps
-    turbulence: np.ndarray = field(default_factory=lambda: np.zeros(turbulence.N_STATES))   # Dryden filters
-    gust_ftps: np.ndarray = field(default_factory=lambda: np.zeros(3))      # body-axis gust velocity now
-    engine_lag: np.ndarray | None = None      # throttle lag states (both engines share the command)
-    time_s: float = 0.0                       # simulated time, for the wind's periodic gust
-    backlash_deg: np.ndarray | None = None    # surfaces behind a backlash: deflection about trim now
+    vector: np.ndarray
+    layout: sample_step.Layout
+
+    @property
+    def rigid(self) -> np.ndarray:
+        """x = [u v w (ft/s), p q r (rad/s), lat lon (rad), h (ft), φ θ ψ (rad)] now (GTM order)."""
+        return self.vector[sample_step.RIGID:sample_step.RIGID + 12]
+
+    @property
+    def servo_position(self) -> np.ndarray:
+        """Servo outputs [deg], actuators.SERVO_SURFACES order."""
+        return self.vector[sample_step.SERVO:sample_step.SERVO + 16]
+
+    @property
+    def gust_ftps(self) -> np.ndarray:
+        """Body-axis Dryden gust velocity now [ft/s]."""
+        return self.vector[sample_step.GUST:sample_step.GUST + 3]
+
+    @property
+    def engine_lag(self) -> np.ndarray:
+        return self.vector[sample_step.LAG:sample_step.LAG + 2]
+
+    @property
+    def time_s(self) -> float:
+        return float(self.vector[sample_step.TIME])
+
+    @property
+    def sensed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the sensors read (the oldest row of the downlink delay line): rigid state, servo
+        positions, body-axis wind [ft/s]."""
+        at = self.layout.sensed
+        row = self.vector[at:at + sample_step.SENSED_ROW]
+        return row[:12], row[12:28], row[28:31]
+
+    def with_rigid(self, rigid: np.ndarray) -> "GtmState":
+        """The same state with another rigid-body state now (the delay lines kept)."""
+        vector = self.vector.copy()
+        vector[sample_step.RIGID:sample_step.RIGID + 12] = rigid
+        return GtmState(vector, self.layout)
 
 
 class NonlinearGTM:
@@ -89,10 +121,13 @@ class NonlinearGTM:
                           else actuators.spec(self.gtm.params, integration_step_s, delay_scale))
         self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
-        trim_deg = self._servo_commands(self.u_trim)
-        self._dead_zone = _gap(dead_zone_deg or {}, trim_deg, "dead_zone_deg")
-        self._backlash = _gap(backlash_deg or {}, trim_deg, "backlash_deg")
-        self._sja = _sja(sja or {}, trim_deg)
+        # servo commands from the grouped inputs: a linear map (gtm_trim.grouped_controls)
+        self._servo_map = np.array([[self.controls(np.eye(4)[c]).get(name, 0.0) for c in range(4)]
+                                    for name in actuators.SERVO_SURFACES])
+        trim_deg = self.servo_commands(self.u_trim)
+        self.dead_zone = _gap(dead_zone_deg or {}, trim_deg, "dead_zone_deg")
+        self.backlash = _gap(backlash_deg or {}, trim_deg, "backlash_deg")
+        self.sja = _sja(sja or {}, trim_deg)
         named = [*(dead_zone_deg or {}), *(backlash_deg or {}), *(sja or {})]
         twice = sorted({name for name in named if named.count(name) > 1})
         if twice:
@@ -101,70 +136,74 @@ class NonlinearGTM:
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
         lag = self.gtm.params["engines"]["throttle_lag_state_space"]
-        self._lag_a, self._lag_b = zoh(lag["A"], lag["B"], self.period_s / self.substeps)
-        self._lag_c = np.array(lag["C"], dtype=float)
+        self.lag_a, self.lag_b = zoh(lag["A"], lag["B"], self.period_s / self.substeps)
+        self.lag_c = np.array(lag["C"], dtype=float)
+        self.layout = sample_step.Layout(self.actuators.command_delay_steps, self.actuators.output_delay_steps,
+                                         self.actuators.sensor_delay_steps,
+                                         0 if self.backlash is None else len(self.backlash[0]))
+        # the compiled sample's fixed arguments (sample_step.step)
+        none = np.zeros((4, 0))
+        self._actuator_rows = np.array([self.actuators.alpha, self.actuators.rate_step, self.actuators.lower,
+                                        self.actuators.upper])
+        self._nonlinearity_rows = tuple(none if table is None else np.array(table, dtype=float)
+                                        for table in (self.dead_zone, self.backlash, self.sja))
+        self._lag_rows = np.array([*self.lag_a, self.lag_b, self.lag_c])
+        self._no_noise = np.zeros((self.substeps, 3))
+        self._faults_seen, self._has_wind, self._bound = None, False, ()
 
     def initial_state(self) -> "GtmState":
-        surfaces = self._servo_commands(self.u_trim)
-        servos = actuators.initial(self.actuators, surfaces)
-        # the delay line holds now and the last sensor-delay steps: sensors read its oldest entry
-        throttle_pct = 100.0 * self.u_trim[3]
-        return GtmState(self.trim.x.copy(), servos,
-                        ((self.trim.x.copy(), servos.position, np.zeros(3)),) * (self.actuators.sensor_delay_steps + 1),
-                        engine_lag=np.array([0.0, throttle_pct / 0.7314]),      # steady state (unit DC gain)
-                        backlash_deg=None if self._backlash is None else np.zeros(len(self._backlash[0])))
+        """At trim: servos at rest on the trim commands, every delay line full of now, the engine
+        lag in steady state (unit DC gain), no gust."""
+        lay = self.layout
+        y = actuators.initial(self.actuators, self.servo_commands(self.u_trim)).position
+        x = np.zeros(lay.size)
+        x[sample_step.RIGID:sample_step.RIGID + 12] = self.trim.x
+        x[sample_step.SERVO:sample_step.SERVO + 16] = y
+        x[sample_step.LAG:sample_step.LAG + 2] = [0.0, 100.0 * self.u_trim[3] / 0.7314]
+        x[lay.commands:lay.sensed] = np.tile(y, lay.command_delay_steps + lay.output_delay_steps)
+        x[lay.sensed:lay.backlash] = np.tile(np.concatenate([self.trim.x, y, np.zeros(3)]), lay.sensor_delay_steps + 1)
+        return GtmState(x, lay)
 
-    def _servo_commands(self, u: np.ndarray) -> np.ndarray:
-        controls = self.controls(u)
-        return np.array([controls.get(name, 0.0) for name in actuators.SERVO_SURFACES])
+    def servo_commands(self, u: np.ndarray) -> np.ndarray:
+        """The 16 servo commands [deg] (actuators.SERVO_SURFACES) of the grouped inputs u."""
+        return self._servo_map @ np.asarray(u, dtype=float)
 
     @staticmethod
     def controls(u: np.ndarray) -> dict:
         elevator, aileron, rudder, throttle = u
         return gtm_trim.grouped_controls(elevator, aileron, rudder, 100.0 * throttle)
 
-    def _rk4(self, x: np.ndarray, controls: dict, damage_case: int, gains: dict | None = None,
-             wind_body=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """One integration step h with the controls and the wind held."""
-        f = lambda state: self.gtm.derivative(state, controls, damage_case, gains, wind_body)  # noqa: E731
-        h = self.period_s / self.substeps
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    def _bind(self, faults) -> None:
+        """The kernel's arguments after (state, u, noise) under these active faults: failure mode
+        and value per servo, effectiveness per surface, damage case, wind. Rebuilt only when the
+        active faults change (they are immutable)."""
+        mode = np.zeros(16, dtype=np.int64)
+        value = np.zeros(16)
+        codes = {"lock": kernel.FAIL_LOCK, "hard_over": kernel.FAIL_HARD_OVER, "float": kernel.FAIL_FLOAT}
+        for name, fault in faults.actuators.items():
+            if fault.mode != "loss":
+                i = actuators.SERVO_SURFACES.index(name)
+                mode[i], value[i] = codes[fault.mode], fault.value
+        losses = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
+        wind = faults.wind
+        wind_row = np.zeros(sample_step.N_WIND) if wind is None else np.array(
+            [wind.north_ftps, wind.east_ftps, wind.down_ftps, *wind.periodic_ftps, wind.periodic_freq_radps,
+             wind.sigma_u_ftps, wind.sigma_v_ftps, wind.sigma_w_ftps, wind.scale_length_ft])
+        case = int(faults.damage_case)
+        self._has_wind = wind is not None
+        self._bound = (self.layout.dims, self.period_s / self.substeps, self._servo_map, self._actuator_rows,
+                       mode, value, *self._nonlinearity_rows, self._lag_rows, case,
+                       self.gtm.surface_gains(case, losses), self._has_wind, wind_row,
+                       *self.gtm.airframe_args(case))
+        self._faults_seen = faults
 
     def step(self, x: "GtmState", u: np.ndarray, faults) -> "GtmState":
-        """State at (k+1)T from the state at kT with u held over the sample, under the active faults."""
-        controls = self.controls(u)
-        command = self._servo_commands(u)
-        failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
-        gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
-        rigid, servos, sensed, lag = x.rigid, x.servos, deque(x.sensed), x.engine_lag
-        filters, gust, backlash = x.turbulence, x.gust_ftps, x.backlash_deg
-        h = self.period_s / self.substeps
-        t_s = x.time_s
-        throttle_cmd_pct = 100.0 * u[3]
-        for _ in range(self.substeps):
-            servos, surfaces = actuators.step(self.actuators, servos, command, failures)
-            if self._dead_zone is not None:
-                surfaces = _apply_dead_zone(surfaces, *self._dead_zone)
-            if self._backlash is not None:
-                surfaces, backlash = _apply_backlash(surfaces, backlash, *self._backlash)
-            if self._sja is not None:
-                surfaces = _apply_sja(surfaces, *self._sja)
-            controls.update(zip(actuators.SERVO_SURFACES, surfaces))
-            lag = self._lag_a @ lag + self._lag_b * throttle_cmd_pct
-            controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(self._lag_c @ lag)
-            wind_body = np.zeros(3)
-            if faults.wind is not None:
-                filters, gust = turbulence.step(filters, faults.wind, float(np.linalg.norm(rigid[:3])), h, self._rng)
-                wind_body = dcm_body_from_ned(*rigid[9:12]) @ faults.wind.ned_ftps(t_s + h / 2) + gust
-            rigid = self._rk4(rigid, controls, faults.damage_case, gains, wind_body)
-            t_s += h
-            sensed.append((rigid, servos.position, wind_body))
-            sensed.popleft()
-        return GtmState(rigid, servos, tuple(sensed), filters, gust, lag, t_s, backlash)
+        """State at (k+1)T from the state at kT with u held over the sample, under the active faults
+        (sample_step.step, compiled)."""
+        if faults is not self._faults_seen:
+            self._bind(faults)
+        noise = self._rng.standard_normal((self.substeps, 3)) if self._has_wind else self._no_noise
+        return GtmState(sample_step.step(x.vector, np.ascontiguousarray(u, dtype=float), noise, *self._bound), self.layout)
 
     def validity(self, x: "GtmState") -> str | None:
         """Why the simulation is no longer trustworthy, or None: a non-finite state, or α/β outside
@@ -177,7 +216,7 @@ class NonlinearGTM:
         return None
 
     def sensors(self, x: "GtmState") -> dict:
-        rigid, position, wind_body = x.sensed[0]      # 15 ms ago (realistic), or now (ideal)
+        rigid, position, wind_body = x.sensed      # 15 ms ago (realistic), or now (ideal)
         surf = dict(zip(actuators.SERVO_SURFACES, position))
         return {**self._rigid_sensors(rigid, wind_body),   # surface potentiometers: grouped as commanded
                 "elevator_deg": float(np.mean([surf[k] for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")])),
@@ -198,10 +237,16 @@ class NonlinearGTM:
         at (x0, u0); A = ∂fd/∂x (7.2.7), B = ∂fd/∂u (7.2.8), f0 = fd(x0, u0) − x0 (7.2.9). Full rigid
         state, ideal actuators (the linearization bypasses them, AERO_MODEL.md §10)."""
 
+        h = self.period_s / self.substeps
+        gains, no_wind = self.gtm.surface_gains(damage_case), np.zeros(3)
+        airframe = self.gtm.airframe_args(damage_case)
+
         def one_step(x, u):
             controls = self.controls(u)
+            surfaces = np.array([float(controls.get(k, 0.0)) for k in aero.SURFACES])
+            throttle = controls["throttle_left_pct"]
             for _ in range(self.substeps):
-                x = self._rk4(x, controls, damage_case)
+                x = kernel.rk4(x, h, surfaces, throttle, throttle, damage_case, gains, no_wind, *airframe)
             return x
 
         n, m = len(x0), len(u0)
@@ -283,9 +328,6 @@ def _gap(spec: dict, trim_deg: np.ndarray, option: str):
     return _servo_table(spec, trim_deg, option, widths)
 
 
-SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
-
-
 def _sja(spec: dict, trim_deg: np.ndarray):
     """(index, trim, θ1, θ2) of the configured SJAs."""
     def thetas(name, pair):
@@ -294,26 +336,3 @@ def _sja(spec: dict, trim_deg: np.ndarray):
             raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; got {pair!r}")
         return theta1, theta2
     return _servo_table(spec, trim_deg, "sja", thetas)
-
-
-def _apply_sja(surfaces: np.ndarray, index, trim, theta1, theta2) -> np.ndarray:
-    v = np.maximum(surfaces[index] - trim, theta1 / (theta2 + SJA_LOWEST_DEG))
-    out = surfaces.copy()
-    out[index] = trim + theta2 - theta1 / v
-    return out
-
-
-def _apply_dead_zone(surfaces: np.ndarray, index, trim, b_l, b_r) -> np.ndarray:
-    v = surfaces[index] - trim
-    out = surfaces.copy()
-    out[index] = trim + np.where(v >= b_r, v - b_r, np.where(v <= b_l, v - b_l, 0.0))
-    return out
-
-
-def _apply_backlash(surfaces: np.ndarray, held, index, trim, b_l, b_r):
-    """The surfaces behind a backlash and their new deflections about trim."""
-    v = surfaces[index] - trim
-    y = np.minimum(np.maximum(held, v - b_r), v - b_l)
-    out = surfaces.copy()
-    out[index] = trim + y
-    return out, y

@@ -35,7 +35,7 @@ def fly(core, u, seconds):
 
 
 def servo(core, name):
-    return core.x.servos.position[SERVO_SURFACES.index(name)]
+    return core.x.servo_position[SERVO_SURFACES.index(name)]
 
 
 def test_locked_elevator_segment_no_longer_answers_commands(plant):
@@ -89,7 +89,7 @@ def test_sensor_gain_signal_drift_stuck_and_noise(plant):
     readings, truth, stuck_at = [], [], None
     for k in range(60):
         s = core.sample()
-        true_q = core.x.sensed[0][0][4]
+        true_q = core.x.sensed[0][4]
         if k * T * 1e6 >= t_on:
             t = k * T
             expected = 0.9 * true_q + 0.2 + 0.05 * np.sin(3.0 * t) + 0.1 * (t - t_on / 1e6)

@@ -1,6 +1,5 @@
 """The nonlinear GTM as the plant's model: ZOH sampling, discretise-then-linearise, hold at trim."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -87,7 +86,7 @@ def test_free_rigid_body_conserves_energy_and_angular_momentum():
     rigid = plant.trim.x.copy()
     rigid[3:6] = [0.8, -0.5, 1.2]                      # tumbling, rad/s
     rigid[8] = 20000.0                                 # high enough not to hit the ground in 60 s
-    state = dataclasses.replace(plant.initial_state(), rigid=rigid)
+    state = plant.initial_state().with_rigid(rigid)
 
     def invariants(state):
         omega = state[3:6]
@@ -155,7 +154,7 @@ def test_engine_follows_the_throttle_through_its_lag(realistic):
     lag = []
     for _ in range(int(12 / T)):
         core.advance(u)
-        lag.append(float(realistic._lag_c @ core.x.engine_lag))
+        lag.append(float(realistic.lag_c @ core.x.engine_lag))
     from scipy import signal
     t = np.arange(len(lag) + 1) * T                          # lsim starts at t[0]: include t = 0
     _, unit_step = signal.step(signal.TransferFunction([-0.1474, 0.7314], [1, 1.336, 0.7314]), T=t)
@@ -169,11 +168,11 @@ def test_validity_reports_extrapolated_tables_and_divergence(realistic):
     assert realistic.validity(x) is None
     steep = x.rigid.copy()
     steep[0], steep[2] = 50.0, 100.0                     # α ≈ 63°: inside the tables
-    assert realistic.validity(dataclasses.replace(x, rigid=steep)) is None
+    assert realistic.validity(x.with_rigid(steep)) is None
     steep[0], steep[2] = 10.0, -100.0                    # α ≈ −84°: extrapolated
-    assert "extrapolated" in realistic.validity(dataclasses.replace(x, rigid=steep))
+    assert "extrapolated" in realistic.validity(x.with_rigid(steep))
     steep[4] = np.nan
-    assert realistic.validity(dataclasses.replace(x, rigid=steep)).startswith("diverged")
+    assert realistic.validity(x.with_rigid(steep)).startswith("diverged")
 
 
 ELEVATORS = ("ELLOB", "ELLIB", "ELRIB", "ELROB")

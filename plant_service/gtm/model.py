@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plant_service.gtm import aero
+from plant_service.gtm import aero, kernel
 
 PARAMS = Path(__file__).resolve().parents[1] / "gtm_data" / "gtm_t2_params.json"
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "lat", "lon", "h", "phi", "theta", "psi")
@@ -44,11 +44,6 @@ def dcm_body_from_ned(phi: float, theta: float, psi: float) -> np.ndarray:
     return np.array([[cth * cps, cth * sps, -sth],
                      [sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth],
                      [cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth]])
-
-
-def cross(a, b) -> np.ndarray:
-    """a × b for 3-vectors (numpy's general np.cross costs ~25 µs a call; this ~2 µs)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _tensor(ixx, iyy, izz, ixz, iyz, ixy) -> np.ndarray:
@@ -83,7 +78,32 @@ class GTM:
             self.engine_axis.append(np.array([math.cos(a2) * math.cos(a3), math.sin(a3), -math.sin(a2) * math.cos(a3)]))
         d, length, rho = e["shaft_diameter_ft_derived"], e["shaft_length_ft_derived"], e["shaft_density_slugft3"]
         self.rotor_inertia = math.pi * d ** 4 / 32 * length * rho
-        self._mass_cache: dict[int, tuple] = {}
+        self._mass_cache: dict[tuple, object] = {}
+        self.static_args = (*kernel.pack_tables(self.db), self._flap_derivatives(), self._airframe_vector(),
+                             np.array([self.r_ref, *self.engine_pos, *self.engine_axis]),
+                             *self._engine_curves())
+
+    def _flap_derivatives(self) -> np.ndarray:
+        return np.array([self.db.flaps[name] for name in ("FLAPLOB", "FLAPLIB", "FLAPRIB", "FLAPROB")])
+
+    def _airframe_vector(self) -> np.ndarray:
+        a = np.zeros(kernel.N_AIRFRAME)
+        a[kernel.A_S_FT2], a[kernel.A_CBAR_FT], a[kernel.A_B_FT] = self.geo.S_ft2, self.geo.cbar_ft, self.geo.b_ft
+        a[kernel.A_G_FTPS2], a[kernel.A_EARTH_RADIUS_FT] = self.g, self.earth_radius_ft
+        a[kernel.A_EARTH_RADIUS_GEOP_FT] = self.params["atmosphere"]["earth_radius_geopotential_ft"]
+        a[kernel.A_P_SL_PSF] = self.params["atmosphere"]["p_sl_psf"]
+        a[kernel.A_ROTOR_INERTIA] = self.rotor_inertia
+        a[kernel.A_RAM_DRAG] = self.params["engines"]["ram_drag_coef"]
+        a[kernel.A_LEGACY_ENGINE] = self.parameter_set == "2009"
+        a[kernel.A_AERO_ON], a[kernel.A_THRUST_ON] = self.aerodynamics, self.thrust
+        return a
+
+    def _engine_curves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(throttle % → N % polynomial, N % → thrust lbf polynomial, 2009 rows handle %, N %, lbf)."""
+        e, legacy = self.params["engines"], self.params["legacy_2009_T2_mass_properties_validation_only"]
+        return (np.array(e["throttle_to_rpm_pct_poly"], dtype=float), np.array(e["rpm_pct_to_thrust_poly_lbf"], dtype=float),
+                np.array([legacy["thrust_model_handle_pct"], legacy["thrust_model_rpm_pct"],
+                          legacy["thrust_model_thrust_lbf"]], dtype=float))
 
     # -- mass properties (§5) -------------------------------------------------------------------
     def mass_properties(self, damage_case: int = 0, gear_down: bool = False):
@@ -114,22 +134,6 @@ class GTM:
         self._mass_cache[key] = out
         return out
 
-    # -- engines (§6) -----------------------------------------------------------------------------
-    def engine_rpm_pct(self, throttle_pct: float) -> float:
-        if self.parameter_set == "2009":
-            legacy = self.params["legacy_2009_T2_mass_properties_validation_only"]
-            return float(np.interp(throttle_pct, legacy["thrust_model_handle_pct"], legacy["thrust_model_rpm_pct"]))
-        return float(np.polyval(self.params["engines"]["throttle_to_rpm_pct_poly"], throttle_pct))
-
-    def engine_thrust_lbf(self, rpm_pct: float, atm: Atmosphere, qbar_psf: float) -> float:
-        p_ratio = atm.p_psf / self.params["atmosphere"]["p_sl_psf"]
-        if self.parameter_set == "2009":
-            legacy = self.params["legacy_2009_T2_mass_properties_validation_only"]
-            return float(np.interp(rpm_pct, legacy["thrust_model_rpm_pct"], legacy["thrust_model_thrust_lbf"])) * p_ratio
-        e = self.params["engines"]
-        return max(0.0, float(np.polyval(e["rpm_pct_to_thrust_poly_lbf"], rpm_pct)) * p_ratio
-                   - e["ram_drag_coef"] * qbar_psf * self.geo.S_ft2)
-
     # -- air data (§8) ----------------------------------------------------------------------------
     def air_data(self, x: np.ndarray, wind_body_ftps=(0.0, 0.0, 0.0)):
         ua, va, wa = x[0] - wind_body_ftps[0], x[1] - wind_body_ftps[1], x[2] - wind_body_ftps[2]
@@ -141,45 +145,40 @@ class GTM:
         eas = tas * math.sqrt(atm.rho_slugft3 / self.params["atmosphere"]["rho_sl_slugft3"])
         return tas, alpha, beta, qbar, eas, atm
 
-    # -- equations of motion (§9) -------------------------------------------------------------------
+    # -- equations of motion (§9), compiled ----------------------------------------------------
+    def airframe_args(self, damage_case: int = 0, gear_down: bool = False) -> tuple:
+        """The kernel's aircraft arguments after the state, surfaces and wind: tables, airframe
+        scalars, geometry, engine curves, mass vector (plant_service.gtm.kernel)."""
+        return (*self.static_args, self.mass_vector(damage_case, gear_down))
+
+    def mass_vector(self, damage_case: int = 0, gear_down: bool = False) -> np.ndarray:
+        """[m, CG (3), I (9), I⁻¹ (9)] of mass_properties, the kernel's form."""
+        key = ("vector", damage_case, gear_down)
+        if key not in self._mass_cache:
+            mass, cg, inertia = self.mass_properties(damage_case, gear_down)
+            self._mass_cache[key] = np.concatenate([[mass], cg, inertia.ravel(), np.linalg.inv(inertia).ravel()])
+        return self._mass_cache[key]
+
+    def surface_gains(self, damage_case: int = 0, surface_gains: dict | None = None) -> np.ndarray:
+        """Effectiveness per surface (aero.SURFACES order): the loss-of-effectiveness failures, and 0
+        on the surfaces the damage case removes."""
+        gains = np.ones(len(aero.SURFACES))
+        for name, value in (surface_gains or {}).items():
+            gains[aero.SURFACES.index(name)] = value
+        if damage_case:
+            for name in self.params["damage_cases"][damage_case - 1]["surface_gains_zero"]:
+                gains[aero.SURFACES.index(name)] = 0.0
+        return gains
+
     def derivative(self, x: np.ndarray, controls: dict, damage_case: int = 0,
                    surface_gains: dict | None = None, wind_body_ftps=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """ẋ for the 12-state rigid body; controls: surfaces [deg], 'throttle_left_pct', 'throttle_right_pct';
-        surface_gains: effectiveness per surface (loss-of-effectiveness failures), times the damage gains;
-        wind_body_ftps: air velocity over the ground in body axes (steady wind and gusts)."""
-        u, v, w, p, q, r, lat, lon, h, phi, theta, psi = x
-        gear_down = controls.get("GEAR", 0.0) >= 0.5
-        mass, r_cg, inertia = self.mass_properties(damage_case, gear_down)
-        tas, alpha, beta, qbar, _eas, atm = self.air_data(x, wind_body_ftps)
-        gains = dict(surface_gains or {})
-        if damage_case:
-            gains.update({k: 0.0 for k in self.params["damage_cases"][damage_case - 1]["surface_gains_zero"]})
-        c = (aero.coefficients(self.db, self.geo, alpha, beta, p, q, r, tas, controls, damage_case, gains)
-             if self.aerodynamics else np.zeros(6))
-        qs = qbar * self.geo.S_ft2
-        force = qs * c[[0, 1, 2]]
-        moment = qs * np.array([self.geo.b_ft * c[3], self.geo.cbar_ft * c[4], self.geo.b_ft * c[5]])
-        moment = moment + cross(self.r_ref - r_cg, force)            # transfer to the CG (§5)
-        omega = np.array([p, q, r])
-        h_rotor = np.zeros(3)
-        for side, pos, axis in (("left", self.engine_pos[0], self.engine_axis[0]),
-                                ("right", self.engine_pos[1], self.engine_axis[1])):
-            if not self.thrust:
-                break
-            n_pct = self.engine_rpm_pct(controls.get(f"throttle_{side}_pct", 0.0))
-            thrust = self.engine_thrust_lbf(n_pct, atm, qbar) * axis
-            force = force + thrust
-            moment = moment + cross(pos - r_cg, thrust)
-            h_rotor = h_rotor + self.rotor_inertia * (2 * math.pi / 60) * 1230 * n_pct * axis
-        moment = moment + cross(omega, h_rotor)                       # sign as GTM_DesignSim (§6)
-        dcm = dcm_body_from_ned(phi, theta, psi)
-        force = force + dcm @ np.array([0.0, 0.0, mass * self.g])
-        vel = np.array([u, v, w])
-        v_dot = force / mass - cross(omega, vel)
-        omega_dot = np.linalg.solve(inertia, moment - cross(omega, inertia @ omega))
-        sph, cph, tth, cth = math.sin(phi), math.cos(phi), math.tan(theta), math.cos(theta)
-        euler_dot = [p + tth * (q * sph + r * cph), q * cph - r * sph, (q * sph + r * cph) / cth]
-        v_ned = dcm.T @ vel
-        rad = self.earth_radius_ft + h
-        pos_dot = [v_ned[0] / rad, v_ned[1] / (rad * math.cos(lat)), -v_ned[2]]
-        return np.concatenate([v_dot, omega_dot, pos_dot, euler_dot])
+        """ẋ for the 12-state rigid body (kernel.derivative); controls: surfaces [deg], 'throttle_left_pct',
+        'throttle_right_pct'; surface_gains: effectiveness per surface (loss-of-effectiveness failures),
+        times the damage gains; wind_body_ftps: air velocity over the ground in body axes (steady wind
+        and gusts)."""
+        surfaces = np.array([float(controls.get(k, 0.0)) for k in aero.SURFACES])
+        return kernel.derivative(np.ascontiguousarray(x, dtype=float), surfaces, float(controls.get("throttle_left_pct", 0.0)),
+                                 float(controls.get("throttle_right_pct", 0.0)), damage_case,
+                                 self.surface_gains(damage_case, surface_gains),
+                                 np.ascontiguousarray(wind_body_ftps, dtype=float),
+                                 *self.airframe_args(damage_case, controls.get("GEAR", 0.0) >= 0.5))
