@@ -14,6 +14,7 @@ from collections import Counter
 from collections.abc import Iterable
 
 from ftc_bus import dialect, signing
+from ftc_bus.frames import FrameFormat
 
 log = logging.getLogger(__name__)
 
@@ -48,11 +49,27 @@ class Codec:
         self.name = name
         self.rejections: Counter[str] = Counter()
         self.frames_accepted = 0
+        self._formats: dict[int, FrameFormat] = {}
+
+    def _format(self, message_class) -> FrameFormat:
+        fmt = self._formats.get(message_class.id)
+        if fmt is None:
+            fmt = FrameFormat(self.mav_module, message_class,
+                              frozenset(NAN_ALLOWED_FIELDS.get(message_class.msgname, ())))
+            self._formats[message_class.id] = fmt
+        return fmt
 
     # -- encoding -----------------------------------------------------------------------------
     def encode(self, *messages) -> bytes:
         """Pack messages (pymavlink message objects) into one payload of concatenated frames."""
         return b"".join(bytes(m.pack(self._mav_for(m))) for m in messages)
+
+    def frame(self, message_class, **fields) -> bytes:
+        """One unsigned frame of `message_class` (a dialect class) with these fields, straight from
+        their values: the bytes encode() gives for the same message, without building it."""
+        if self._signed_mav is not None and message_class.msgname in signing.COMMAND_MESSAGES:
+            raise ValueError(f"{message_class.msgname} is signed on this link: use encode()")
+        return self._format(message_class).pack(self._mav.seq, self._mav.srcSystem, self._mav.srcComponent, fields)
 
     def _mav_for(self, msg):
         if self._signed_mav is None or msg.get_type() not in signing.COMMAND_MESSAGES:
@@ -115,16 +132,21 @@ class Codec:
         if msgid not in self.mav_module.mavlink_map:
             self.reject("unknown_id", f"message id {msgid}")
             return None
-        try:
-            msg = self._mav.decode(bytearray(frame))
-        except Exception as exc:  # pymavlink raises MAVError and struct errors
-            text = str(exc).lower()
-            self.reject("bad_crc" if "crc" in text else "undecodable", str(exc))
-            return None
+        fast = self._format(self.mav_module.mavlink_map[msgid]).decode(frame)
+        if fast is None:                # signed or malformed: pymavlink decides (and says why)
+            try:
+                msg = self._mav.decode(bytearray(frame))
+            except Exception as exc:  # pymavlink raises MAVError and struct errors
+                text = str(exc).lower()
+                self.reject("bad_crc" if "crc" in text else "undecodable", str(exc))
+                return None
+            finite = False
+        else:
+            msg, finite = fast
         if self.accept_system_ids is not None and msg.get_srcSystem() not in self.accept_system_ids:
             self.reject("wrong_system_id", f"system {msg.get_srcSystem()} on {msg.get_type()}")
             return None
-        bad_field = _first_non_finite_field(msg)
+        bad_field = None if finite else _first_non_finite_field(msg)
         if bad_field is not None:
             self.reject("non_finite", f"{msg.get_type()}.{bad_field}")
             return None

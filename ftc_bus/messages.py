@@ -176,33 +176,41 @@ def lat_lon_deg(north_ft: float, east_ft: float) -> tuple[float, float]:
 
 def body_to_ned(phi: float, theta: float, psi: float, vector_body) -> np.ndarray:
     """Rotate a body-axis vector into north-east-down with ZYX Euler angles [rad]."""
+    return np.array(_body_to_ned(phi, theta, psi, *map(float, vector_body)))
+
+
+def _body_to_ned(phi, theta, psi, x, y, z) -> tuple[float, float, float]:
     cph, sph, cth, sth, cps, sps = (math.cos(phi), math.sin(phi), math.cos(theta),
                                     math.sin(theta), math.cos(psi), math.sin(psi))
-    rot = np.array([
-        [cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps],
-        [cth * sps, sph * sth * sps + cph * cps, cph * sth * sps - sph * cps],
-        [-sth, sph * cth, cph * cth]])
-    return rot @ np.asarray(vector_body, dtype=float)
+    return ((cth * cps) * x + (sph * sth * cps - cph * sps) * y + (cph * sth * cps + sph * sps) * z,
+            (cth * sps) * x + (sph * sth * sps + cph * cps) * y + (cph * sth * sps - sph * cps) * z,
+            -sth * x + (sph * cth) * y + (cph * cth) * z)
 
 
 def encode_state(codec, state: PlantState) -> bytes:
+    """The plant/state payload: ODOMETRY, HIL_STATE_QUATERNION, ACTUATOR_OUTPUT_STATUS and, with
+    the truth, SIM_STATE, packed straight from the values (Codec.frame)."""
     m = codec.messages
     q = euler_to_quaternion(state.phi_rad, state.theta_rad, state.psi_rad)
     nan21 = [math.nan] + [0.0] * 20  # "unknown covariance" per the ODOMETRY definition
-    odometry = m.MAVLink_odometry_message(
-        state.time_usec, m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD,
-        state.north_ft * FT_TO_M, state.east_ft * FT_TO_M, state.down_ft * FT_TO_M, q,
-        state.u_b_ftps * FT_TO_M, state.v_b_ftps * FT_TO_M, state.w_b_ftps * FT_TO_M,
-        state.p_radps, state.q_radps, state.r_radps, nan21, nan21, 0, m.MAV_ESTIMATOR_TYPE_NAIVE, 100)
-    v_ned = body_to_ned(state.phi_rad, state.theta_rad, state.psi_rad,
-                        (state.u_b_ftps, state.v_b_ftps, state.w_b_ftps))
-    v_ned_cms = np.clip(v_ned * FT_TO_M * 100.0, -32767, 32767)
+    odometry = codec.frame(
+        m.MAVLink_odometry_message, time_usec=state.time_usec, frame_id=m.MAV_FRAME_LOCAL_NED,
+        child_frame_id=m.MAV_FRAME_BODY_FRD, x=state.north_ft * FT_TO_M, y=state.east_ft * FT_TO_M,
+        z=state.down_ft * FT_TO_M, q=q, vx=state.u_b_ftps * FT_TO_M, vy=state.v_b_ftps * FT_TO_M,
+        vz=state.w_b_ftps * FT_TO_M, rollspeed=state.p_radps, pitchspeed=state.q_radps, yawspeed=state.r_radps,
+        pose_covariance=nan21, velocity_covariance=nan21, reset_counter=0,
+        estimator_type=m.MAV_ESTIMATOR_TYPE_NAIVE, quality=100)
+    v_ned_m = [v * FT_TO_M for v in _body_to_ned(state.phi_rad, state.theta_rad, state.psi_rad,
+                                                  state.u_b_ftps, state.v_b_ftps, state.w_b_ftps)]
+    v_ned_cms = [int(min(max(v * 100.0, -32767.0), 32767.0)) for v in v_ned_m]
     lat, lon = lat_lon_deg(state.north_ft, state.east_ft)
     airspeed_cms = int(min(max(state.airspeed_ftps * FT_TO_M * 100.0, 0.0), 65535.0))
-    hil = m.MAVLink_hil_state_quaternion_message(
-        state.time_usec, q, state.p_radps, state.q_radps, state.r_radps,
-        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(state.altitude_ft * FT_TO_M * 1000.0)),
-        int(v_ned_cms[0]), int(v_ned_cms[1]), int(v_ned_cms[2]), airspeed_cms, airspeed_cms, 0, 0, 0)
+    hil = codec.frame(
+        m.MAVLink_hil_state_quaternion_message, time_usec=state.time_usec, attitude_quaternion=q,
+        rollspeed=state.p_radps, pitchspeed=state.q_radps, yawspeed=state.r_radps,
+        lat=int(round(lat * 1e7)), lon=int(round(lon * 1e7)), alt=int(round(state.altitude_ft * FT_TO_M * 1000.0)),
+        vx=v_ned_cms[0], vy=v_ned_cms[1], vz=v_ned_cms[2], ind_airspeed=airspeed_cms,
+        true_airspeed=airspeed_cms, xacc=0, yacc=0, zacc=0)
     surfaces = [state.elevator_deg, state.aileron_deg, state.rudder_deg, state.throttle_frac]
     active = _GROUPED_ACTIVE
     if state.servo_deg:
@@ -211,16 +219,19 @@ def encode_state(codec, state: PlantState) -> bytes:
                              f"got {len(state.servo_deg)}")
         surfaces += list(state.servo_deg)
         active |= _SERVOS_ACTIVE
-    servo = m.MAVLink_actuator_output_status_message(state.time_usec, active, surfaces + [0.0] * (32 - len(surfaces)))
+    servo = codec.frame(m.MAVLink_actuator_output_status_message, time_usec=state.time_usec, active=active,
+                        actuator=surfaces + [0.0] * (32 - len(surfaces)))
     if not state.truth:
-        return codec.encode(odometry, hil, servo)
+        return odometry + hil + servo
     if len(state.truth) != len(TRUTH_FIELDS):
         raise ValueError(f"truth needs {TRUTH_FIELDS}, got {len(state.truth)} values")
     phi, theta, psi, p, q_rate, r = state.truth
-    truth = m.MAVLink_sim_state_message(*euler_to_quaternion(phi, theta, psi), phi, theta, psi, 0.0, 0.0, 0.0,
-                                        p, q_rate, r, lat, lon, state.altitude_ft * FT_TO_M, 0.0, 0.0,
-                                        *(v_ned * FT_TO_M))
-    return codec.encode(odometry, hil, servo, truth)
+    q1, q2, q3, q4 = euler_to_quaternion(phi, theta, psi)
+    vn, ve, vd = v_ned_m
+    truth = codec.frame(m.MAVLink_sim_state_message, q1=q1, q2=q2, q3=q3, q4=q4, roll=phi, pitch=theta, yaw=psi,
+                        xacc=0.0, yacc=0.0, zacc=0.0, xgyro=p, ygyro=q_rate, zgyro=r, lat=lat, lon=lon,
+                        alt=state.altitude_ft * FT_TO_M, std_dev_horz=0.0, std_dev_vert=0.0, vn=vn, ve=ve, vd=vd)
+    return odometry + hil + servo + truth
 
 
 def decode_state(msgs) -> PlantState:

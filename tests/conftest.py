@@ -18,3 +18,21 @@ def _private_dialect_cache(tmp_path_factory):
 def scenario_text(**overrides) -> str:
     from ftc_stack.scenario import variant_text
     return variant_text(**overrides)
+
+
+# --- tiers (pyproject.toml's markers) -------------------------------------------------------------
+# system: the module starts services as OS processes over a real Zenoh session (or drives tools that
+# do); slow: marked by hand on a test measured at tens of seconds or more (scripts/test.sh prints the
+# durations). A test marked by hand keeps its marks; every other test is `unit`.
+SYSTEM_MODULES = {"test_bench_smoke", "test_campaign_run", "test_compose", "test_conditions", "test_dashboard",
+                  "test_fcc_flight", "test_fcc_operator", "test_fleet", "test_ground_web", "test_integration",
+                  "test_isolation_bus", "test_mavlink_bridge", "test_multihost", "test_run_end", "test_security"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1]
+        if module in SYSTEM_MODULES:
+            item.add_marker(pytest.mark.system)
+        if not item.get_closest_marker("system") and not item.get_closest_marker("unit"):
+            item.add_marker(pytest.mark.unit)

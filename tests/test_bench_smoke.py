@@ -35,7 +35,15 @@ def run(script: str) -> dict:
 
 def test_plant_benchmark_runs():
     result = run("bench_plant.py")
-    assert result["gtm_sim_s_per_wall_s"] > 0 and result["gtm_time_share_pct"]
+    speeds = result["sim_s_per_wall_s_median"]
+    assert speeds["gtm_ideal_100Hz"] > 0 and speeds["gtm_realistic_flight"] > 0
+    assert result["numpy_oracle_ideal_100Hz_sim_s_per_wall_s"] > 0
+    assert result["offline_loop"]["realtime_factor"] > 0 and result["offline_loop"]["profile_share_pct"]
+
+
+def test_codec_benchmark_runs():
+    result = run("bench_codec.py")
+    assert result["encode + decode median_us"] > 0 and result["bundle_bytes"] > 400
 
 
 def test_lockstep_benchmark_runs():

@@ -160,3 +160,91 @@ def test_random_garbage_never_raises(codec):
             payload = bytes(payload)
         codec.decode(payload)                        # must not raise
     assert sum(codec.rejections.values()) > 0
+
+
+# --- the fast frame path (ftc_bus.frames) against pymavlink itself ---------------------------------
+def _pymavlink(codec):
+    """A bare pymavlink endpoint of the same dialect and ids: the reference."""
+    mav = codec.mav_module.MAVLink(None, srcSystem=1, srcComponent=messages.COMP_PLANT)
+    mav.robust_parsing = True
+    return mav
+
+
+def _frames(payload: bytes) -> list[bytes]:
+    out, pos = [], 0
+    while pos < len(payload):
+        end = pos + 12 + payload[pos + 1]
+        out.append(payload[pos:end])
+        pos = end
+    return out
+
+
+def _states(count: int):
+    rng = np.random.default_rng(11)
+    for k in range(count):
+        v = rng.normal(size=19) * [200, 20, 20, 1, 1, 1, 1, 0.5, 3, 1e4, 1e4, 1e3, 200, 1e3, 20, 20, 30, 1, 1]
+        yield PlantState(time_usec=int(k * 20_000), u_b_ftps=v[0], v_b_ftps=v[1], w_b_ftps=v[2], p_radps=v[3],
+                         q_radps=v[4], r_radps=v[5], phi_rad=v[6], theta_rad=v[7], psi_rad=v[8], north_ft=v[9],
+                         east_ft=v[10], down_ft=v[11], airspeed_ftps=abs(v[12]), altitude_ft=abs(v[13]),
+                         elevator_deg=v[14], aileron_deg=v[15], rudder_deg=v[16], throttle_frac=abs(v[17]) % 1,
+                         servo_deg=tuple(rng.normal(size=len(messages.MONITORED_SERVOS)) * 10),
+                         truth=tuple(rng.normal(size=6)) if k % 2 else ())
+
+
+def test_state_frames_are_pymavlinks_bytes_both_ways(codec):
+    """200 random states: each frame encode_state packs decodes in pymavlink to a message that
+    pymavlink packs back to the same bytes (CRC included); each decodes through the codec's fast
+    path to the very fields, header and buffers of pymavlink's own decode."""
+    mav = _pymavlink(codec)
+    for state in _states(200):
+        for frame in _frames(messages.encode_state(codec, state)):
+            assert bytes(mav.decode(bytearray(frame)).pack(mav)) == frame
+            reference = mav.decode(bytearray(frame))
+            assert codec._format(type(reference)).decode(frame) is not None       # the fast path took it
+            ours = codec.decode(frame)[0]
+            assert ours.to_dict() == reference.to_dict() or _same_with_nan(ours.to_dict(), reference.to_dict())
+            assert (ours.get_srcSystem(), ours.get_srcComponent(), ours.get_seq(), ours.get_crc()) == \
+                   (reference.get_srcSystem(), reference.get_srcComponent(), reference.get_seq(), reference.get_crc())
+            assert ours.get_msgbuf() == reference.get_msgbuf() and ours.get_payload() == reference.get_payload()
+
+
+def _same_with_nan(a, b) -> bool:
+    """Equal dicts where NaN equals NaN (the covariances' "unknown")."""
+    def same(x, y):
+        if isinstance(x, list):
+            return len(x) == len(y) and all(map(same, x, y))
+        return x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
+    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+
+
+def test_fast_decode_of_every_stack_message_equals_pymavlinks(codec):
+    """Frames pymavlink packs (alerts with strings, commands, bookkeeping) decode alike on both paths."""
+    mav = _pymavlink(codec)
+    m = codec.messages
+    sent = [m.MAVLink_statustext_message(4, b"DAMAGE onset 30.0 s"),
+            m.MAVLink_command_long_message(1, 1, 400, 0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
+            m.MAVLink_named_value_float_message(1234, b"FTC_GAMMA", 0.5),
+            m.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3)]
+    for msg in sent:
+        frame = bytes(msg.pack(mav))
+        reference = mav.decode(bytearray(frame))
+        ours = codec.decode(frame)[0]
+        assert ours.to_dict() == reference.to_dict() and ours.get_msgbuf() == reference.get_msgbuf()
+
+
+def test_fast_path_leaves_bad_frames_to_the_usual_rejections(codec):
+    frame = bytearray(messages.encode_state(codec, STATE)[:60])        # inside the first frame
+    good = bytes(_frames(messages.encode_state(codec, STATE))[0])
+    corrupt = bytearray(good)
+    corrupt[20] ^= 0xFF
+    assert codec.decode(bytes(corrupt)) == [] and codec.rejections["bad_crc"] == 1
+    assert codec.decode(bytes(frame)) == [] and codec.rejections["truncated"] == 1
+    nan_state = codec.decode(messages.encode_state(codec, replace(STATE, q_radps=math.nan)))
+    assert all(msg.get_type() != "ODOMETRY" for msg in nan_state) and codec.rejections["non_finite"] >= 1
+
+
+def test_a_signed_link_refuses_to_fast_pack_a_command():
+    signed = Codec(255, 190, signing_key=bytes(32))
+    with pytest.raises(ValueError, match="signed"):
+        signed.frame(signed.messages.MAVLink_command_long_message, target_system=1, target_component=1, command=400,
+                     confirmation=0, param1=0, param2=0, param3=0, param4=0, param5=0, param6=0, param7=0)

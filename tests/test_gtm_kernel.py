@@ -13,7 +13,6 @@ from plant_service.gtm import aero, reference
 from plant_service.gtm.actuators import SERVO_SURFACES
 from plant_service.gtm_plant import GtmState, NonlinearGTM
 
-pytestmark = pytest.mark.unit
 T = 0.02
 
 

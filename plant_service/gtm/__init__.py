@@ -1,1 +1,32 @@
-"""Nonlinear NASA GTM T2 (GTM_DesignSim), from ../shared/gtm/AERO_MODEL.md; data in plant_service/gtm_data."""
+"""The NASA GTM T2: aerodynamic database, rigid-body model, actuators, trim; the compiled kernel."""
+
+import hashlib
+from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+_COMPILED = ("kernel", "sample_step")
+
+
+def _drop_stale_numba_cache() -> None:
+    """numba keys each cached function on its own file only: after kernel.py changes, the cached
+    sample_step.step would still carry the old kernel compiled in. So the cache of both files is
+    dropped together whenever either source changes (a stamp of their hash sits beside it)."""
+    cache = _HERE / "__pycache__"
+    digest = hashlib.sha256(b"".join((_HERE / f"{name}.py").read_bytes() for name in _COMPILED)).hexdigest()
+    stamp = cache / "numba-sources.sha256"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for name in _COMPILED:
+            for stale in [*cache.glob(f"{name}.*.nbi"), *cache.glob(f"{name}.*.nbc")]:
+                stale.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:           # a read-only tree: numba caches elsewhere (NUMBA_CACHE_DIR), nothing to drop here
+        pass
+
+
+_drop_stale_numba_cache()
