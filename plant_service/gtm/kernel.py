@@ -273,18 +273,9 @@ def _polyval(coefficients, x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _cross_add(out, ax, ay, az, bx, by, bz, sign):
-    """out += sign · (a × b) for 3-vectors given by components (no temporaries)."""
-    out[0] += sign * (ay * bz - az * by)
-    out[1] += sign * (az * bx - ax * bz)
-    out[2] += sign * (ax * by - ay * bx)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _matvec_add(out, matrix, vx, vy, vz, sign):
-    """out += sign · M v for a 3 × 3 matrix M stored row-major in a flat array."""
-    for i in range(3):
-        out[i] += sign * (matrix[3 * i] * vx + matrix[3 * i + 1] * vy + matrix[3 * i + 2] * vz)
+def _cross(ax, ay, az, bx, by, bz):
+    """a × b for 3-vectors given by their components (no temporaries)."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 @njit(cache=True, error_model="numpy")
@@ -338,16 +329,12 @@ def derivative(x, s, throttle_left_pct, throttle_right_pct, case, gain, wind_bod
     if airframe[A_AERO_ON]:
         coefficients(meta, axes, data, flaps, airframe, alpha, beta, p, q, r, tas, s, gain, case, c)
     qs = qbar * airframe[A_S_FT2]
-    force = np.empty(3)
-    moment = np.empty(3)
-    for i in range(3):
-        force[i] = qs * c[i]
-    moment[0] = qs * airframe[A_B_FT] * c[3]
-    moment[1] = qs * airframe[A_CBAR_FT] * c[4]
-    moment[2] = qs * airframe[A_B_FT] * c[5]
+    fx, fy, fz = qs * c[0], qs * c[1], qs * c[2]
+    mx, my, mz = qs * airframe[A_B_FT] * c[3], qs * airframe[A_CBAR_FT] * c[4], qs * airframe[A_B_FT] * c[5]
     ref = geometry[0]
-    _cross_add(moment, ref[0] - cg_x, ref[1] - cg_y, ref[2] - cg_z, force[0], force[1], force[2], 1.0)  # to the CG (§5)
-    h_rotor = np.zeros(3)
+    dx, dy, dz = _cross(ref[0] - cg_x, ref[1] - cg_y, ref[2] - cg_z, fx, fy, fz)       # to the CG (§5)
+    mx, my, mz = mx + dx, my + dy, mz + dz
+    hx = hy = hz = 0.0                      # the rotors' angular momentum
     if airframe[A_THRUST_ON]:
         p_ratio = p_psf / airframe[A_P_SL_PSF]
         for side in range(2):
@@ -355,32 +342,37 @@ def derivative(x, s, throttle_left_pct, throttle_right_pct, case, gain, wind_bod
             n_pct, thrust_lbf = _engine(throttle, p_ratio, qbar, airframe, rpm_poly, thrust_poly, legacy)
             axis, at = geometry[3 + side], geometry[1 + side]
             tx, ty, tz = thrust_lbf * axis[0], thrust_lbf * axis[1], thrust_lbf * axis[2]
-            force[0] += tx
-            force[1] += ty
-            force[2] += tz
-            _cross_add(moment, at[0] - cg_x, at[1] - cg_y, at[2] - cg_z, tx, ty, tz, 1.0)
+            fx, fy, fz = fx + tx, fy + ty, fz + tz
+            dx, dy, dz = _cross(at[0] - cg_x, at[1] - cg_y, at[2] - cg_z, tx, ty, tz)
+            mx, my, mz = mx + dx, my + dy, mz + dz
             spin = airframe[A_ROTOR_INERTIA] * (2 * math.pi / 60) * 1230 * n_pct
-            for i in range(3):
-                h_rotor[i] += spin * axis[i]
-    _cross_add(moment, p, q, r, h_rotor[0], h_rotor[1], h_rotor[2], 1.0)     # sign as GTM_DesignSim (§6)
-    dcm = dcm_body_from_ned(phi, theta, psi)
+            hx, hy, hz = hx + spin * axis[0], hy + spin * axis[1], hz + spin * axis[2]
+    dx, dy, dz = _cross(p, q, r, hx, hy, hz)                        # sign as GTM_DesignSim (§6)
+    mx, my, mz = mx + dx, my + dy, mz + dz
+    cph, sph, cth, sth, cps, sps = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                                    math.cos(psi), math.sin(psi))
     weight = m * airframe[A_G_FTPS2]
     out = np.empty(12)
-    for i in range(3):                      # v̇ = F/m − ω × v, gravity along the body's down column
-        out[i] = (force[i] + dcm[i, 2] * weight) / m
-    _cross_add(out, p, q, r, u, v, w, -1.0)
-    # ω̇ = I⁻¹ (M − ω × I ω)
-    i_omega = np.zeros(3)
-    _matvec_add(i_omega, mass[4:13], p, q, r, 1.0)
-    _cross_add(moment, p, q, r, i_omega[0], i_omega[1], i_omega[2], -1.0)
-    omega_dot = np.zeros(3)
-    _matvec_add(omega_dot, mass[13:22], moment[0], moment[1], moment[2], 1.0)
-    out[3:6] = omega_dot
-    sph, cph, tth, cth = math.sin(phi), math.cos(phi), math.tan(theta), math.cos(theta)
-    v_north = dcm[0, 0] * u + dcm[1, 0] * v + dcm[2, 0] * w          # v_ned = DCMᵀ v
-    v_east = dcm[0, 1] * u + dcm[1, 1] * v + dcm[2, 1] * w
-    v_down = dcm[0, 2] * u + dcm[1, 2] * v + dcm[2, 2] * w
+    # v̇ = F/m − ω × v, gravity along the DCM's third column [−sθ, sφcθ, cφcθ]
+    cx, cy, cz = _cross(p, q, r, u, v, w)
+    out[0] = (fx - sth * weight) / m - cx
+    out[1] = (fy + sph * cth * weight) / m - cy
+    out[2] = (fz + cph * cth * weight) / m - cz
+    # ω̇ = I⁻¹ (M − ω × I ω), I and I⁻¹ row-major in mass[4:13], mass[13:22]
+    j = mass[4:13]
+    cx, cy, cz = _cross(p, q, r, j[0] * p + j[1] * q + j[2] * r, j[3] * p + j[4] * q + j[5] * r,
+                        j[6] * p + j[7] * q + j[8] * r)
+    mx, my, mz = mx - cx, my - cy, mz - cz
+    k = mass[13:22]
+    out[3] = k[0] * mx + k[1] * my + k[2] * mz
+    out[4] = k[3] * mx + k[4] * my + k[5] * mz
+    out[5] = k[6] * mx + k[7] * my + k[8] * mz
+    # v_ned = DCMᵀ v (dcm_body_from_ned's rows)
+    v_north = cth * cps * u + (sph * sth * cps - cph * sps) * v + (cph * sth * cps + sph * sps) * w
+    v_east = cth * sps * u + (sph * sth * sps + cph * cps) * v + (cph * sth * sps - sph * cps) * w
+    v_down = -sth * u + sph * cth * v + cph * cth * w
     rad = airframe[A_EARTH_RADIUS_FT] + h
+    tth = math.tan(theta)
     out[6] = v_north / rad
     out[7] = v_east / (rad * math.cos(lat))
     out[8] = -v_down
