@@ -24,12 +24,13 @@ def _payload_packer(message_class):
     """fields → the struct-packed payload, as a function generated for the message's wire order:
     def pack(time_usec, x, …, q, …, quality=0): return layout.pack(time_usec, x, …, *q, …, quality)
     (the arguments are the constructor's, with its defaults for the extension fields)."""
-    signature = inspect.signature(message_class)
+    parameters = [p.replace(annotation=inspect.Parameter.empty)          # names and defaults only
+                  for p in inspect.signature(message_class).parameters.values()]
     arrays = dict(zip(message_class.ordered_fieldnames, message_class.array_lengths))
     types = dict(zip(message_class.fieldnames, message_class.fieldtypes))
     wire = ", ".join(f"*{name}" if arrays[name] and types[name] != "char" else name
                      for name in message_class.ordered_fieldnames)
-    source = f"def pack(*, {', '.join(map(str, signature.parameters.values()))}):\n    return layout.pack({wire})\n"
+    source = f"def pack(*, {', '.join(map(str, parameters))}):\n    return layout.pack({wire})\n"
     namespace = {"layout": message_class.unpacker}
     exec(source, namespace)          # noqa: S102 — our own dialect's field names only
     return namespace["pack"]
