@@ -72,15 +72,17 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
                 break
             except queue.Empty:
                 pass
-        start = time.monotonic()
-        for i in range(n + 200):
+        warm_up = min(200, n)                       # back to back, then the n measured
+        for i in range(warm_up + n):
+            if i == warm_up:
+                start = time.monotonic()
             t0 = time.perf_counter()
             pub.put(payload)
             q.get(timeout=5)
-            if i >= 200:
+            if i >= warm_up:
                 rtt.append(time.perf_counter() - t0)
-            if period_s > 0:
-                time.sleep(max(0.0, start + (i + 1) * period_s - time.monotonic()))
+                if period_s > 0:
+                    time.sleep(max(0.0, start + (i - warm_up + 1) * period_s - time.monotonic()))
     finally:
         sub.undeclare()
         pub.undeclare()
@@ -95,7 +97,7 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
     return np.array(rtt) * 1e6
 
 
-def per_part_costs(sc) -> dict:
+def per_part_costs(sc, n: int) -> dict:
     """Microseconds per sample of each pure part, stepping the real cores."""
     from detector_service.core import DamageDetector
     from fcc_service.mrac import DiscreteMRAC
@@ -110,7 +112,6 @@ def per_part_costs(sc) -> dict:
     det = DamageDetector(op, sc.detector)
     codec = Codec(1, messages.COMP_PLANT)
     x0 = np.array(op["x0"])
-    n = 3000
     cost = {k: 0.0 for k in ("plant_step", "mrac_update", "detector_update", "codec_state", "codec_command")}
     for k in range(n):
         t0 = time.perf_counter()
@@ -135,23 +136,29 @@ def per_part_costs(sc) -> dict:
     return {k: v / n * 1e6 for k, v in cost.items()}
 
 
-def stack_stats(text: str) -> dict:
+def demo(duration_s: float, **overrides) -> str:
+    """The demo scenario flown for duration_s, its wing-tip damage at 30 s or, in a shorter run, half-way."""
+    return scenario_mod.variant_text(duration_s=duration_s, **{"[faults]__at_s": min(30.0, duration_s / 2)},
+                                     **overrides)
+
+
+def stack_stats(text: str, services=("plant", "fcc", "detector", "ground")) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
         path.write_text(text)
-        stack = Stack(str(path), Path(tmp) / "run", log_level="info")
+        stack = Stack(str(path), Path(tmp) / "run", log_level="info", services=services)
         try:
             stack.start()
             codes = stack.wait(timeout_s=STACK_RUN_TIMEOUT_S)
         finally:
             stack.stop()
         log = (Path(tmp) / "run" / "plant.log").read_text()
-        summary = json.loads((Path(tmp) / "run" / "summary.json").read_text())
+        summary = json.loads((Path(tmp) / "run" / "summary.json").read_text()) if "ground" in services else {}
     match = re.search(r"run stats (\{.*\})", log)
     if not match or any(codes.values()):
         raise RuntimeError(f"stack run failed: exit codes {codes}\n{log[-2000:]}")
     stats = json.loads(match.group(1))
-    stats["samples_missed_by_ground_station"] = summary["samples_missed"]
+    stats["samples_missed_by_ground_station"] = summary.get("samples_missed")
     return stats
 
 
@@ -170,15 +177,16 @@ def main() -> int:
     progress("ping-pong back to back")
     rtt = ping_pong(1000 if args.quick else 5000, state_payload)
     progress("ping-pong at 50 Hz")
-    rtt_idle = ping_pong(500 if args.quick else 3000, state_payload, period_s=sc.period_s)
+    rtt_idle = ping_pong(50 if args.quick else 3000, state_payload, period_s=sc.period_s)
     progress("per-part costs")
-    parts = per_part_costs(sc)
+    parts = per_part_costs(sc, 300 if args.quick else 3000)
     progress("lockstep runs")
-    lock_s = 31.0 if args.quick else 90.0       # the demo scenario damages at 30 s
-    lockstep = stack_stats(scenario_mod.variant_text(duration_s=lock_s))
-    lockstep_fcc_only = stack_stats(scenario_mod.variant_text(duration_s=lock_s, lockstep__participants=[]))
+    lock_s = 3.0 if args.quick else 90.0
+    lockstep = stack_stats(demo(lock_s))
+    # no observers: a ground station not waited for may come up after a short run has ended
+    lockstep_fcc_only = stack_stats(demo(lock_s, lockstep__participants=[]), services=("plant", "fcc"))
     progress("real-time run")
-    realtime = stack_stats(scenario_mod.variant_text(duration_s=31.0 if args.quick else 60.0, clock="realtime"))
+    realtime = stack_stats(demo(3.0 if args.quick else 60.0, clock="realtime"))
     rtt_median = float(np.median(rtt))
     cycle_us = lockstep["wall_s"] / lockstep["samples"] * 1e6
     cycle_fcc_only_us = lockstep_fcc_only["wall_s"] / lockstep_fcc_only["samples"] * 1e6

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from fcc_service import conditions, design, filter_bank, output_feedback
+from fcc_service import conditions, design, filter_bank, law_kernels, output_feedback
 from fcc_service.mrac import MracStep
 
 
@@ -239,6 +239,8 @@ class ContinuousMRAC:
         self.substeps = int(cfg.substeps)
         self.filters = law_filters(self.Theta.shape[0], self.a, self.degrees, cfg.h_pole, extra)
         self.z = np.zeros(self.filters.size)
+        self._groups = np.array([(g.start, g.stop) if isinstance(g, slice) else (-1, -1) for g in
+                                 (self.filters.group.get(name) for name in law_kernels.CT_GROUPS)], dtype=np.int64)
         self._dy_last = None
         self.k = 0
 
@@ -246,37 +248,6 @@ class ContinuousMRAC:
         """Ψ(t) = g·[1, sin ω1 t, cos ω1 t, …] at t = kT (9.2.32), the constant being chapter 4's."""
         wt = self.disturbance_freqs * self.k * self.period_s
         return self.basis_amplitude * np.concatenate([[1.0], np.column_stack([np.sin(wt), np.cos(wt)]).ravel()])
-
-    def _signals(self, z, Theta, Psi, theta_lower, dx):
-        """ε, m², ζ, ξ, ē, e, Δym at filter state z (ALGORITHMS.md S3.7)."""
-        fl = self.filters
-        ym = fl.output("ym", z)
-        e = self.C @ dx - ym
-        ebar = fl.output("ebar", z, e)
-        zeta = fl.output("zeta", z)
-        xi = Theta.T @ zeta - fl.output("hu", z)
-        epsilon = np.tril(theta_lower, -1) @ ebar + Psi @ xi + ebar
-        m2 = 1.0 + zeta @ zeta + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
-        return epsilon, m2, zeta, xi, ebar, e, ym
-
-    def _rhs(self, state, dx, v_in, dy_slope=None):
-        """d/dt of [z, Θ, Ψ, θ, τ] with the inputs v_in = [ω; Δu; ·; r] held (e is recomputed); τ is
-        the time into the sample, for the output-feedback filter's extrapolated Δy."""
-        z, Theta, Psi, theta_lower, tau = state
-        epsilon, m2, zeta, xi, ebar, e, _ = self._signals(z, Theta, Psi, theta_lower, dx)
-        v = v_in.copy()
-        v[self.filters.group["ebar"]] = e
-        if dy_slope is not None:
-            v[self.filters.group["omega2"]] += np.tile(dy_slope * tau, self.nu - 1)
-        dz = self.filters.derivative(z, v)
-        if not self.adapt:
-            return dz, 0.0 * Theta, 0.0 * Psi, 0.0 * theta_lower, 1.0
-        dTheta = -np.outer(zeta, epsilon) @ self.Ds / m2                   # (3.3.15): Θ̇ = −ζ εᵀ Ds / m²
-        dPsi = -self.Gamma @ np.outer(epsilon, xi) / m2                    # (3.3.16)
-        dlower = np.zeros_like(theta_lower)
-        for i in range(1, self.M):                                         # (3.3.14)
-            dlower[i, :i] = -self.Gamma_theta * epsilon[i] * ebar[:i] / m2
-        return dz, dTheta, dPsi, dlower, 1.0
 
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         """Sample k: Δx(k), r(k) in; Δu(k) = Θᵀ(kT) ω(k) out; the ODEs integrated to (k+1)T."""
@@ -293,15 +264,17 @@ class ContinuousMRAC:
         if self.output_feedback:
             v[fl.group["omega1"]] = np.tile(du, self.nu - 1)               # ω1 = F(s)[Δv0], the command sent
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, du, r
-        epsilon, m2, _, _, _, e, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_lower, dx)
-        slope = None
+        cdx, p = self.C @ dx, self.Theta.shape[0]
+        x = law_kernels.ct_pack(self.z, self.Theta, self.Psi, self.theta_lower)
+        epsilon, m2, _, _, _, e, ym = law_kernels.ct_signals(x, cdx, fl.H, fl.J, self._groups, p, self.M)
+        slope = np.zeros(self.M)
         if self.output_feedback:
-            dy_now = self.C @ dx
-            slope = np.zeros(self.M) if self._dy_last is None else (dy_now - self._dy_last) / self.period_s
-            self._dy_last = dy_now
-        state = (self.z, self.Theta, self.Psi, self.theta_lower, 0.0)
-        self.z, self.Theta, self.Psi, self.theta_lower, _ = filter_bank.rk4(
-            lambda s: self._rhs(s, dx, v, slope), state, self.period_s, self.substeps)
+            slope = slope if self._dy_last is None else (cdx - self._dy_last) / self.period_s
+            self._dy_last = cdx
+        x = law_kernels.ct_rk4(x, self.period_s, self.substeps, cdx, v, slope, fl.F, fl.G, fl.H, fl.J, self._groups, p,
+                          self.M, self.nu if self.output_feedback else 1, np.ascontiguousarray(self.Ds, dtype=float),
+                          self.Gamma, float(self.Gamma_theta), self.adapt)
+        self.z, self.Theta, self.Psi, self.theta_lower = law_kernels.ct_unpack(x, fl.size, p, self.M)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 

@@ -10,7 +10,7 @@ group being consecutive filters (e.g. "zeta": h(s) on each entry of ω)."""
 from __future__ import annotations
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import linalg
 
 
 def repeated_pole(pole: float, degree: int) -> np.ndarray:
@@ -22,6 +22,7 @@ class FilterBank:
     """Groups of scalar filters num(s)/den(s) (proper), in the order given."""
 
     def __init__(self, groups: list[tuple[str, list[tuple[np.ndarray, np.ndarray]]]]):
+        from scipy import signal      # here, not at import: scipy.signal costs a service 0.8 s of start-up
         blocks, self.group = [], {}
         for name, transfer_functions in groups:
             self.group[name] = slice(len(blocks), len(blocks) + len(transfer_functions))

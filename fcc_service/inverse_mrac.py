@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import ct_mrac, design, filter_bank, output_feedback
+from fcc_service import ct_mrac, design, filter_bank, law_kernels, output_feedback
 from fcc_service.mrac import MracStep
 
 
@@ -185,6 +185,9 @@ class InverseCompensatingMRAC:
             + [("h_phichi", [h] * self.M), ("ebar", [(x, h[1]) for x in xi_m]), ("ym", [([1.0], x) for x in xi_m]),
                ("omega4", F_theta), ("omega2", F_y)])
         self.z = np.zeros(self.filters.size)
+        self._groups = np.array([(self.filters.group[g].start, self.filters.group[g].stop)
+                                 for g in law_kernels.INVERSE_GROUPS], dtype=np.int64)
+        self._phi_starts = np.concatenate([[0], np.cumsum([p.size for p in self.phi])]).astype(np.int64)
         self._dy_last = None
         self.saturated_samples = 0
         self.k = 0
@@ -202,38 +205,6 @@ class InverseCompensatingMRAC:
         chis = [np.concatenate([omega_n[n_i * i:], omega]) for i in range(self.M)]
         return v, omega_n, chis
 
-    def _signals(self, z, phi, d, theta_lower, e):
-        fl = self.filters
-        ebar = fl.output("ebar", z, e)
-        zetas = [fl.output(f"zeta{i}", z) for i in range(self.M)]
-        xi = np.array([p @ zeta for p, zeta in zip(phi, zetas)]) - fl.output("h_phichi", z)
-        epsilon = ebar + np.tril(theta_lower, -1) @ ebar + d * xi                        # (8.2.21)
-        m2 = 1.0 + sum(zeta @ zeta for zeta in zetas) + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
-        return epsilon, m2, zetas, xi, ebar
-
-    def _rhs(self, state, dy, v_in, slope):
-        z, *phi, d, theta_lower, tau = state
-        fl = self.filters
-        e = dy + slope * tau - fl.output("ym", z)
-        vin = v_in.copy()
-        vin[fl.group["ebar"]] = e
-        vin[fl.group["omega2"]] += np.tile(slope * tau, self.nu - 1)
-        dz = fl.derivative(z, vin)
-        if not self.adapt:
-            return (dz, *[0.0 * p for p in phi], 0.0 * d, 0.0 * theta_lower, 1.0)
-        epsilon, m2, zetas, xi, ebar = self._signals(z, phi, d, theta_lower, e)
-        n_i, dphi = self.inverse.size, []
-        for i in range(self.M):
-            step = -self.sign_d[i] * self.gamma_phi * epsilon[i] * zetas[i] / m2               # (8.2.24)
-            held = ((phi[i][:n_i] <= self.lower) & (step[:n_i] < 0)) | ((phi[i][:n_i] >= self.upper) & (step[:n_i] > 0))
-            step[:n_i][held] = 0.0                                                             # projection
-            dphi.append(step)
-        dlower = np.zeros_like(theta_lower)
-        for i in range(1, self.M):                                                             # (8.2.23)
-            dlower[i, :i] = -self.cfg.gamma_theta * epsilon[i] * ebar[:i] / m2
-        dd = -self.cfg.gamma_d * epsilon * xi / m2                                             # (8.2.25)
-        return (dz, *dphi, dd, dlower, 1.0)
-
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         """Sample k: Δx(k) (only Δy = C Δx is used), r(k) in; v(k) out; the ODEs integrated to (k+1)T."""
         fl = self.filters
@@ -250,11 +221,14 @@ class InverseCompensatingMRAC:
         slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
         self._dy_last = dy
         ym = fl.output("ym", self.z)
-        epsilon, m2, *_ = self._signals(self.z, self.phi, self.d, self.theta_lower, dy - ym)
-        state = (self.z, *self.phi, self.d, self.theta_lower, 0.0)
-        self.z, *phi, self.d, self.theta_lower, _ = filter_bank.rk4(
-            lambda s: self._rhs(s, dy, vin, slope), state, self.period_s, self.cfg.substeps)
+        x = law_kernels.inverse_pack(self.z, self.phi, self.d, self.theta_lower)
+        epsilon, m2, *_ = law_kernels.inverse_signals(x, dy - ym, fl.H, fl.J, self._groups, self.M, self._phi_starts)
         n_i = self.inverse.size
+        x = law_kernels.inverse_rk4(x, self.period_s, self.cfg.substeps, dy, vin, slope, fl.F, fl.G, fl.H, fl.J,
+                               self._groups, self.M, self.nu, self._phi_starts, n_i, self.sign_d, self.lower,
+                               self.upper, float(self.gamma_phi), float(self.cfg.gamma_theta), float(self.cfg.gamma_d),
+                               self.adapt)
+        self.z, phi, self.d, self.theta_lower = law_kernels.inverse_unpack(x, fl.size, self.M, self._phi_starts)
         for p in phi:
             p[:n_i] = np.clip(p[:n_i], self.lower, self.upper)                                # projection
         self.phi = phi

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import ct_mrac, design, filter_bank
+from fcc_service import ct_mrac, design, filter_bank, law_kernels
 from fcc_service.mrac import MracStep
 
 
@@ -166,7 +166,6 @@ class SensorCompensatingMRAC:
         self.Gamma, self.Gamma_y = cfg.Gamma * np.eye(self.M), float(cfg.Gamma_y)
         self.adapt, self.substeps = bool(cfg.adapt), int(cfg.substeps)
         self._y_sizes = [sizes[s] for s in self.outputs]
-        self._y_split = np.cumsum(self._y_sizes)[:-1]
         h = ([1.0], filter_bank.repeated_pole(cfg.h_pole, max(self.degrees)))
         xi_m = [filter_bank.repeated_pole(ai, d) for ai, d in zip(self.a, self.degrees)]
         xi_m_h = [(x, h[1]) for x in xi_m]
@@ -176,60 +175,34 @@ class SensorCompensatingMRAC:
             ("zeta_y", [tf for tf, size in zip(xi_m_h, self._y_sizes) for _ in range(size)]),
             ("h_yhat", xi_m_h)])
         self.z = np.zeros(self.filters.size)
+        self._groups = np.array([(self.filters.group[g].start, self.filters.group[g].stop)
+                                 for g in law_kernels.SENSOR_GROUPS], dtype=np.int64)
+        self._y_starts = np.concatenate([[0], np.cumsum(self._y_sizes)]).astype(np.int64)
         self.k = 0
 
     def regressor(self, dz: np.ndarray, t_s: float) -> np.ndarray:
         """ψx (6.2.2): each state's reading followed by its known signals at t_s."""
         return np.concatenate([[dz[i], *(f(t_s) for f in fs)] for i, fs in enumerate(self.basis)])
 
-    def _signals(self, z, Theta, Psi, theta_y, psi_y):
-        """ε̃, m², ζ, ξ, ζy (per output), ê, ŷ, ym at filter state z."""
-        fl = self.filters
-        ym = fl.output("ym", z)
-        yhat = np.array([th @ p for th, p in zip(theta_y, psi_y)])            # (6.2.12)
-        ehat = yhat - ym                                                       # (6.2.14)
-        etilde = fl.output("etilde", z, ehat)                                  # (6.2.16)
-        zeta = fl.output("zeta", z)
-        xi = Theta.T @ zeta - fl.output("hu", z)                               # (6.2.18)
-        zeta_y = np.split(fl.output("zeta_y", z, np.concatenate(psi_y)), self._y_split)   # (6.2.21)
-        xi_y = np.array([th @ zy for th, zy in zip(theta_y, zeta_y)]) - fl.output("h_yhat", z, yhat)  # (6.2.20)
-        epsilon = etilde + Psi @ xi + xi_y                                     # (6.2.17)
-        m2 = 1.0 + xi @ xi + zeta @ zeta + sum(zy @ zy for zy in zeta_y)       # (6.2.26)
-        return epsilon, m2, zeta, xi, zeta_y, ehat, yhat, ym
-
-    def _rhs(self, state, v_in, psi_y):
-        z, Theta, Psi, *theta_y = state
-        epsilon, m2, zeta, xi, zeta_y, ehat, yhat, _ = self._signals(z, Theta, Psi, theta_y, psi_y)
-        fl, v = self.filters, v_in.copy()
-        v[fl.group["etilde"]], v[fl.group["h_yhat"]] = ehat, yhat
-        dz = fl.derivative(z, v)
-        if not self.adapt:
-            return (dz, 0.0 * Theta, 0.0 * Psi, *(0.0 * th for th in theta_y))
-        dPsi = -self.Gamma @ np.outer(epsilon, xi) / m2                        # (6.2.23)
-        dTheta = -np.outer(zeta, epsilon) @ self.Sp.T / m2                     # (6.2.24): Θ̇ = −ζ ε̃ᵀ Spᵀ / m²
-        dtheta_y = []
-        for i, (th, zy) in enumerate(zip(theta_y, zeta_y)):                     # (6.2.25)
-            g = -self.Gamma_y * epsilon[i] * zy / m2
-            if th[0] <= self.theta_ky_lower and g[0] < 0:                     # projection: f_gi = −g_i
-                g[0] = 0.0
-            dtheta_y.append(g)
-        return (dz, dTheta, dPsi, *dtheta_y)
-
     def step(self, dz: np.ndarray, r: np.ndarray) -> MracStep:
         """Sample k: the sensors' Δz(k) and r(k) in; u(k) = Θᵀ(kT) ω(k) out; the ODEs to (k+1)T."""
         dz, r = np.asarray(dz, dtype=float), np.asarray(r, dtype=float)
         psi_x = self.regressor(dz, self.k * self.period_s)
-        psi_y = [psi_x[self._blocks[s]] for s in self.outputs]
+        psi_y = np.concatenate([psi_x[self._blocks[s]] for s in self.outputs])     # the outputs' ψyi end to end
         omega = np.concatenate([psi_x, r])
         u = self.Theta.T @ omega                                               # (6.2.7)
         fl = self.filters
         v = np.zeros(fl.inputs)
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, u, r
-        v[fl.group["zeta_y"]] = np.concatenate(psi_y)
-        epsilon, m2, _, _, _, ehat, _, ym = self._signals(self.z, self.Theta, self.Psi, self.theta_y, psi_y)
-        state = filter_bank.rk4(lambda s: self._rhs(s, v, psi_y), (self.z, self.Theta, self.Psi, *self.theta_y),
-                                self.period_s, self.substeps)
-        self.z, self.Theta, self.Psi, *theta_y = state
+        v[fl.group["zeta_y"]] = psi_y
+        q = self.Theta.shape[0]
+        x = law_kernels.sensor_pack(self.z, self.Theta, self.Psi, self.theta_y)
+        epsilon, m2, _, _, _, ehat, _, ym = law_kernels.sensor_signals(x, psi_y, fl.H, fl.J, self._groups, q, self.M,
+                                                                  self._y_starts)
+        x = law_kernels.sensor_rk4(x, self.period_s, self.substeps, v, psi_y, fl.F, fl.G, fl.H, fl.J, self._groups, q,
+                              self.M, self._y_starts, self.Gamma, np.ascontiguousarray(self.Sp, dtype=float),
+                              self.Gamma_y, self.theta_ky_lower, self.adapt)
+        self.z, self.Theta, self.Psi, theta_y = law_kernels.sensor_unpack(x, fl.size, q, self.M, self._y_starts)
         for th in theta_y:
             th[0] = max(th[0], self.theta_ky_lower)
         self.theta_y = theta_y

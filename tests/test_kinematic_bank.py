@@ -1,10 +1,13 @@
 """The kinematic sensor bank alone (pure): attitudes integrated exactly from body rates, IMU-grade
 noise, faults injected on the sensed values; thresholds calibrated on a nominal realization."""
 
+import functools
+import math
+
 import numpy as np
 import pytest
 
-from detector_service.kinematic_bank import (AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, in_envelope, kinematics_matrix,
+from detector_service.kinematic_bank import (AXIS_GAIN, PATTERNS, UNISOLATED, KinematicBank, in_envelope,
                                              navigation_rates)
 from ftc_bus import messages
 from ftc_bus.messages import STATE_ORDER
@@ -24,42 +27,61 @@ def velocity_body_ftps(t: float) -> np.ndarray:
     return np.array([150.0 + 2.0 * np.sin(0.3 * t), 0.5 * np.sin(0.6 * t), 9.0 + 1.0 * np.sin(0.8 * t)])
 
 
+def _derivative(x: tuple, w, v) -> tuple:
+    """d/dt [φ, θ, ψ, N, E, D] = [E(φ, θ) ω, R(φ, θ, ψ) v_b] (ZYX), written out independently of the
+    bank's own kinematics."""
+    sf, cf, st, ct, sp, cp = (math.sin(x[0]), math.cos(x[0]), math.sin(x[1]), math.cos(x[1]),
+                              math.sin(x[2]), math.cos(x[2]))
+    p, q, r = w
+    u, v_, w_ = v
+    y1, z1 = cf * v_ - sf * w_, sf * v_ + cf * w_
+    x2 = ct * u + st * z1
+    return (p + (sf * q + cf * r) * st / ct, cf * q - sf * r, (sf * q + cf * r) / ct,
+            cp * x2 - sp * y1, sp * x2 + cp * y1, -st * u + ct * z1)
+
+
+@functools.lru_cache(maxsize=4)
+def _truth(samples: int, rates) -> np.ndarray:
+    """The true [attitude, NED position] at each of the first `samples` sampling instants: RK4 with
+    10 steps a sample. Noise-free, so one integration serves every seed and fault."""
+    x, h, out = (0.02, 0.05, math.pi - 0.05, 0.0, 0.0, 0.0), T_S / 10, []
+    for k in range(samples):
+        out.append(x)
+        for j in range(10):
+            s = k * T_S + j * h
+            w0, wh, w1 = rates(s), rates(s + h / 2), rates(s + h)
+            v0, vh, v1 = velocity_body_ftps(s), velocity_body_ftps(s + h / 2), velocity_body_ftps(s + h)
+            k1 = _derivative(x, w0, v0)
+            k2 = _derivative(tuple(a + h / 2 * b for a, b in zip(x, k1)), wh, vh)
+            k3 = _derivative(tuple(a + h / 2 * b for a, b in zip(x, k2)), wh, vh)
+            k4 = _derivative(tuple(a + h * b for a, b in zip(x, k3)), w1, v1)
+            x = tuple(a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
+    return np.array(out)
+
+
 def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rates, with_position: bool = False):
     """Sensed states (STATE_ORDER) at T_S; fault = (channel, "bias" | "gain", value) from at_s.
     Heading starts near π so that it wraps; rates(t): the true body rates. with_position: the
     velocities too (0.1 ft/s of noise, as the GTM campaigns), and (states, NED positions [ft])
     integrated with the attitude (d/dt p = R v_b) is returned."""
+    samples = int(seconds / T_S)
+    truth = _truth(max(samples, int(300.0 / T_S)), rates)[:samples]
+    t = np.arange(samples) * T_S
     rng = np.random.default_rng(seed)
-    att, h = np.array([0.02, 0.05, np.pi - 0.05]), T_S / 10
-    pos, positions = np.zeros(3), []
-    velocity = [STATE_ORDER.index(n) for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]
-    out = []
-    for k in range(int(seconds / T_S)):
-        t = k * T_S
-        z = np.zeros(len(STATE_ORDER))
-        if with_position:
-            z[velocity] = velocity_body_ftps(t) + 0.1 * rng.standard_normal(3)
-            positions.append(pos.copy())
-        z[[STATE_ORDER.index(n) for n in ("p_radps", "q_radps", "r_radps")]] = rates(t)
-        z[[STATE_ORDER.index(n) for n in ("phi_rad", "theta_rad", "psi_rad")]] = att
-        z[STATE_ORDER.index("psi_rad")] = (att[2] + np.pi) % (2 * np.pi) - np.pi
-        if fault and t >= at_s:
-            i = STATE_ORDER.index(fault[0])
-            z[i] = z[i] + fault[2] if fault[1] == "bias" else z[i] * fault[2]
-        z += NOISE * rng.standard_normal(len(z))
-        out.append(z)
-        for j in range(10):                          # RK4 of d/dt [att, p] = [E(att) ω, R(att) v_b]
-            s = t + j * h
-            x = np.concatenate([att, pos])
-            f = lambda x, s: np.concatenate([kinematics_matrix(x[0], x[1]) @ rates(s),   # noqa: E731
-                                             navigation_rates(x[:3], velocity_body_ftps(s))[0]])
-            k1 = f(x, s)
-            k2 = f(x + h / 2 * k1, s + h / 2)
-            k3 = f(x + h / 2 * k2, s + h / 2)
-            k4 = f(x + h * k3, s + h)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            att, pos = x[:3], x[3:]
-    return (np.array(out), np.array(positions)) if with_position else np.array(out)
+    noise = rng.standard_normal((samples, len(STATE_ORDER) + (3 if with_position else 0)))
+    z = np.zeros((samples, len(STATE_ORDER)))
+    if with_position:
+        velocity = [STATE_ORDER.index(n) for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]
+        z[:, velocity] = np.array([velocity_body_ftps(s) for s in t]) + 0.1 * noise[:, :3]
+        noise = noise[:, 3:]
+    z[:, [STATE_ORDER.index(n) for n in ("p_radps", "q_radps", "r_radps")]] = np.array([rates(s) for s in t])
+    z[:, [STATE_ORDER.index(n) for n in ("phi_rad", "theta_rad", "psi_rad")]] = truth[:, :3]
+    z[:, STATE_ORDER.index("psi_rad")] = (truth[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    if fault:
+        i, faulty = STATE_ORDER.index(fault[0]), t >= at_s
+        z[faulty, i] = z[faulty, i] + fault[2] if fault[1] == "bias" else z[faulty, i] * fault[2]
+    z += NOISE * noise
+    return (z, truth[:, 3:]) if with_position else z
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,26 @@
+"""python -m fcc_service: compile the continuous-time laws' kernels (law_kernels) into numba's
+on-disk cache (scripts/setup.sh runs it) and report the time: a compile the first time, a load from
+the cache after."""
+
+import json
+import time
+
+import numpy as np
+
+t0 = time.perf_counter()
+from fcc_service import ct_mrac, inverse_mrac, sensor_mrac  # noqa: E402
+from plant_service import linear_gtm  # noqa: E402
+
+imported = time.perf_counter()
+model = linear_gtm.continuous(linear_gtm.HEALTHY)
+C = linear_gtm.OUTPUT_MATRIX
+signs = ct_mrac.check(model.A, model.B, C).minor_signs
+for feedback in ct_mrac.FEEDBACKS:
+    law = ct_mrac.ContinuousMRAC(model.A, model.B, C, 0.02, signs, ct_mrac.ContinuousMracConfig(feedback=feedback))
+    law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
+names = tuple(f"x{i}" for i in range(model.A.shape[0]))
+sensor_mrac.SensorCompensatingMRAC(model.A, model.B, C, 0.02, names).step(np.zeros(model.A.shape[0]),
+                                                                         np.zeros(C.shape[0]))
+inverse_mrac.InverseCompensatingMRAC(model.A, model.B, C, 0.02).step(np.zeros(model.A.shape[0]), np.full(C.shape[0], 0.01))
+done = time.perf_counter()
+print(json.dumps({"import_s": round(imported - t0, 3), "first_steps_s": round(done - imported, 3)}))
