@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 t0 = time.perf_counter()
-from fcc_service import ct_mrac, inverse_mrac, sensor_mrac  # noqa: E402
+from fcc_service import ct_mrac, inverse_mrac, piecewise_mrac, sensor_mrac  # noqa: E402
 from plant_service import linear_gtm  # noqa: E402
 
 imported = time.perf_counter()
@@ -22,5 +22,6 @@ names = tuple(f"x{i}" for i in range(model.A.shape[0]))
 sensor_mrac.SensorCompensatingMRAC(model.A, model.B, C, 0.02, names).step(np.zeros(model.A.shape[0]),
                                                                          np.zeros(C.shape[0]))
 inverse_mrac.InverseCompensatingMRAC(model.A, model.B, C, 0.02).step(np.zeros(model.A.shape[0]), np.full(C.shape[0], 0.01))
+piecewise_mrac.PiecewiseMRAC([(model.A, model.B)], C, 0.02).step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
 done = time.perf_counter()
 print(json.dumps({"import_s": round(imported - t0, 3), "first_steps_s": round(done - imported, 3)}))

@@ -56,16 +56,3 @@ class FilterBank:
             per_unit = -np.linalg.solve(self.F[np.ix_(idx, idx)], self.G[idx, j])
             z[idx] = per_unit * (value / (self.H[j, idx] @ per_unit + self.J[j]))
         return z
-
-
-def rk4(rhs, state: tuple, duration_s: float, steps: int) -> tuple:
-    """Classical RK4 over duration_s in `steps` steps of d(state)/dt = rhs(state), state a tuple of
-    arrays (the laws' inputs are held by the caller's rhs: the zero-order hold of a digital FCC)."""
-    h = duration_s / steps
-    for _ in range(steps):
-        k1 = rhs(state)
-        k2 = rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k1)))
-        k3 = rhs(tuple(s + 0.5 * h * d for s, d in zip(state, k2)))
-        k4 = rhs(tuple(s + h * d for s, d in zip(state, k3)))
-        state = tuple(s + h / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4) for s, d1, d2, d3, d4 in zip(state, k1, k2, k3, k4))
-    return state

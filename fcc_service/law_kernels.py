@@ -12,6 +12,9 @@ bank's groups named in the law's *_GROUPS (−1 for a group the law does not hav
   θ-lower (M × M), τ], τ the time into the sample.
 - `sensor_*`: chapter 6 (`sensor_mrac.SensorCompensatingMRAC`), x = [z, Θ (q × M), Ψ (M × M),
   θy1, …, θyM], θyi at [y_starts[i], y_starts[i+1]) after Ψ.
+- `piecewise_*`: chapter 10 (`piecewise_mrac.PiecewiseMRAC`), x = [z, Θ(i) (modes × p × M), Ψ(i)
+  (modes × M × M), θ(i)-lower (modes × M × M), ms, τ]; mode_groups[i] the rows of mode i's ζi, h[Δu]
+  and ē(i) filters.
 - `inverse_*`: chapter 8 (`inverse_mrac.InverseCompensatingMRAC`), x = [z, φ1, …, φM, d (M),
   θ-lower (M × M), τ], φi at [phi_starts[i], phi_starts[i+1]) after z; h[φiᵀχi]'s filters (zeta{i})
   sit at the same offsets in the bank's outputs (they come first, one per entry of φi)."""
@@ -23,13 +26,11 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
-def _filters(x, v_in, F, G, ebar_rows, e, omega2_start, nu, M, slope):
-    """d/dt x with only its filter part (and τ̇ = 1) filled in: ż = F z + G v, v = v_in with the
-    error filters' inputs set to e and, when the law has F(s)[Δy] (omega2_start >= 0), its inputs
-    fed Δy extrapolated through the sample, Δy + slope·τ."""
+def _filters(x, v, F, G, omega2_start, nu, M, slope):
+    """d/dt x with only its filter part (and τ̇ = 1) filled in: ż = F z + G v, v the held inputs
+    with the error filters' set by the caller (v is changed: pass a copy). When the law has
+    F(s)[Δy] (omega2_start >= 0), its inputs are fed Δy extrapolated through the sample, Δy + slope·τ."""
     nz = F.shape[0]
-    v = v_in.copy()
-    v[ebar_rows[0]:ebar_rows[1]] = e
     if omega2_start >= 0:
         tau = x[-1]
         for k in range(nu - 1):
@@ -87,7 +88,9 @@ def _ct_rhs(x, cdx, v_in, slope, F, G, H, J, groups, p, M, nu, Ds, Gamma, Gamma_
     (omega2 present) F(s)[Δy] is fed Δy + slope·τ."""
     nz = H.shape[1]
     epsilon, m2, zeta, xi, ebar, e, _ = ct_signals(x, cdx, H, J, groups, p, M)
-    out = _filters(x, v_in, F, G, groups[_CT_EBAR], e, groups[_CT_OMEGA2, 0], nu, M, slope)
+    v = v_in.copy()
+    v[groups[_CT_EBAR, 0]:groups[_CT_EBAR, 1]] = e
+    out = _filters(x, v, F, G, groups[_CT_OMEGA2, 0], nu, M, slope)
     if not adapt:
         return out
     eps_ds = epsilon @ Ds
@@ -264,7 +267,9 @@ def _inverse_rhs(x, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i,
     nz = H.shape[1]
     tau = x[-1]
     e = dy + slope * tau - (H[groups[_I_YM, 0]:groups[_I_YM, 1]] @ x[:nz])
-    out = _filters(x, v_in, F, G, groups[_I_EBAR], e, groups[_I_OMEGA2, 0], nu, M, slope)
+    v = v_in.copy()
+    v[groups[_I_EBAR, 0]:groups[_I_EBAR, 1]] = e
+    out = _filters(x, v, F, G, groups[_I_OMEGA2, 0], nu, M, slope)
     if not adapt:
         return out
     epsilon, m2, zeta, xi, ebar = inverse_signals(x, e, H, J, groups, M, phi_starts)
@@ -300,5 +305,107 @@ def inverse_rk4(x, duration_s, steps, dy, v_in, slope, F, G, H, J, groups, M, nu
                   bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
         k4 = _inverse_rhs(x + h * k3, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d, bound_lower,
                   bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+# --- chapter 10 -----------------------------------------------------------------------------------
+
+PIECEWISE_GROUPS = ("ym", "omega2")
+_P_YM, _P_OMEGA2 = range(len(PIECEWISE_GROUPS))
+_P_ZETA, _P_HU, _P_EBAR = range(3)
+
+
+def piecewise_pack(z, Theta, Psi, theta_lower, ms: float) -> np.ndarray:
+    return np.concatenate([z, np.ravel(Theta), np.ravel(Psi), np.ravel(theta_lower), [ms, 0.0]])
+
+
+def piecewise_unpack(x: np.ndarray, nz: int, modes: int, p: int, M: int) -> tuple:
+    """(z, [Θ(i)], [Ψ(i)], [θ(i)-lower], ms) as new arrays."""
+    a, b = nz + modes * p * M, nz + modes * (p * M + M * M)
+    Theta = list(x[nz:a].reshape(modes, p, M).copy())
+    Psi = list(x[a:b].reshape(modes, M, M).copy())
+    lower = list(x[b:b + modes * M * M].reshape(modes, M, M).copy())
+    return x[:nz].copy(), Theta, Psi, lower, float(x[-2])
+
+
+@njit(cache=True, error_model="numpy")
+def piecewise_signals(x, e, chi, H, J, mode_groups, p, M):
+    """ε, m², and per mode ζi, ξi, ē(i) (rows of three arrays) at the law's state x and error e:
+    ē(i) = ξm h[χi e] (10.3.5), ζi = h[χi ω], ξi = Θ(i)ᵀζi − h[χi Θ(i)ᵀω] (10.3.7)-(10.3.9),
+    ε = Σi ([0, θ(i)2ᵀη(i)2, …]ᵀ + ē(i) + Ψ(i) ξi) (10.3.10), m² = 1 + ms (10.3.17)."""
+    nz = H.shape[1]
+    modes = mode_groups.shape[0]
+    Theta = x[nz:nz + modes * p * M].reshape((modes, p, M))
+    b = nz + modes * p * M
+    Psi = x[b:b + modes * M * M].reshape((modes, M, M))
+    b += modes * M * M
+    lower = x[b:b + modes * M * M].reshape((modes, M, M))
+    y = H @ x[:nz]
+    epsilon = np.zeros(M)
+    zeta, xi, ebar = np.zeros((modes, p)), np.zeros((modes, M)), np.zeros((modes, M))
+    for i in range(modes):
+        rows = mode_groups[i]
+        ebar[i] = y[rows[_P_EBAR, 0]:rows[_P_EBAR, 1]] + J[rows[_P_EBAR, 0]:rows[_P_EBAR, 1]] * (chi[i] * e)
+        zeta[i] = y[rows[_P_ZETA, 0]:rows[_P_ZETA, 1]]
+        xi[i] = Theta[i].T @ zeta[i] - y[rows[_P_HU, 0]:rows[_P_HU, 1]]
+        epsilon += ebar[i] + Psi[i] @ xi[i]
+        for j in range(1, M):
+            for k in range(j):
+                epsilon[j] += lower[i, j, k] * ebar[i, k]
+    return epsilon, 1.0 + x[-2], zeta, xi, ebar
+
+
+@njit(cache=True, error_model="numpy")
+def _piecewise_rhs(x, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M, nu, Ds, Theta0,
+                   sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt):
+    """d/dt x, inputs and χ held: the filters (ē(i)'s fed χi e), ṁs (10.3.17) and, adapting,
+    (10.3.14)-(10.3.16) per mode with switching-σ on Θ(i)."""
+    nz = H.shape[1]
+    modes = mode_groups.shape[0]
+    e = cdx - H[groups[_P_YM, 0]:groups[_P_YM, 1]] @ x[:nz]
+    epsilon, m2, zeta, xi, ebar = piecewise_signals(x, e, chi, H, J, mode_groups, p, M)
+    v = v_in.copy()
+    for i in range(modes):
+        v[mode_groups[i, _P_EBAR, 0]:mode_groups[i, _P_EBAR, 1]] = chi[i] * e
+    out = _filters(x, v, F, G, groups[_P_OMEGA2, 0], nu, M, slope)
+    out[-2] = -2.0 * delta0 * x[-2] + du @ du + dy @ dy
+    if not adapt:
+        return out
+    gamma_eps = Gamma @ epsilon
+    for i in range(modes):
+        base = nz + i * p * M
+        offset = x[base:base + p * M] - Theta0[i].ravel()
+        ratio = np.sqrt(offset @ offset) / sigma_m[i]
+        sigma = sigma0 * min(max(ratio - 1.0, 0.0), 1.0)
+        eps_ds = epsilon @ Ds[i]
+        for a in range(p):                              # (10.3.15): Θ̇(i) = −ζi εᵀ Dsi / m² + Fi
+            for c in range(M):
+                out[base + a * M + c] = -zeta[i, a] * eps_ds[c] / m2 - sigma * offset[a * M + c]
+        base = nz + modes * p * M + i * M * M
+        for a in range(M):                              # (10.3.16): Ψ̇(i) = −Γ ε ξiᵀ / m²
+            for c in range(M):
+                out[base + a * M + c] = -gamma_eps[a] * xi[i, c] / m2
+        base = nz + modes * (p * M + M * M) + i * M * M
+        for j in range(1, M):                           # (10.3.14): θ̇(i)j = −Γθ η(i)j εj / m²
+            for k in range(j):
+                out[base + j * M + k] = -Gamma_theta * epsilon[j] * ebar[i, k] / m2
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def piecewise_rk4(x, duration_s, steps, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M, nu,
+                  Ds, Theta0, sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt):
+    """Classical RK4 over the sample, `steps` steps, inputs and χ held (the zero-order hold)."""
+    h = duration_s / steps
+    for _ in range(steps):
+        k1 = _piecewise_rhs(x, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M, nu, Ds, Theta0,
+                            sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt)
+        k2 = _piecewise_rhs(x + 0.5 * h * k1, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M,
+                            nu, Ds, Theta0, sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt)
+        k3 = _piecewise_rhs(x + 0.5 * h * k2, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M,
+                            nu, Ds, Theta0, sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt)
+        k4 = _piecewise_rhs(x + h * k3, cdx, v_in, chi, du, dy, slope, F, G, H, J, groups, mode_groups, p, M, nu, Ds,
+                            Theta0, sigma_m, sigma0, delta0, Gamma, Gamma_theta, adapt)
         x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x

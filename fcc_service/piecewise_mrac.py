@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import design, filter_bank, output_feedback
+from fcc_service import design, filter_bank, law_kernels, output_feedback
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig, law_filters
 from fcc_service.mrac import MracStep
 
@@ -90,6 +90,10 @@ class PiecewiseMRAC:
         self.filters = law_filters(dim, self.a, self.degrees, cfg.h_pole, extra)   # mode 0: zeta, hu, ebar
         self._groups = [("zeta", "hu", "ebar")] + [(f"zeta{i}", f"hu{i}", f"ebar{i}") for i in range(1, modes)]
         self.z = np.zeros(self.filters.size)
+        rows = {name: (g.start, g.stop) for name, g in self.filters.group.items()}
+        self._rows = np.array([rows[name] for name in law_kernels.PIECEWISE_GROUPS], dtype=np.int64)
+        self._mode_rows = np.array([[rows[name] for name in names] for names in self._groups], dtype=np.int64)
+        self._Theta0, self._sigma_m = np.array(self.Theta0), np.array(self.sigma_m)
         self.ms = 0.0
         self._dy_last = None
         self.mode = 0
@@ -110,49 +114,10 @@ class PiecewiseMRAC:
             raise ValueError(f"mode {mode}: the law has modes 0..{len(self.Theta) - 1}")
         self.mode = int(mode)
 
-    def _signals(self, z, ms, params, e):
-        """ε, m², and per mode (ζi, ξi, ē(i))."""
-        fl, chi = self.filters, self._chi()
-        Theta, Psi, lower = params
-        epsilon, per_mode = np.zeros(self.M), []
-        for i, (zeta_g, hu_g, ebar_g) in enumerate(self._groups):
-            ebar = fl.output(ebar_g, z, chi[i] * e)                         # (10.3.5)
-            zeta = fl.output(zeta_g, z)
-            xi = Theta[i].T @ zeta - fl.output(hu_g, z)                     # (10.3.9)
-            epsilon += np.tril(lower[i], -1) @ ebar + ebar + Psi[i] @ xi   # (10.3.10)
-            per_mode.append((zeta, xi, ebar))
-        return epsilon, 1.0 + ms, per_mode                                 # (10.3.17): m² = 1 + ms
-
     def _chi(self) -> np.ndarray:
         chi = np.zeros(len(self.Theta))
         chi[self.mode] = 1.0
         return chi
-
-    def _rhs(self, state, dx, v_in, du, dy, dy_slope):
-        z, ms, Theta, Psi, lower, tau = state
-        ym = self.filters.output("ym", z)
-        e = self.C @ dx - ym
-        epsilon, m2, per_mode = self._signals(z, ms, (Theta, Psi, lower), e)
-        v, chi = v_in.copy(), self._chi()
-        v[self.filters.group["omega2"]] += np.tile(dy_slope * tau, self.nu - 1)    # as ct_mrac: Δy extrapolated
-        for i, (_, _, ebar_g) in enumerate(self._groups):
-            v[self.filters.group[ebar_g]] = chi[i] * e
-        dz = self.filters.derivative(z, v)
-        dms = -2.0 * self.delta0 * ms + du @ du + dy @ dy
-        if not self.adapt:
-            return dz, dms, [0 * t for t in Theta], [0 * p for p in Psi], [0 * t for t in lower], 1.0
-        dTheta, dPsi, dlower = [], [], []
-        for i, (zeta, xi, ebar) in enumerate(per_mode):
-            offset = Theta[i] - self.Theta0[i]
-            ratio = np.linalg.norm(offset) / self.sigma_m[i]
-            sigma = self.sigma0 * np.clip(ratio - 1.0, 0.0, 1.0)
-            dTheta.append(-np.outer(zeta, epsilon) @ self.Ds[i] / m2 - sigma * offset)      # (10.3.15)
-            dPsi.append(-self.Gamma @ np.outer(epsilon, xi) / m2)                          # (10.3.16)
-            dl = np.zeros_like(lower[i])
-            for j in range(1, self.M):                                                      # (10.3.14)
-                dl[j, :j] = -self.Gamma_theta * epsilon[j] * ebar[:j] / m2
-            dlower.append(dl)
-        return dz, dms, dTheta, dPsi, dlower, 1.0
 
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
         dx, r = np.asarray(dx, dtype=float), np.asarray(r, dtype=float)
@@ -167,21 +132,17 @@ class PiecewiseMRAC:
             v[fl.group[zeta_g]], v[fl.group[hu_g]] = chi[i] * omega, chi[i] * du
         ym = fl.output("ym", self.z)
         e = dy - ym
-        epsilon, m2, _ = self._signals(self.z, self.ms, (self.Theta, self.Psi, self.theta_lower), e)
-
+        modes, p = len(self.Theta), self.Theta[0].shape[0]
+        x = law_kernels.piecewise_pack(self.z, self.Theta, self.Psi, self.theta_lower, self.ms)
+        epsilon, m2, *_ = law_kernels.piecewise_signals(x, e, chi, fl.H, fl.J, self._mode_rows, p, self.M)
         slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
         self._dy_last = dy
-        n = len(self.Theta)
-
-        def rhs(state):                         # the per-mode lists flattened into RK4's tuple
-            z, ms, tau, *rest = state
-            out = self._rhs((z, ms, rest[:n], rest[n:2 * n], rest[2 * n:], tau), dx, v, du, dy, slope)
-            return (out[0], out[1], out[5], *out[2], *out[3], *out[4])
-
-        state = filter_bank.rk4(rhs, (self.z, self.ms, 0.0, *self.Theta, *self.Psi, *self.theta_lower),
-                                self.period_s, self.substeps)
-        self.z, self.ms = state[0], float(state[1])
-        self.Theta, self.Psi, self.theta_lower = list(state[3:3 + n]), list(state[3 + n:3 + 2 * n]), list(state[3 + 2 * n:])
+        x = law_kernels.piecewise_rk4(x, self.period_s, self.substeps, dy, v, chi, du, dy, slope, fl.F, fl.G, fl.H,
+                                      fl.J, self._rows, self._mode_rows, p, self.M, self.nu, np.array(self.Ds),
+                                      self._Theta0, self._sigma_m, self.sigma0, self.delta0, self.Gamma,
+                                      float(self.Gamma_theta), self.adapt)
+        self.z, self.Theta, self.Psi, self.theta_lower, self.ms = law_kernels.piecewise_unpack(x, fl.size, modes, p,
+                                                                                              self.M)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
