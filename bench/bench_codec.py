@@ -1,6 +1,7 @@
-"""Cost of the state bundle through the codec: encode_state and codec.decode + decode_state (the
-plant's and every consumer's share of a sample), beside pymavlink's own pack and decode of the same
-frames in the same run.
+"""Cost of the state bundle through the codec: encode_state and decode_state_payload (the plant's
+and every consumer's share of a sample), beside the decode through message objects (codec.decode +
+decode_state, the path of a payload off the fast path) and pymavlink's own pack and decode of the
+same frames in the same run.
 
     .venv/bin/python bench/bench_codec.py [--quick]
 
@@ -55,11 +56,12 @@ def main() -> int:
     decoded = [mav.decode(bytearray(f)) for f in frames]
     result = {
         "encode_state": timed(lambda: messages.encode_state(plant, STATE), samples),
-        "decode + decode_state": timed(lambda: messages.decode_state(consumer.decode(payload)), samples),
+        "decode_state_payload": timed(lambda: messages.decode_state_payload(consumer, payload), samples),
+        "decode + decode_state (message objects)": timed(lambda: messages.decode_state(consumer.decode(payload)), samples),
         "pymavlink pack of the same messages": timed(lambda: [m.pack(mav) for m in decoded], samples),
         "pymavlink decode of the same frames": timed(lambda: [mav.decode(bytearray(f)) for f in frames], samples),
         "bundle_bytes": len(payload)}
-    result["encode + decode median_us"] = result["encode_state"]["median_us"] + result["decode + decode_state"]["median_us"]
+    result["encode + decode median_us"] = result["encode_state"]["median_us"] + result["decode_state_payload"]["median_us"]
     report(result, args.out)
     return 0
 

@@ -59,7 +59,7 @@ class DetectorNode:
         self.finished_at: int | None = None
         self.last_sample_usec: int | None = None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        bus.subscribe(keys.state(self.vid), lambda k, m: self.inbox.put(("state", m)))
+        bus.subscribe_states(keys.state(self.vid), lambda k, s: self.inbox.put(("state", s)))
         bus.subscribe(keys.run_status(self.vid), lambda k, m: self.inbox.put(("run", m)))
         bus.subscribe(keys.actuators(self.vid), lambda k, m: self.inbox.put(("command", m)))
         # on a model with servos (the GTM); ValueError: a configuration the servo model cannot run
@@ -79,8 +79,9 @@ class DetectorNode:
         self._servo_pending: deque = deque()                      # (t of the command needed, positions)
 
     def _handle(self, kind: str, msgs) -> None:
+        """msgs: a sample's decoded messages; for "state", its PlantState."""
         if kind == "state":
-            self._on_state(messages.decode_state(msgs))
+            self._on_state(msgs)
             return
         if kind == "command":
             cmd = messages.decode_actuators(msgs)

@@ -63,8 +63,8 @@ class FccNode:
         self._final_usec: int | None = None
         self.lockstep = scenario.clock == "lockstep"
         self._lock = threading.Lock()
-        bus.subscribe(keys.state(self.vid), self._on_state)
-        bus.subscribe(keys.state_repeat(self.vid), self._on_state)
+        bus.subscribe_states(keys.state(self.vid), self._on_state)
+        bus.subscribe_states(keys.state_repeat(self.vid), self._on_state)
         bus.subscribe(keys.run_status(self.vid), self._on_run_status)
         bus.subscribe(keys.command(self.vid, "fcc"), self._on_request, signed=True)
         bus.sim_time_usec = lambda: max(self.last_time_usec, 0)
@@ -85,8 +85,7 @@ class FccNode:
             if status.state == m.FTC_RUN_STATE_ABORTED or self.last_time_usec >= status.time_usec:
                 self.finished.set()
 
-    def _on_state(self, _key, msgs) -> None:
-        state = messages.decode_state(msgs)
+    def _on_state(self, _key, state: messages.PlantState) -> None:
         with self._lock:
             if self._repeat_status is not None:
                 self.bus.put(keys.fcc_status(self.vid), self._repeat_status)

@@ -51,7 +51,8 @@ class Codec:
         self.frames_accepted = 0
         self._formats: dict[int, FrameFormat] = {}
 
-    def _format(self, message_class) -> FrameFormat:
+    def wire_format(self, message_class) -> FrameFormat:
+        """`message_class`'s wire layout (built once per codec)."""
         fmt = self._formats.get(message_class.id)
         if fmt is None:
             fmt = FrameFormat(self.mav_module, message_class,
@@ -69,7 +70,7 @@ class Codec:
         their values: the bytes encode() gives for the same message, without building it."""
         if self._signed_mav is not None and message_class.msgname in signing.COMMAND_MESSAGES:
             raise ValueError(f"{message_class.msgname} is signed on this link: use encode()")
-        return self._format(message_class).pack(self._mav.seq, self._mav.srcSystem, self._mav.srcComponent, fields)
+        return self.wire_format(message_class).pack(self._mav.seq, self._mav.srcSystem, self._mav.srcComponent, fields)
 
     def _mav_for(self, msg):
         if self._signed_mav is None or msg.get_type() not in signing.COMMAND_MESSAGES:
@@ -127,12 +128,36 @@ class Codec:
                 out.append(msg)
         return out
 
+    def decode_flat(self, payload: bytes) -> dict[int, tuple] | None:
+        """{message id: flat wire tuple (FrameFormat.unpack)} of a payload whose every frame decode()
+        would accept on its fast path (unsigned, well formed, a known id, an accepted system, a good
+        CRC, finite floats), without building message objects; its frames count as accepted. None
+        when any frame is not such, with nothing counted: decode() then judges the payload."""
+        data, pos, found = bytes(payload), 0, {}
+        frames = 0
+        while pos < len(data):
+            if len(data) - pos < HEADER_LEN or data[pos] != MAVLINK2_MAGIC or data[pos + 2]:
+                return None
+            end = pos + HEADER_LEN + data[pos + 1] + CRC_LEN
+            frame = data[pos:end]
+            message_class = self.mav_module.mavlink_map.get(frame[7] | (frame[8] << 8) | (frame[9] << 16))
+            if message_class is None or (self.accept_system_ids is not None and frame[5] not in self.accept_system_ids):
+                return None
+            unpacked = self.wire_format(message_class).unpack(frame)
+            if unpacked is None or not unpacked[1]:
+                return None
+            found[message_class.id] = unpacked[0]
+            frames += 1
+            pos = end
+        self.frames_accepted += frames
+        return found
+
     def _decode_frame(self, frame: bytes):
         msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
         if msgid not in self.mav_module.mavlink_map:
             self.reject("unknown_id", f"message id {msgid}")
             return None
-        fast = self._format(self.mav_module.mavlink_map[msgid]).decode(frame)
+        fast = self.wire_format(self.mav_module.mavlink_map[msgid]).decode(frame)
         if fast is None:                # signed or malformed: pymavlink decides (and says why)
             try:
                 msg = self._mav.decode(bytearray(frame))

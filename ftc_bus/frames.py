@@ -55,6 +55,7 @@ class FrameFormat:
             width = 1 if types[name] == "char" else max(length, 1)       # a char array unpacks as one bytes
             starts[name] = (position, width)
             position += width
+        self._starts = starts
         self._slices = [starts[name] for name in message_class.fieldnames]
         self._has_strings = "char" in types.values()
         floats = [i for name, (start, width) in starts.items() if name not in nan_allowed
@@ -69,16 +70,28 @@ class FrameFormat:
                             self.msgid >> 16) + payload
         return body + _CRC.pack(mcrf4xx(self.crc_extra, mcrf4xx(body[1:], 0xFFFF)))
 
-    def decode(self, frame: bytes) -> tuple[object, bool] | None:
-        """(message, every float field finite) of an unsigned, well-formed frame with a good CRC;
-        None otherwise."""
+    def index(self, name: str) -> int:
+        """Where field `name` (its first element, for an array) sits in the flat wire tuple."""
+        return self._starts[name][0]
+
+    def unpack(self, frame: bytes) -> tuple[tuple, bool] | None:
+        """(the flat wire tuple, every float field finite) of an unsigned, well-formed frame with a
+        good CRC; None otherwise."""
         length = frame[1]
         if frame[0] != MAGIC_V2 or frame[2] != 0 or len(frame) != 12 + length or length > self.struct.size:
             return None
-        crc = _CRC.unpack_from(frame, 10 + length)[0]
-        if crc != mcrf4xx(self.crc_extra, mcrf4xx(frame[1:10 + length], 0xFFFF)):
+        if _CRC.unpack_from(frame, 10 + length)[0] != mcrf4xx(self.crc_extra, mcrf4xx(frame[1:10 + length], 0xFFFF)):
             return None
         flat = self.struct.unpack(frame[10:10 + length] + bytes(self.struct.size - length))
+        return flat, all(map(math.isfinite, self._floats(flat)))
+
+    def decode(self, frame: bytes) -> tuple[object, bool] | None:
+        """(message, every float field finite) of an unsigned, well-formed frame with a good CRC;
+        None otherwise."""
+        unpacked = self.unpack(frame)
+        if unpacked is None:
+            return None
+        flat, finite = unpacked
         args = [flat[start] if width == 1 else list(flat[start:start + width]) for start, width in self._slices]
         if self._has_strings:
             args = [a.rstrip(b"\0") if isinstance(a, bytes) else a for a in args]
@@ -86,6 +99,7 @@ class FrameFormat:
         msg._signed = False
         msg._msgbuf = bytearray(frame)
         msg._payload = msg._msgbuf[6:-2]
-        msg._crc = crc
+        length = frame[1]
+        msg._crc = _CRC.unpack_from(frame, 10 + length)[0]
         msg._header = self.mav_module.MAVLink_header(self.msgid, 0, frame[3], length, frame[4], frame[5], frame[6])
-        return msg, all(map(math.isfinite, self._floats(flat)))
+        return msg, finite

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 import numpy as np
 
@@ -259,6 +260,59 @@ def decode_state(msgs) -> PlantState:
         airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft,
         elevator_deg=servo.actuator[0], aileron_deg=servo.actuator[1], rudder_deg=servo.actuator[2],
         throttle_frac=servo.actuator[3], servo_deg=servo_deg, truth=truth)
+
+
+class _StateWire:
+    """Where decode_state's fields sit in the bundle's flat wire tuples (FrameFormat.unpack)."""
+
+    def __init__(self, codec):
+        m = codec.messages
+        odo, hil, servo, sim = (codec.wire_format(c) for c in (
+            m.MAVLink_odometry_message, m.MAVLink_hil_state_quaternion_message,
+            m.MAVLink_actuator_output_status_message, m.MAVLink_sim_state_message))
+        self.required = {odo.msgid: "ODOMETRY", hil.msgid: "HIL_STATE_QUATERNION", servo.msgid: "ACTUATOR_OUTPUT_STATUS"}
+        self.ids = (odo.msgid, hil.msgid, servo.msgid, sim.msgid)
+        q, a = odo.index("q"), servo.index("actuator")
+        self.odometry = itemgetter(*(odo.index(n) for n in ("time_usec", "x", "y", "z", "vx", "vy", "vz", "rollspeed",
+                                                               "pitchspeed", "yawspeed")), q, q + 1, q + 2, q + 3)
+        self.hil = itemgetter(*(hil.index(n) for n in ("time_usec", "alt", "true_airspeed")))
+        self.servo = itemgetter(servo.index("time_usec"), servo.index("active"),
+                                *range(a, a + _SERVO_SLOT + len(MONITORED_SERVOS)))
+        self.sim = itemgetter(*(sim.index(n) for n in ("roll", "pitch", "yaw", "xgyro", "ygyro", "zgyro")))
+
+
+_STATE_WIRES: dict = {}
+
+
+def decode_state_payload(codec, payload: bytes) -> PlantState:
+    """decode_state(codec.decode(payload)) of a plant/state payload, read straight from the frames'
+    wire fields when every frame is well formed (Codec.decode_flat: no message objects), the same
+    PlantState and the same DecodeError; any other payload takes decode() and its rejections.
+    The path of every consumer, every sample."""
+    flats = codec.decode_flat(payload)
+    if flats is None:
+        return decode_state(codec.decode(payload))
+    wire = _STATE_WIRES.get(id(codec.mav_module)) or _STATE_WIRES.setdefault(id(codec.mav_module), _StateWire(codec))
+    odo_id, hil_id, servo_id, sim_id = wire.ids
+    if not wire.required.keys() <= flats.keys():
+        names = sorted(codec.mav_module.mavlink_map[i].msgname for i in flats)
+        raise DecodeError("incomplete_state", f"need ODOMETRY, HIL_STATE_QUATERNION and ACTUATOR_OUTPUT_STATUS, got {names}")
+    t, x, y, z, vx, vy, vz, p, q, r, *quaternion = wire.odometry(flats[odo_id])
+    t_hil, alt_mm, true_airspeed_cms = wire.hil(flats[hil_id])
+    t_servo, active, *actuator = wire.servo(flats[servo_id])
+    if not t == t_hil == t_servo:
+        raise DecodeError("inconsistent_state", f"time_usec {t}, {t_hil}, {t_servo}")
+    phi, theta, psi = quaternion_to_euler(quaternion)
+    m_to_ft = 1.0 / FT_TO_M
+    servos_sent = active & _SERVOS_ACTIVE == _SERVOS_ACTIVE
+    return PlantState(
+        time_usec=t, u_b_ftps=vx * m_to_ft, v_b_ftps=vy * m_to_ft, w_b_ftps=vz * m_to_ft,
+        p_radps=p, q_radps=q, r_radps=r, phi_rad=phi, theta_rad=theta, psi_rad=psi,
+        north_ft=x * m_to_ft, east_ft=y * m_to_ft, down_ft=z * m_to_ft,
+        airspeed_ftps=true_airspeed_cms / 100.0 * m_to_ft, altitude_ft=alt_mm / 1000.0 * m_to_ft,
+        elevator_deg=actuator[0], aileron_deg=actuator[1], rudder_deg=actuator[2], throttle_frac=actuator[3],
+        servo_deg=tuple(actuator[_SERVO_SLOT:]) if servos_sent else (),
+        truth=wire.sim(flats[sim_id]) if sim_id in flats else ())
 
 
 # ---------------------------------------------------------------------------------------------

@@ -80,15 +80,22 @@ class BusNode:
         checked before any decoding); bad input is counted, never raised. signed: with a signing
         key, only correctly signed, fresh frames get through (a command key)."""
         verify = self._verify if signed and self.signature_check is not None else None
+        self._subscribe(key, handler, lambda payload: self.codec.decode(payload, verify), wanted)
 
+    def subscribe_states(self, key: str, handler: Callable[[str, messages.PlantState], None]) -> None:
+        """Call handler(key, state) for every plant/state sample, decoded by
+        messages.decode_state_payload (straight from the frames when they are well formed)."""
+        self._subscribe(key, handler, lambda payload: messages.decode_state_payload(self.codec, payload))
+
+    def _subscribe(self, key: str, handler, decode, wanted=None) -> None:
         def on_sample(sample: zenoh.Sample) -> None:
             try:
                 sample_key = str(sample.key_expr)
                 if wanted is not None and not wanted(sample_key):
                     return
-                msgs = self.codec.decode(sample.payload.to_bytes(), verify)
-                if msgs:
-                    handler(sample_key, msgs)
+                decoded = decode(sample.payload.to_bytes())
+                if decoded:
+                    handler(sample_key, decoded)
             except DecodeError as exc:
                 self.codec.reject(exc.kind, exc.detail)
             except Exception as exc:  # a bug in a handler must not kill Zenoh's thread

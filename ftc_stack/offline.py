@@ -69,7 +69,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     for k in range(sc.samples):
         state = plant.sample()
         if codec is not None:
-            state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
+            state = messages.decode_state_payload(codec, messages.encode_state(codec, state))
         x = state.vector()
         t_s = k * sc.period_s
         if moving.changes:            # as the FCC and detector nodes do

@@ -100,6 +100,17 @@ def decoders(payload: bytes) -> None:
             decode(msgs)
         except DecodeError:
             pass
+    # the consumers' fast path: the same state (or the same DecodeError kind) as through message objects
+    fast_codec = Codec(255, 190, name="fuzz")
+    try:
+        expected = messages.decode_state(msgs)
+    except DecodeError as exc:
+        expected = exc.kind
+    try:
+        got = messages.decode_state_payload(fast_codec, payload)
+    except DecodeError as exc:
+        got = exc.kind
+    assert got == expected and fast_codec.frames_accepted == codec.frames_accepted
 
 
 @given(payloads)

@@ -56,6 +56,41 @@ def test_state_payload_must_be_complete(codec):
     assert err.value.kind == "incomplete_state"
 
 
+def test_the_consumers_fast_state_path_equals_the_message_objects_path(codec):
+    """decode_state_payload reads the bundle straight from its frames: the same PlantState as
+    decode_state(codec.decode(...)) with and without truth and servos, the same accepted count."""
+    servos = tuple(0.5 * k for k in range(len(messages.MONITORED_SERVOS)))
+    truth = (-0.04, 0.09, -0.1, 0.011, -0.019, 0.002)
+    for state in (STATE, replace(STATE, truth=truth), replace(STATE, servo_deg=servos, truth=truth)):
+        payload = messages.encode_state(codec, state)
+        slow, fast = Codec(2, messages.COMP_FCC), Codec(2, messages.COMP_FCC)
+        expected = messages.decode_state(slow.decode(payload))
+        assert messages.decode_state_payload(fast, payload) == expected
+        assert fast.frames_accepted == slow.frames_accepted == (4 if state.truth else 3)
+        assert not fast.rejections
+
+
+def test_a_bundle_off_the_fast_path_is_judged_and_counted_as_decode_would(codec):
+    payload = bytearray(messages.encode_state(codec, replace(STATE, truth=(0.0,) * 6)))
+    first_len = 12 + payload[1]
+    corrupt = bytes(payload[:20]) + bytes([payload[20] ^ 0xFF]) + bytes(payload[21:])     # ODOMETRY's CRC fails
+    nan_truth = messages.encode_state(codec, replace(STATE, truth=(math.nan,) * 6))
+    foreign = Codec(7, messages.COMP_PLANT)
+    cases = {"bad_crc": corrupt, "non_finite": nan_truth, "wrong_system_id": messages.encode_state(foreign, STATE)}
+    for kind, bad in cases.items():
+        fast = Codec(2, messages.COMP_FCC, accept_system_ids={1})
+        try:
+            state = messages.decode_state_payload(fast, bad)
+        except DecodeError as exc:
+            state = exc.kind
+        if kind == "non_finite":            # the bad SIM_STATE dropped, the sample kept without truth
+            assert state.truth == () and state.time_usec == STATE.time_usec
+        else:
+            assert state == "incomplete_state"
+        assert fast.rejections[kind] >= 1
+    assert 10 <= 20 < first_len           # the flipped byte is in ODOMETRY's payload
+
+
 def test_euler_quaternion_round_trip():
     for phi, theta, psi in [(0.3, -0.2, 2.9), (-1.0, 0.7, -3.0), (0.0, 0.0, 0.0)]:
         q = messages.euler_to_quaternion(phi, theta, psi)
@@ -200,7 +235,7 @@ def test_state_frames_are_pymavlinks_bytes_both_ways(codec):
         for frame in _frames(messages.encode_state(codec, state)):
             assert bytes(mav.decode(bytearray(frame)).pack(mav)) == frame
             reference = mav.decode(bytearray(frame))
-            assert codec._format(type(reference)).decode(frame) is not None       # the fast path took it
+            assert codec.wire_format(type(reference)).decode(frame) is not None       # the fast path took it
             ours = codec.decode(frame)[0]
             assert ours.to_dict() == reference.to_dict() or _same_with_nan(ours.to_dict(), reference.to_dict())
             assert (ours.get_srcSystem(), ours.get_srcComponent(), ours.get_seq(), ours.get_crc()) == \

@@ -24,6 +24,9 @@ class RecordingBus:
     def subscribe(self, *args, **kwargs):
         pass
 
+    def subscribe_states(self, *args, **kwargs):
+        pass
+
     def watch_liveliness(self, *args, **kwargs):
         pass
 
@@ -182,7 +185,7 @@ def test_the_fcc_status_says_how_much_of_the_bank_reference_the_heading_loop_add
     for k in range(3):
         x = x0.copy()
         x[psi] += np.radians(1.0)                  # 1° right of the heading the reference asks for
-        fcc._on_state("ftc/1/plant/state", bus.codec.decode(messages.encode_state(
+        fcc._on_state("ftc/1/plant/state", messages.decode_state_payload(bus.codec, messages.encode_state(
             bus.codec, messages.PlantState.from_vector(k * sc.period_usec, x))))
     statuses = [messages.FCC_STATUS.decode(msgs)[1] for key, msgs in bus.published if key.endswith("/status")]
     assert len(statuses) == 3 and statuses[0]["bank_from_heading_rad"] == 0.0     # eψ(−1) = 0

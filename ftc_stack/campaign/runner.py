@@ -61,16 +61,16 @@ class CampaignBus:
                             system_id=messages.GROUND_STATION_SYSTEM_ID,
                             signing_key=signing.load_key(signing_key) if signing_key else None)
         self.runs: dict[int, "ScenarioRun"] = {}
-        self.node.subscribe(f"{keys.ROOT}/*/plant/state", self._on_state)
+        self.node.subscribe_states(f"{keys.ROOT}/*/plant/state", self._on_state)
         self.node.subscribe(f"{keys.ROOT}/*/cmd/plant/ack", self._on_ack)
 
     def _run_for(self, key: str):
         return self.runs.get(keys.vehicle_of(key))
 
-    def _on_state(self, key: str, msgs) -> None:
+    def _on_state(self, key: str, state: messages.PlantState) -> None:
         run = self._run_for(key)
         if run is not None:
-            run.on_state(messages.decode_state(msgs).time_usec)
+            run.on_state(state.time_usec)
 
     def _on_ack(self, key: str, msgs) -> None:
         run = self._run_for(key)
