@@ -46,9 +46,8 @@ import numpy as np
 
 from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.faults import ActuatorFault
-from plant_service.gtm import actuators
-from plant_service.gtm.model import PARAMS
-from plant_service.gtm.trim import grouped_controls
+from plant_service.gtm import PARAMS, actuators
+from plant_service.gtm.actuators import grouped_controls
 from plant_service.trim import input_columns
 
 GROUPED_SURFACES = ("elevator_deg", "aileron_deg", "rudder_deg")    # the FCC's surface commands

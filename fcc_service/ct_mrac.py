@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from fcc_service import conditions, design, filter_bank, law_kernels, output_feedback
+from fcc_service import conditions, design, filter_bank, kernels, output_feedback
 from fcc_service.mrac import MracStep
 
 
@@ -240,7 +240,7 @@ class ContinuousMRAC:
         self.filters = law_filters(self.Theta.shape[0], self.a, self.degrees, cfg.h_pole, extra)
         self.z = np.zeros(self.filters.size)
         self._groups = np.array([(g.start, g.stop) if isinstance(g, slice) else (-1, -1) for g in
-                                 (self.filters.group.get(name) for name in law_kernels.CT_GROUPS)], dtype=np.int64)
+                                 (self.filters.group.get(name) for name in kernels().CT_GROUPS)], dtype=np.int64)
         self._dy_last = None
         self.k = 0
 
@@ -265,16 +265,16 @@ class ContinuousMRAC:
             v[fl.group["omega1"]] = np.tile(du, self.nu - 1)               # ω1 = F(s)[Δv0], the command sent
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, du, r
         cdx, p = self.C @ dx, self.Theta.shape[0]
-        x = law_kernels.ct_pack(self.z, self.Theta, self.Psi, self.theta_lower)
-        epsilon, m2, _, _, _, e, ym = law_kernels.ct_signals(x, cdx, fl.H, fl.J, self._groups, p, self.M)
+        x = kernels().ct_pack(self.z, self.Theta, self.Psi, self.theta_lower)
+        epsilon, m2, _, _, _, e, ym = kernels().ct_signals(x, cdx, fl.H, fl.J, self._groups, p, self.M)
         slope = np.zeros(self.M)
         if self.output_feedback:
             slope = slope if self._dy_last is None else (cdx - self._dy_last) / self.period_s
             self._dy_last = cdx
-        x = law_kernels.ct_rk4(x, self.period_s, self.substeps, cdx, v, slope, fl.F, fl.G, fl.H, fl.J, self._groups, p,
+        x = kernels().ct_rk4(x, self.period_s, self.substeps, cdx, v, slope, fl.F, fl.G, fl.H, fl.J, self._groups, p,
                           self.M, self.nu if self.output_feedback else 1, np.ascontiguousarray(self.Ds, dtype=float),
                           self.Gamma, float(self.Gamma_theta), self.adapt)
-        self.z, self.Theta, self.Psi, self.theta_lower = law_kernels.ct_unpack(x, fl.size, p, self.M)
+        self.z, self.Theta, self.Psi, self.theta_lower = kernels().ct_unpack(x, fl.size, p, self.M)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import ct_mrac, design, filter_bank, law_kernels, output_feedback
+from fcc_service import ct_mrac, design, filter_bank, kernels, output_feedback
 from fcc_service.mrac import MracStep
 
 
@@ -186,7 +186,7 @@ class InverseCompensatingMRAC:
                ("omega4", F_theta), ("omega2", F_y)])
         self.z = np.zeros(self.filters.size)
         self._groups = np.array([(self.filters.group[g].start, self.filters.group[g].stop)
-                                 for g in law_kernels.INVERSE_GROUPS], dtype=np.int64)
+                                 for g in kernels().INVERSE_GROUPS], dtype=np.int64)
         self._phi_starts = np.concatenate([[0], np.cumsum([p.size for p in self.phi])]).astype(np.int64)
         self._dy_last = None
         self.saturated_samples = 0
@@ -221,14 +221,14 @@ class InverseCompensatingMRAC:
         slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
         self._dy_last = dy
         ym = fl.output("ym", self.z)
-        x = law_kernels.inverse_pack(self.z, self.phi, self.d, self.theta_lower)
-        epsilon, m2, *_ = law_kernels.inverse_signals(x, dy - ym, fl.H, fl.J, self._groups, self.M, self._phi_starts)
+        x = kernels().inverse_pack(self.z, self.phi, self.d, self.theta_lower)
+        epsilon, m2, *_ = kernels().inverse_signals(x, dy - ym, fl.H, fl.J, self._groups, self.M, self._phi_starts)
         n_i = self.inverse.size
-        x = law_kernels.inverse_rk4(x, self.period_s, self.cfg.substeps, dy, vin, slope, fl.F, fl.G, fl.H, fl.J,
+        x = kernels().inverse_rk4(x, self.period_s, self.cfg.substeps, dy, vin, slope, fl.F, fl.G, fl.H, fl.J,
                                self._groups, self.M, self.nu, self._phi_starts, n_i, self.sign_d, self.lower,
                                self.upper, float(self.gamma_phi), float(self.cfg.gamma_theta), float(self.cfg.gamma_d),
                                self.adapt)
-        self.z, phi, self.d, self.theta_lower = law_kernels.inverse_unpack(x, fl.size, self.M, self._phi_starts)
+        self.z, phi, self.d, self.theta_lower = kernels().inverse_unpack(x, fl.size, self.M, self._phi_starts)
         for p in phi:
             p[:n_i] = np.clip(p[:n_i], self.lower, self.upper)                                # projection
         self.phi = phi

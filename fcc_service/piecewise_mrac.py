@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import design, filter_bank, law_kernels, output_feedback
+from fcc_service import design, filter_bank, kernels, output_feedback
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig, law_filters
 from fcc_service.mrac import MracStep
 
@@ -91,7 +91,7 @@ class PiecewiseMRAC:
         self._groups = [("zeta", "hu", "ebar")] + [(f"zeta{i}", f"hu{i}", f"ebar{i}") for i in range(1, modes)]
         self.z = np.zeros(self.filters.size)
         rows = {name: (g.start, g.stop) for name, g in self.filters.group.items()}
-        self._rows = np.array([rows[name] for name in law_kernels.PIECEWISE_GROUPS], dtype=np.int64)
+        self._rows = np.array([rows[name] for name in kernels().PIECEWISE_GROUPS], dtype=np.int64)
         self._mode_rows = np.array([[rows[name] for name in names] for names in self._groups], dtype=np.int64)
         self._Theta0, self._sigma_m = np.array(self.Theta0), np.array(self.sigma_m)
         self.ms = 0.0
@@ -133,15 +133,15 @@ class PiecewiseMRAC:
         ym = fl.output("ym", self.z)
         e = dy - ym
         modes, p = len(self.Theta), self.Theta[0].shape[0]
-        x = law_kernels.piecewise_pack(self.z, self.Theta, self.Psi, self.theta_lower, self.ms)
-        epsilon, m2, *_ = law_kernels.piecewise_signals(x, e, chi, fl.H, fl.J, self._mode_rows, p, self.M)
+        x = kernels().piecewise_pack(self.z, self.Theta, self.Psi, self.theta_lower, self.ms)
+        epsilon, m2, *_ = kernels().piecewise_signals(x, e, chi, fl.H, fl.J, self._mode_rows, p, self.M)
         slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
         self._dy_last = dy
-        x = law_kernels.piecewise_rk4(x, self.period_s, self.substeps, dy, v, chi, du, dy, slope, fl.F, fl.G, fl.H,
+        x = kernels().piecewise_rk4(x, self.period_s, self.substeps, dy, v, chi, du, dy, slope, fl.F, fl.G, fl.H,
                                       fl.J, self._rows, self._mode_rows, p, self.M, self.nu, np.array(self.Ds),
                                       self._Theta0, self._sigma_m, self.sigma0, self.delta0, self.Gamma,
                                       float(self.Gamma_theta), self.adapt)
-        self.z, self.Theta, self.Psi, self.theta_lower, self.ms = law_kernels.piecewise_unpack(x, fl.size, modes, p,
+        self.z, self.Theta, self.Psi, self.theta_lower, self.ms = kernels().piecewise_unpack(x, fl.size, modes, p,
                                                                                               self.M)
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import ct_mrac, design, filter_bank, law_kernels
+from fcc_service import ct_mrac, design, filter_bank, kernels
 from fcc_service.mrac import MracStep
 
 
@@ -176,7 +176,7 @@ class SensorCompensatingMRAC:
             ("h_yhat", xi_m_h)])
         self.z = np.zeros(self.filters.size)
         self._groups = np.array([(self.filters.group[g].start, self.filters.group[g].stop)
-                                 for g in law_kernels.SENSOR_GROUPS], dtype=np.int64)
+                                 for g in kernels().SENSOR_GROUPS], dtype=np.int64)
         self._y_starts = np.concatenate([[0], np.cumsum(self._y_sizes)]).astype(np.int64)
         self.k = 0
 
@@ -196,13 +196,13 @@ class SensorCompensatingMRAC:
         v[fl.group["zeta"]], v[fl.group["hu"]], v[fl.group["ym"]] = omega, u, r
         v[fl.group["zeta_y"]] = psi_y
         q = self.Theta.shape[0]
-        x = law_kernels.sensor_pack(self.z, self.Theta, self.Psi, self.theta_y)
-        epsilon, m2, _, _, _, ehat, _, ym = law_kernels.sensor_signals(x, psi_y, fl.H, fl.J, self._groups, q, self.M,
+        x = kernels().sensor_pack(self.z, self.Theta, self.Psi, self.theta_y)
+        epsilon, m2, _, _, _, ehat, _, ym = kernels().sensor_signals(x, psi_y, fl.H, fl.J, self._groups, q, self.M,
                                                                   self._y_starts)
-        x = law_kernels.sensor_rk4(x, self.period_s, self.substeps, v, psi_y, fl.F, fl.G, fl.H, fl.J, self._groups, q,
+        x = kernels().sensor_rk4(x, self.period_s, self.substeps, v, psi_y, fl.F, fl.G, fl.H, fl.J, self._groups, q,
                               self.M, self._y_starts, self.Gamma, np.ascontiguousarray(self.Sp, dtype=float),
                               self.Gamma_y, self.theta_ky_lower, self.adapt)
-        self.z, self.Theta, self.Psi, theta_y = law_kernels.sensor_unpack(x, fl.size, q, self.M, self._y_starts)
+        self.z, self.Theta, self.Psi, theta_y = kernels().sensor_unpack(x, fl.size, q, self.M, self._y_starts)
         for th in theta_y:
             th[0] = max(th[0], self.theta_ky_lower)
         self.theta_y = theta_y

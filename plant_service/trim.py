@@ -10,10 +10,19 @@ from pathlib import Path
 import numpy as np
 
 from fcc_service import design
-from plant_service.gtm_plant import NonlinearGTM
 from plant_service.linear_gtm import LinearGTM
 
-MODELS = {"linear": LinearGTM, "gtm": NonlinearGTM}
+MODELS = ("linear", "gtm")
+
+
+def model_class(name: str):
+    """The plant model class of a scenario's model name. The nonlinear GTM is imported here, when
+    asked for: its numba kernels cost a process about a second to load, and the services flying
+    the linear model (and those that never build a plant) need not pay it."""
+    if name == "gtm":
+        from plant_service.gtm_plant import NonlinearGTM
+        return NonlinearGTM
+    return LinearGTM
 
 
 def build_model(name: str, period_s: float, **options):
@@ -21,7 +30,7 @@ def build_model(name: str, period_s: float, **options):
     if name not in MODELS:
         raise ValueError(f"unknown plant model {name!r}; known: {sorted(MODELS)}")
     try:
-        return MODELS[name](period_s, **options)
+        return model_class(name)(period_s, **options)
     except TypeError as exc:
         raise ValueError(f"plant options for model {name!r}: {exc}") from None
 
@@ -210,7 +219,7 @@ def design_models(scenario, realistic: bool | None = None, outputs: str | None =
             if not realistic:
                 out[name] = (A, B, C)
                 continue
-        params = MODELS["gtm"](scenario.period_s, ideal_actuators=True).gtm.params if scenario.model == "linear" \
+        params = model_class("gtm")(scenario.period_s, ideal_actuators=True).gtm.params if scenario.model == "linear" \
             else model.gtm.params
         omega = 2 * np.pi * params["actuators"]["ELLOB"]["freq_Hz"]
         d = params["delays_and_filters"]

@@ -4,6 +4,7 @@ import hashlib
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
+PARAMS = _HERE.parent / "gtm_data" / "gtm_t2_params.json"      # the GTM T2 parameters (gtm_data/README)
 _COMPILED = ("kernel", "sample_step")
 
 

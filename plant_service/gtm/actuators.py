@@ -106,3 +106,11 @@ def step(s: ActuatorSpec, state: ActuatorState, command: np.ndarray,
     outputs.append(y)
     seen = outputs.popleft() if s.output_delay_steps else outputs.pop()
     return ActuatorState(y, tuple(commands), tuple(outputs)), seen
+
+
+def grouped_controls(elevator_deg=0.0, aileron_deg=0.0, rudder_deg=0.0, throttle_pct=0.0) -> dict:
+    """The grouped pilot inputs as GTM surfaces (§1)."""
+    c = {k: elevator_deg for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")}
+    c.update(AILL=-aileron_deg, AILR=aileron_deg, RUDU=rudder_deg, RUDL=rudder_deg,
+             throttle_left_pct=throttle_pct, throttle_right_pct=throttle_pct)
+    return c

@@ -10,13 +10,10 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from plant_service.gtm import aero, kernel
-
-PARAMS = Path(__file__).resolve().parents[1] / "gtm_data" / "gtm_t2_params.json"
+from plant_service.gtm import PARAMS, aero, kernel
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "lat", "lon", "h", "phi", "theta", "psi")
 PARAMETER_SETS = ("v1308", "2009")
 

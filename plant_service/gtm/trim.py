@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
+from plant_service.gtm.actuators import grouped_controls
 from plant_service.gtm.model import GTM, atmosphere, dcm_body_from_ned
 
 KTS_TO_FTPS = 1.687800745
@@ -31,14 +31,6 @@ class TrimPoint:
     throttle_pct: float
     alpha_deg: float
     residual: float               # max |d/dt(u v w p q r)| at the solution
-
-
-def grouped_controls(elevator_deg=0.0, aileron_deg=0.0, rudder_deg=0.0, throttle_pct=0.0) -> dict:
-    """The grouped pilot inputs as GTM surfaces (§1)."""
-    c = {k: elevator_deg for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")}
-    c.update(AILL=-aileron_deg, AILR=aileron_deg, RUDU=rudder_deg, RUDL=rudder_deg,
-             throttle_left_pct=throttle_pct, throttle_right_pct=throttle_pct)
-    return c
 
 
 def trim(model: GTM, eas_kts: float, altitude_ft: float = 800.0, gamma_deg: float = 0.0,
@@ -63,6 +55,7 @@ def trim(model: GTM, eas_kts: float, altitude_ft: float = 800.0, gamma_deg: floa
     z0 = np.array([3.0, math.radians(3.0) + gamma, 0.0, 0.0, 0.0, 0.0, 40.0])
     lower = [-5.0, -0.5, -0.5, -30.0, -20.0, -30.0, 0.0]
     upper = [20.0, 0.8, 0.5, 20.0, 20.0, 30.0, 100.0]
+    from scipy.optimize import least_squares      # here: scipy.optimize costs every process 0.5 s to import
     sol = least_squares(residual, z0, bounds=(lower, upper), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     worst = float(np.abs(residual(sol.x)).max())
     if worst > 1e-6:
