@@ -29,6 +29,14 @@ SYSTEM_MODULES = {"test_bench_smoke", "test_campaign_run", "test_compose", "test
                   "test_isolation_bus", "test_mavlink_bridge", "test_multihost", "test_run_end", "test_security"}
 
 
+# scripts/test.sh runs the tests on every core (pytest-xdist, --dist loadgroup). A module whose tests
+# share a module-scoped fixture (a flight, a campaign, a calibration) keeps them on one worker, so
+# that the fixture runs once; the slow tests are handed out first, so that none starts last.
+SHARED_FIXTURE_MODULES = {"test_campaign_run", "test_compose", "test_disturbance_mrac", "test_faults", "test_fcc_flight",
+                          "test_fleet", "test_fuzz", "test_gtm_model", "test_gtm_plant", "test_integration",
+                          "test_kinematic_bank", "test_multihost"}
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         module = item.module.__name__.rsplit(".", 1)[-1]
@@ -36,3 +44,6 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.system)
         if not item.get_closest_marker("system") and not item.get_closest_marker("unit"):
             item.add_marker(pytest.mark.unit)
+        if module in SHARED_FIXTURE_MODULES:
+            item.add_marker(pytest.mark.xdist_group(module))
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)      # stable: files keep their order

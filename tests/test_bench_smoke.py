@@ -46,12 +46,14 @@ def test_codec_benchmark_runs():
     assert result["encode + decode median_us"] > 0 and result["bundle_bytes"] > 400
 
 
+@pytest.mark.slow
 def test_lockstep_benchmark_runs():
     result = run("bench_lockstep.py")
     assert result["lockstep_four_processes"]["samples_missed"] == 0
     assert result["realtime_50Hz"]["samples"] > 0 and result["zenoh_ping_pong_us"]["median"] > 0
 
 
+@pytest.mark.slow
 def test_campaign_benchmark_runs():
     result = run("bench_campaign.py")
     assert result["same_numbers"] and [r["exit_code"] for r in result["runs"]] == [0, 0]
@@ -70,12 +72,14 @@ def test_detector_benchmark_runs():
     assert {"damage detector", "actuator monitor, healthy", "actuator monitor, every servo watched"} <= set(gtm)
 
 
+@pytest.mark.slow
 def test_soak_benchmark_runs():
     result = run("soak.py")
     assert result["vehicles"] == 2 and result["ground_missed_total"] == 0 and not result["exit_codes_nonzero"]
     assert result["latency_p99_us"]["worst_vehicle"] > 0
 
 
+@pytest.mark.slow
 def test_fault_tolerance_benchmark_runs():
     result = run("bench_fault_tolerance.py")
     assert result["kills"] == 1 and result["runs"][0]["hold_samples_after_last_answer"] <= 2

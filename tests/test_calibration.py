@@ -10,6 +10,7 @@ from ftc_stack import scenario as scenario_mod
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
 
 
+@pytest.mark.slow
 def test_reproduces_the_shipped_linear_threshold_and_scales():
     """The shipped η1 is 2 × the largest J1 of a 120 s healthy flight on the shipped scales; the
     shipped scales are the rounded nominal amplitudes."""
@@ -26,6 +27,7 @@ def test_reproduces_the_shipped_linear_threshold_and_scales():
     assert len(kept.healthy_statistic) == sc.samples - 1 - int(round(SC.detector.settle_s / SC.period_s))
 
 
+@pytest.mark.slow
 def test_the_output_sensor_threshold_is_measured_and_the_shipped_one_has_its_margin():
     """sensor_12_3_linear.toml's output-sensor check: 2 × the largest R of its healthy flight is
     printed; the shipped threshold is 10.8 × that R (README). A scenario without the check prints none."""
@@ -58,6 +60,7 @@ def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
     assert "--seeds" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_several_seeds_calibrate_on_every_realization():
     """Sensor noise on: each seed is another realization; calibrating on seeds (1, 2) takes both
     flights' statistics, so its threshold is the larger of the two single-seed ones."""

@@ -59,6 +59,7 @@ def example_runs(tmp_path_factory):
     return runs
 
 
+@pytest.mark.slow
 def test_the_example_campaign_passes_with_a_report(example_runs):
     proc, out = example_runs[3]
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -84,11 +85,13 @@ def test_the_example_campaign_passes_with_a_report(example_runs):
     assert fixed["metrics"]["tracking_rms_after_fault_deg"]["psi"] > 3 * adaptive["metrics"]["tracking_rms_after_fault_deg"]["psi"]
 
 
+@pytest.mark.slow
 def test_same_file_same_numbers_sequential_or_parallel(example_runs):
     reports = [json.loads((out / "report.json").read_text()) for _, out in example_runs.values()]
     assert measured(reports[0]) == measured(reports[1])
 
 
+@pytest.mark.slow
 def test_a_campaign_on_a_two_worker_dask_cluster_equals_the_serial_run(example_runs, tmp_path):
     proc = campaign(EXAMPLE, "--out", tmp_path / "dask", "--dask", "local:2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -100,6 +103,7 @@ def test_a_campaign_on_a_two_worker_dask_cluster_equals_the_serial_run(example_r
     assert "2 workers" in proc.stdout
 
 
+@pytest.mark.slow
 def test_a_fault_sent_over_the_bus_lands_on_the_same_sample_as_the_plants_own_schedule(example_runs):
     """The runner holds the plant at the sample boundary: the damage over the bus gives the numbers
     the offline loop (same cores, same MAVLink encoding, damage scheduled inside the plant) gives."""
@@ -116,6 +120,7 @@ def test_a_fault_sent_over_the_bus_lands_on_the_same_sample_as_the_plants_own_sc
     assert np.abs(e_offline[after + 1:after + 50]).max() > 5 * np.abs(e_offline[after - 50:after]).max()
 
 
+@pytest.mark.slow
 def test_an_unmeetable_expectation_exits_non_zero_and_is_named(tmp_path):
     path = tmp_path / "strict.toml"
     path.write_text(LINEAR.format(name="strict", duration=6.0) + """
@@ -144,6 +149,7 @@ def test_a_malformed_campaign_is_rejected_before_anything_flies(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_keeps_finished_results(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(LINEAR.format(name="long", duration=4.0) + """
@@ -175,6 +181,7 @@ duration_s = 3000.0
     assert os.path.exists(out / "report.md")
 
 
+@pytest.mark.slow
 def test_a_campaign_flies_on_an_existing_bus_given_by_config(tmp_path):
     """--bus-config: the runner and every service join a running Zenoh router instead of the
     runner's own (here a router-mode session in another process, as zenohd would be)."""
@@ -214,6 +221,7 @@ at_s = 2.0
     assert not (tmp_path / "out" / "bus.json").exists()          # no router of its own
 
 
+@pytest.mark.slow
 def test_the_continuous_time_laws_fly_over_the_bus_as_offline_and_are_scored_on_the_truth(tmp_path):
     """FCC variants through real processes: the chapter-3/4 and chapter-6 laws' numbers over the bus
     equal the bus-free loop's, and the report compares them with the fixed-gain baseline on the

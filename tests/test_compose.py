@@ -164,6 +164,7 @@ def test_mutual_tls_and_access_control_with_the_shipped_configs(pki, tmp_path):
         router.close()
 
 
+@pytest.mark.slow
 def test_ftc_router_and_health_commands(pki, tmp_path):
     from ftc_stack.launcher import free_loopback_port
     port = free_loopback_port()

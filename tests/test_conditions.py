@@ -104,6 +104,7 @@ def test_the_fcc_refuses_a_model_that_breaks_a_condition():
         DiscreteMRAC(m.A, m.B, C, [-1, 1], MracConfig())
 
 
+@pytest.mark.slow
 def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
     run = lambda *a: subprocess.run([sys.executable, "-m", "ftc_stack.cli", "check", *a], capture_output=True,  # noqa: E731
                                     text=True, cwd=ROOT, timeout=120)
@@ -114,6 +115,7 @@ def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
     assert run("--operating-point", "/nonexistent.json").returncode == 2
 
 
+@pytest.mark.slow
 def test_ftc_check_reads_any_linearization_from_a_models_file(tmp_path):
     """--save writes the models checked; --models checks a file of them (any linearization)."""
     run = lambda *a: subprocess.run([sys.executable, "-m", "ftc_stack.cli", "check", *a], capture_output=True,  # noqa: E731

@@ -64,6 +64,7 @@ def _fly(reference, damage_s: float, duration_s: float, period_s: float = 0.02):
     return t, np.degrees(np.abs(e)), np.abs(du), ctl
 
 
+@pytest.mark.slow
 def test_chapter_4_constant_reference_tracks_before_and_after_the_wing_tip_damage():
     """§4.4.1, Fig. 4.2: r1 = [8π/180, 15π/180] rad, damage at 200 s."""
     r1 = np.array([8.0, 15.0]) * np.pi / 180
@@ -76,6 +77,7 @@ def test_chapter_4_constant_reference_tracks_before_and_after_the_wing_tip_damag
     assert abs(ctl.Theta[-1]).max() > 1e-4                     # k3 has moved to absorb f0 (4.3.3)
 
 
+@pytest.mark.slow
 def test_chapter_4_sinusoidal_reference_tracks_after_the_damage():
     """§4.4.1, Fig. 4.3: r2 = [8π/180 sin(0.015t), 8π/180 sin(0.015t)] rad, damage at 500 s."""
     t, e_deg, du, _ = _fly(lambda tk: np.full(2, 8 * np.pi / 180 * np.sin(0.015 * tk)), damage_s=500.0,

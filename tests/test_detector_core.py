@@ -20,6 +20,7 @@ def healthy(sc):
     return dataclasses.replace(sc, damage=(), duration_s=120.0)
 
 
+@pytest.mark.slow
 def test_no_damage_decision_in_120_s_of_healthy_flight_with_another_reference():
     """Calibrated on the shipped reference; checked on different excitation phases and amplitudes."""
     ref = SC.reference
@@ -30,6 +31,7 @@ def test_no_damage_decision_in_120_s_of_healthy_flight_with_another_reference():
     assert run.healthy_statistic[SETTLE:].max() < SC.detector.healthy_threshold
 
 
+@pytest.mark.slow
 def test_damage_is_decided_within_the_documented_delay():
     run = offline.run(dataclasses.replace(SC, duration_s=120.0))
     damage_at = SC.damage[0].at_s
@@ -44,6 +46,7 @@ def test_damage_is_decided_within_the_documented_delay():
     assert run.damaged_statistic[tail].max() < SC.detector.damaged_threshold
 
 
+@pytest.mark.slow
 def test_without_rich_excitation_the_healthy_model_absorbs_the_damage():
     """Prop. 11.3.2 needs richness: with only the two manoeuvre sines J1 stays far lower."""
     ref = SC.reference
@@ -215,6 +218,7 @@ def test_detector_inputs_are_configured_by_name_and_checked_against_the_operatin
         DamageDetector(linear_op, dataclasses.replace(SC.detector, input_scale=(1.0,)))
 
 
+@pytest.mark.slow
 def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     """The shipped GTM detection scenario (realistic servos, sensor noise, light turbulence, the
     coupling CUSUM with its multi-seed calibration), left stabilizer lost at 60 s: nothing before the
@@ -229,6 +233,7 @@ def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.2 * sc.detector.healthy_threshold
 
 
+@pytest.mark.slow
 def test_case_III_speed_change_raises_nothing_and_the_trim_follows():
     """§11.4.2 case III on the realistic GTM with noise and turbulence: 90 kt to 100 kt at 120 s
     (20 s ramp). No decision, the aircraft ends near the new trim, and the coupling CUSUM stays far
@@ -272,6 +277,7 @@ def test_operating_schedule_moves_linearly_and_is_checked():
     ("q_radps", {"bias": 0.002}, ("q_radps", "bias")),                             # 0.11 °/s gyro bias
     ("theta_rad", {"gain": 1.1}, ("theta_rad", "gain")),
 ])
+@pytest.mark.slow
 def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, final):
     """The shipped GTM detection scenario (noise, turbulence, manoeuvre), the kinematic bank with its
     calibrated thresholds and isolation confidence: nothing before the fault at 60 s, detected within
@@ -288,6 +294,7 @@ def test_gtm_sensor_faults_are_isolated_on_the_kinematic_rows(channel, fault, fi
     assert run.kinematic_decisions[-1][1] == final and run.kinematic_decisions[0][0] < 80.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case, surface", [(1, "rudder_deg"), (5, "elevator_deg")])
 def test_gtm_damage_inside_a_block_is_seen_as_lost_effectiveness(case, surface):
     """Damage cases 1 (rudder off) and 5 (left elevator off) stay inside one block of the healthy
@@ -302,6 +309,7 @@ def test_gtm_damage_inside_a_block_is_seen_as_lost_effectiveness(case, surface):
     assert {e[1] for e in events} == {surface} and events[0][3] < ratio and 55.0 <= events[0][4] <= events[0][0]
 
 
+@pytest.mark.slow
 def test_gtm_flap_loss_at_100_kt_raises_no_sensor_alert():
     """detector_gtm.toml's 100 kt flap loss (damage at 60 s), healthy sensors: the damage is declared
     and the kinematic bank names nothing. With the envelope's acceleration limit at 1 rad/s² it

@@ -20,6 +20,8 @@ from ftc_stack import scenario as scenario_mod
 from plant_service import linear_gtm as lg
 from plant_service.sampling import zoh
 
+pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
+
 C = lg.OUTPUT_MATRIX
 HEALTHY = lg.continuous(lg.HEALTHY)
 GUST_INPUTS = [lg.STATE_NAMES.index("w_b_ftps"), lg.STATE_NAMES.index("v_b_ftps")]

@@ -122,6 +122,7 @@ def test_flight_configuration_holds_the_wing_tip_loss_and_held_delay_gains_preve
     assert _aileron_tv_per_s(adapted, 30.0) > 10 * _aileron_tv_per_s(held, 30.0)
 
 
+@pytest.mark.slow
 def test_flight_campaign_over_the_bus_records_the_roll_channel(tmp_path):
     text = (ROOT / "campaigns" / "fcc_flight.toml").read_text()
     head = text[:text.index("[defaults.expect]")].replace('controllers = ["adaptive", "fixed"]', 'controllers = ["adaptive"]')

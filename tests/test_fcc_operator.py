@@ -196,6 +196,7 @@ def operator_flight(tmp_path, scenario_text: str, **stack_options):
         stack.stop()
 
 
+@pytest.mark.slow
 def test_parameters_and_setpoint_over_the_bus(tmp_path):
     # 100 s of lockstep flight (≈ 8 s of wall time): the Operator's connection (Zenoh retries it
     # every 1-4 s until the plant's hub listens) and its requests are well inside the flight
@@ -219,6 +220,7 @@ def test_parameters_and_setpoint_over_the_bus(tmp_path):
     assert "setpoint_refused" in fcc_log and "param_refused" in fcc_log and "Traceback" not in fcc_log
 
 
+@pytest.mark.slow
 def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tmp_path):
     """Issue 8: FCC lost -> the plant holds trim from the first unanswered sample and the ground
     station alerts (CRITICAL); restarted -> resumes from its checkpoint (adapted parameters and

@@ -15,6 +15,9 @@ from ftc_stack.launcher import Fleet
 from ground_station.alert_history import AlertHistory
 from tests.conftest import scenario_text
 
+pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
+
+
 VEHICLES = (1, 2, 3, 4, 5)
 DAMAGED = (1, 3, 5)                 # the even ones fly the same manoeuvre without the wing-tip loss
 DURATION_S = 40.0

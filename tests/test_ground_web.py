@@ -48,6 +48,7 @@ def path_pixels(png: bytes) -> int:
     return int(np.sum(np.all(np.abs(rgb - np.array(PATH_COLOR)) <= 12, axis=2)))
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(420)
 def test_the_web_viewer_shows_the_dashboard_in_headless_chromium(tmp_path):
     web_port, grpc_port = free_loopback_port(), free_loopback_port()

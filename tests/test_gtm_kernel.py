@@ -97,6 +97,7 @@ def _relative_deviation(compiled, oracle):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)             # the NumPy oracle alone flies it for 3-4 min, longer beside other tests
 def test_a_180_s_faulted_turbulent_flight_equals_the_reference():
     """Damage, actuator lock, loss and hard-over, a sensor bias and turbulence: every sample's whole
     plant state (rigid body, servos, delay lines, filters) and every reading to 1e-10."""
@@ -108,6 +109,7 @@ def test_a_180_s_faulted_turbulent_flight_equals_the_reference():
     assert _relative_deviation(compiled_readings, oracle_readings) < 1e-10
 
 
+@pytest.mark.slow
 def test_actuator_nonlinearities_equal_the_reference():
     """Dead-zone, backlash and SJA (chapter 8) between servos and surfaces, 10 s with a rudder-segment
     float and turbulence: the same states as the oracle."""

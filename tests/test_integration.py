@@ -59,6 +59,7 @@ def first_run(tmp_path_factory):
     return (out,) + run_stack(out, ground_args=("--alert-db", str(out / "history.sqlite")))
 
 
+@pytest.mark.slow
 def test_every_service_finished_and_no_sample_was_lost(first_run):
     _, codes, summary, telemetry = first_run
     assert codes == {"plant": 0, "fcc": 0, "detector": 0, "ground": 0}
@@ -70,6 +71,7 @@ def test_every_service_finished_and_no_sample_was_lost(first_run):
     assert len(telemetry["outputs/theta_ref_deg/t"]) == SC.samples + 1
 
 
+@pytest.mark.slow
 def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
     _, _, summary, _ = first_run
     m = Codec(1, 1).messages
@@ -81,6 +83,7 @@ def test_exactly_one_damage_alert_and_none_before_the_damage(first_run):
     assert damage[0]["severity"] == m.MAV_SEVERITY_CRITICAL
 
 
+@pytest.mark.slow
 def test_the_alert_history_keeps_the_earlier_flight_and_adds_this_one(first_run):
     out, _, summary, _ = first_run
     history = AlertHistory(out / "history.sqlite")
@@ -94,6 +97,7 @@ def test_the_alert_history_keeps_the_earlier_flight_and_adds_this_one(first_run)
     history.close()
 
 
+@pytest.mark.slow
 def test_tracking_error_small_before_and_after_damage(first_run):
     _, _, _, tm = first_run
     for chan, amp in zip(("theta", "psi"), AMPLITUDE_DEG):
@@ -105,6 +109,7 @@ def test_tracking_error_small_before_and_after_damage(first_run):
         assert np.abs(e[(t >= TRANSIENT_S[0]) & (t < TRANSIENT_S[1])]).max() < 0.05 * amp
 
 
+@pytest.mark.slow
 def test_rerun_recording_has_the_expected_entities(first_run):
     import rerun.chunk as chunk
     out, _, _, _ = first_run
@@ -125,6 +130,7 @@ def test_rerun_recording_has_the_expected_entities(first_run):
     assert "wall_time" in schema
 
 
+@pytest.mark.slow
 def test_the_recording_carries_the_dashboard_blueprint(first_run):
     import rerun.chunk as chunk
     out, _, _, _ = first_run
@@ -157,6 +163,7 @@ def hostile_publisher(stack, stop: threading.Event, sent: list):
         s.close()
 
 
+@pytest.mark.slow
 def test_identical_numbers_on_a_second_run_despite_malformed_frames(first_run, tmp_path):
     _, _, summary1, tm1 = first_run
     stop, sent = threading.Event(), []
@@ -181,6 +188,7 @@ def test_identical_numbers_on_a_second_run_despite_malformed_frames(first_run, t
     assert "rejected input" in plant_log and "Traceback" not in plant_log
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("victim", ["fcc", "detector"])
 def test_a_frozen_participant_gives_a_time_out_alert_not_a_hang(tmp_path, victim):
     """SIGSTOP: the process is there (its liveliness token too, until its lease) but silent."""
@@ -231,6 +239,7 @@ def restart_mid_flight(out_dir, service: str) -> dict:
     return codes
 
 
+@pytest.mark.slow
 def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_run, tmp_path):
     """Issue 8: the detector killed mid-flight (alerted) and started again rejoins from the sample it
     joins at (afresh: its estimators start over); the loop is not disturbed: every number of the FCC
@@ -254,6 +263,7 @@ def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_r
     assert "detector lost" in (tmp_path / "run" / "plant.log").read_text()
 
 
+@pytest.mark.slow
 def test_a_restarted_ground_station_rejoins_keeping_the_earlier_recording(first_run, tmp_path):
     """Issue 8: the ground station killed mid-flight is not waited for; a new one joins, records
     from the sample it joins at into flight.1.rrd (flight.rrd, the first one's, is kept) and adds to
@@ -276,6 +286,7 @@ def test_a_restarted_ground_station_rejoins_keeping_the_earlier_recording(first_
     assert "ground_station lost" in (run / "plant.log").read_text()
 
 
+@pytest.mark.slow
 def test_ftc_up_stops_every_service_on_sigint(tmp_path):
     """`ftc up` interrupted mid-run: every child ends, the recording made so far is kept."""
     import subprocess
@@ -303,6 +314,7 @@ def test_ftc_up_stops_every_service_on_sigint(tmp_path):
     assert summary["samples_received"] > 0 and summary["samples_missed"] == 0
 
 
+@pytest.mark.slow
 def test_the_plant_service_flies_the_nonlinear_gtm_through_wing_damage(tmp_path):
     """§7.4.2 case I on the nonlinear GTM (ideal actuators) over the bus: tracks, banks hard at the damage."""
     base = scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")
@@ -320,6 +332,7 @@ def test_the_plant_service_flies_the_nonlinear_gtm_through_wing_damage(tmp_path)
         assert np.sqrt(np.mean(e[te >= 35.0] ** 2)) < 0.01 * amp
 
 
+@pytest.mark.slow
 def test_fault_injection_over_the_bus_is_acknowledged_and_takes_effect(tmp_path):
     """MAV_CMD_INJECT_FAILURE on ftc/<vid>/cmd/plant: COMMAND_ACK for each; a gyro bias shows in q."""
     import queue as queue_mod
@@ -364,6 +377,7 @@ def test_fault_injection_over_the_bus_is_acknowledged_and_takes_effect(tmp_path)
     assert max(q_seen) > 0.45                      # the published pitch rate carries the 0.5 rad/s bias
 
 
+@pytest.mark.slow
 def test_realistic_actuators_make_the_dissertation_configuration_depart_and_the_plant_says_so(tmp_path):
     """FEASIBILITY.md row 2: y = [θ, ψ] with the GTM's 5 Hz servos and delays diverges at any gain.
     The stack keeps running and the plant raises one simulation-validity alert when α leaves the tables."""

@@ -67,6 +67,7 @@ def test_a_wrong_inverse_without_adaptation_loses_the_heading():
     assert e_deg[t >= 40, 1].max() > 100.0 and ctl.saturated_samples > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("reference, bound_deg", [(constant, 0.01), (sinusoid, 0.1)])
 def test_the_adaptive_inverse_recovers_tracking(reference, bound_deg):
     """Thm 8.2.1 / Cor. 8.2.1 (d_N ≡ 0 for the exact SJA parametrisation): bounded, e → 0. θ_N need
@@ -105,6 +106,7 @@ def test_the_dead_zone_inverse_is_exact_with_the_true_break_points():
     assert e_deg[t >= 50].max() < 0.01
 
 
+@pytest.mark.slow
 def test_the_adaptive_dead_zone_inverse_halves_what_the_dead_zone_costs_but_does_not_remove_it():
     """Thm 8.2.1 bounds the mean-square error by d_N, which a dead-zone keeps nonzero while the
     break points are wrong; measured, not promised: from break points 0 the heading error falls 6×
@@ -127,6 +129,7 @@ TOY_PLANTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant, break_point_tol", [("siso", 0.06), ("coupled 2x2", 0.2)])
 def test_the_dead_zone_inverse_identifies_its_break_points_where_the_regressor_is_excited(plant, break_point_tol):
     """Is the slow identification above the law's or the implementation's? The same law on small

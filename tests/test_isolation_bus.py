@@ -6,10 +6,14 @@ alerts naming the channel."""
 import json
 from pathlib import Path
 
+import pytest
+
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack
+
+pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
 
 M = Codec(1, messages.COMP_DETECTOR).messages
 LOCKS = (("ELLOB", 25.0), ("RUDU", 30.0))

@@ -12,6 +12,8 @@ from detector_service.kinematic_bank import (AXIS_GAIN, PATTERNS, UNISOLATED, Ki
 from ftc_bus import messages
 from ftc_bus.messages import STATE_ORDER
 
+pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
+
 T_S, WINDOW, PERSIST = 0.03, 667, 67
 NOISE = 5e-4          # rad, rad/s
 

@@ -74,6 +74,7 @@ def gcs_round_trip(sock: socket.socket, gcs: Codec, bridge_addr, outgoing, wante
     return got
 
 
+@pytest.mark.slow
 def test_a_gcs_reads_and_sets_parameters_and_injects_a_fault_through_the_bridge(tmp_path):
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
@@ -116,6 +117,7 @@ def test_a_gcs_reads_and_sets_parameters_and_injects_a_fault_through_the_bridge(
     assert "forwarded {'PARAM_REQUEST_LIST': 1, 'PARAM_SET': 1, 'COMMAND_LONG': 1}" in log
 
 
+@pytest.mark.slow
 def test_mavproxy_receives_heartbeat_attitude_and_the_damage_statustext(tmp_path):
     port = free_loopback_port()
     mavproxy = Path(sys.executable).parent / "mavproxy.py"

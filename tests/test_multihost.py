@@ -21,6 +21,8 @@ from ftc_stack.launcher import Stack
 from tests.conftest import scenario_text
 from tests.test_compose import COMPOSE, local_config
 
+pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
+
 SUBNET = "10.77.0"
 ROUTER_IP = f"{SUBNET}.1"
 HOSTS = {"plant": 11, "fcc": 12, "detector": 13, "ground": 14}

@@ -69,6 +69,7 @@ def test_output_feedback_matching_needs_the_observability_index():
     assert e_deg[t >= 50].max() < 1e-3
 
 
+@pytest.mark.slow
 def test_chapter_5_pattern_1_locked_segments_then_damage_are_compensated():
     """§5.4 pattern 1: at 300 s de_l1, de_r2, dr_u lock at Δ = 3°, −6°, 4°; at 600 s the damage (the
     wing tip of (4.4.1), standing in for the text's left-stabilizer loss): bounded, and e decays

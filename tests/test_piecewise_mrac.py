@@ -9,6 +9,7 @@ change, a stand-in: the text prints no second model), switched every 100 s."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from fcc_service import ct_mrac
 from fcc_service.controller import FlightController, LoopConfig
@@ -41,6 +42,7 @@ def _fly(ctl, duration_s: float = 300.0, dwell_s: float = 100.0):
     return t, e
 
 
+@pytest.mark.slow
 def test_per_mode_parameters_switch_cleanly_where_one_model_does_not():
     ctl = PiecewiseMRAC(MODES, C, PERIOD_S, CONFIG)
     t, e = _fly(ctl)

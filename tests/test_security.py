@@ -113,6 +113,7 @@ class Sender:
         self.session.close()
 
 
+@pytest.mark.slow
 def test_unsigned_wrongly_signed_and_replayed_commands_are_rejected_and_alerted(tmp_path):
     key_file = tmp_path / "signing.key"
     key_file.write_text(KEY.hex() + "\n")

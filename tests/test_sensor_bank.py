@@ -71,6 +71,7 @@ def test_the_truth_table_of_the_bank(bx2, bx4, pattern):
         assert max(bank.residual_power().values()) < 1e-8
 
 
+@pytest.mark.slow
 def test_the_full_bank_of_every_pair_isolates_the_same_pattern():
     """Every pattern of at most two of the four sensors (11 models), the unsignalled sensors as
     constant-bias candidates: the isolated pattern is still exactly {2, 4}."""

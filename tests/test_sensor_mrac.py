@@ -92,6 +92,7 @@ def test_design_matches_section_6_3():
         SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=("w_b_ftps:1",)))
 
 
+@pytest.mark.slow
 def test_case_1_lyapunov_decreases_and_the_compensated_output_tracks():
     """§6.3 Case I, r = [5, 0.1]: V of (6.2.27) never increases (6.2.28), ŷ − ym becomes small,
     the true error settles at "small values" (the text's words) and beats fixed nominal gains."""
@@ -110,6 +111,7 @@ def test_case_1_lyapunov_decreases_and_the_compensated_output_tracks():
     assert np.all(e_true[last].max(axis=0) < 0.5 * e_fixed[last].max(axis=0))  # compensation pays
 
 
+@pytest.mark.slow
 def test_constant_biases_only_the_compensated_error_converges_to_zero():
     """Thm 6.2.1 with the sinusoidal fault removed (known signals then constant): ŷ − ym → 0."""
     ctl = SensorCompensatingMRAC(A, B, C, PERIOD_S, STATES, SensorMracConfig(known_signals=("v_b_ftps:1",)))
@@ -123,6 +125,7 @@ def test_constant_biases_only_the_compensated_error_converges_to_zero():
     assert worst < 1e-8
 
 
+@pytest.mark.slow
 def test_case_2_bounded_with_a_slow_reference_and_the_projection_holds():
     """§6.3 Case II, r = [5 sin(0.01t), 0.1 sin(0.01t)]; and θky(0) = θ⁰ = 1: the projection keeps
     θky ≥ θ⁰ where the unprojected law (θ⁰ = 0.01) goes below it."""
