@@ -117,7 +117,7 @@ def per_part_costs(sc, n: int) -> dict:
         t0 = time.perf_counter()
         state = plant.sample()
         t1 = time.perf_counter()
-        state = messages.decode_state(codec.decode(messages.encode_state(codec, state)))
+        state = messages.decode_state_payload(codec, messages.encode_state(codec, state))
         t2 = time.perf_counter()
         step = mrac.step(state.vector() - x0, sc.reference.at(k * sc.period_s))
         t3 = time.perf_counter()
