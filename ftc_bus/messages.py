@@ -335,8 +335,8 @@ def encode_actuators(codec, cmd: ActuatorCommand, lockstep: bool) -> bytes:
     for name, (channel, full_scale) in ACTUATOR_CHANNELS.items():
         controls[channel] = max(-1.0, min(1.0, getattr(cmd, name) / full_scale))
     m = codec.messages
-    return codec.encode(m.MAVLink_hil_actuator_controls_message(
-        cmd.time_usec, controls, m.MAV_MODE_FLAG_HIL_ENABLED, 1 if lockstep else 0))
+    return codec.frame(m.MAVLink_hil_actuator_controls_message, time_usec=cmd.time_usec, controls=controls,
+                       mode=m.MAV_MODE_FLAG_HIL_ENABLED, flags=1 if lockstep else 0)
 
 
 def decode_actuators(msgs) -> ActuatorCommand:
@@ -366,8 +366,8 @@ class FloatArrayLayout:
     def encode(self, codec, time_usec: int, values: dict) -> bytes:
         data = [float(values.get(f, 0.0)) for f in self.fields]
         data += [0.0] * (58 - len(data))
-        return codec.encode(codec.messages.MAVLink_debug_float_array_message(
-            time_usec, self.name.encode(), self.array_id, data))
+        return codec.frame(codec.messages.MAVLink_debug_float_array_message, time_usec=time_usec,
+                           name=self.name.encode(), array_id=self.array_id, data=data)
 
     def decode(self, msgs) -> tuple[int, dict]:
         for msg in msgs:

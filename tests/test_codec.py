@@ -243,6 +243,22 @@ def test_state_frames_are_pymavlinks_bytes_both_ways(codec):
             assert ours.get_msgbuf() == reference.get_msgbuf() and ours.get_payload() == reference.get_payload()
 
 
+def test_command_and_status_frames_are_pymavlinks_bytes_both_ways(codec):
+    """The FCC's command (HIL_ACTUATOR_CONTROLS) and status, the detector's residuals
+    (DEBUG_FLOAT_ARRAY): packed straight from their values, byte for byte pymavlink's."""
+    mav = _pymavlink(codec)
+    rng = np.random.default_rng(5)
+    for k in range(50):
+        cmd = ActuatorCommand(k * 20_000, *(rng.normal(size=4) * [10, 10, 10, 0.3]))
+        status = {f: float(v) for f, v in zip(FCC_STATUS.fields, rng.normal(size=len(FCC_STATUS.fields)))}
+        for payload in (messages.encode_actuators(codec, cmd, k % 2 == 0), FCC_STATUS.encode(codec, k, status),
+                        DETECTOR_RESIDUALS.encode(codec, k, {"decision": 1.0})):
+            (frame,) = _frames(payload)
+            reference = mav.decode(bytearray(frame))
+            assert bytes(reference.pack(mav)) == frame
+            assert codec.decode(frame)[0].to_dict() == reference.to_dict()
+
+
 def _same_with_nan(a, b) -> bool:
     """Equal dicts where NaN equals NaN (the covariances' "unknown")."""
     def same(x, y):
