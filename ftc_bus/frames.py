@@ -83,7 +83,10 @@ class FrameFormat:
         if _CRC.unpack_from(frame, 10 + length)[0] != mcrf4xx(self.crc_extra, mcrf4xx(frame[1:10 + length], 0xFFFF)):
             return None
         flat = self.struct.unpack(frame[10:10 + length] + bytes(self.struct.size - length))
-        return flat, all(map(math.isfinite, self._floats(flat)))
+        floats = self._floats(flat)
+        # a NaN or an infinity makes the sum non-finite; a finite sum is rarely not (huge doubles
+        # overflowing), and then each value is asked
+        return flat, math.isfinite(sum(floats)) or all(map(math.isfinite, floats))
 
     def decode(self, frame: bytes) -> tuple[object, bool] | None:
         """(message, every float field finite) of an unsigned, well-formed frame with a good CRC;
