@@ -46,7 +46,7 @@ import numpy as np
 
 from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.faults import ActuatorFault
-from plant_service.gtm import PARAMS, actuators
+from plant_service.gtm import PARAMS, actuators, sample_step
 from plant_service.gtm.actuators import grouped_controls
 from plant_service.trim import input_columns
 
@@ -126,33 +126,60 @@ def monitor_for(scenario, op: dict) -> "ActuatorMonitor | None":
                                          cfg.actuator_pattern_tolerance_deg))
 
 
-class _ServoModel:
-    """The servos plus the sensor delay line, stepped `substeps` times per sample (as the plant does)."""
+class _ServoBank:
+    """Copies of the servos plus the sensor delay line, each with its own failure (row 0 healthy,
+    then HYPOTHESES), stepped `substeps` times per sample as the plant steps them: the plant's own
+    compiled servo step (plant_service.gtm.sample_step.servo_models), on the monitor's nominal
+    spec."""
 
-    def __init__(self, spec: actuators.ActuatorSpec, substeps: int, command: np.ndarray, failure: ActuatorFault | None):
-        self.spec, self.substeps = spec, substeps
-        self.state = actuators.initial(spec, command)
-        self.failures = None if failure is None else {MONITORED_SERVOS[i]: failure for i in range(len(MONITORED_SERVOS))}
-        self.sensed = deque([self.state.position] * (spec.sensor_delay_steps + 1))
+    def __init__(self, spec: actuators.ActuatorSpec, substeps: int, command: np.ndarray):
+        self.substeps = substeps
+        self.layout = sample_step.Layout(spec.command_delay_steps, spec.output_delay_steps, spec.sensor_delay_steps, 0)
+        self.actuator = np.array([spec.alpha, spec.rate_step, spec.lower, spec.upper])
+        models = 1 + len(HYPOTHESES)
+        self.fail_mode = np.zeros((models, len(actuators.SERVO_SURFACES)), dtype=np.int64)
+        self.fail_value = np.zeros((models, len(actuators.SERVO_SURFACES)))
+        for m, (_pattern, failure) in enumerate(HYPOTHESES, start=1):
+            self.fail_mode[m, _MONITORED] = sample_step.FAILURE_CODES[failure.mode]
+            self.fail_value[m, _MONITORED] = failure.value
+        y = actuators.initial(spec, command).position
+        lay = self.layout
+        self.states = np.zeros((models, lay.size))
+        self.states[:, sample_step.SERVO:sample_step.SERVO + 16] = y
+        self.states[:, lay.commands:lay.sensed] = np.tile(y, lay.command_delay_steps + lay.output_delay_steps)
+        self._sensed_positions = [lay.sensed + row * sample_step.SENSED_ROW + 12 for row in range(spec.sensor_delay_steps + 1)]
+        for at in self._sensed_positions:
+            self.states[:, at:at + 16] = y
 
-    def step(self, command: np.ndarray) -> np.ndarray:
-        for _ in range(self.substeps):
-            self.state, _seen = actuators.step(self.spec, self.state, command, self.failures)
-            self.sensed.append(self.state.position)
-            self.sensed.popleft()
-        return self.sensed[0][_MONITORED]
+    def step(self, command: np.ndarray, models: int) -> np.ndarray:
+        """The first `models` copies one sample on under the servo commands held over it; returns
+        their sensed positions of the monitored servos, one row per copy."""
+        sensed = sample_step.servo_models(self.states[:models], self.layout.dims, np.ascontiguousarray(command, dtype=float),
+                                          self.actuator, self.fail_mode, self.fail_value, self.substeps)
+        return sensed[:, _MONITORED]
 
-    def restart(self, i: int, position_deg: float) -> None:
-        """Servo i (monitored index) starts again from the measured position."""
+    def restart_patterns(self, i: int, position_deg: float) -> None:
+        """Monitored servo i starts again from the measured position in every pattern model."""
         j = _MONITORED[i]
+        self.states[1:, sample_step.SERVO + j] = position_deg
+        for at in self._sensed_positions:
+            self.states[1:, at + j] = position_deg
 
-        def moved(position: np.ndarray) -> np.ndarray:
-            position = np.array(position, dtype=float)
-            position[j] = position_deg
-            return position
 
-        self.state = actuators.ActuatorState(moved(self.state.position), self.state.commands, self.state.outputs)
-        self.sensed = deque(moved(entry) for entry in self.sensed)
+class _Window:
+    """The last `length` rows appended, oldest first, as one contiguous array: each row is written
+    twice, at i and i + length, so the window is always the slice [next, next + length)."""
+
+    def __init__(self, length: int, width: int):
+        self.rows = np.zeros((2 * length, width))
+        self.length, self.next, self.count = length, 0, 0
+
+    def append(self, row: np.ndarray) -> np.ndarray:
+        """Append a row; returns the window (a view, valid until the next append)."""
+        self.rows[self.next] = self.rows[self.next + self.length] = row
+        self.next = (self.next + 1) % self.length
+        self.count = min(self.count + 1, self.length)
+        return self.rows[:self.count] if self.count < self.length else self.rows[self.next:self.next + self.length]
 
 
 @dataclass
@@ -173,12 +200,11 @@ class ActuatorMonitor:
         """trim_command: the servo commands at trim (servo_commands of the trim surfaces)."""
         self.cfg = config
         self.trim_command = np.asarray(trim_command, dtype=float)
-        self.healthy = _ServoModel(spec, substeps, trim_command, None)
-        self.patterns = [_ServoModel(spec, substeps, trim_command, f) for _p, f in HYPOTHESES]
+        self.models = _ServoBank(spec, substeps, self.trim_command)
         self.servos = [_Servo() for _ in MONITORED_SERVOS]
         self.k = 0
         self.history: deque = deque(maxlen=config.history_samples)    # measured positions, newest last
-        self._recent: deque = deque(maxlen=config.mean_samples)        # healthy residuals, newest last
+        self._recent = _Window(config.mean_samples, len(MONITORED_SERVOS))   # healthy residuals
         self.residual_deg = np.zeros(len(MONITORED_SERVOS))   # healthy model's residual at the last report
         self.residual_mean_deg = np.zeros(len(MONITORED_SERVOS))   # r̄, its mean over the last mean_samples
         self.max_healthy_mean_deg = 0.0      # largest |r̄| while every servo was healthy (the nominal floor)
@@ -193,15 +219,13 @@ class ActuatorMonitor:
             z = None
             self.rejected += 1
         self.k += 1
-        predicted = self.healthy.step(command)
         watching = any(s.status != "healthy" for s in self.servos)
-        predicted_patterns = [m.step(command) for m in self.patterns] if watching else None
+        predicted, *predicted_patterns = self.models.step(command, 1 + len(HYPOTHESES) if watching else 1)
         if z is None:
             return []
         self.history.append(z)
         r = self.residual_deg = z - predicted
-        self._recent.append(r)
-        self.residual_mean_deg = np.mean(self._recent, axis=0)
+        self.residual_mean_deg = self._recent.append(r).mean(axis=0)
         pattern_r = [z - p for p in predicted_patterns] if watching else None
         cfg, events = self.cfg, []
         if not watching:
@@ -237,8 +261,7 @@ class ActuatorMonitor:
         servo.status, servo.onset_sample = "suspect", servo.quiet_sample + 1
         servo.count, servo.sum_sq_healthy = 0, 0.0
         servo.sum_sq_patterns = np.zeros(len(HYPOTHESES))
-        for model in self.patterns:
-            model.restart(i, position_deg)
+        self.models.restart_patterns(i, position_deg)
 
     def _decide(self, i: int, servo: _Servo, position_deg: float) -> list[ActuatorEvent]:
         mean = abs(float(self.residual_mean_deg[i]))

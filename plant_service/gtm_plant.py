@@ -179,11 +179,10 @@ class NonlinearGTM:
         active faults change (they are immutable)."""
         mode = np.zeros(16, dtype=np.int64)
         value = np.zeros(16)
-        codes = {"lock": kernel.FAIL_LOCK, "hard_over": kernel.FAIL_HARD_OVER, "float": kernel.FAIL_FLOAT}
         for name, fault in faults.actuators.items():
             if fault.mode != "loss":
                 i = actuators.SERVO_SURFACES.index(name)
-                mode[i], value[i] = codes[fault.mode], fault.value
+                mode[i], value[i] = sample_step.FAILURE_CODES[fault.mode], fault.value
         losses = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
         wind = faults.wind
         wind_row = np.zeros(sample_step.N_WIND) if wind is None else np.array(

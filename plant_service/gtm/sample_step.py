@@ -25,6 +25,9 @@ SERVO_TO_SURFACE = np.array([aero.SURFACES.index(name) for name in SERVO_SURFACE
 #               σ_u σ_v σ_w ft/s, scale length ft]
 N_WIND = 11
 SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
+# the kernel's code per failure mode of plant_service.faults.ActuatorFault ((2.1.16); a loss of
+# effectiveness acts on the aerodynamics, not on the servo)
+FAILURE_CODES = {"lock": kernel.FAIL_LOCK, "hard_over": kernel.FAIL_HARD_OVER, "float": kernel.FAIL_FLOAT}
 
 
 @dataclass(frozen=True)
@@ -103,6 +106,28 @@ def _servos(x, dims, command, actuator, fail_mode, fail_value):
     if n_out:
         _shift_in(x, out_at, n_out, 16, x[SERVO:SERVO + 16])
     return seen
+
+
+@njit(cache=True)
+def servo_models(states, dims, command, actuator, fail_mode, fail_value, substeps):
+    """`substeps` integration steps of the servos alone, no airframe, for several copies at once
+    (the actuator monitor's model bank): row m of `states` is copy m's flat vector, of which only
+    the servo positions and the three delay lines are used (where Layout puts them), and
+    fail_mode[m], fail_value[m] its failure per servo. Updates `states` in place; returns each
+    copy's sensed positions (16 per row), the oldest row of its sensor delay line: what the plant's
+    servo position sensors report."""
+    n_sensor = dims[2]
+    sensed_at = FIXED + 16 * (dims[0] + dims[1])
+    row = np.zeros(SENSED_ROW)
+    sensed = np.empty((states.shape[0], 16))
+    for m in range(states.shape[0]):
+        x = states[m]
+        for _ in range(substeps):
+            _servos(x, dims, command, actuator, fail_mode[m], fail_value[m])
+            row[12:28] = x[SERVO:SERVO + 16]
+            _shift_in(x, sensed_at, n_sensor + 1, SENSED_ROW, row)
+        sensed[m] = x[sensed_at + 12:sensed_at + 28]
+    return sensed
 
 
 @njit(cache=True)
