@@ -1,5 +1,5 @@
-"""python -m fcc_service: compile the continuous-time laws' kernels (law_kernels) into numba's
-on-disk cache (scripts/setup.sh runs it) and report the time: a compile the first time, a load from
+"""python -m fcc_service: compile the laws' kernels (the discrete MRAC's mrac_kernel, the
+continuous-time laws' law_kernels) into numba's on-disk cache (scripts/setup.sh runs it) and report the time: a compile the first time, a load from
 the cache after."""
 
 import json
@@ -8,13 +8,17 @@ import time
 import numpy as np
 
 t0 = time.perf_counter()
-from fcc_service import ct_mrac, inverse_mrac, piecewise_mrac, sensor_mrac  # noqa: E402
+from fcc_service import ct_mrac, inverse_mrac, mrac, piecewise_mrac, sensor_mrac  # noqa: E402
 from plant_service import linear_gtm  # noqa: E402
 
 imported = time.perf_counter()
 model = linear_gtm.continuous(linear_gtm.HEALTHY)
 C = linear_gtm.OUTPUT_MATRIX
 signs = ct_mrac.check(model.A, model.B, C).minor_signs
+sampled = linear_gtm.discrete(linear_gtm.HEALTHY, 0.02)
+for config in (mrac.MracConfig(), mrac.MracConfig(sigma0=1e-4, projection_radius=10.0)):
+    law = mrac.DiscreteMRAC(sampled.A, sampled.B, C, signs, config, held_rows=(0,))
+    law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
 for feedback in ct_mrac.FEEDBACKS:
     law = ct_mrac.ContinuousMRAC(model.A, model.B, C, 0.02, signs, ct_mrac.ContinuousMracConfig(feedback=feedback))
     law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))

@@ -90,13 +90,13 @@ class DiscreteMRAC:
         """held_rows: rows of Θ (entries of ω) held at Θ(0), a projection onto the parameters the
         design knows (the controller holds the gains of the delayed commands this way).
         row_weights: Γζ = diag(w), 0 < wj ≤ 1 per entry of ω (None: all 1), the adaptation gain of
-        row j of Θ relative to the others (_update)."""
+        row j of Θ relative to the others ((7.3.23) in mrac_kernel._update)."""
         cfg = config or MracConfig()
         A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
         self.n, self.M = A.shape[0], C.shape[0]
         if B.shape[1] != self.M:
             raise design.DesignError(f"square design needed: {B.shape[1]} inputs for {self.M} outputs")
-        self.C = C
+        self.C = np.ascontiguousarray(C)
         self.a = np.asarray(cfg.a, dtype=float)
         self.c = float(cfg.c)
         if self.a.shape != (self.M,) or np.any(np.abs(self.a) >= 1):
@@ -147,15 +147,18 @@ class DiscreteMRAC:
         self.row_weights = np.ones(dim_omega) if row_weights is None else np.asarray(row_weights, dtype=float)
         if self.row_weights.shape != (dim_omega,) or not np.all((self.row_weights > 0) & (self.row_weights <= 1)):
             raise design.DesignError(f"row weights must be {dim_omega} numbers in (0, 1], got {row_weights}")
-        # h(z) = z^{−(ρ−1)} · 1/(z + c): the first-order filter states, then ρ − 1 samples of delay
-        self._zeta_line = [np.zeros(dim_omega) for _ in range(self.degree)]   # newest last
-        self._phi_line = [np.zeros(self.M) for _ in range(self.degree)]
-        self._r_line = [np.zeros(self.M) for _ in range(self.degree - 1)]    # r(k−ρ+1) … r(k−1)
+        # h(z) = z^{−(ρ−1)} · 1/(z + c): rows oldest first, the ρ − 1 samples of delay, then the
+        # first-order filter's state (newest, last)
+        self._zeta_line = np.zeros((self.degree, dim_omega))
+        self._phi_line = np.zeros((self.degree, self.M))
+        self._r_line = np.zeros((self.degree - 1, self.M))    # r(k−ρ+1) … r(k−1)
         self.ym = np.zeros(self.M)                          # Δym(k)
-        self.ym_prev = self.ym
         self.e_prev = np.zeros(self.M)
         self.ebar_prev = np.zeros(self.M)
         self.k = 0
+        self.Gamma = np.ascontiguousarray(self.Gamma, dtype=float)
+        self._gamma_theta = float(cfg.Gamma_theta)          # Γθi = γθ I
+        self._held = np.array(self.held_rows, dtype=np.int64)
 
     @property
     def zeta(self) -> np.ndarray:
@@ -168,29 +171,20 @@ class DiscreteMRAC:
         return self._phi_line[0]
 
     def step(self, dx: np.ndarray, r: np.ndarray) -> MracStep:
-        """One sample: Δx(k), r(k) in; Δu(k) out; parameters advanced to k+1."""
-        dx = np.asarray(dx, dtype=float)
-        r = np.asarray(r, dtype=float)
-        # e(k) = C Δx(k) − Δym(k)
-        e = self.C @ dx - self.ym
-        # ē(k) = −c ē(k−1) + e(k) + ai e(k−1)   [ē = (z + ai)/(z + c)[e]]         (7.3.16)
-        ebar = -self.c * self.ebar_prev + e + self.a * self.e_prev
-        # ξ(k) = Θᵀ(k) ζ(k) − h(z)[Θᵀω](k)                                          (7.3.20)
-        xi = self.Theta.T @ self.zeta - self.phi
-        # ε(k) = [0, θ2ᵀη2, …]ᵀ + Ψ ξ + ē,  ηi = ē[:i−1]                             (7.3.19)
-        lower = np.tril(self.theta_lower, -1) @ ebar
-        epsilon = lower + self.Psi @ xi + ebar
-        # m²(k) = 1 + ζᵀζ + ξᵀξ + Σi ηiᵀηi
-        m2 = 1.0 + self.zeta @ self.zeta + xi @ xi + sum(ebar[:i] @ ebar[:i] for i in range(1, self.M))
-        # Δu(k) = Θᵀ(k) ω(k)                                                        (7.3.1)
-        omega = np.concatenate([dx, r, [1.0]])
-        du = self.Theta.T @ omega
-        if self.adapt and np.sqrt(epsilon @ epsilon / m2) > self.dead_zone:
-            self._update(epsilon, ebar, xi, m2)
-        elif self.adapt:
-            self.updates_skipped += 1
-        self._advance_filters(omega, du, r, e, ebar)
-        return MracStep(du=du, e=e, ym=self.ym_prev, epsilon=epsilon, m2=m2)
+        """One sample: Δx(k), r(k) in; Δu(k) out; parameters advanced to k+1 (the equations of the
+        module docstring, compiled: fcc_service.mrac_kernel.step)."""
+        from fcc_service import mrac_kernel
+
+        Theta0, Psi0, theta_lower0 = self.initial
+        du, e, ym, epsilon, m2, updated = mrac_kernel.step(
+            np.ascontiguousarray(dx, dtype=float), np.ascontiguousarray(r, dtype=float), self.C, self.a, self.c,
+            self.Theta, self.Psi, self.theta_lower, self._zeta_line, self._phi_line, self._r_line, self.ym,
+            self.e_prev, self.ebar_prev, self.adapt, float(self.dead_zone), np.ascontiguousarray(self.Ds, dtype=float),
+            self.Gamma, self._gamma_theta, self.row_weights, float(self.sigma0), self.sigma_m0, Theta0, Psi0,
+            theta_lower0, self._held, float(self.projection_radius))
+        self.updates_skipped += self.adapt and not updated
+        self.k += 1
+        return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
     def reengage(self, output_offset: np.ndarray) -> None:
         """Restart the signal histories after a gap in the samples (the FCC was down and the plant
@@ -198,61 +192,11 @@ class DiscreteMRAC:
         restart from zero as at k = 0, and the reference model from the measured output Δy = CΔx,
         so that e(k) = 0 when control is taken back (bumpless). The dissertation has no restart:
         this is the stack's choice, not an equation of §7.3."""
-        self._zeta_line = [np.zeros_like(z) for z in self._zeta_line]
-        self._phi_line = [np.zeros_like(p) for p in self._phi_line]
-        self.ym = self.ym_prev = np.asarray(output_offset, dtype=float).copy()
+        self._zeta_line[:] = 0.0
+        self._phi_line[:] = 0.0
+        self.ym = np.array(output_offset, dtype=float)
         self.e_prev = np.zeros(self.M)
         self.ebar_prev = np.zeros(self.M)
-
-    def _update(self, epsilon, ebar, xi, m2) -> None:
-        """The adaptive laws (7.3.22)–(7.3.24), each with switching-σ leakage when σ0 > 0, then the
-        projection of Θ when a radius is set."""
-        if self.sigma0 > 0:     # per channel: column i of Θ, row i of Ψ and of θ (lower rows)
-            offsets = [P - P0 for P, P0 in zip((self.Theta, self.Psi, self.theta_lower), self.initial)]
-            leak = (offsets[0] * (self._sigma(offsets[0], axis=0) * np.abs(np.diag(self.Ds))),
-                    self._sigma(offsets[1], axis=1)[:, None] * offsets[1],
-                    self._sigma(offsets[2], axis=1)[:, None] * offsets[2])
-        else:
-            leak = (0.0, 0.0, np.zeros_like(self.theta_lower))
-        # θi(k+1) = θi(k) − Γθi (εi ηi / m² + σs (θi − θi(0)))                       (7.3.22)
-        for i in range(1, self.M):
-            self.theta_lower[i, :i] -= self.Gamma_theta[i - 1] @ (ebar[:i] * epsilon[i] / m2 + leak[2][i, :i])
-        # Θᵀ(k+1) = Θᵀ(k) − (Ds ε ζᵀ / m² + σs |Ds| (Θ − Θ(0))ᵀ) Γζ                  (7.3.23)
-        # (the leak takes the gain magnitudes γi, not the signs of Ds: those belong to the error term)
-        # Γζ = diag(row_weights) is the stack's, not the text's (Γζ = I there): a gradient law with a
-        # positive-definite gain on the regressor side; with 0 < Γζ ≤ I, ζᵀΓζζ ≤ ζᵀζ < m², so the
-        # step bound 0 < Ds S Ds < 2I of the proof still holds.
-        self.Theta -= self.row_weights[:, None] * (np.outer(self.zeta, epsilon) @ self.Ds / m2 + leak[0])
-        # Ψ(k+1) = Ψ(k) − Γ (ε ξᵀ / m² + σs (Ψ − Ψ(0)))                             (7.3.24)
-        self.Psi -= self.Gamma @ (np.outer(epsilon, xi) / m2 + leak[1])
-        if self.held_rows:
-            self.Theta[self.held_rows] = self.initial[0][self.held_rows]
-        if self.projection_radius > 0:
-            offset = self.Theta - self.initial[0]
-            norm = np.linalg.norm(offset)
-            if norm > self.projection_radius:
-                self.Theta = self.initial[0] + offset * (self.projection_radius / norm)
-
-    def _sigma(self, offset, axis: int) -> np.ndarray:
-        """Switching σ per channel (ALGORITHMS.md S4.7): σs,i = 0 while the norm of channel i's slice
-        of offset = P − P(0) (axis 0: columns, 1: rows) is within M0,i, σ0(‖·‖/M0,i − 1) up to 2 M0,i,
-        then σ0."""
-        ratio = np.linalg.norm(offset, axis=axis) / self.sigma_m0
-        return self.sigma0 * np.clip(ratio - 1.0, 0.0, 1.0)
-
-    def _advance_filters(self, omega, du, r, e, ebar) -> None:
-        """Filter states to k+1: the first-order parts of h, then the ρ − 1 sample delay line
-        (ζ(k+1) = −c ζ + ω for ρ = 1); Δym(k+1) = −a Δym(k) + r(k − ρ + 1)."""
-        newest_zeta, newest_phi = self._zeta_line[-1], self._phi_line[-1]
-        self._zeta_line = self._zeta_line[1:] + [-self.c * newest_zeta + omega]
-        self._phi_line = self._phi_line[1:] + [-self.c * newest_phi + du]
-        r_delayed = r
-        if self._r_line:
-            r_delayed, self._r_line = self._r_line[0], self._r_line[1:] + [r]
-        self.ym_prev = self.ym
-        self.ym = -self.a * self.ym + r_delayed
-        self.e_prev, self.ebar_prev = e, ebar
-        self.k += 1
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),

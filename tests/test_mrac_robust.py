@@ -4,7 +4,7 @@ modifications of the adaptive laws (dead zone, switching σ, projection), on the
 import numpy as np
 import pytest
 
-from fcc_service import design
+from fcc_service import design, mrac_kernel
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm as lg
 
@@ -108,7 +108,7 @@ def test_switching_sigma_bounds_noise_driven_drift():
     leaky_total = np.linalg.norm(leaky.Theta - leaky.initial[0])
     assert plain_total > 0.5                      # the noise does move the plain laws' Θ
     assert leaky_total < 0.5 * plain_total
-    assert np.all(leaky._sigma(leaky.Theta - leaky.initial[0], axis=0) <= sigma0)
+    assert np.all(mrac_kernel._channel_sigma(leaky.Theta - leaky.initial[0], True, sigma0, leaky.sigma_m0) <= sigma0)
 
 
 def test_switching_sigma_is_per_channel():
