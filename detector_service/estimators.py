@@ -42,34 +42,32 @@ class NormalizedGradientPredictor:
         if not 0.0 <= am < 1.0:
             raise ValueError(f"Am = am·I needs 0 <= am < 1 for a stable discrete residual model, got {am}")
         self.theta = np.array(theta0, dtype=float)          # p × n
-        self.gamma = np.asarray(gamma, dtype=float)
+        self.gamma = np.ascontiguousarray(gamma, dtype=float)
         self.mask = None if mask is None else np.asarray(mask, dtype=float)
+        self._mask = np.ones_like(self.theta) if mask is None else np.ascontiguousarray(self.mask)
         self.beta = np.zeros(n_directions)
         self.direction_gain = float(direction_gain)
         self.am = float(am)
-        self._phi_prev: np.ndarray | None = None
-        self._d_prev: np.ndarray | None = None
+        self._no_directions = np.zeros((self.theta.shape[1], 0))
+        self._phi_prev = np.zeros(self.theta.shape[0])
+        self._d_prev, self._d_prev_sq = self._no_directions, 0.0
         self._x_pred: np.ndarray | None = None
         self._em_prev = np.zeros(self.theta.shape[1])
 
     def step(self, x: np.ndarray, phi: np.ndarray, directions: np.ndarray | None = None) -> np.ndarray:
-        """Take x(k) and the regressor φ(k) (and D(k)) that predict x(k+1); return em(k)."""
-        if self._x_pred is None:
-            em = np.zeros_like(x)                           # x̂(0) = x(0)
-        else:
-            em = self._x_pred - x                           # em(k) = x̂(k) − x(k)
-            epsilon = em - self.am * self._em_prev          # ε(k) = em(k) − Am em(k−1)
-            gphi = self.gamma @ self._phi_prev
-            d = self._d_prev
-            m2 = 1.0 + self._phi_prev @ gphi + (self.direction_gain * float(np.sum(d * d)) if d is not None else 0.0)
-            step = np.outer(gphi, epsilon) / m2
-            self.theta -= step if self.mask is None else self.mask * step
-            if d is not None:
-                self.beta -= self.direction_gain * (d.T @ epsilon) / m2
-        pred = self.am * em + self.theta.T @ phi
-        if directions is not None:
-            pred = pred + directions @ self.beta
-        self._x_pred, self._phi_prev, self._d_prev, self._em_prev = pred, phi, directions, em
+        """Take x(k) and the regressor φ(k) (and D(k)) that predict x(k+1); return em(k) (the law
+        of the class docstring, compiled: estimator_kernel.gradient_step)."""
+        from detector_service import estimator_kernel
+
+        x = np.ascontiguousarray(x, dtype=float)
+        phi = np.ascontiguousarray(phi, dtype=float)
+        d = self._no_directions if directions is None else np.ascontiguousarray(directions, dtype=float)
+        started = self._x_pred is not None
+        em, self._x_pred = estimator_kernel.gradient_step(
+            self.theta, self.gamma, self.am, self._mask, self.beta, self.direction_gain, started,
+            self._x_pred if started else x, self._em_prev, self._phi_prev, self._d_prev, self._d_prev_sq, x, phi, d)
+        self._phi_prev, self._d_prev, self._em_prev = phi, d, em
+        self._d_prev_sq = 0.0 if directions is None else float(np.sum(d * d))
         return em
 
 
