@@ -13,6 +13,8 @@ import math
 from collections import Counter
 from collections.abc import Iterable
 
+import numpy as np
+
 from ftc_bus import dialect, signing
 from ftc_bus.frames import FrameFormat
 
@@ -46,6 +48,8 @@ class Codec:
             sig = self._signed_mav.signing
             sig.secret_key, sig.link_id, sig.sign_outgoing = signing_key, link_id, True
         self.accept_system_ids = None if accept_system_ids is None else frozenset(accept_system_ids)
+        # the same as a lookup table by system id, for the compiled state bundle (state_bundle.decode)
+        self.accepted_systems = np.array([accept_system_ids is None or i in self.accept_system_ids for i in range(256)])
         self.name = name
         self.rejections: Counter[str] = Counter()
         self.frames_accepted = 0
@@ -78,6 +82,19 @@ class Codec:
         sig = self._signed_mav.signing     # timestamps from the wall clock, strictly increasing
         sig.timestamp = max(sig.timestamp, signing.now_ticks())
         return self._signed_mav
+
+    @property
+    def system_id(self) -> int:
+        return self._mav.srcSystem
+
+    @property
+    def component_id(self) -> int:
+        return self._mav.srcComponent
+
+    @property
+    def sequence(self) -> int:
+        """The sequence number the next frame packed with frame() carries."""
+        return self._mav.seq
 
     @property
     def messages(self):
@@ -127,30 +144,6 @@ class Codec:
                 self.frames_accepted += 1
                 out.append(msg)
         return out
-
-    def decode_flat(self, payload: bytes) -> dict[int, tuple] | None:
-        """{message id: flat wire tuple (FrameFormat.unpack)} of a payload whose every frame decode()
-        would accept on its fast path (unsigned, well formed, a known id, an accepted system, a good
-        CRC, finite floats), without building message objects; its frames count as accepted. None
-        when any frame is not such, with nothing counted: decode() then judges the payload."""
-        data, pos, found = bytes(payload), 0, {}
-        frames = 0
-        while pos < len(data):
-            if len(data) - pos < HEADER_LEN or data[pos] != MAVLINK2_MAGIC or data[pos + 2]:
-                return None
-            end = pos + HEADER_LEN + data[pos + 1] + CRC_LEN
-            frame = data[pos:end]
-            message_class = self.mav_module.mavlink_map.get(frame[7] | (frame[8] << 8) | (frame[9] << 16))
-            if message_class is None or (self.accept_system_ids is not None and frame[5] not in self.accept_system_ids):
-                return None
-            unpacked = self.wire_format(message_class).unpack(frame)
-            if unpacked is None or not unpacked[1]:
-                return None
-            found[message_class.id] = unpacked[0]
-            frames += 1
-            pos = end
-        self.frames_accepted += frames
-        return found
 
     def _decode_frame(self, frame: bytes):
         msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)

@@ -1,8 +1,9 @@
 """MAVLink 2 frames of one message type packed and parsed with the dialect's own struct layout,
-without pymavlink's per-frame bookkeeping: the path of the state bundle (every sample, every
-vehicle). `pack` gives the bytes of pymavlink's MAVLink_message.pack for an unsigned frame;
-`decode` gives the message object MAVLink.decode gives, or None for a frame it leaves to
-pymavlink (signed, malformed, a bad CRC: there the codec's usual rejections apply).
+without pymavlink's per-frame bookkeeping: the path of the FCC's commands and status, the
+detector's residuals and every frame the codec decodes (the state bundle has its own compiled
+path, ftc_bus.state_bundle). `pack` gives the bytes of pymavlink's MAVLink_message.pack for an
+unsigned frame; `decode` gives the message object MAVLink.decode gives, or None for a frame it
+leaves to pymavlink (signed, malformed, a bad CRC: there the codec's usual rejections apply).
 tests/test_codec.py holds both against pymavlink.
 """
 
@@ -69,10 +70,6 @@ class FrameFormat:
         body = _HEADER.pack(MAGIC_V2, len(payload), 0, 0, seq, system, component, self.msgid & 0xFFFF,
                             self.msgid >> 16) + payload
         return body + _CRC.pack(mcrf4xx(self.crc_extra, mcrf4xx(body[1:], 0xFFFF)))
-
-    def index(self, name: str) -> int:
-        """Where field `name` (its first element, for an array) sits in the flat wire tuple."""
-        return self._starts[name][0]
 
     def unpack(self, frame: bytes) -> tuple[tuple, bool] | None:
         """(the flat wire tuple, every float field finite) of an unsigned, well-formed frame with a

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from operator import itemgetter
 
 import numpy as np
 
@@ -147,92 +146,48 @@ class PlantState:
         return PlantState(time_usec=time_usec, **dict(zip(STATE_ORDER, map(float, x))), **extra)
 
 
+# The attitude and position conversions below are the state bundle's own compiled ones
+# (ftc_bus.state_bundle), so that the bundle and everything else convert alike, to the bit.
+
 def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
     """ZYX (yaw, pitch, roll) Euler angles [rad] -> unit quaternion (w, x, y, z), MAVLink order."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    from ftc_bus import state_bundle
+
+    return state_bundle.euler_to_quaternion(float(phi), float(theta), float(psi))
 
 
 def quaternion_to_euler(q) -> tuple[float, float, float]:
-    """Unit quaternion (w, x, y, z) -> ZYX Euler angles (phi, theta, psi) [rad]."""
+    """Unit quaternion (w, x, y, z) -> ZYX Euler angles (phi, theta, psi) [rad] (normalised first);
+    DecodeError for a zero-length one."""
+    from ftc_bus import state_bundle
+
     w, x, y, z = (float(c) for c in q)
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if not norm > 0.0:
+    if not math.sqrt(w * w + x * x + y * y + z * z) > 0.0:
         raise DecodeError("bad_quaternion", "zero-length attitude quaternion")
-    w, x, y, z = w / norm, x / norm, y / norm, z / norm
-    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return phi, theta, psi
+    return state_bundle.quaternion_to_euler(w, x, y, z)
 
 
 def lat_lon_deg(north_ft: float, east_ft: float) -> tuple[float, float]:
     """Latitude and longitude [deg] of a north/east offset from the flight's origin (flat earth)."""
-    return (ORIGIN_LAT_DEG + north_ft * FT_TO_M / _M_PER_DEG_LAT,
-            ORIGIN_LON_DEG + east_ft * FT_TO_M / (_M_PER_DEG_LAT * math.cos(math.radians(ORIGIN_LAT_DEG))))
+    from ftc_bus import state_bundle
+
+    return state_bundle.lat_lon_deg(float(north_ft), float(east_ft))
 
 
 def body_to_ned(phi: float, theta: float, psi: float, vector_body) -> np.ndarray:
     """Rotate a body-axis vector into north-east-down with ZYX Euler angles [rad]."""
-    return np.array(_body_to_ned(phi, theta, psi, *map(float, vector_body)))
+    from ftc_bus import state_bundle
 
-
-def _body_to_ned(phi, theta, psi, x, y, z) -> tuple[float, float, float]:
-    cph, sph, cth, sth, cps, sps = (math.cos(phi), math.sin(phi), math.cos(theta),
-                                    math.sin(theta), math.cos(psi), math.sin(psi))
-    return ((cth * cps) * x + (sph * sth * cps - cph * sps) * y + (cph * sth * cps + sph * sps) * z,
-            (cth * sps) * x + (sph * sth * sps + cph * cps) * y + (cph * sth * sps - sph * cps) * z,
-            -sth * x + (sph * cth) * y + (cph * cth) * z)
+    return np.array(state_bundle.body_to_ned(float(phi), float(theta), float(psi), *map(float, vector_body)))
 
 
 def encode_state(codec, state: PlantState) -> bytes:
     """The plant/state payload: ODOMETRY, HIL_STATE_QUATERNION, ACTUATOR_OUTPUT_STATUS and, with
-    the truth, SIM_STATE, packed straight from the values (Codec.frame)."""
-    m = codec.messages
-    q = euler_to_quaternion(state.phi_rad, state.theta_rad, state.psi_rad)
-    nan21 = [math.nan] + [0.0] * 20  # "unknown covariance" per the ODOMETRY definition
-    odometry = codec.frame(
-        m.MAVLink_odometry_message, time_usec=state.time_usec, frame_id=m.MAV_FRAME_LOCAL_NED,
-        child_frame_id=m.MAV_FRAME_BODY_FRD, x=state.north_ft * FT_TO_M, y=state.east_ft * FT_TO_M,
-        z=state.down_ft * FT_TO_M, q=q, vx=state.u_b_ftps * FT_TO_M, vy=state.v_b_ftps * FT_TO_M,
-        vz=state.w_b_ftps * FT_TO_M, rollspeed=state.p_radps, pitchspeed=state.q_radps, yawspeed=state.r_radps,
-        pose_covariance=nan21, velocity_covariance=nan21, reset_counter=0,
-        estimator_type=m.MAV_ESTIMATOR_TYPE_NAIVE, quality=100)
-    v_ned_m = [v * FT_TO_M for v in _body_to_ned(state.phi_rad, state.theta_rad, state.psi_rad,
-                                                  state.u_b_ftps, state.v_b_ftps, state.w_b_ftps)]
-    v_ned_cms = [int(min(max(v * 100.0, -32767.0), 32767.0)) for v in v_ned_m]
-    lat, lon = lat_lon_deg(state.north_ft, state.east_ft)
-    airspeed_cms = int(min(max(state.airspeed_ftps * FT_TO_M * 100.0, 0.0), 65535.0))
-    hil = codec.frame(
-        m.MAVLink_hil_state_quaternion_message, time_usec=state.time_usec, attitude_quaternion=q,
-        rollspeed=state.p_radps, pitchspeed=state.q_radps, yawspeed=state.r_radps,
-        lat=int(round(lat * 1e7)), lon=int(round(lon * 1e7)), alt=int(round(state.altitude_ft * FT_TO_M * 1000.0)),
-        vx=v_ned_cms[0], vy=v_ned_cms[1], vz=v_ned_cms[2], ind_airspeed=airspeed_cms,
-        true_airspeed=airspeed_cms, xacc=0, yacc=0, zacc=0)
-    surfaces = [state.elevator_deg, state.aileron_deg, state.rudder_deg, state.throttle_frac]
-    active = _GROUPED_ACTIVE
-    if state.servo_deg:
-        if len(state.servo_deg) != len(MONITORED_SERVOS):
-            raise ValueError(f"servo_deg needs {len(MONITORED_SERVOS)} positions {MONITORED_SERVOS}, "
-                             f"got {len(state.servo_deg)}")
-        surfaces += list(state.servo_deg)
-        active |= _SERVOS_ACTIVE
-    servo = codec.frame(m.MAVLink_actuator_output_status_message, time_usec=state.time_usec, active=active,
-                        actuator=surfaces + [0.0] * (32 - len(surfaces)))
-    if not state.truth:
-        return odometry + hil + servo
-    if len(state.truth) != len(TRUTH_FIELDS):
-        raise ValueError(f"truth needs {TRUTH_FIELDS}, got {len(state.truth)} values")
-    phi, theta, psi, p, q_rate, r = state.truth
-    q1, q2, q3, q4 = euler_to_quaternion(phi, theta, psi)
-    vn, ve, vd = v_ned_m
-    truth = codec.frame(m.MAVLink_sim_state_message, q1=q1, q2=q2, q3=q3, q4=q4, roll=phi, pitch=theta, yaw=psi,
-                        xacc=0.0, yacc=0.0, zacc=0.0, xgyro=p, ygyro=q_rate, zgyro=r, lat=lat, lon=lon,
-                        alt=state.altitude_ft * FT_TO_M, std_dev_horz=0.0, std_dev_vert=0.0, vn=vn, ve=ve, vd=vd)
-    return odometry + hil + servo + truth
+    the truth, SIM_STATE, as the table above maps them, packed in one compiled call
+    (ftc_bus.state_bundle.encode). ValueError for a state the wire cannot carry."""
+    from ftc_bus import state_bundle
+
+    return state_bundle.encode(codec, state)
 
 
 def decode_state(msgs) -> PlantState:
@@ -262,57 +217,15 @@ def decode_state(msgs) -> PlantState:
         throttle_frac=servo.actuator[3], servo_deg=servo_deg, truth=truth)
 
 
-class _StateWire:
-    """Where decode_state's fields sit in the bundle's flat wire tuples (FrameFormat.unpack)."""
-
-    def __init__(self, codec):
-        m = codec.messages
-        odo, hil, servo, sim = (codec.wire_format(c) for c in (
-            m.MAVLink_odometry_message, m.MAVLink_hil_state_quaternion_message,
-            m.MAVLink_actuator_output_status_message, m.MAVLink_sim_state_message))
-        self.required = {odo.msgid: "ODOMETRY", hil.msgid: "HIL_STATE_QUATERNION", servo.msgid: "ACTUATOR_OUTPUT_STATUS"}
-        self.ids = (odo.msgid, hil.msgid, servo.msgid, sim.msgid)
-        q, a = odo.index("q"), servo.index("actuator")
-        self.odometry = itemgetter(*(odo.index(n) for n in ("time_usec", "x", "y", "z", "vx", "vy", "vz", "rollspeed",
-                                                               "pitchspeed", "yawspeed")), q, q + 1, q + 2, q + 3)
-        self.hil = itemgetter(*(hil.index(n) for n in ("time_usec", "alt", "true_airspeed")))
-        self.servo = itemgetter(servo.index("time_usec"), servo.index("active"),
-                                *range(a, a + _SERVO_SLOT + len(MONITORED_SERVOS)))
-        self.sim = itemgetter(*(sim.index(n) for n in ("roll", "pitch", "yaw", "xgyro", "ygyro", "zgyro")))
-
-
-_STATE_WIRES: dict = {}
-
-
 def decode_state_payload(codec, payload: bytes) -> PlantState:
-    """decode_state(codec.decode(payload)) of a plant/state payload, read straight from the frames'
-    wire fields when every frame is well formed (Codec.decode_flat: no message objects), the same
-    PlantState and the same DecodeError; any other payload takes decode() and its rejections.
-    The path of every consumer, every sample."""
-    flats = codec.decode_flat(payload)
-    if flats is None:
-        return decode_state(codec.decode(payload))
-    wire = _STATE_WIRES.get(id(codec.mav_module)) or _STATE_WIRES.setdefault(id(codec.mav_module), _StateWire(codec))
-    odo_id, hil_id, servo_id, sim_id = wire.ids
-    if not wire.required.keys() <= flats.keys():
-        names = sorted(codec.mav_module.mavlink_map[i].msgname for i in flats)
-        raise DecodeError("incomplete_state", f"need ODOMETRY, HIL_STATE_QUATERNION and ACTUATOR_OUTPUT_STATUS, got {names}")
-    t, x, y, z, vx, vy, vz, p, q, r, *quaternion = wire.odometry(flats[odo_id])
-    t_hil, alt_mm, true_airspeed_cms = wire.hil(flats[hil_id])
-    t_servo, active, *actuator = wire.servo(flats[servo_id])
-    if not t == t_hil == t_servo:
-        raise DecodeError("inconsistent_state", f"time_usec {t}, {t_hil}, {t_servo}")
-    phi, theta, psi = quaternion_to_euler(quaternion)
-    m_to_ft = 1.0 / FT_TO_M
-    servos_sent = active & _SERVOS_ACTIVE == _SERVOS_ACTIVE
-    return PlantState(
-        time_usec=t, u_b_ftps=vx * m_to_ft, v_b_ftps=vy * m_to_ft, w_b_ftps=vz * m_to_ft,
-        p_radps=p, q_radps=q, r_radps=r, phi_rad=phi, theta_rad=theta, psi_rad=psi,
-        north_ft=x * m_to_ft, east_ft=y * m_to_ft, down_ft=z * m_to_ft,
-        airspeed_ftps=true_airspeed_cms / 100.0 * m_to_ft, altitude_ft=alt_mm / 1000.0 * m_to_ft,
-        elevator_deg=actuator[0], aileron_deg=actuator[1], rudder_deg=actuator[2], throttle_frac=actuator[3],
-        servo_deg=tuple(actuator[_SERVO_SLOT:]) if servos_sent else (),
-        truth=wire.sim(flats[sim_id]) if sim_id in flats else ())
+    """decode_state(codec.decode(payload)) of a plant/state payload: the same PlantState and the
+    same DecodeError. A bundle exactly as the plant sends it is read in one compiled call
+    (ftc_bus.state_bundle.decode, no message objects); any other payload takes decode() and its
+    counted rejections. The path of every consumer, every sample."""
+    from ftc_bus import state_bundle
+
+    state = state_bundle.decode(codec, payload)
+    return decode_state(codec.decode(payload)) if state is None else state
 
 
 # ---------------------------------------------------------------------------------------------

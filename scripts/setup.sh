@@ -8,13 +8,15 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
-# compile the numba kernels (the GTM plant's, the control laws', the detector's) into numba's
-# on-disk cache once, not in every process of every test; they compile side by side
+# compile the numba kernels (the GTM plant's, the control laws', the detector's, the state
+# bundle's) into numba's on-disk cache once, not in every process of every test; side by side
 .venv/bin/python -m plant_service.gtm & plant=$!
 .venv/bin/python -m detector_service & detector=$!
+.venv/bin/python -m ftc_bus & bus=$!
 .venv/bin/python -m fcc_service
 wait "$plant"
 wait "$detector"
+wait "$bus"
 # MAVProxy for the MAVLink bridge test, headless (link and log modules): without vtk and opencv (650 MB)
 .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps 'MAVProxy>=1.8.70,<2'
 # Debian's Chromium and ChromeDriver: the ground station's web viewer is tested in headless Chromium

@@ -197,7 +197,7 @@ def test_random_garbage_never_raises(codec):
     assert sum(codec.rejections.values()) > 0
 
 
-# --- the fast frame path (ftc_bus.frames) against pymavlink itself ---------------------------------
+# --- the fast frame paths (ftc_bus.frames, ftc_bus.state_bundle) against pymavlink itself ---------------------------------
 def _pymavlink(codec):
     """A bare pymavlink endpoint of the same dialect and ids: the reference."""
     mav = codec.mav_module.MAVLink(None, srcSystem=1, srcComponent=messages.COMP_PLANT)
@@ -299,3 +299,91 @@ def test_a_signed_link_refuses_to_fast_pack_a_command():
     with pytest.raises(ValueError, match="signed"):
         signed.frame(signed.messages.MAVLink_command_long_message, target_system=1, target_component=1, command=400,
                      confirmation=0, param1=0, param2=0, param3=0, param4=0, param5=0, param6=0, param7=0)
+
+
+# --- the compiled state bundle (ftc_bus.state_bundle) against pymavlink's own packing --------------
+def _reference_bundle(module, mav, state: PlantState) -> bytes:
+    """The state bundle as pymavlink (`module`, the dialect; `mav`, its endpoint) packs it from
+    messages.py's table, in plain Python: the oracle of state_bundle.encode, field for field."""
+    ft = messages.FT_TO_M
+
+    def rotation(phi, theta, psi):
+        cr, sr, cp, sp, cy, sy = (math.cos(phi / 2), math.sin(phi / 2), math.cos(theta / 2), math.sin(theta / 2),
+                                  math.cos(psi / 2), math.sin(psi / 2))
+        return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                cr * cp * sy - sr * sp * cy]
+
+    s = state
+    q = rotation(s.phi_rad, s.theta_rad, s.psi_rad)
+    cph, sph, cth, sth, cps, sps = (math.cos(s.phi_rad), math.sin(s.phi_rad), math.cos(s.theta_rad),
+                                    math.sin(s.theta_rad), math.cos(s.psi_rad), math.sin(s.psi_rad))
+    u, v, w = s.u_b_ftps, s.v_b_ftps, s.w_b_ftps
+    ned = [((cth * cps) * u + (sph * sth * cps - cph * sps) * v + (cph * sth * cps + sph * sps) * w) * ft,
+           ((cth * sps) * u + (sph * sth * sps + cph * cps) * v + (cph * sth * sps - sph * cps) * w) * ft,
+           (-sth * u + (sph * cth) * v + (cph * cth) * w) * ft]
+    lat = messages.ORIGIN_LAT_DEG + s.north_ft * ft / messages._M_PER_DEG_LAT
+    lon = messages.ORIGIN_LON_DEG + s.east_ft * ft / (messages._M_PER_DEG_LAT * math.cos(math.radians(messages.ORIGIN_LAT_DEG)))
+    cms = [int(min(max(x * 100.0, -32767.0), 32767.0)) for x in ned]
+    airspeed = int(min(max(s.airspeed_ftps * ft * 100.0, 0.0), 65535.0))
+    covariance = [math.nan] + [0.0] * 20
+    active = 0b1111 | (0b1111_1111_0000 if s.servo_deg else 0)
+    actuator = [s.elevator_deg, s.aileron_deg, s.rudder_deg, s.throttle_frac, *s.servo_deg]
+    sent = [module.MAVLink_odometry_message(s.time_usec, module.MAV_FRAME_LOCAL_NED, module.MAV_FRAME_BODY_FRD,
+                                            s.north_ft * ft, s.east_ft * ft, s.down_ft * ft, q, u * ft, v * ft, w * ft,
+                                            s.p_radps, s.q_radps, s.r_radps, covariance, covariance, 0,
+                                            module.MAV_ESTIMATOR_TYPE_NAIVE, 100),
+            module.MAVLink_hil_state_quaternion_message(s.time_usec, q, s.p_radps, s.q_radps, s.r_radps,
+                                                        int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                        int(round(s.altitude_ft * ft * 1000.0)), *cms, airspeed,
+                                                        airspeed, 0, 0, 0),
+            module.MAVLink_actuator_output_status_message(s.time_usec, active, actuator + [0.0] * (32 - len(actuator)))]
+    if s.truth:
+        phi, theta, psi, p, q_rate, r = s.truth
+        sent.append(module.MAVLink_sim_state_message(*rotation(phi, theta, psi), phi, theta, psi, 0.0, 0.0, 0.0, p,
+                                                     q_rate, r, lat, lon, s.altitude_ft * ft, 0.0, 0.0, *ned))
+    frames = []
+    for msg in sent:
+        mav.seq = 0                 # the bundle's frames share one sequence number
+        frames.append(bytes(msg.pack(mav)))
+    return b"".join(frames)
+
+
+def test_the_compiled_bundle_is_pymavlinks_bytes_and_decodes_as_pymavlink_does(codec):
+    """300 random states, with and without servos and truth: encode_state's bytes are pymavlink's
+    for the messages the table maps the state to; decode_state_payload's PlantState is
+    decode_state of pymavlink's own decode of them, field for field (float32 and integer rounding
+    included), with the frames counted."""
+    mav = _pymavlink(codec)
+    consumer = Codec(2, messages.COMP_FCC, accept_system_ids={1})
+    for k, state in enumerate(_states(300)):
+        state = replace(state, servo_deg=state.servo_deg if k % 3 else ())
+        payload = messages.encode_state(codec, state)
+        assert payload == _reference_bundle(codec.mav_module, mav, state)
+        before = consumer.frames_accepted
+        decoded = messages.decode_state_payload(consumer, payload)
+        assert decoded == messages.decode_state([mav.decode(bytearray(f)) for f in _frames(payload)])
+        assert consumer.frames_accepted - before == len(_frames(payload))
+    assert not consumer.rejections
+
+
+def test_a_state_the_wire_cannot_carry_is_refused_with_the_reason(codec):
+    for bad in (replace(STATE, north_ft=math.nan), replace(STATE, north_ft=1e12), replace(STATE, u_b_ftps=math.nan),
+                replace(STATE, elevator_deg=1e39), replace(STATE, time_usec=-1), replace(STATE, truth=(0.0,))):
+        with pytest.raises(ValueError, match="wire|truth needs"):
+            messages.encode_state(codec, bad)
+    # a NaN in a float field is carried: the consumer's codec refuses it, counted
+    assert messages.encode_state(codec, replace(STATE, p_radps=math.nan))
+
+
+def test_a_valid_bundle_in_another_order_decodes_alike_through_the_message_objects(codec):
+    """The compiled path takes only the plant's own frame order; another order, or a frame too many,
+    goes through decode() to the same PlantState."""
+    state = replace(STATE, truth=(0.1, 0.2, 0.3, 0.01, 0.02, 0.03))
+    frames = _frames(messages.encode_state(codec, state))
+    reordered = b"".join([frames[1], frames[0], *frames[2:]])
+    expected = messages.decode_state(Codec(2, messages.COMP_FCC).decode(b"".join(frames)))
+    consumer = Codec(2, messages.COMP_FCC)
+    assert messages.decode_state_payload(consumer, reordered) == expected
+    assert consumer.frames_accepted == 4 and not consumer.rejections
+    from ftc_bus import state_bundle
+    assert state_bundle.decode(consumer, reordered) is None and state_bundle.decode(consumer, b"".join(frames)) == expected
