@@ -6,11 +6,13 @@ Measured in one run, on this machine:
   2. cost per sample of each part, in-process: plant step, MRAC update, detector update, codec
      (encode + decode of the state bundle and of the command), and one Zenoh hop (half the floor);
   3. the full four-process loop in lockstep at T = 0.02 s: simulated seconds per wall second and
-     the lockstep cycle, as a ratio to the ping-pong round trip (goal: within 1.5x);
+     the lockstep cycle, as a ratio to the ping-pong round trip (goal: within 3x); the same with
+     the plant waiting for the FCC alone, and the four processes on the nonlinear GTM
+     (flight_gtm.toml: realistic actuators, the whole detector bank, T = 0.03 s);
   4. real time at 50 Hz for 60 s: FCC answer latency median and p99, deadline misses; beside it
      the same bare ping-pong paced at 50 Hz (idle between pings, as in real time): its own tail.
 
-    .venv/bin/python bench/bench_lockstep.py [--quick]
+    .venv/bin/python bench/bench_lockstep.py [--quick] [--out docs/results/bench_lockstep.json]
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from ftc_bus import messages, session  # noqa: E402
 from ftc_bus.codec import Codec  # noqa: E402
 from ftc_stack import scenario as scenario_mod  # noqa: E402
 from ftc_stack.launcher import Stack, free_loopback_port  # noqa: E402
+
+from timing import report  # noqa: E402  (bench/timing.py)
 
 
 STACK_RUN_TIMEOUT_S = 240.0     # one stack run (the longest takes ≈ 70 s on this machine)
@@ -136,9 +140,10 @@ def per_part_costs(sc, n: int) -> dict:
     return {k: v / n * 1e6 for k, v in cost.items()}
 
 
-def demo(duration_s: float, **overrides) -> str:
-    """The demo scenario flown for duration_s, its wing-tip damage at 30 s or, in a shorter run, half-way."""
-    return scenario_mod.variant_text(duration_s=duration_s, **{"[faults]__at_s": min(30.0, duration_s / 2)},
+def demo(duration_s: float, base: Path | None = None, **overrides) -> str:
+    """A scenario (the demo by default) flown for duration_s, its wing-tip damage at 30 s or, in a
+    shorter run, half-way."""
+    return scenario_mod.variant_text(base, duration_s=duration_s, **{"[faults]__at_s": min(30.0, duration_s / 2)},
                                      **overrides)
 
 
@@ -166,6 +171,7 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--echo", help=argparse.SUPPRESS)
     parser.add_argument("--quick", action="store_true", help="shorter runs (smoke test of the benchmark)")
+    parser.add_argument("--out", type=Path, help="also write the result here, with the command and commit that made it")
     args = parser.parse_args()
     if args.echo:
         echo(args.echo)
@@ -185,11 +191,13 @@ def main() -> int:
     lockstep = stack_stats(demo(lock_s))
     # no observers: a ground station not waited for may come up after a short run has ended
     lockstep_fcc_only = stack_stats(demo(lock_s, lockstep__participants=[]), services=("plant", "fcc"))
+    gtm = stack_stats(demo(lock_s, Path(scenario_mod.DEFAULT_SCENARIO).with_name("flight_gtm.toml")))
     progress("real-time run")
     realtime = stack_stats(demo(3.0 if args.quick else 60.0, clock="realtime"))
     rtt_median = float(np.median(rtt))
     cycle_us = lockstep["wall_s"] / lockstep["samples"] * 1e6
     cycle_fcc_only_us = lockstep_fcc_only["wall_s"] / lockstep_fcc_only["samples"] * 1e6
+    cycle_gtm_us = gtm["wall_s"] / gtm["samples"] * 1e6
     result = {
         "zenoh_ping_pong_us": {"median": rtt_median, "p99": float(np.percentile(rtt, 99)),
                                "payload_bytes": len(state_payload)},
@@ -201,6 +209,10 @@ def main() -> int:
         "lockstep_waiting_for_fcc_only": {"sim_s_per_wall_s": lockstep_fcc_only["sim_s_per_wall_s"],
                                           "cycle_us": cycle_fcc_only_us,
                                           "cycle_over_round_trip": cycle_fcc_only_us / rtt_median},
+        "lockstep_four_processes_gtm": {"sim_s_per_wall_s": gtm["sim_s_per_wall_s"], "cycle_us": cycle_gtm_us,
+                                        "cycle_over_round_trip": cycle_gtm_us / rtt_median,
+                                        "fcc_answer_median_us": gtm["answer_latency_median_us"],
+                                        "samples_missed": gtm["samples_missed_by_ground_station"]},
         "zenoh_ping_pong_at_50Hz_us": {"median": float(np.median(rtt_idle)),
                                        "p99": float(np.percentile(rtt_idle, 99)), "max": float(rtt_idle.max()),
                                        "over_18ms": int((rtt_idle > 18_000).sum()), "pings": len(rtt_idle)},
@@ -209,7 +221,7 @@ def main() -> int:
                           "fcc_answer_latency_p99_us": realtime["answer_latency_p99_us"],
                           "deadline_misses": realtime["late_answers"], "samples": realtime["samples"]},
     }
-    print(json.dumps(result, indent=1))
+    report(result, args.out)
     return 0
 
 

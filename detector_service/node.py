@@ -8,6 +8,7 @@ them with the FCC's commands (actuator_monitor.py) and alerts on each servo's fa
 
 from __future__ import annotations
 
+import copy
 import logging
 import queue
 from collections import deque
@@ -77,6 +78,17 @@ class DetectorNode:
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
         self._held_command: np.ndarray | None = None
         self._servo_pending: deque = deque()                      # (t of the command needed, positions)
+        self.warm_up()
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels from numba's cache now, before the service says it is up (the
+        first load costs a process about 0.5 s, which would otherwise fall on the first sample):
+        one sample on copies of the damage detector and the actuator monitor (the other banks
+        use the same kernels)."""
+        copy.deepcopy(self.detector).step(np.zeros(len(self.x0)), np.zeros(len(self.u0)))
+        if self.actuator_monitor is not None:
+            monitor = copy.deepcopy(self.actuator_monitor)
+            monitor.step(monitor.trim_command, None)
 
     def _handle(self, kind: str, msgs) -> None:
         """msgs: a sample's decoded messages; for "state", its PlantState."""

@@ -6,7 +6,9 @@ damaged plant is unknown to the FCC (dissertation §7.1, assumptions (A1)–(A4)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -162,3 +164,16 @@ def check_sign_assumption(Ds: np.ndarray, minor_signs: list[int]) -> None:
     if actual != expected:
         raise DesignError(f"(A4): Ds has signs {actual} but the design info's leading minors of Kp have signs "
                           f"{minor_signs}, which need Ds signs {expected} (7.3.12)")
+
+
+def lower_norm(theta_lower: np.ndarray) -> float:
+    """‖θ2, …, θM‖: the Frobenius norm of the strict lower triangle of θ-lower (the θi of (7.3.22)
+    and its continuous-time twins), for the FCC's status; without building a masked copy."""
+    rows, cols = _strict_lower(len(theta_lower))
+    lower = theta_lower[rows, cols]
+    return math.sqrt(float(lower @ lower))
+
+
+@lru_cache(maxsize=None)
+def _strict_lower(size: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.tril_indices(size, -1)

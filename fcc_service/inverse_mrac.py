@@ -242,4 +242,4 @@ class InverseCompensatingMRAC:
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.sqrt(sum(p @ p for p in self.phi))), "psi_norm": float(np.linalg.norm(self.d)),
-                "theta2_norm": float(np.linalg.norm(np.tril(self.theta_lower, -1)))}
+                "theta2_norm": design.lower_norm(self.theta_lower)}

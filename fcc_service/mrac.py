@@ -200,4 +200,4 @@ class DiscreteMRAC:
 
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
-                "theta2_norm": float(np.linalg.norm(np.tril(self.theta_lower, -1)))}
+                "theta2_norm": design.lower_norm(self.theta_lower)}

@@ -9,6 +9,7 @@ sample of the plant's safe hold it sees, re-engaging from the measured state).""
 
 from __future__ import annotations
 
+import copy
 import logging
 import threading
 
@@ -63,11 +64,18 @@ class FccNode:
         self._final_usec: int | None = None
         self.lockstep = scenario.clock == "lockstep"
         self._lock = threading.Lock()
+        self.warm_up()                           # before the subscriptions: it answers from the first state
         bus.subscribe_states(keys.state(self.vid), self._on_state)
         bus.subscribe_states(keys.state_repeat(self.vid), self._on_state)
         bus.subscribe(keys.run_status(self.vid), self._on_run_status)
         bus.subscribe(keys.command(self.vid, "fcc"), self._on_request, signed=True)
         bus.sim_time_usec = lambda: max(self.last_time_usec, 0)
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels from numba's cache now, before the service says it is up (the
+        first load costs a process about 0.5 s, which would otherwise fall on the first sample):
+        one sample on a copy of the controller, at trim."""
+        copy.deepcopy(self.controller).step(self.x0, np.zeros(len(self.setpoint)), None)
 
     @property
     def saturated_samples(self) -> int:
@@ -114,15 +122,16 @@ class FccNode:
             step = self.controller.step(state.vector(), r, state.airspeed_ftps)
             cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)
-            status = self._status_payload(state, r, step, cmd)
             self.last_time_usec, self.last_payload = state.time_usec, payload
+            status = None
             if self.checkpoint_path:        # before the answer: the file is never behind the plant
+                status = self._status_payload(state, r, step, cmd)
                 checkpoint.save(self.checkpoint_path, self._fingerprint, {
                     "controller": self.controller, "last_time_usec": self.last_time_usec,
                     "last_payload": payload, "last_status": status, "samples_missed": self.samples_missed,
                     "parameters": {n: self.params.get(n) for n in self.params.names}})
-            self.bus.put(keys.actuators(self.vid), payload)
-            self.bus.put(keys.fcc_status(self.vid), status)
+            self.bus.put(keys.actuators(self.vid), payload)     # the answer first: the plant waits for it
+            self.bus.put(keys.fcc_status(self.vid), status or self._status_payload(state, r, step, cmd))
             if self._final_usec is not None and state.time_usec >= self._final_usec:
                 self.finished.set()
 

@@ -154,4 +154,4 @@ class PiecewiseMRAC:
     def parameter_norms(self) -> dict:
         return {"theta_norm": float(np.linalg.norm(self.Theta[self.mode])),
                 "psi_norm": float(np.linalg.norm(self.Psi[self.mode])),
-                "theta2_norm": float(np.linalg.norm(np.tril(self.theta_lower[self.mode], -1)))}
+                "theta2_norm": design.lower_norm(self.theta_lower[self.mode])}

@@ -423,6 +423,21 @@ def decode(codec, payload: bytes) -> m.PlantState | None:
                         tuple(values[n + N_SERVOS:]) if truth_sent else ())
 
 
+def warm_up() -> None:
+    """Load the kernels from numba's cache (or compile them): a bundle with and without servos and
+    truth encoded and decoded, and the conversions messages.py takes from here. A service calls it
+    before it says it is up, so that the first sample does not pay the load (python -m ftc_bus)."""
+    from ftc_bus.codec import Codec
+
+    codec = Codec(1, m.COMP_PLANT)
+    for servos, truth in (((), ()), ((0.0,) * N_SERVOS, (0.0,) * N_TRUTH)):
+        state = m.PlantState(0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, servo_deg=servos, truth=truth)
+        m.decode_state_payload(codec, m.encode_state(codec, state))
+    m.body_to_ned(0.0, 0.0, 0.0, (1.0, 0.0, 0.0))
+    m.lat_lon_deg(0.0, 0.0)
+    m.quaternion_to_euler(m.euler_to_quaternion(0.0, 0.0, 0.0))
+
+
 _STATE_FIELDS = tuple(m.PlantState.__dataclass_fields__)
 
 

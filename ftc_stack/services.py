@@ -11,7 +11,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from ftc_bus import messages, session, signing
+from ftc_bus import messages, session, signing, state_bundle
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 
@@ -47,6 +47,7 @@ def run_service(service: str, args) -> int:
                   system_id=system_id, signing_key=signing_key)
     try:
         bus.install_signal_handlers()
+        state_bundle.warm_up()        # the codec's compiled kernels loaded before any sample arrives
         try:
             node = _build(service, fleet, op, bus, args)
         except ValueError as exc:   # includes DesignError: refuse to start, naming the condition

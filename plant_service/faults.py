@@ -108,6 +108,9 @@ class ActiveFaults:
     actuators: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     sensors: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))   # channel -> (fault, onset_usec)
 
+    def __deepcopy__(self, memo) -> "ActiveFaults":
+        return self          # immutable all the way down (frozen faults in read-only mappings)
+
 
 NO_FAULTS = ActiveFaults()
 

@@ -15,6 +15,7 @@ status while it still sits in the plant's send queue to a busy peer, which would
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import queue
@@ -70,6 +71,7 @@ class PlantNode:
         self._last_answer_usec = -1              # the newest sample an FCC answered
         self.hold = None                         # the safe hold in progress: dict, or None
         self.holds: list[dict] = []              # every safe hold of the run
+        self.warm_up()
         self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
         for p in scenario.lockstep.participants:
             bus.subscribe(keys.progress(self.vid, p), self._on_progress_of(p))
@@ -168,6 +170,14 @@ class PlantNode:
             self._validity_alerted = True
             self._alert(self.m.FTC_FAULT_KIND_SIMULATION_VALIDITY, f"SIM VALIDITY: {problem}"[:50], t_usec,
                         self.m.MAV_SEVERITY_WARNING)
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels from numba's cache now, before the service says it is up (the
+        first load costs a process about 0.5 s, which would otherwise fall on the first sample):
+        one sample on a copy of the plant."""
+        core = copy.deepcopy(self.core)
+        core.sample()
+        core.advance(None)
 
     def wait_for_participants(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
         needed = {"fcc", *self.sc.lockstep.participants}

@@ -13,6 +13,7 @@ import hashlib
 import io
 import importlib.util
 import os
+import py_compile
 import shutil
 import tempfile
 from functools import lru_cache
@@ -60,6 +61,10 @@ def load() -> ModuleType:
     path = _module_path()
     if not path.exists():
         _generate(path)
+    if not Path(importlib.util.cache_from_source(str(path))).exists():
+        # its bytecode, written even where PYTHONDONTWRITEBYTECODE is set: compiling the 1.8 MB
+        # module costs every process that loads it 0.3 s (py_compile also writes atomically)
+        py_compile.compile(str(path), doraise=True)
     spec = importlib.util.spec_from_file_location("ftc_mavlink_dialect", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
