@@ -23,8 +23,13 @@ def report(result: dict, path: Path | None) -> None:
     if path is None:
         return
     root = Path(__file__).resolve().parents[1]
-    commit = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty", "--abbrev=7"], capture_output=True,
+    commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=7", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
+    # dirty: uncommitted changes to anything but the results themselves (a run of several
+    # benchmarks writes them one after the other)
+    changed = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", ".",
+                              ":(exclude)docs/results"], capture_output=True, text=True).stdout.strip()
+    commit += "-dirty" if changed else ""
     script = Path(sys.argv[0]).resolve().relative_to(root)
     made = {"command": " ".join([str(script), *sys.argv[1:]]), "commit": commit, "date": time.strftime("%Y-%m-%d"),
             **result}
