@@ -52,6 +52,8 @@ from plant_service.trim import input_columns
 
 GROUPED_SURFACES = ("elevator_deg", "aileron_deg", "rudder_deg")    # the FCC's surface commands
 _MONITORED = np.array([actuators.SERVO_SURFACES.index(s) for s in MONITORED_SERVOS])
+_SERVO_MAP = np.array([[grouped_controls(*np.eye(3)[j]).get(name, 0.0) for j in range(3)]
+                       for name in actuators.SERVO_SURFACES])     # servo command per grouped command
 
 
 class Pattern(Enum):
@@ -100,9 +102,9 @@ class ActuatorEvent:
 
 
 def servo_commands(elevator_deg: float, aileron_deg: float, rudder_deg: float) -> np.ndarray:
-    """The grouped commands as one command per servo (SERVO_SURFACES order), as the plant maps them."""
-    c = grouped_controls(elevator_deg, aileron_deg, rudder_deg)
-    return np.array([c.get(name, 0.0) for name in actuators.SERVO_SURFACES])
+    """The grouped commands as one command per servo (SERVO_SURFACES order), as the plant maps them
+    (grouped_controls: each servo takes one grouped command, or its negative, or nothing)."""
+    return _SERVO_MAP @ np.array([elevator_deg, aileron_deg, rudder_deg], dtype=float)
 
 
 def monitor_for(scenario, op: dict) -> "ActuatorMonitor | None":

@@ -216,18 +216,19 @@ class NonlinearGTM:
 
     def sensors(self, x: "GtmState") -> dict:
         rigid, position, wind_body = x.sensed      # 15 ms ago (realistic), or now (ideal)
-        surf = dict(zip(actuators.SERVO_SURFACES, position))
-        return {**self._rigid_sensors(rigid, wind_body),   # surface potentiometers: grouped as commanded
-                "elevator_deg": float(np.mean([surf[k] for k in ("ELLOB", "ELLIB", "ELRIB", "ELROB")])),
-                "aileron_deg": float((surf["AILR"] - surf["AILL"]) / 2),
-                "rudder_deg": float((surf["RUDU"] + surf["RUDL"]) / 2),
-                "servo_deg": tuple(float(surf[name]) for name in MONITORED_SERVOS)}   # each servo's own sensor
+        surf = dict(zip(actuators.SERVO_SURFACES, position.tolist()))
+        # surface potentiometers, grouped as commanded (the elevator: the mean of its four segments)
+        return {**self._rigid_sensors(rigid, wind_body),
+                "elevator_deg": (surf["ELLOB"] + surf["ELLIB"] + surf["ELRIB"] + surf["ELROB"]) / 4,
+                "aileron_deg": (surf["AILR"] - surf["AILL"]) / 2,
+                "rudder_deg": (surf["RUDU"] + surf["RUDL"]) / 2,
+                "servo_deg": tuple(surf[name] for name in MONITORED_SERVOS)}   # each servo's own sensor
 
     def _rigid_sensors(self, x: np.ndarray, wind_body=(0.0, 0.0, 0.0)) -> dict:
         tas = float(np.linalg.norm(x[:3] - np.asarray(wind_body)))      # true airspeed
         lat0, lon0 = self.trim.x[6], self.trim.x[7]
         radius = self.gtm.earth_radius_ft + x[8]
-        return {**dict(zip(STATE_NAMES, map(float, x[DISSERTATION_ORDER]))),
+        return {**dict(zip(STATE_NAMES, x[DISSERTATION_ORDER].tolist())),
                 "north_ft": (x[6] - lat0) * radius, "east_ft": (x[7] - lon0) * radius * math.cos(lat0),
                 "down_ft": -(x[8] - self.altitude_ft), "airspeed_ftps": tas, "altitude_ft": float(x[8])}
 
