@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import queue
 import re
 import subprocess
@@ -41,6 +42,7 @@ from timing import report  # noqa: E402  (bench/timing.py)
 
 
 STACK_RUN_TIMEOUT_S = 240.0     # one stack run (the longest takes ≈ 70 s on this machine)
+GNU_TIME = "/usr/bin/time"      # around each service, for its CPU time (Debian's `time` package)
 
 
 def echo(hub: str) -> None:
@@ -56,9 +58,10 @@ def echo(hub: str) -> None:
         s.close()
 
 
-def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
-    """Round trips [µs] to an echo process; with period_s > 0, one ping per period (idle between,
-    as in real time), else back to back."""
+def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> tuple[np.ndarray, float]:
+    """Round trips [µs] to an echo process, and this process's CPU per round trip [µs] (one put and
+    one delivery through a queue: what every message costs a service before its own work); with
+    period_s > 0, one ping per period (idle between, as in real time), else back to back."""
     hub = f"tcp/127.0.0.1:{free_loopback_port()}"
     child = subprocess.Popen([sys.executable, __file__, "--echo", hub], stdin=subprocess.PIPE,
                              stdout=subprocess.DEVNULL)
@@ -79,7 +82,7 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
         warm_up = min(200, n)                       # back to back, then the n measured
         for i in range(warm_up + n):
             if i == warm_up:
-                start = time.monotonic()
+                start, cpu0 = time.monotonic(), os.times()
             t0 = time.perf_counter()
             pub.put(payload)
             q.get(timeout=5)
@@ -87,6 +90,7 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
                 rtt.append(time.perf_counter() - t0)
                 if period_s > 0:
                     time.sleep(max(0.0, start + (i - warm_up + 1) * period_s - time.monotonic()))
+        cpu1 = os.times()
     finally:
         sub.undeclare()
         pub.undeclare()
@@ -98,7 +102,8 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> np.ndarray:
             child.kill()
             child.wait()
             raise RuntimeError("the echo process did not exit within 10 s of its stdin's end")
-    return np.array(rtt) * 1e6
+    cpu_us = (cpu1.user - cpu0.user + cpu1.system - cpu0.system) / n * 1e6
+    return np.array(rtt) * 1e6, cpu_us
 
 
 def per_part_costs(sc, n: int) -> dict:
@@ -147,11 +152,15 @@ def demo(duration_s: float, base: Path | None = None, **overrides) -> str:
                                      **overrides)
 
 
-def stack_stats(text: str, services=("plant", "fcc", "detector", "ground")) -> dict:
+def stack_stats(text: str, services=("plant", "fcc", "detector", "ground"), cpu: bool = False) -> dict:
+    """The plant's run stats of one stack run; with cpu, also each service's CPU time [s] (user +
+    system, GNU time around each process: stats["cpu_s"], empty without /usr/bin/time)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
         path.write_text(text)
-        stack = Stack(str(path), Path(tmp) / "run", log_level="info", services=services)
+        timed = cpu and Path(GNU_TIME).exists()
+        wrap = {s: [GNU_TIME, "-o", str(Path(tmp) / f"cpu_{s}"), "-f", "%U %S"] for s in services} if timed else {}
+        stack = Stack(str(path), Path(tmp) / "run", log_level="info", services=services, wrap=wrap)
         try:
             stack.start()
             codes = stack.wait(timeout_s=STACK_RUN_TIMEOUT_S)
@@ -159,12 +168,21 @@ def stack_stats(text: str, services=("plant", "fcc", "detector", "ground")) -> d
             stack.stop()
         log = (Path(tmp) / "run" / "plant.log").read_text()
         summary = json.loads((Path(tmp) / "run" / "summary.json").read_text()) if "ground" in services else {}
+        cpu_s = {s: sum(map(float, (Path(tmp) / f"cpu_{s}").read_text().split()[-2:])) for s in wrap}
     match = re.search(r"run stats (\{.*\})", log)
     if not match or any(codes.values()):
         raise RuntimeError(f"stack run failed: exit codes {codes}\n{log[-2000:]}")
     stats = json.loads(match.group(1))
     stats["samples_missed_by_ground_station"] = summary.get("samples_missed")
+    stats["cpu_s"] = cpu_s
     return stats
+
+
+def cpu_per_sample_us(long: dict, short: dict) -> dict:
+    """Each service's CPU per sample [µs] in the steady state: the difference of a long and a short
+    run of the same stack (which takes out the start-up), over the difference of their samples."""
+    samples = long["samples"] - short["samples"]
+    return {s: round((long["cpu_s"][s] - short["cpu_s"][s]) / samples * 1e6) for s in long["cpu_s"]}
 
 
 def main() -> int:
@@ -181,14 +199,16 @@ def main() -> int:
     t0 = time.monotonic()
     progress = lambda text: print(f"bench: {time.monotonic() - t0:6.1f} s {text}", file=sys.stderr, flush=True)  # noqa: E731
     progress("ping-pong back to back")
-    rtt = ping_pong(1000 if args.quick else 5000, state_payload)
+    rtt, cpu_per_round_trip_us = ping_pong(1000 if args.quick else 5000, state_payload)
     progress("ping-pong at 50 Hz")
-    rtt_idle = ping_pong(50 if args.quick else 3000, state_payload, period_s=sc.period_s)
+    rtt_idle, _ = ping_pong(50 if args.quick else 3000, state_payload, period_s=sc.period_s)
     progress("per-part costs")
     parts = per_part_costs(sc, 300 if args.quick else 3000)
     progress("lockstep runs")
     lock_s = 3.0 if args.quick else 90.0
-    lockstep = stack_stats(demo(lock_s))
+    lockstep = stack_stats(demo(lock_s), cpu=not args.quick)
+    # the same stack's start-up, to take out of its CPU times (a quick run is too short to measure it)
+    lockstep_short = None if args.quick else stack_stats(demo(0.2), cpu=True)
     # no observers: a ground station not waited for may come up after a short run has ended
     lockstep_fcc_only = stack_stats(demo(lock_s, lockstep__participants=[]), services=("plant", "fcc"))
     gtm = stack_stats(demo(lock_s, Path(scenario_mod.DEFAULT_SCENARIO).with_name("flight_gtm.toml")))
@@ -200,12 +220,15 @@ def main() -> int:
     cycle_gtm_us = gtm["wall_s"] / gtm["samples"] * 1e6
     result = {
         "zenoh_ping_pong_us": {"median": rtt_median, "p99": float(np.percentile(rtt, 99)),
-                               "payload_bytes": len(state_payload)},
+                               "payload_bytes": len(state_payload),
+                               "cpu_per_round_trip_one_side": cpu_per_round_trip_us},
         "per_sample_cost_us": {**{k: round(v, 1) for k, v in parts.items()}, "zenoh_hop": round(rtt_median / 2, 1)},
         "lockstep_four_processes": {"sim_s_per_wall_s": lockstep["sim_s_per_wall_s"], "cycle_us": cycle_us,
                                     "cycle_over_round_trip": cycle_us / rtt_median,
                                     "fcc_answer_median_us": lockstep["answer_latency_median_us"],
-                                    "samples_missed": lockstep["samples_missed_by_ground_station"]},
+                                    "samples_missed": lockstep["samples_missed_by_ground_station"],
+                                    # the loop is CPU-bound when their sum over the cores nears the cycle
+                                    "cpu_per_sample_us": lockstep_short and cpu_per_sample_us(lockstep, lockstep_short)},
         "lockstep_waiting_for_fcc_only": {"sim_s_per_wall_s": lockstep_fcc_only["sim_s_per_wall_s"],
                                           "cycle_us": cycle_fcc_only_us,
                                           "cycle_over_round_trip": cycle_fcc_only_us / rtt_median},
