@@ -73,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="forward telemetry and alerts to a ground-control station over UDP and its commands "
                          "back onto the bus (default 127.0.0.1:14550, the standard GCS port)")
     gs.add_argument("--bridge-rate", type=float, default=10.0, help="telemetry messages per second to the GCS")
+    gs.add_argument("--bridge-bind", default="127.0.0.1", metavar="HOST",
+                    help="the only interface the bridge's UDP endpoint listens on (default 127.0.0.1: a GCS on "
+                         "this machine; for one elsewhere the interface that reaches it, or 0.0.0.0 for all)")
     gs.add_argument("--alert-db", default=None, help="alert history (SQLite), kept across restarts "
                                                      "(default: alerts.sqlite in --out)")
 

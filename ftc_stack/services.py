@@ -98,7 +98,10 @@ def _build(service: str, fleet, op, bus, args):
         host, _, port = args.mavlink_bridge.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise ValueError(f"--mavlink-bridge: expected HOST:PORT, got {args.mavlink_bridge!r}")
-        bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate)
+        try:
+            bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate, args.bridge_bind)
+        except OSError as exc:
+            raise ValueError(f"--bridge-bind {args.bridge_bind}: cannot listen there: {exc}") from exc
     return GroundStationNode(fleet, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
                              history=history, serving_url=url, bridge=bridge)
 

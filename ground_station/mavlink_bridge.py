@@ -35,6 +35,7 @@ from ftc_bus.messages import FT_TO_M, PlantState, lat_lon_deg
 log = logging.getLogger("ground_station.bridge")
 
 DEFAULT_GCS = ("127.0.0.1", 14550)
+DEFAULT_BIND = "127.0.0.1"          # the bridge listens on localhost unless told otherwise
 AUTOPILOT_COMPONENT = 1          # MAV_COMP_ID_AUTOPILOT1
 TO_FCC = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET", "SET_ATTITUDE_TARGET")
 TO_PLANT = ("COMMAND_LONG",)
@@ -107,12 +108,20 @@ class GcsRouter:
 class MavlinkBridge:
     """The UDP endpoint of the vehicles; `on_*` from the ground station, a thread for the GCS."""
 
-    def __init__(self, bus, vehicle_ids, gcs: tuple[str, int] = DEFAULT_GCS, telemetry_hz: float = 10.0):
+    def __init__(self, bus, vehicle_ids, gcs: tuple[str, int] = DEFAULT_GCS, telemetry_hz: float = 10.0,
+                 bind_host: str = DEFAULT_BIND):
+        """bind_host: the only interface the vehicles' UDP endpoint listens on (localhost by default;
+        a GCS on another machine needs the interface that reaches it, or 0.0.0.0 for all).
+        OSError when it cannot be bound."""
         self.bus, self.gcs = bus, gcs
         self.translators = {vid: GcsTranslator(vid, telemetry_hz) for vid in vehicle_ids}
         self.router = GcsRouter(vehicle_ids)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("0.0.0.0", 0))
+        try:
+            self.sock.bind((bind_host, 0))
+        except OSError:
+            self.sock.close()
+            raise
         self.sock.settimeout(0.2)
         self.sent = 0
         self.forwarded: Counter[str] = Counter()

@@ -17,7 +17,7 @@ from ftc_bus.codec import Codec
 from ftc_bus.messages import PlantState
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack, free_loopback_port
-from ground_station.mavlink_bridge import GcsRouter, GcsTranslator
+from ground_station.mavlink_bridge import GcsRouter, GcsTranslator, MavlinkBridge
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
 GCS_SYSTEM = 255
@@ -39,6 +39,24 @@ def test_telemetry_is_decimated_to_its_rate_and_converted_to_gcs_units():
     assert hud.airspeed == pytest.approx(151 * 0.3048) and hud.throttle == 40
     with pytest.raises(ValueError, match="rate"):
         GcsTranslator(1, telemetry_hz=0.0)
+
+
+class _QuietBus:
+    def subscribe(self, *args, **kwargs):
+        pass
+
+
+def test_the_bridge_listens_only_on_the_interface_it_is_given():
+    """Localhost unless told otherwise; an interface this machine does not have is refused, not
+    replaced by another (no silent 0.0.0.0)."""
+    for bind, expected in ((None, "127.0.0.1"), ("127.0.0.1", "127.0.0.1"), ("0.0.0.0", "0.0.0.0")):
+        bridge = MavlinkBridge(_QuietBus(), [1]) if bind is None else MavlinkBridge(_QuietBus(), [1], bind_host=bind)
+        try:
+            assert bridge.sock.getsockname()[0] == expected
+        finally:
+            bridge.close()
+    with pytest.raises(OSError):
+        MavlinkBridge(_QuietBus(), [1], bind_host="203.0.113.1")        # TEST-NET-3: not an interface here
 
 
 def test_gcs_messages_are_routed_to_the_vehicle_and_service_that_answer_them_or_counted():
@@ -95,6 +113,7 @@ def test_a_gcs_reads_and_sets_parameters_and_injects_a_fault_through_the_bridge(
             if any(msg.get_type() == "HEARTBEAT" for msg in gcs.decode(data)):
                 bridge_addr = addr
         assert bridge_addr is not None, "no HEARTBEAT from the bridge"
+        assert bridge_addr[0] == "127.0.0.1"                   # it listens on localhost only, by default
         values = gcs_round_trip(sock, gcs, bridge_addr, gcs.encode(m.MAVLink_param_request_list_message(1, 0)),
                                 lambda got: sum(g.get_type() == "PARAM_VALUE" for g in got) >= 7)
         names = {g.param_id for g in values if g.get_type() == "PARAM_VALUE"}
