@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import logging
 import queue
+import time
 from collections import deque
 
 import numpy as np
@@ -35,8 +36,10 @@ ACK_EVERY_SAMPLES = 10
 MODEL_EVERY_S = 1.0         # the identified damaged model goes out this often (and on every decision)
 ALERT_RATE_LIMIT = (3, 10.0)  # at most 3 decision alerts per 10 s of flight time (detector_service/alerts.py)
 FINISH_GRACE_POLLS = 10     # × 0.2 s without input after the plant's end of run
-COMMAND_WAIT_SAMPLES = 3    # a state waits this many later states for its command, then the last one is held
+COMMAND_WAIT_SAMPLES = 3    # real time: a state waits this many later states for its command, then the last one is held
 MAX_COMMANDS_KEPT = 1000    # commands waiting for their state; beyond, the oldest are dropped (counted)
+MAX_REPORTS_WAITING = 1000  # lockstep: position reports waiting for their command; beyond, the oldest goes on without
+FINISH_COMMAND_WAIT_S = 2.0  # after the last state, how long the last reports wait for the commands on their way
 
 
 class DetectorNode:
@@ -58,6 +61,7 @@ class DetectorNode:
         self.tracker = SampleTracker(self.period)
         self.alerts: list[Alert] = []
         self.finished_at: int | None = None
+        self.lockstep = scenario.clock == "lockstep"
         self.last_sample_usec: int | None = None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe_states(keys.state(self.vid), lambda k, s: self.inbox.put(("state", s)))
@@ -96,6 +100,8 @@ class DetectorNode:
             self._on_state(msgs)
             return
         if kind == "command":
+            if self.actuator_monitor is None:       # nothing pairs commands with positions
+                return
             cmd = messages.decode_actuators(msgs)
             self._commands[cmd.time_usec] = servo_commands(cmd.elevator_deg, cmd.aileron_deg, cmd.rudder_deg)
             while len(self._commands) > MAX_COMMANDS_KEPT:          # a flood without states cannot grow memory
@@ -193,13 +199,13 @@ class DetectorNode:
                               kin.candidates)
     def _monitor_actuators(self) -> None:
         """Positions reported at (k+1)T against the command that answered sample k, in sample order;
-        a command that has not come after COMMAND_WAIT_SAMPLES later states is taken as lost and the
-        previous one as held (what the plant does)."""
+        a command that will not come (_command_lost) is taken as lost and the previous one as held
+        (what the plant does)."""
         while self._servo_pending:
             t_cmd, t_usec, positions = self._servo_pending[0]
             command = self._commands.pop(t_cmd, None)
             if command is None:
-                if len(self._servo_pending) <= COMMAND_WAIT_SAMPLES:
+                if not self._command_lost(t_cmd):
                     return
                 self.bus.codec.reject("command_missing", f"no FCC command for t={t_cmd / 1e6:.3f} s: previous one held")
                 command = self._held_command if self._held_command is not None else self.actuator_monitor.trim_command
@@ -218,6 +224,36 @@ class DetectorNode:
                 due = limiter.due(t_usec / 1e6)
                 if due is not None:
                     self._actuator_alert(t_usec, due)
+
+    def _command_lost(self, t_cmd: int) -> bool:
+        """Whether the FCC's answer to sample t_cmd will not come. In lockstep the plant waits for
+        every answer before it publishes the next sample, and the FCC's commands arrive in their
+        order: a missing one is lost only once a later one has come (the FCC skipped the sample: it
+        was restarting, the plant was in its safe hold), so the pairing does not depend on how the
+        bus interleaves the plant's states with the FCC's commands. In real time a command may
+        simply not have been sent in time: lost once COMMAND_WAIT_SAMPLES later states have come."""
+        if self.lockstep:
+            return len(self._servo_pending) > MAX_REPORTS_WAITING or any(t > t_cmd for t in self._commands)
+        return len(self._servo_pending) > COMMAND_WAIT_SAMPLES
+
+    def _await_last_commands(self) -> None:
+        """After the last state (lockstep): the commands that answered the last samples left the FCC
+        before the plant published it, and may still be on their way; the reports waiting for them
+        get them, for at most FINISH_COMMAND_WAIT_S."""
+        deadline = time.monotonic() + FINISH_COMMAND_WAIT_S
+        while self._servo_pending and self.lockstep and not self.bus.stop_event.is_set():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            try:
+                kind, msgs = self.inbox.get(timeout=min(remaining, 0.2))
+            except queue.Empty:
+                continue
+            if kind == "command":
+                try:
+                    self._handle(kind, msgs)
+                except DecodeError as exc:
+                    self.bus.codec.reject(exc.kind, exc.detail)
 
     def _actuator_alert(self, t_usec: int, e: ActuatorEvent) -> None:
         m = self.m
@@ -356,6 +392,7 @@ class DetectorNode:
             except DecodeError as exc:
                 self.bus.codec.reject(exc.kind, exc.detail)
             if self.finished_at is not None and self.tracker.newest_usec >= self.finished_at:
+                self._await_last_commands()
                 break
         if self.tracker.newest_usec >= 0:           # a run that never reached us has nothing to acknowledge
             self._ack(self.tracker.newest_usec)

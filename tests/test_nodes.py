@@ -194,3 +194,48 @@ def test_the_fcc_status_says_how_much_of_the_bank_reference_the_heading_loop_add
     assert last["bank_from_heading_rad"] == pytest.approx(-2.0 * statuses[-2]["e2_rad"], rel=1e-5)
     assert last["bank_from_heading_rad"] < -0.01                                  # a left bank, ≈ 2° of it
     assert last["r3_rad"] == pytest.approx(sc.reference.at(2 * sc.period_s)[2], abs=1e-6)
+
+
+class RecordingMonitor:
+    """Stands in for the actuator monitor: records the (servo command, positions) pairs it is given."""
+
+    def __init__(self, trim_command):
+        self.trim_command, self.calls, self.rejected = trim_command, [], 0
+
+    def step(self, command, positions):
+        self.calls.append((float(command[0]), positions))
+        return []
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_detector_pairs_each_position_report_with_its_command_whatever_the_bus_order(clock):
+    """The position reports of sample k+1 go to the actuator monitor with the FCC's answer to
+    sample k. In lockstep the plant waited for that answer, so a report waits for it however many
+    later states come first, and goes on with the previous command only once a later answer shows
+    the FCC skipped the sample; in real time it waits COMMAND_WAIT_SAMPLES states."""
+    from detector_service import node as node_mod
+
+    gtm = scenario_mod.variant_text(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"), clock=clock)
+    sc = scenario_mod.parse(gtm)
+    node = DetectorNode(sc, operating_point(model_for(sc)), RecordingBus())
+    node.actuator_monitor = monitor = RecordingMonitor(node.actuator_monitor.trim_command)
+    T = sc.period_usec
+    fcc = Codec(1, messages.COMP_FCC)
+    x0 = np.array(node.x0)
+    servo = (0.0,) * len(messages.MONITORED_SERVOS)
+
+    def command(k, elevator_deg):
+        cmd = messages.ActuatorCommand(k * T, elevator_deg=elevator_deg, aileron_deg=0.0, rudder_deg=0.0)
+        node._handle("command", fcc.decode(messages.encode_actuators(fcc, cmd, True)))
+
+    for k in range(6):                                # states 0..5 come before any command
+        node._on_state(messages.PlantState.from_vector(k * T, x0, servo_deg=servo))
+    waited = node_mod.COMMAND_WAIT_SAMPLES
+    assert len(monitor.calls) == (0 if clock == "lockstep" else 5 - waited)
+    if clock == "realtime":
+        return
+    command(0, 1.0)                                   # the answer to sample 0: report 1 goes on
+    assert [c for c, _ in monitor.calls] == [pytest.approx(1.0)]
+    command(2, 3.0)                                   # no answer to sample 1 will come
+    assert [c for c, _ in monitor.calls] == [pytest.approx(v) for v in (1.0, 1.0, 3.0)]
+    assert node.bus.codec.rejections["command_missing"] == 1
