@@ -46,13 +46,13 @@ def timed(step, samples: int) -> dict:
 
 def cost_us(file_name: str, samples: int) -> dict:
     sc = scenario_mod.load(Path(scenario_mod.DEFAULT_SCENARIO).with_name(file_name))
-    op = operating_point(model_for(sc))
+    op = operating_point(model_for(sc.plant_config()))
     rng = np.random.default_rng(0)
     dx = rng.normal(size=(samples, 9)) * np.asarray(sc.detector.state_scale)
     du = rng.normal(size=(samples, len(sc.detector.inputs))) * np.asarray(sc.detector.input_scale)
     det = DamageDetector(op, sc.detector)
     out = {"damage detector": timed(lambda k: det.step(dx[k], du[k]), samples)}
-    monitor = monitor_for(sc, op)
+    monitor = monitor_for(op, sc.detector)
     if monitor is not None:
         commands = monitor.trim_command + rng.normal(size=(samples, len(monitor.trim_command)))
         positions = rng.normal(size=(samples, len(MONITORED_SERVOS)))       # far off: every servo suspect, then failed
@@ -68,7 +68,7 @@ def cost_us(file_name: str, samples: int) -> dict:
             lambda k: check.step(dx[k, channel], du[k, list(columns)]), samples)
     kinematic = kinematic_bank_for(sc.detector)
     if kinematic is not None:
-        x = np.asarray(op["x0"]) + dx
+        x = op.x0 + dx
         positions = np.cumsum(rng.normal(size=(samples, 3)), axis=0)
         out["kinematic bank, 9 patterns"] = timed(lambda k: kinematic.step(x[k]), samples)
         kinematic = kinematic_bank_for(sc.detector)

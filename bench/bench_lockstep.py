@@ -114,13 +114,13 @@ def per_part_costs(sc, n: int) -> dict:
     from plant_service.faults import FaultManager
     from plant_service.trim import model_for, operating_point
 
-    model = model_for(sc)
+    model = model_for(sc.plant_config())
     op = operating_point(model)
     plant = PlantCore(model, FaultManager(model.damage_cases))
-    mrac = DiscreteMRAC(op["A"], op["B"], op["C"], op["design"]["kp_leading_minor_signs"], sc.fcc)
+    mrac = DiscreteMRAC(op.A, op.B, op.C, list(op.design.kp_leading_minor_signs), sc.fcc)
     det = DamageDetector(op, sc.detector)
     codec = Codec(1, messages.COMP_PLANT)
-    x0 = np.array(op["x0"])
+    x0 = op.x0.copy()
     cost = {k: 0.0 for k in ("plant_step", "mrac_update", "detector_update", "codec_state", "codec_command")}
     for k in range(n):
         t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from fcc_service import design
+from ftc_aircraft import conditions
 from fcc_service.ct_mrac import DISTURBANCE_REJECTION, ContinuousMRAC, ContinuousMracConfig
 from fcc_service.inverse_mrac import InverseCompensatingMRAC, InverseMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig
@@ -45,8 +45,8 @@ def models():
 
 def cost_us(A, B, C, samples: int, law=None) -> dict:
     if law is None:
-        kp = design.high_frequency_gain(A, B, C)
-        law = DiscreteMRAC(A, B, C, design.leading_minor_signs(kp), MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
+        kp = conditions.high_frequency_gain(A, B, C)
+        law = DiscreteMRAC(A, B, C, conditions.leading_minor_signs(kp), MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
     mrac = law
     rng = np.random.default_rng(0)
     dx = rng.normal(size=(samples, A.shape[0])) * 1e-3
@@ -70,10 +70,10 @@ def flight_costs_us(samples: int, tmp_dir: str) -> dict:
     from plant_service.trim import model_for, operating_point
 
     sc = scenario_mod.load(Path(__file__).resolve().parents[1] / "ftc_stack" / "scenarios" / "flight_gtm.toml")
-    op = operating_point(model_for(sc))
+    op = operating_point(model_for(sc.plant_config()))
     ctl = FlightController(op, sc.loop, sc.fcc)
     rng = np.random.default_rng(0)
-    x0 = np.array(op["x0"])
+    x0 = op.x0.copy()
     step_times, save_times = [], []
     path = Path(tmp_dir) / "checkpoint.pkl"
     for k in range(samples):

@@ -30,9 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from detector_service.core import DamageDetector, decision_config
+from detector_service.core import decision_config
 from detector_service.decision import DamageDecision, Status
-from ftc_stack.calibration import nominal, signals
+from detector_service.system import DetectorSystem
+from ftc_stack.calibration import flight, nominal
 from ftc_stack.campaign import spec
 from plant_service.trim import model_for, operating_point
 
@@ -41,16 +42,14 @@ UNBOUNDED = float("inf")
 
 def residuals(sc) -> np.ndarray:
     """(samples, 2, states): S em1 and S em2 of the flight, thresholds off."""
-    op = operating_point(model_for(sc))
-    dx, du, _x = signals(sc, op)
+    op = operating_point(model_for(sc.plant_config()))
     cfg = dataclasses.replace(sc.detector, healthy_threshold=UNBOUNDED, damaged_threshold=UNBOUNDED,
-                              effectiveness_ratio=())
-    detector = DamageDetector(op, cfg)
-    rows = []
-    for a, b in zip(dx, du):
-        out = detector.step(a, b)
-        rows.append((out.healthy_residual / detector.state_scale, out.damaged_residual / detector.state_scale))
-    return np.array(rows)
+                              effectiveness_ratio=(), sensor_channels=(), output_sensor_channel="",
+                              kinematic_window_s=0.0)           # the damage detector's residuals alone
+    system = DetectorSystem(op, cfg)
+    scale = system.damage.state_scale
+    return np.array([(sample.damage.healthy_residual / scale, sample.damage.damaged_residual / scale)
+                     for sample, _kinematic in flight(sc).run(system)])
 
 
 def cached_residuals(job: tuple) -> np.ndarray:

@@ -3,6 +3,7 @@ FROM python:3.11-slim
 WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY ftc_bus ftc_bus
+COPY ftc_aircraft ftc_aircraft
 COPY plant_service plant_service
 COPY fcc_service fcc_service
 COPY detector_service detector_service

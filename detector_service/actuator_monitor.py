@@ -3,7 +3,7 @@
 The failure model (2.1.16): surface i flies u_i = (1 − σ_i) v_i + σ_i ū_i, v_i the command, σ_i = 1
 once it has failed. Every servo of ftc_bus.messages.MONITORED_SERVOS reports its own position z_i
 (a surface position sensor, 15 ms old like every sensor). The monitor predicts z_i with a bank of
-models, each a copy of the nominal servo and sensor-delay model (plant_service.gtm.actuators: 5 Hz,
+models, each a copy of the nominal servo and sensor-delay model (ftc_aircraft.servos: 5 Hz,
 300 °/s, position limits), driven by the FCC's commands:
 
     healthy    σ_i = 0: the servo follows v_i                      residual r_i = z_i − ẑ_i
@@ -37,23 +37,22 @@ which moves the surface as commanded (§5.2.1 treats it as damage: the chapter-1
 
 from __future__ import annotations
 
-import json
 from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
+from ftc_aircraft import servos
+from ftc_aircraft.operating_point import OperatingPoint
+from ftc_aircraft.servos import SERVO_SURFACES, grouped_controls
 from ftc_bus.messages import MONITORED_SERVOS
-from plant_service.faults import ActuatorFault
-from plant_service.gtm import PARAMS, actuators, sample_step
-from plant_service.gtm.actuators import grouped_controls
-from plant_service.trim import input_columns
 
 GROUPED_SURFACES = ("elevator_deg", "aileron_deg", "rudder_deg")    # the FCC's surface commands
-_MONITORED = np.array([actuators.SERVO_SURFACES.index(s) for s in MONITORED_SERVOS])
+SERVO_STEP_S = 0.005                # the servo model's integration step (the plant's realistic one)
+_MONITORED = np.array([SERVO_SURFACES.index(s) for s in MONITORED_SERVOS])
 _SERVO_MAP = np.array([[grouped_controls(*np.eye(3)[j]).get(name, 0.0) for j in range(3)]
-                       for name in actuators.SERVO_SURFACES])     # servo command per grouped command
+                       for name in SERVO_SURFACES])     # servo command per grouped command
 
 
 class Pattern(Enum):
@@ -63,9 +62,9 @@ class Pattern(Enum):
     UNISOLATED = "unisolated"
 
 
-# the hypothesis models, in tie-break order: (pattern, the plant's (2.1.16) failure mode applied)
-HYPOTHESES = ((Pattern.HARD_OVER, ActuatorFault("hard_over", 1.0)), (Pattern.HARD_OVER, ActuatorFault("hard_over", -1.0)),
-              (Pattern.FLOAT, ActuatorFault("float")), (Pattern.LOCK_IN_PLACE, ActuatorFault("lock")))
+# the hypothesis models, in tie-break order: (pattern, the (2.1.16) failure mode applied, its value)
+HYPOTHESES = ((Pattern.HARD_OVER, "hard_over", 1.0), (Pattern.HARD_OVER, "hard_over", -1.0),
+              (Pattern.FLOAT, "float", 0.0), (Pattern.LOCK_IN_PLACE, "lock", 0.0))
 
 
 @dataclass(frozen=True)
@@ -107,21 +106,20 @@ def servo_commands(elevator_deg: float, aileron_deg: float, rudder_deg: float) -
     return _SERVO_MAP @ np.array([elevator_deg, aileron_deg, rudder_deg], dtype=float)
 
 
-def monitor_for(scenario, op: dict) -> "ActuatorMonitor | None":
-    """The monitor of a scenario's aircraft (None for a model without servos): the GTM's nominal servo
-    and delay model (nominal delays whatever the plant flies), stepped every 5 ms, or ideal servos
-    as the plant has them, at rest at the operating point's trim. ValueError for a configuration the
-    servo model cannot run."""
-    if scenario.model != "gtm":
+def monitor_for(op: OperatingPoint, cfg) -> "ActuatorMonitor | None":
+    """The monitor of the operating point's aircraft (None for a model without servos): its nominal
+    servo and delay model (op.servos: nominal delays whatever the plant flies), stepped every 5 ms,
+    or ideal servos as the plant has them, at rest at the operating point's trim. cfg: the
+    detector's configuration (detector_service.core.DetectorConfig). ValueError for a
+    configuration the servo model cannot run."""
+    if op.servos is None:
         return None
-    trim_surfaces_deg = input_columns(op, GROUPED_SURFACES)[1]
-    cfg = scenario.detector
-    ideal = bool(scenario.plant.get("ideal_actuators", False))
-    step_s = scenario.period_s if ideal else 0.005
-    substeps = scenario.period_s / step_s
+    trim_surfaces_deg = op.input_columns(GROUPED_SURFACES)[1]
+    step_s = op.period_s if op.servos.ideal else SERVO_STEP_S
+    substeps = op.period_s / step_s
     if abs(substeps - round(substeps)) > 1e-9:
-        raise ValueError(f"actuator monitor: the servo model's 5 ms step must divide the period {scenario.period_s} s")
-    spec = actuators.ideal_spec() if ideal else actuators.spec(json.loads(PARAMS.read_text()), step_s)
+        raise ValueError(f"actuator monitor: the servo model's 5 ms step must divide the period {op.period_s} s")
+    spec = servos.spec(op.servos, step_s)
     return ActuatorMonitor(spec, int(round(substeps)), servo_commands(*trim_surfaces_deg),
                            MonitorConfig(cfg.actuator_threshold_deg, cfg.samples(cfg.actuator_persistence_s),
                                          cfg.samples(cfg.actuator_clear_s), cfg.samples(cfg.actuator_mean_s),
@@ -131,39 +129,34 @@ def monitor_for(scenario, op: dict) -> "ActuatorMonitor | None":
 class _ServoBank:
     """Copies of the servos plus the sensor delay line, each with its own failure (row 0 healthy,
     then HYPOTHESES), stepped `substeps` times per sample as the plant steps them: the plant's own
-    compiled servo step (plant_service.gtm.sample_step.servo_models), on the monitor's nominal
-    spec."""
+    compiled servo step (ftc_aircraft.servos.servo_models), on the monitor's nominal spec."""
 
-    def __init__(self, spec: actuators.ActuatorSpec, substeps: int, command: np.ndarray):
+    def __init__(self, spec: servos.ActuatorSpec, substeps: int, command: np.ndarray):
         self.substeps = substeps
-        self.layout = sample_step.Layout(spec.command_delay_steps, spec.output_delay_steps, spec.sensor_delay_steps, 0)
-        self.actuator = np.array([spec.alpha, spec.rate_step, spec.lower, spec.upper])
+        self.layout = servos.BankLayout(spec.command_delay_steps, spec.output_delay_steps, spec.sensor_delay_steps)
+        self.actuator = spec.rows
         models = 1 + len(HYPOTHESES)
-        self.fail_mode = np.zeros((models, len(actuators.SERVO_SURFACES)), dtype=np.int64)
-        self.fail_value = np.zeros((models, len(actuators.SERVO_SURFACES)))
-        for m, (_pattern, failure) in enumerate(HYPOTHESES, start=1):
-            self.fail_mode[m, _MONITORED] = sample_step.FAILURE_CODES[failure.mode]
-            self.fail_value[m, _MONITORED] = failure.value
-        y = actuators.initial(spec, command).position
+        self.fail_mode = np.zeros((models, servos.N_SERVOS), dtype=np.int64)
+        self.fail_value = np.zeros((models, servos.N_SERVOS))
+        for m, (_pattern, mode, value) in enumerate(HYPOTHESES, start=1):
+            self.fail_mode[m, _MONITORED] = servos.FAILURE_CODES[mode]
+            self.fail_value[m, _MONITORED] = value
+        y = np.clip(np.asarray(command, dtype=float), spec.lower, spec.upper)     # at rest at the command
         lay = self.layout
-        self.states = np.zeros((models, lay.size))
-        self.states[:, sample_step.SERVO:sample_step.SERVO + 16] = y
-        self.states[:, lay.commands:lay.sensed] = np.tile(y, lay.command_delay_steps + lay.output_delay_steps)
-        self._sensed_positions = [lay.sensed + row * sample_step.SENSED_ROW + 12 for row in range(spec.sensor_delay_steps + 1)]
-        for at in self._sensed_positions:
-            self.states[:, at:at + 16] = y
+        self.states = np.tile(y, (models, lay.size // servos.N_SERVOS))    # positions and every delay line
+        self._sensed_positions = [lay.sensed + row * servos.N_SERVOS for row in range(spec.sensor_delay_steps + 1)]
 
     def step(self, command: np.ndarray, models: int) -> np.ndarray:
         """The first `models` copies one sample on under the servo commands held over it; returns
         their sensed positions of the monitored servos, one row per copy."""
-        sensed = sample_step.servo_models(self.states[:models], self.layout.dims, np.ascontiguousarray(command, dtype=float),
+        sensed = servos.servo_models(self.states[:models], self.layout.dims, np.ascontiguousarray(command, dtype=float),
                                           self.actuator, self.fail_mode, self.fail_value, self.substeps)
         return sensed[:, _MONITORED]
 
     def restart_patterns(self, i: int, position_deg: float) -> None:
         """Monitored servo i starts again from the measured position in every pattern model."""
         j = _MONITORED[i]
-        self.states[1:, sample_step.SERVO + j] = position_deg
+        self.states[1:, j] = position_deg
         for at in self._sensed_positions:
             self.states[1:, at + j] = position_deg
 
@@ -198,7 +191,7 @@ class _Servo:
 
 
 class ActuatorMonitor:
-    def __init__(self, spec: actuators.ActuatorSpec, substeps: int, trim_command: np.ndarray, config: MonitorConfig):
+    def __init__(self, spec: servos.ActuatorSpec, substeps: int, trim_command: np.ndarray, config: MonitorConfig):
         """trim_command: the servo commands at trim (servo_commands of the trim surfaces)."""
         self.cfg = config
         self.trim_command = np.asarray(trim_command, dtype=float)

@@ -10,7 +10,7 @@ import numpy as np
 from detector_service import estimators
 from detector_service.decision import DamageDecision, Decision, DecisionConfig
 from detector_service.effectiveness import EffectivenessMonitor
-from plant_service.trim import input_columns
+from ftc_aircraft.operating_point import OperatingPoint
 
 # Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the longitudinal inputs (elevator;
 # throttle when the detector regresses on it), lateral-directional [v, r, p, φ, ψ] with the others
@@ -149,11 +149,11 @@ def decision_config(config: DetectorConfig) -> DecisionConfig:
 
 
 class DamageDetector:
-    def __init__(self, op: dict, config: DetectorConfig):
+    def __init__(self, op: OperatingPoint, config: DetectorConfig):
         """op: the operating point (A, and the columns of B for config.inputs); ValueError for a
         configuration that does not fit it."""
-        A = np.asarray(op["A"], dtype=float)
-        B, self.u0 = input_columns(op, config.inputs)
+        A = op.A.copy()
+        B, self.u0 = op.input_columns(config.inputs)
         self.cfg = config
         self.state_scale = np.asarray(config.state_scale, dtype=float)
         if self.state_scale.shape != (A.shape[0],) or np.any(self.state_scale <= 0):
@@ -187,8 +187,8 @@ class DamageDetector:
 
 
 class TrimFollower:
-    """The detector's (x0, u0) under a scheduled operating-point change (plant_service.trim.
-    OperatingSchedule, §11.4.2 case III): perturbations about the moving trim, and no damage decision
+    """The detector's (x0, u0) under a scheduled operating-point change (ftc_aircraft.
+    operating_point.OperatingSchedule, §11.4.2 case III): perturbations about the moving trim, and no damage decision
     from the start of each ramp until it has settled (ramp + the longer of the settling time and the
     window, so that no window still holds the ramp's transient)."""
 

@@ -16,19 +16,18 @@ from collections import deque
 
 import numpy as np
 
-from detector_service.actuator_monitor import ActuatorEvent, Pattern, monitor_for, servo_commands
+from detector_service.actuator_monitor import ActuatorEvent, Pattern, servo_commands
 from detector_service.alerts import AlertRateLimiter, damage_text
-from detector_service.core import PHI_INDEX, DamageDetector, TrimFollower
+from detector_service.config import DetectorNodeConfig
+from detector_service.core import PHI_INDEX
 from detector_service.decision import Status
-from detector_service.kinematic_bank import ATTITUDE, AXIS_GAIN, RATES, UNISOLATED, kinematic_bank_for
-from detector_service.output_sensor import output_check_for
-from detector_service.sensor_bank import bank_for
+from detector_service.kinematic_bank import ATTITUDE, AXIS_GAIN, RATES, UNISOLATED
+from detector_service.system import DetectorSystem
 from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
 from ftc_bus.node import BusNode
-from ftc_stack.scenario import Scenario
-from plant_service.trim import OperatingSchedule
+from ftc_aircraft.operating_point import OperatingPoint
 
 log = logging.getLogger("detector")
 
@@ -43,40 +42,35 @@ FINISH_COMMAND_WAIT_S = 2.0  # after the last state, how long the last reports w
 
 
 class DetectorNode:
-    def __init__(self, scenario: Scenario, op: dict, bus: BusNode):
-        self.sc = scenario
+    def __init__(self, config: DetectorNodeConfig, op: OperatingPoint, bus: BusNode):
+        self.run_config, cfg = config.run, config.detector
+        self.cfg = cfg
         self.bus = bus
-        self.vid = scenario.vehicle_id
+        self.vid = config.run.vehicle_id
         self.m = bus.codec.messages
-        self.x0 = np.array(op["x0"])
-        self.detector = DamageDetector(op, scenario.detector)    # ValueError: config does not fit op
-        self.u0 = self.detector.u0
-        self.input_names = tuple(scenario.detector.inputs)
-        self.period = scenario.period_usec
+        # ValueError: a configuration that does not fit op, or that the servo model cannot run
+        self.system = DetectorSystem(op, cfg)
+        self.x0, self.u0 = op.x0.copy(), self.system.damage.u0
+        self.input_names = tuple(cfg.inputs)
+        self.period = config.run.period_usec
         self.limiter = AlertRateLimiter(Status.HEALTHY, *ALERT_RATE_LIMIT)
         self._suppressed_logged = 0
-        self._model_every = max(1, int(round(MODEL_EVERY_S / scenario.period_s)))
+        self._model_every = max(1, int(round(MODEL_EVERY_S / config.run.period_s)))
         self._previous: messages.PlantState | None = None
         self._lost_before_previous = 0          # samples lost just before it (the kinematic bank's gap)
         self.tracker = SampleTracker(self.period)
         self.alerts: list[Alert] = []
         self.finished_at: int | None = None
-        self.lockstep = scenario.clock == "lockstep"
+        self.lockstep = config.run.clock == "lockstep"
         self.last_sample_usec: int | None = None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         bus.subscribe_states(keys.state(self.vid), lambda k, s: self.inbox.put(("state", s)))
         bus.subscribe(keys.run_status(self.vid), lambda k, m: self.inbox.put(("run", m)))
         bus.subscribe(keys.actuators(self.vid), lambda k, m: self.inbox.put(("command", m)))
-        # on a model with servos (the GTM); ValueError: a configuration the servo model cannot run
-        self.actuator_monitor = monitor_for(scenario, op)
         self.actuator_limiters: dict[str, AlertRateLimiter] = {}
         self.failed_servos: set[str] = set()                      # isolated and not cleared
-        self.sensor_bank = bank_for(scenario.detector, op)        # ValueError: config does not fit op
-        self.trim = TrimFollower(OperatingSchedule(op), scenario.detector, self.x0, self.u0)
         self.sensor_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
-        self.output_check = output_check_for(scenario.detector)   # ValueError: config does not fit
         self.output_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
-        self.kinematic = kinematic_bank_for(scenario.detector)
         self.kinematic_limiter = AlertRateLimiter(None, *ALERT_RATE_LIMIT)
         self.sensor_faults: dict[str, set] = {}                   # per source: the faulty sensors last alerted
         self._commands: dict[int, np.ndarray] = {}                # servo commands by the sample they answer
@@ -89,9 +83,9 @@ class DetectorNode:
         first load costs a process about 0.5 s, which would otherwise fall on the first sample):
         one sample on copies of the damage detector and the actuator monitor (the other banks
         use the same kernels)."""
-        copy.deepcopy(self.detector).step(np.zeros(len(self.x0)), np.zeros(len(self.u0)))
-        if self.actuator_monitor is not None:
-            monitor = copy.deepcopy(self.actuator_monitor)
+        copy.deepcopy(self.system.damage).step(np.zeros(len(self.x0)), np.zeros(len(self.u0)))
+        if self.system.actuators is not None:
+            monitor = copy.deepcopy(self.system.actuators)
             monitor.step(monitor.trim_command, None)
 
     def _handle(self, kind: str, msgs) -> None:
@@ -100,7 +94,7 @@ class DetectorNode:
             self._on_state(msgs)
             return
         if kind == "command":
-            if self.actuator_monitor is None:       # nothing pairs commands with positions
+            if self.system.actuators is None:       # nothing pairs commands with positions
                 return
             cmd = messages.decode_actuators(msgs)
             self._commands[cmd.time_usec] = servo_commands(cmd.elevator_deg, cmd.aileron_deg, cmd.rudder_deg)
@@ -126,7 +120,7 @@ class DetectorNode:
             self.bus.codec.reject("stale_sample", f"t={t} us after t={newest} us")
             return
         prev = self._previous
-        if prev is not None and self.actuator_monitor is not None:
+        if prev is not None and self.system.actuators is not None:
             # the commands of every sample since the last report; positions only with this one
             for j in range(missed + 1):
                 positions = state.servo_deg if j == missed else None
@@ -134,7 +128,7 @@ class DetectorNode:
             self._monitor_actuators()
         if missed:
             self.bus.codec.reject("sample_lost", f"{missed} samples before t={t / 1e6:.3f} s")
-            if self.tracker.missed == missed and self.sc.clock == "lockstep":   # an error; alerted once per run
+            if self.tracker.missed == missed and self.run_config.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
                 self._publish(t, newest + self.period, m.MAV_SEVERITY_ERROR, m.FTC_FAULT_KIND_SAMPLE_LOST,
                               m.FTC_ALERT_STATE_RAISED, SampleTracker.loss_text(missed, t), float(missed), 0.0,
@@ -142,7 +136,7 @@ class DetectorNode:
         elif prev is not None:
             u = np.array([getattr(state, n) for n in self.input_names])
             self._process(prev.time_usec, prev.vector(), u)
-        if prev is not None and self.kinematic is not None:
+        if prev is not None and self.system.kinematic is not None:
             # the kinematic rows need no command: prev is used even before a loss, and the residual
             # after it spans the samples lost
             self._kinematic_step(prev, self._lost_before_previous)
@@ -151,27 +145,27 @@ class DetectorNode:
             self._ack(t)
 
     def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
-        self.x0, self.u0 = self.trim.at(t_usec / 1e6, self.detector.decision)
-        out = self.detector.step(x - self.x0, u - self.u0)
+        step = self.system.step(t_usec / 1e6, x, u)
+        out = step.damage
         for surface, lost, fraction, onset_sample in out.effectiveness:
             self._effectiveness_alert(t_usec, surface, lost, fraction, onset_sample * self.period)
-        if self.sensor_bank is not None:
-            sensed = self.sensor_bank.step(x - self.x0, u - self.u0)
+        if (sensed := step.sensor) is not None:
             now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
             self._sensor_decision(self.sensor_limiter, sensed.changed, sensed.biased, t_usec, "detector.sensor", now,
-                                  sensed.onset_sample, sensed.confidence, sensed.explained, self.sensor_bank.cfg.threshold)
-        if self.output_check is not None:
-            check, channel, columns = self.output_check
-            checked = check.step(x[channel] - self.x0[channel], (u - self.u0)[list(columns)])
+                                  sensed.onset_sample, sensed.confidence, sensed.explained,
+                                  self.system.sensor_bank.cfg.threshold)
+        if (checked := step.output) is not None:
+            channel = self.system.output_channel
             now = {(messages.STATE_ORDER[channel], "bias")} if checked.biased else set()
             status = messages.STATE_ORDER[channel] if checked.biased else None
             self._sensor_decision(self.output_limiter, checked.changed, status, t_usec, "detector.output", now,
-                                  checked.onset_sample, checked.confidence, checked.explained, check.cfg.threshold)
+                                  checked.onset_sample, checked.confidence, checked.explained,
+                                  self.system.output_check[0].cfg.threshold)
         d = out.decision
-        cfg = self.detector.decision.cfg
+        cfg = self.system.damage.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
-            "healthy_residual_norm": float(np.linalg.norm(out.healthy_residual / self.detector.state_scale)),
-            "damaged_residual_norm": float(np.linalg.norm(out.damaged_residual / self.detector.state_scale)),
+            "healthy_residual_norm": float(np.linalg.norm(out.healthy_residual / self.system.damage.state_scale)),
+            "damaged_residual_norm": float(np.linalg.norm(out.damaged_residual / self.system.damage.state_scale)),
             "healthy_statistic": d.healthy_statistic, "damaged_statistic": d.damaged_statistic,
             "healthy_threshold": cfg.healthy_threshold, "damaged_threshold": cfg.damaged_threshold,
             "healthy_residual_phi_deg": float(np.degrees(out.healthy_residual[PHI_INDEX])),
@@ -187,13 +181,13 @@ class DetectorNode:
         if self.limiter.suppressed > self._suppressed_logged:
             self._suppressed_logged = self.limiter.suppressed
             log.info("decision alerts suppressed by the rate limit: %d so far", self.limiter.suppressed)
-        if d.changed or (self.detector.decision.k - 1) % self._model_every == 0:   # k: samples decided
+        if d.changed or (self.system.damage.decision.k - 1) % self._model_every == 0:   # k: samples decided
             self.bus.put(keys.identified_model(self.vid), messages.encode_identified_model(
-                self.bus.codec, t_usec, *self.detector.identified_damaged_model()))
+                self.bus.codec, t_usec, *self.system.damage.identified_damaged_model()))
 
     def _kinematic_step(self, state: messages.PlantState, lost: int) -> None:
         t_usec = state.time_usec
-        kin = self.kinematic.step(state.vector(), lost, (state.north_ft, state.east_ft, state.down_ft))
+        kin = self.system.step_kinematic(state.vector(), lost, (state.north_ft, state.east_ft, state.down_ft))
         self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
                               {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
                               kin.candidates)
@@ -208,12 +202,12 @@ class DetectorNode:
                 if not self._command_lost(t_cmd):
                     return
                 self.bus.codec.reject("command_missing", f"no FCC command for t={t_cmd / 1e6:.3f} s: previous one held")
-                command = self._held_command if self._held_command is not None else self.actuator_monitor.trim_command
+                command = self._held_command if self._held_command is not None else self.system.actuators.trim_command
             self._servo_pending.popleft()
             self._held_command = command
             for t in [t for t in self._commands if t < t_cmd]:
                 del self._commands[t]                           # answers to samples already decided
-            for event in self.actuator_monitor.step(command, positions):
+            for event in self.system.step_actuators(command, positions):
                 limiter = self.actuator_limiters.setdefault(event.servo, AlertRateLimiter(False, *ALERT_RATE_LIMIT))
                 limiter.offer(event.failed, event)
                 if event.failed:
@@ -321,7 +315,7 @@ class DetectorNode:
         """A surface's identified effectiveness lost (damage inside a block: detector_service/effectiveness.py)."""
         m = self.m
         name = surface.removesuffix("_deg")
-        ratio = self.sc.detector.effectiveness_ratio[self.sc.detector.effectiveness_inputs.index(surface)]
+        ratio = self.cfg.effectiveness_ratio[self.cfg.effectiveness_inputs.index(surface)]
         component = 1 + tuple(messages.ACTUATOR_CHANNELS).index(surface)   # the dialect's numbering
         if lost:
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE,
@@ -339,15 +333,15 @@ class DetectorNode:
             kind, state = m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED
             structural, text = damage_text(t_usec / 1e6, onset_usec / 1e6, self.failed_servos)
             severity = m.MAV_SEVERITY_CRITICAL if structural else m.MAV_SEVERITY_WARNING
-            statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
+            statistic, threshold = d.healthy_statistic, self.system.damage.decision.cfg.healthy_threshold
         elif d.status == Status.DISTURBANCE:
             severity, kind, state = m.MAV_SEVERITY_WARNING, m.FTC_FAULT_KIND_DISTURBANCE, m.FTC_ALERT_STATE_RAISED
             text = f"DISTURBANCE: no model fits t={t_usec / 1e6:.2f}s"
-            statistic, threshold = d.damaged_statistic, self.detector.decision.cfg.damaged_threshold
+            statistic, threshold = d.damaged_statistic, self.system.damage.decision.cfg.damaged_threshold
         else:
             severity, kind, state = m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED
             text = f"HEALTHY again t={t_usec / 1e6:.2f}s"
-            statistic, threshold = d.healthy_statistic, self.detector.decision.cfg.healthy_threshold
+            statistic, threshold = d.healthy_statistic, self.system.damage.decision.cfg.healthy_threshold
         self._publish(t_usec, onset_usec, severity, kind, state, text, statistic, threshold)
 
     def _latched_alert(self, t_usec: int, statistic: float) -> None:
@@ -399,5 +393,5 @@ class DetectorNode:
         log.info("detector done: %d samples, %d missed, %d alerts (%d decision changes rate-limited), rejections %s, "
                  "servo position reports unusable %d", self.tracker.received, self.tracker.missed, len(self.alerts),
                  self.limiter.suppressed + sum(x.suppressed for x in self.actuator_limiters.values()),
-                 dict(self.bus.codec.rejections), self.actuator_monitor.rejected if self.actuator_monitor else 0)
+                 dict(self.bus.codec.rejections), self.system.actuators.rejected if self.system.actuators else 0)
         return code

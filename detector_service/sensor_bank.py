@@ -60,7 +60,7 @@ import numpy as np
 
 from detector_service.estimators import LeastSquaresPredictor, NormalizedGradientPredictor
 from ftc_bus.messages import STATE_ORDER
-from plant_service.trim import input_columns
+from ftc_aircraft.operating_point import OperatingPoint
 
 
 @dataclass(frozen=True)
@@ -248,7 +248,7 @@ class SensorBank:
         return {p: float(power[j]) for j, p in enumerate(self.patterns)}
 
 
-def bank_for(cfg, op: dict) -> SensorBank | None:
+def bank_for(cfg, op: OperatingPoint) -> SensorBank | None:
     """The bank a detector configuration (detector_service.core.DetectorConfig) asks for, on the
     operating point's sampled model and the detector's inputs; None without sensor_channels.
     ValueError names what does not fit."""
@@ -261,13 +261,13 @@ def bank_for(cfg, op: dict) -> SensorBank | None:
     if not 0.0 <= cfg.sensor_forgetting <= 1.0 or not 0.0 < cfg.sensor_mu <= 100.0:
         raise ValueError(f"sensor bank: sensor_forgetting must be in [0, 1] and sensor_mu in (0, 100] "
                          f"(larger least-squares priors went non-finite), got {cfg.sensor_forgetting}, {cfg.sensor_mu}")
-    B, _u0 = input_columns(op, cfg.inputs)
+    B, _u0 = op.input_columns(cfg.inputs)
     unknown = [c for c in cfg.sensor_states if c not in STATE_ORDER] + [u for u in cfg.sensor_inputs if u not in cfg.inputs]
     if unknown:
         raise ValueError(f"sensor bank: sensor_states must be state names and sensor_inputs detector inputs; {unknown}")
     channels = tuple(STATE_ORDER.index(c) for c in cfg.sensor_channels)
     omegas = cfg.sensor_signal_radps or (0.0,) * len(channels)
-    return SensorBank(np.asarray(op["A"], float), B, SensorBankConfig(
+    return SensorBank(op.A.copy(), B, SensorBankConfig(
         period_s=cfg.period_s, state_scale=cfg.state_scale, input_scale=cfg.input_scale,
         signals={i: KnownSignal(w) for i, w in zip(channels, omegas)}, channels=channels,
         max_faulty=cfg.sensor_max_faulty, window_samples=cfg.samples(cfg.sensor_window_s),

@@ -1,21 +1,25 @@
 """python -m fcc_service: compile the laws' kernels (the discrete MRAC's mrac_kernel, the
-continuous-time laws' law_kernels) into numba's on-disk cache (scripts/setup.sh runs it) and report the time: a compile the first time, a load from
-the cache after."""
+continuous-time laws' law_kernels) into numba's on-disk cache (scripts/setup.sh runs it) and report
+the time: a compile the first time, a load from the cache after. The laws are stepped once on a
+small stable, minimum-phase plant of their own (numba compiles for the argument types, not sizes)."""
 
 import json
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
 t0 = time.perf_counter()
 from fcc_service import ct_mrac, inverse_mrac, mrac, piecewise_mrac, sensor_mrac  # noqa: E402
-from plant_service import linear_gtm  # noqa: E402
+import control  # noqa: E402
 
 imported = time.perf_counter()
-model = linear_gtm.continuous(linear_gtm.HEALTHY)
-C = linear_gtm.OUTPUT_MATRIX
+model = SimpleNamespace(A=np.array([[-0.5, 0.1, 0.3, 0.0], [0.0, -0.8, 0.2, 0.4], [0.1, 0.0, -1.0, 0.0],
+                                    [0.0, 0.2, 0.1, -0.6]]),
+                        B=np.array([[1.0, 0.0], [0.0, 1.0], [0.2, 0.0], [0.0, 0.3]]))
+C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 signs = ct_mrac.check(model.A, model.B, C).minor_signs
-sampled = linear_gtm.discrete(linear_gtm.HEALTHY, 0.02)
+sampled = control.c2d(control.ss(model.A, model.B, C, 0), 0.02)            # zero-order hold
 for config in (mrac.MracConfig(), mrac.MracConfig(sigma0=1e-4, projection_radius=10.0)):
     law = mrac.DiscreteMRAC(sampled.A, sampled.B, C, signs, config, held_rows=(0,))
     law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))

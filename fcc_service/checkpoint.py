@@ -13,14 +13,16 @@ import os
 import pickle
 from pathlib import Path
 
+from ftc_aircraft.operating_point import OperatingPoint
+
 
 class CheckpointError(ValueError):
     pass
 
 
-def fingerprint(op: dict, *configs) -> str:
+def fingerprint(op: OperatingPoint, *configs) -> str:
     """Of the operating point and the FCC's configuration objects (their repr)."""
-    text = json.dumps(op, sort_keys=True) + "".join(repr(c) for c in configs)
+    text = json.dumps(op.to_dict(), sort_keys=True) + "".join(repr(c) for c in configs)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -2,7 +2,7 @@
 outputs it tracks, the whole-sample loop delay it designs for, surface limits, and the autothrottle.
 
 Design model (from the operating-point file only; the FCC never sees the plant model):
-    A, the columns of B for the configured inputs (op["B_by_input"]), C from the configured outputs
+    A, the columns of B for the configured inputs (op.B_by_input), C from the configured outputs
     (any linear combination of states, §2.1), then ρ − 1 samples of command delay appended
     (design.with_input_delay), so the interactor is diag{z^{ρ−1}(z + ai)} and the delayed commands
     Δu(k−1), …, Δu(k−ρ+1) (as sent, after the limits) are part of the regressor ω.
@@ -60,13 +60,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcc_service import ct_mrac, design
-from fcc_service.conditions import output_matrix
+from ftc_aircraft import conditions
+from ftc_aircraft.conditions import output_matrix
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.inverse_mrac import InverseCompensatingMRAC, InverseMracConfig
 from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
 from fcc_service.piecewise_mrac import PiecewiseConfig, PiecewiseMRAC
 from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
-from plant_service.trim import input_columns
+from ftc_aircraft.operating_point import OperatingPoint
 
 
 @dataclass(frozen=True)
@@ -106,36 +107,35 @@ class ControlStep:
 
 
 class FlightController:
-    def __init__(self, op: dict, loop: LoopConfig | None = None, mrac: MracConfig | None = None):
+    def __init__(self, op: OperatingPoint, loop: LoopConfig | None = None, mrac: MracConfig | None = None):
         loop, mrac = loop or LoopConfig(), mrac or MracConfig()
-        self.period_s = float(op["period_s"])
-        self.input_names = tuple(loop.inputs or op["input_names"])
+        self.period_s = float(op.period_s)
+        self.input_names = tuple(loop.inputs or op.input_names)
         try:
-            B, self.u0 = input_columns(op, self.input_names)
+            B, self.u0 = op.input_columns(self.input_names)
         except ValueError as exc:
             raise design.DesignError(f"fcc.inputs: {exc}") from exc
-        self.trim_command = dict(op.get("trim_command", {}))   # inputs the FCC does not drive stay here
-        self.x0 = np.array(op["x0"])
-        A = np.array(op["A"])
-        self.C = output_matrix("; ".join(loop.outputs), op["state_names"]) if loop.outputs else np.array(op["C"])
+        self.trim_command = dict(op.trim_command)   # inputs the FCC does not drive stay here
+        self.x0 = op.x0.copy()
+        A = op.A.copy()
+        self.C = output_matrix("; ".join(loop.outputs), op.state_names) if loop.outputs else op.C.copy()
         self.y0 = self.C @ self.x0                               # outputs at trim
         self._mode_airspeeds_ftps = ()
         if loop.law in CONTINUOUS_LAWS:
             self.delay_samples = 0
             self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
             if loop.law == "piecewise":
-                self._mode_airspeeds_ftps = tuple(_airspeed_ftps(p["x0"], op["state_names"])
-                                                  for p in [op, *op.get("schedule", [])])
+                self._mode_airspeeds_ftps = tuple(op.airspeed_ftps(p.x0) for p in [op, *op.schedule])
             # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
             dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
         elif loop.law == "discrete":
             self.delay_samples = mrac.interactor_degree - 1
             Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
-            kp = design.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
+            kp = conditions.high_frequency_gain(Ad, Bd, Cd, mrac.interactor_degree)
             n, m = A.shape[0], len(self.input_names)
             held = () if loop.adapt_delay_gains else tuple(range(n, n + self.delay_samples * m))
-            weights = _row_weights(loop.adaptation_weights, op["state_names"], Ad.shape[0] + m + 1)
-            self.mrac = DiscreteMRAC(Ad, Bd, Cd, design.leading_minor_signs(kp), mrac, held_rows=held,
+            weights = _row_weights(loop.adaptation_weights, op.state_names, Ad.shape[0] + m + 1)
+            self.mrac = DiscreteMRAC(Ad, Bd, Cd, conditions.leading_minor_signs(kp), mrac, held_rows=held,
                                      row_weights=weights)
             # Wm(1) = 1/(1 + ai): with ai ≠ 0 the reference model's DC gain is not one (MracConfig.a)
             dc = 1.0 + np.asarray(mrac.a)
@@ -147,17 +147,17 @@ class FlightController:
         self._holding_dc = np.asarray(dc, dtype=float)    # r = dc·Δy holds ym at Δy
         self.reengage_fade_s = float(loop.reengage_fade_s)
         self._fade = None                                  # (offset, samples since re-engaging) while fading
-        limits = op["design"].get("surface_limits_deg", {})
+        limits = op.design.surface_limits_deg
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
         self._delayed = [np.zeros(len(self.input_names)) for _ in range(self.delay_samples)]  # Δu(k−1) first
         self.autothrottle = (loop.autothrottle_kp_per_ftps, loop.autothrottle_ki_per_ft)
         if min(self.autothrottle) < 0:
             raise design.DesignError(f"autothrottle gains must be >= 0, got {self.autothrottle}")
-        self.airspeed0_ftps = _airspeed_ftps(self.x0, op["state_names"])
+        self.airspeed0_ftps = op.airspeed_ftps()
         self._speed_integral_ft = 0.0
         self.heading_to_bank = (loop.heading_to_bank_kp, loop.heading_to_bank_ki_per_s)
-        self._heading_channels = (_heading_and_bank_channels(self.heading_to_bank, self.C, op["state_names"])
+        self._heading_channels = (_heading_and_bank_channels(self.heading_to_bank, self.C, op.state_names)
                                   if any(self.heading_to_bank) else None)
         self._heading_error = (0.0, 0.0)          # eψ(k−1) (rad), Σ eψ T (rad·s)
         self.bank_from_heading_rad = 0.0          # the loop's last correction of the bank reference
@@ -209,7 +209,7 @@ class FlightController:
         return r + offset * decay
 
     def move_trim(self, x0: np.ndarray, trim_command: dict, airspeed_ftps: float) -> None:
-        """A scheduled operating-point change (plant_service.trim.OperatingSchedule, §11.4.2 case III):
+        """A scheduled operating-point change (ftc_aircraft.operating_point.OperatingSchedule, §11.4.2 case III):
         perturbations are taken about the new trim from now on, the autothrottle holds its airspeed,
         the delayed commands in the regressor are re-expressed about it; the adaptive parameters go
         on from where they are (the text is silent on how (x0, u0) is switched)."""
@@ -244,10 +244,6 @@ class FlightController:
         return self.mrac.parameter_norms()
 
 
-def _airspeed_ftps(x0, state_names) -> float:
-    return float(np.linalg.norm([x0[list(state_names).index(n)] for n in ("u_b_ftps", "v_b_ftps", "w_b_ftps")]))
-
-
 def _row_weights(weights: tuple, state_names, dim_omega: int) -> np.ndarray:
     """Γζ's diagonal over ω = [Δx, Δu(k−1)…, r, 1]: the named states' weights, 1 elsewhere."""
     w = np.ones(dim_omega)
@@ -275,22 +271,22 @@ def _heading_and_bank_channels(gains: tuple[float, float], C: np.ndarray, state_
     return channels[0], channels[1]
 
 
-def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: dict, input_names):
+def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: OperatingPoint, input_names):
     """The chapter-3/4, 6, 8, 9 or 10 law on the continuous model behind the operating point's sampled
     (Ad, Bd); chapter 10's also on each scheduled operating point's."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)
     if loop.law == "inverse":
         return InverseCompensatingMRAC(A, B, C, period_s, loop.inverse)
     if loop.law == "sensor":
-        return SensorCompensatingMRAC(A, B, C, period_s, tuple(op["state_names"]), loop.sensor)
+        return SensorCompensatingMRAC(A, B, C, period_s, tuple(op.state_names), loop.sensor)
     if loop.law == "piecewise":
         models = [(A, B)]
-        for point in op.get("schedule", []):
-            if point.get("A") is None or point.get("B_by_input") is None:
+        for point in op.schedule:
+            if point.A is None or point.B_by_input is None:
                 raise design.DesignError("fcc.law = \"piecewise\": the operating-point file's schedule has no "
                                          "linearisation for its changes (write it again with this version)")
-            Bi, _ = input_columns({**op, "B_by_input": point["B_by_input"]}, input_names)
-            models.append(ct_mrac.from_sampled(np.array(point["A"]), Bi, period_s))
+            Bi, _ = op.input_columns(input_names, point.B_by_input)
+            models.append(ct_mrac.from_sampled(point.A, Bi, period_s))
         return PiecewiseMRAC(models, C, period_s, loop.continuous, loop.piecewise)
     config = loop.disturbance if loop.law == "disturbance" else loop.continuous
     return ContinuousMRAC(A, B, C, period_s, None, config)   # Kp's minor signs: the nominal model's

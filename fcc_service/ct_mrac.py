@@ -53,7 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from fcc_service import conditions, design, filter_bank, kernels, output_feedback
+from fcc_service import design, filter_bank, kernels, output_feedback
+from ftc_aircraft import conditions
 from fcc_service.mrac import MracStep
 
 
@@ -129,10 +130,10 @@ def check(A, B, C, name: str = "model", far_zero_radps: float = np.inf) -> condi
     problems += [] if obsv else ["(A2): (A, C) is not observable"]
     degrees, kp, signs = [], None, []
     try:
-        degrees = design.relative_degrees(A, B, C, tol=RELATIVE_DEGREE_TOL)
+        degrees = conditions.relative_degrees(A, B, C, tol=RELATIVE_DEGREE_TOL)
         if B.shape[1] == C.shape[0]:                 # else (A3) is already reported
             kp = high_frequency_gain(A, B, C, degrees)
-            signs = design.leading_minor_signs(kp)
+            signs = conditions.leading_minor_signs(kp)
     except design.DesignError as exc:
         problems.append(str(exc))
     return conditions.Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)

@@ -42,7 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcc_service import conditions, design
+from fcc_service import design
+from ftc_aircraft import conditions
 
 
 @dataclass
@@ -108,8 +109,8 @@ class DiscreteMRAC:
         if self.degree < 1:
             raise design.DesignError(f"interactor_degree must be >= 1, got {cfg.interactor_degree}")
         conditions.require(A, B, C, self.degree)    # (A1)-(A4) on the model it is given, or refuse
-        kp_nominal = design.high_frequency_gain(A, B, C, self.degree)
-        nominal_signs = design.leading_minor_signs(kp_nominal)
+        kp_nominal = conditions.high_frequency_gain(A, B, C, self.degree)
+        nominal_signs = conditions.leading_minor_signs(kp_nominal)
         if nominal_signs != list(minor_signs):
             raise design.DesignError(f"(A4): design info says the leading minors of Kp have signs {minor_signs}, "
                                      f"but the nominal model's Kp = CB has {nominal_signs}")

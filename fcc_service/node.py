@@ -20,29 +20,29 @@ from fcc_service.controller import FlightController
 from ftc_bus import keys, messages
 from ftc_bus.messages import ActuatorCommand, FCC_STATUS
 from ftc_bus.node import BusNode
-from ftc_stack.scenario import Scenario
-from plant_service.trim import OperatingSchedule
+from fcc_service.config import FccNodeConfig
+from ftc_aircraft.operating_point import OperatingPoint, OperatingSchedule
 
 log = logging.getLogger("fcc")
 
 
 class FccNode:
-    def __init__(self, scenario: Scenario, op: dict, bus: BusNode, checkpoint_path: str | None = None,
+    def __init__(self, config: FccNodeConfig, op: OperatingPoint, bus: BusNode, checkpoint_path: str | None = None,
                  resume: bool = False):
-        self.sc = scenario
+        self.run_config, self.reference = config.run, config.reference
         self.bus = bus
-        self.vid = scenario.vehicle_id
-        if abs(op["period_s"] - scenario.period_s) > 1e-12:
-            raise ValueError(f"operating point was made for T = {op['period_s']} s, scenario flies "
-                             f"T = {scenario.period_s} s")
-        self.x0, self.state_names = np.array(op["x0"]), list(op["state_names"])
-        self.controller = FlightController(op, scenario.loop, scenario.fcc)
+        self.vid = config.run.vehicle_id
+        if abs(op.period_s - config.run.period_s) > 1e-12:
+            raise ValueError(f"operating point was made for T = {op.period_s} s, scenario flies "
+                             f"T = {config.run.period_s} s")
+        self.x0, self.state_names = op.x0.copy(), list(op.state_names)
+        self.controller = FlightController(op, config.loop, config.law)
         self.schedule = OperatingSchedule(op)
         self.last_time_usec = -1
         self.last_payload = b""
         self.samples_missed = 0
         self.checkpoint_path = checkpoint_path
-        self._fingerprint = checkpoint.fingerprint(op, scenario.fcc, scenario.loop, scenario.reference)
+        self._fingerprint = checkpoint.fingerprint(op, config.law, config.loop, config.reference)
         if resume:
             if not checkpoint_path:
                 raise ValueError("resume needs a checkpoint path")
@@ -55,14 +55,14 @@ class FccNode:
         if resume:
             for name, value in saved["parameters"].items():
                 self.params.set(name, value)
-        self.setpoint = np.zeros(len(scenario.reference.offsets))   # r from SET_ATTITUDE_TARGET (Δ, rad)
+        self.setpoint = np.zeros(len(config.reference.offsets))   # r from SET_ATTITUDE_TARGET (Δ, rad)
         # a resumed FCC repeats its last status when the plant next speaks to it: it may not have gone
         # out before the kill (the ground station drops it if it had)
         self._repeat_status = saved["last_status"] if resume else None
         self.finished = threading.Event()        # the run ended and its last sample was answered
         self.run_ended = threading.Event()       # the plant said FINISHED or ABORTED
         self._final_usec: int | None = None
-        self.lockstep = scenario.clock == "lockstep"
+        self.lockstep = config.run.clock == "lockstep"
         self._lock = threading.Lock()
         self.warm_up()                           # before the subscriptions: it answers from the first state
         bus.subscribe_states(keys.state(self.vid), self._on_state)
@@ -104,7 +104,7 @@ class FccNode:
             if state.time_usec < self.last_time_usec:
                 self.bus.codec.reject("stale_sample", f"t={state.time_usec} us after t={self.last_time_usec} us")
                 return
-            period = self.sc.period_usec
+            period = self.run_config.period_usec
             if state.time_usec % period:
                 self.bus.codec.reject("off_grid_sample", f"t={state.time_usec} us is not a multiple of T")
                 return
@@ -116,9 +116,9 @@ class FccNode:
                             "state", gap, state.time_usec / 1e6)
             k = state.time_usec // period
             r = (self.setpoint.copy() if self.params.reference_source == parameters.REFERENCE_SETPOINT
-                 else self.sc.reference.at(k * self.sc.period_s))
+                 else self.reference.at(k * self.run_config.period_s))
             if self.schedule.changes:
-                self.controller.move_trim(*self.schedule.at(k * self.sc.period_s))
+                self.controller.move_trim(*self.schedule.at(k * self.run_config.period_s))
             step = self.controller.step(state.vector(), r, state.airspeed_ftps)
             cmd = ActuatorCommand(state.time_usec, **step.commands)
             payload = messages.encode_actuators(self.bus.codec, cmd, self.lockstep)

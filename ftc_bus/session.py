@@ -22,6 +22,8 @@ from pathlib import Path
 
 import zenoh
 
+from ftc_bus.files import read_json_object
+
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
 HUB_ENV = "FTC_BUS_HUB"
 CONFIG_ENV = "FTC_BUS_CONFIG"
@@ -72,12 +74,7 @@ def load(path: str | os.PathLike) -> BusConfig:
         except Exception as exc:     # zenoh raises ZError with the parser's message
             raise BusConfigError(f"bad Zenoh config {path}: {exc}") from exc
         return BusConfig(mode, native_file=str(Path(path).resolve())).validate()
-    try:
-        raw = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise BusConfigError(f"cannot read bus config {path}: {exc}") from exc
-    if not isinstance(raw, dict):
-        raise BusConfigError(f"bus config {path} must be a JSON object")
+    raw = read_json_object(path, BusConfigError, "bus config")
     unknown = set(raw) - {"mode", "listen", "connect", "zenoh"}
     if unknown:
         raise BusConfigError(f"bus config {path}: unknown keys {sorted(unknown)}")

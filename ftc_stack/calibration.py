@@ -24,9 +24,9 @@ import dataclasses
 
 import numpy as np
 
-from detector_service.core import DamageDetector, HighPass
-from detector_service.kinematic_bank import PATTERNS, kinematic_bank_for
-from detector_service.output_sensor import output_check_for
+from detector_service.core import HighPass
+from detector_service.kinematic_bank import PATTERNS
+from detector_service.system import DetectorSystem
 from ftc_stack import offline
 from ftc_stack.scenario import Scenario
 from plant_service.trim import model_for, operating_point
@@ -61,6 +61,36 @@ def nominal(sc: Scenario) -> Scenario:
     return dataclasses.replace(sc, damage=(), faults=tuple(f for f in sc.faults if f.kind == "wind"))
 
 
+@dataclasses.dataclass
+class NominalFlight:
+    """A flight as the detector node sees it: each state x(k) with the detector inputs the plant
+    held over [kT, (k+1)T) (reported at k + 1), and every state with its sensed position."""
+
+    x: np.ndarray                  # x(k), k = 0 … N − 2 (STATE_ORDER)
+    u: np.ndarray                  # the detector inputs held after each
+    states: np.ndarray             # every sampled state
+    position_ned_ft: np.ndarray
+    period_s: float
+
+    def perturbations(self, system: DetectorSystem) -> tuple[np.ndarray, np.ndarray]:
+        """Δx(k), Δu(k) about the detector's trim (its x0, u0)."""
+        return self.x - system.trim.x0, self.u - system.damage.u0
+
+    def run(self, system: DetectorSystem):
+        """Every sample through the detector system, as the node steps it: yields (SampleOutput,
+        KinematicDecision or None) per judged sample."""
+        for k, (x, u) in enumerate(zip(self.x, self.u)):
+            yield (system.step(k * self.period_s, x, u),
+                   system.step_kinematic(self.states[k], 0, tuple(self.position_ned_ft[k])))
+
+
+def flight(sc: Scenario) -> NominalFlight:
+    """The scenario flown offline through the codec, without the detector (nominal(): no faults)."""
+    run = offline.run(sc, detector=False)
+    u = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs])
+    return NominalFlight(run.x[:-1], u, run.x, run.position_ned_ft, sc.period_s)
+
+
 def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True,
               seeds: tuple[int, ...] = ()) -> Calibration:
     """rescale=False keeps the scenario's scales and calibrates the thresholds only. seeds: fly the
@@ -72,40 +102,38 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     settle = int(round(cfg.settle_s / cfg.period_s))
     if sc.samples <= settle + 1:
         raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time {cfg.settle_s} s")
-    op = operating_point(model_for(sc))
-    flights = [signals(nominal(dataclasses.replace(sc, seed=seed)), op) for seed in (seeds or (sc.seed,))]
+    op = operating_point(model_for(sc.plant_config()))
+    flights = [flight(nominal(dataclasses.replace(sc, seed=seed))) for seed in (seeds or (sc.seed,))]
     if rescale:
-        n = flights[0][0].shape[1]
         filtered = []
-        for dx, du, _x in flights:
-            hp = HighPass(cfg.highpass_s, cfg.period_s, n + du.shape[1])
+        for f in flights:
+            dx, du = f.perturbations(DetectorSystem(op, cfg))
+            hp = HighPass(cfg.highpass_s, cfg.period_s, dx.shape[1] + du.shape[1])
             filtered.append(np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:])
         amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
+        n = flights[0].x.shape[1]
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
+    measuring = dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded,
+                                    effectiveness_baseline=(), kinematic_thresholds=(),
+                                    output_sensor_threshold=unbounded)
     stats, fractions = [], []
     kinematic = np.zeros(len(PATTERNS))
     output_largest = 0.0
-    for dx, du, x in flights:
-        output = output_check_for(dataclasses.replace(cfg, output_sensor_threshold=float("inf")))
-        if output is not None:
-            check, channel, columns = output
-            for a, b in zip(dx, du):      # R is 0 until the settling time and a full window
-                output_largest = max(output_largest, check.step(a[channel], b[list(columns)]).explained)
-        bank = kinematic_bank_for(dataclasses.replace(cfg, kinematic_thresholds=()))
-        if bank is not None:
-            for z in x:
-                bank.step(z)
-            kinematic = np.maximum(kinematic, bank.max_explained)
-        detector = DamageDetector(op, dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded,
-                                                          effectiveness_baseline=()))
-        flight = []
-        for a, b in zip(dx, du):
-            d = detector.step(a, b).decision
-            flight.append((d.healthy_statistic, d.damaged_statistic))
-            if detector.effectiveness is not None and detector.effectiveness.full:
-                fractions.append(list(detector.effectiveness.fraction.values()))
-        stats.append(np.array(flight)[settle:])
+    for f in flights:
+        system = DetectorSystem(op, measuring)
+        flown = []
+        for sample, _kinematic in f.run(system):
+            d = sample.damage.decision
+            flown.append((d.healthy_statistic, d.damaged_statistic))
+            if sample.output is not None:           # R is 0 until the settling time and a full window
+                output_largest = max(output_largest, sample.output.explained)
+            effectiveness = system.damage.effectiveness
+            if effectiveness is not None and effectiveness.full:
+                fractions.append(list(effectiveness.fraction.values()))
+        if system.kinematic is not None:
+            kinematic = np.maximum(kinematic, system.kinematic.max_explained)
+        stats.append(np.array(flown)[settle:])
     stats = np.vstack(stats)
     fractions = np.array(fractions)
     fractions = fractions[np.all(np.isfinite(fractions), axis=1)] if len(fractions) else fractions
@@ -116,13 +144,3 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
                        stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()),
                        margin * max(output_largest, 1e-12) if cfg.output_sensor_channel else 0.0)
-
-
-def signals(sc: Scenario, op: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Δx(k) and the Δu positions held after it, of the scenario's flight (as the node pairs them),
-    and the sensed states themselves."""
-    run = offline.run(sc, detector=False)
-    probe = DamageDetector(op, sc.detector)            # the configured inputs' B columns and u0
-    dx = run.x[:-1] - np.asarray(op["x0"])
-    du = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs]) - probe.u0
-    return dx, du, run.x

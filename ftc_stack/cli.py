@@ -174,12 +174,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ftc trim: {exc}", file=sys.stderr)
             return 2
         try:
-            op = trim_mod.write(trim_mod.model_for(sc), args.output)
+            op = trim_mod.write(trim_mod.model_for(sc.plant_config()), args.output)
         except ValueError as exc:          # e.g. no trim below stall speed
             print(f"ftc trim: {exc}", file=sys.stderr)
             return 2
-        print(f"operating point written to {args.output}: x0 = {[round(v, 5) for v in op['x0']]}, "
-              f"u0 = {[round(v, 4) for v in op['u0']]} ({', '.join(op['input_names'])})")
+        print(f"operating point written to {args.output}: x0 = {[round(v, 5) for v in op.x0.tolist()]}, "
+              f"u0 = {[round(v, 4) for v in op.u0.tolist()]} ({', '.join(op.input_names)})")
         return 0
     from ftc_stack.services import run_service
     return run_service({"ground": "ground_station"}.get(args.command, args.command), args)
@@ -217,7 +217,7 @@ def _linearize(args) -> int:
     from plant_service import trim as trim_mod
     try:
         sc = scenario_mod.load(args.scenario)
-        model = trim_mod.model_for(sc)
+        model = trim_mod.model_for(sc.plant_config())
         if not hasattr(model, "linearize"):
             raise ValueError(f"model {sc.model!r} is already linear: its (A, B) are dissertation (4.4.1)")
         result = model.linearize(args.damage, args.discrete)
@@ -261,14 +261,12 @@ def _check(args) -> int:
     import dataclasses
     import json
 
-    import numpy as np
 
-    from fcc_service import conditions
-    from plant_service import trim as trim_mod
+    from ftc_aircraft import conditions, operating_point
     try:
         if args.operating_point:
-            op = trim_mod.read(args.operating_point)
-            models = {"nominal": tuple(np.array(op[k]) for k in ("A", "B", "C"))}
+            op = operating_point.read(args.operating_point)
+            models = {"nominal": (op.A, op.B, op.C)}
             label = f"operating point {args.operating_point}"
         elif args.models:
             models = _read_models(args.models)
@@ -279,7 +277,7 @@ def _check(args) -> int:
                 sc = dataclasses.replace(sc, period_s=args.period)
             realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
             inputs = tuple(n.strip() for n in args.inputs.split(",")) if args.inputs else None
-            models = trim_mod.design_models(sc, realistic, args.outputs, inputs)
+            models = sc.design_models(realistic, args.outputs, inputs)
             if args.interactor is None:
                 args.interactor = sc.fcc.interactor_degree
             label = (f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}, "

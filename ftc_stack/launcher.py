@@ -90,7 +90,8 @@ class Stack:
     def start(self) -> None:
         from plant_service import trim
         sc = scenario_mod.load(self.scenario_path)
-        trim.write(trim.model_for(sc), self.op_path, sc)
+        plant = sc.plant_config()
+        trim.write(trim.model_for(plant), self.op_path, plant)
         for name in ("plant", "fcc", "detector", "ground"):
             if name in self.services:
                 self.respawn(name)

@@ -11,15 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from detector_service.actuator_monitor import GROUPED_SURFACES, monitor_for, servo_commands
-from detector_service.core import DamageDetector, TrimFollower
-from detector_service.kinematic_bank import kinematic_bank_for
-from detector_service.sensor_bank import bank_for
+from detector_service.actuator_monitor import GROUPED_SURFACES, servo_commands
+from detector_service.system import DetectorSystem
 from fcc_service.controller import FlightController
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
-from plant_service.trim import OperatingSchedule, model_for, operating_point, plant_core_for, schedule
+from ftc_aircraft.operating_point import OperatingSchedule
+from plant_service.trim import model_for, operating_point, plant_core_for, schedule
 
 
 @dataclass
@@ -42,24 +41,21 @@ class OfflineRun:
     sensor_decisions: list    # the chapter-12 bank's: (time_s, isolated pattern as channel names or None, onset_s)
     sensor_explained: np.ndarray   # its max R_S per sample (the detection statistic)
     kinematic_decisions: list  # the kinematic bank's: (time_s, (channel, kind) or None, onset_s, estimate, confidence)
+    output_decisions: list    # the output-sensor check's: (time_s, biased?, onset_s)
     effectiveness_events: list  # (time_s, surface, lost?, fraction of baseline × nominal, onset_s)
     truth: np.ndarray        # the simulator's true (phi, theta, psi, p, q, r) per sample (messages.TRUTH_FIELDS)
+    position_ned_ft: np.ndarray   # the sensed (north, east, down) position per sample
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
-    model = model_for(sc)
-    op = operating_point(model)
-    if sc.operating_points:
-        op["schedule"] = schedule(sc)
+    plant_config = sc.plant_config()
+    model = model_for(plant_config)
+    op = operating_point(model, schedule(plant_config))
     moving = OperatingSchedule(op)
-    plant = plant_core_for(sc, model)
+    plant = plant_core_for(plant_config, model)
     controller = FlightController(op, sc.loop, sc.fcc)
-    det = DamageDetector(op, sc.detector) if detector else None
-    follower = TrimFollower(moving, sc.detector, op["x0"], det.u0) if detector else None
-    monitor = monitor_for(sc, op) if detector else None
-    bank = bank_for(sc.detector, op) if detector else None
-    kinematic = kinematic_bank_for(sc.detector) if detector else None
-    kinematic_decisions, effectiveness_events = [], []
+    system = DetectorSystem(op, sc.detector) if detector else None
+    kinematic_decisions, effectiveness_events, output_decisions = [], [], []
     sensor_decisions, sensor_explained = [], []
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
@@ -80,33 +76,33 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         if codec is not None:
             cmd = messages.decode_actuators(codec.decode(messages.encode_actuators(codec, cmd, True)))
         u = np.array([getattr(cmd, n) for n in controller.input_names])
-        if det is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
-            x0_det, u0_det = follower.at((k - 1) * sc.period_s, det.decision)
-            du_det = np.array([getattr(state, n) for n in sc.detector.inputs]) - u0_det
-            out = det.step(rows["x"][-1] - x0_det, du_det)
-            effectiveness_events += [((k - 1) * sc.period_s, surface, lost, fraction, onset * sc.period_s)
+        if system is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
+            t_prev = (k - 1) * sc.period_s
+            sample = system.step(t_prev, rows["x"][-1], np.array([getattr(state, n) for n in sc.detector.inputs]))
+            out = sample.damage
+            effectiveness_events += [(t_prev, surface, lost, fraction, onset * sc.period_s)
                                      for surface, lost, fraction, onset in out.effectiveness]
-            if bank is not None:
-                sd = bank.step(rows["x"][-1] - x0_det, du_det)
+            if (sd := sample.sensor) is not None:
                 sensor_explained.append(sd.explained)
                 if sd.changed:
-                    sensor_decisions.append(((k - 1) * sc.period_s,
+                    sensor_decisions.append((t_prev,
                                              None if sd.biased is None else tuple(messages.STATE_ORDER[i] for i in sd.biased),
                                              None if sd.onset_sample is None else sd.onset_sample * sc.period_s))
-            if kinematic is not None:
-                kd = kinematic.step(rows["x"][-1], position_ned_ft=rows["position"][-1])
-                if kd.changed:
-                    kinematic_decisions.append(((k - 1) * sc.period_s, kd.pattern,
-                                                None if kd.onset_sample is None else kd.onset_sample * sc.period_s,
-                                                kd.estimate, kd.confidence))
+            if (od := sample.output) is not None and od.changed:
+                output_decisions.append((t_prev, od.biased, None if od.onset_sample is None else od.onset_sample * sc.period_s))
+            kd = system.step_kinematic(rows["x"][-1], position_ned_ft=rows["position"][-1])
+            if kd is not None and kd.changed:
+                kinematic_decisions.append((t_prev, kd.pattern,
+                                            None if kd.onset_sample is None else kd.onset_sample * sc.period_s,
+                                            kd.estimate, kd.confidence))
             rows["j1"].append(out.decision.healthy_statistic)
             rows["j2"].append(out.decision.damaged_statistic)
             if out.decision.changed:
                 onset = out.decision.onset_sample
                 decisions.append(((k - 1) * sc.period_s, out.decision.status.name,
                                   None if onset is None else onset * sc.period_s))
-        if monitor is not None and k > 0:
-            actuator_events += monitor.step(servo_commands(*rows["u_all"][-1]), state.servo_deg)
+        if system is not None and system.actuators is not None and k > 0:
+            actuator_events += system.step_actuators(servo_commands(*rows["u_all"][-1]), state.servo_deg)
         rows["u_all"].append([getattr(cmd, n) for n in GROUPED_SURFACES])
         rows["t"].append(k * sc.period_s)
         rows["y"].append(step.y)
@@ -124,5 +120,7 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     a = {k: np.array(v) for k, v in rows.items()}
     surfaces = dict(zip(tuple(messages.ACTUATOR_CHANNELS), a["held"].T))
     return OfflineRun(a["t"], a["y"], a["ym"], a["e"], a["u"], a["du"], a["j1"], a["j2"], decisions, a["tn"], a["v"],
-                      a["x"], surfaces, actuator_events, monitor.max_healthy_mean_deg if monitor else 0.0,
-                      sensor_decisions, np.array(sensor_explained), kinematic_decisions, effectiveness_events, a["truth"])
+                      a["x"], surfaces, actuator_events,
+                      system.actuators.max_healthy_mean_deg if system is not None and system.actuators else 0.0,
+                      sensor_decisions, np.array(sensor_explained), kinematic_decisions, output_decisions,
+                      effectiveness_events, a["truth"], a["position"])

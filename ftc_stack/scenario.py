@@ -50,100 +50,29 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
+from detector_service.config import DetectorNodeConfig
 from detector_service.core import DetectorConfig
+from fcc_service.config import REFERENCE_CHANNELS, FccNodeConfig, Reference
 from fcc_service.controller import LAWS, LoopConfig
 from fcc_service.ct_mrac import DISTURBANCE_REJECTION, ContinuousMracConfig
 from fcc_service.mrac import MracConfig
 from fcc_service.inverse_mrac import InverseMracConfig
 from fcc_service.piecewise_mrac import PiecewiseConfig
 from fcc_service.sensor_mrac import SensorMracConfig
+from ftc_bus.lockstep import CLOCKS, KNOWN_PARTICIPANTS, LOCKSTEP_PARTICIPANTS, LockstepConfig, RunConfig
+from plant_service.config import (MODELS, DamageEvent, FaultEvent, OperatingPointChange, PlantConfig,
+                                  PlantNodeConfig)
 
-MODELS = ("linear", "gtm")
 # [plant] options per model: name -> type (the nonlinear GTM's trim point and integration)
 PLANT_OPTIONS = {"linear": {},
                  "gtm": {"parameter_set": str, "eas_kts": float, "altitude_ft": float, "gamma_deg": float,
                          "integration_step_s": float, "ideal_actuators": bool, "delay_scale": float,
                          "dead_zone_deg": dict, "backlash_deg": dict, "sja": dict}}
-CLOCKS = ("lockstep", "realtime")
-LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
-# A granting participant (the campaign runner) says how far the plant may go instead of what it has
-# seen: its credit window is 0, so it can hold the plant at a sample boundary to inject a fault.
-GRANTING_PARTICIPANTS = ("campaign",)
-KNOWN_PARTICIPANTS = LOCKSTEP_PARTICIPANTS + GRANTING_PARTICIPANTS
-REFERENCE_CHANNELS = ("theta", "psi", "phi")     # the FCC's outputs 1, 2, 3, in this order
 
 
 class ScenarioError(ValueError):
     pass
-
-
-@dataclass(frozen=True)
-class DamageEvent:
-    case: int
-    at_s: float
-    clear_s: float | None = None
-
-
-@dataclass(frozen=True)
-class FaultEvent:
-    """An actuator failure (2.1.16) or sensor uncertainty (2.1.17) from `at_s`, cleared at `clear_s`."""
-
-    kind: str                 # "actuator" | "sensor"
-    target: str               # surface name (e.g. "ELLOB") or published channel (e.g. "theta_rad")
-    fault: object             # plant_service.faults.ActuatorFault | SensorFault
-    at_s: float
-    clear_s: float | None = None
-
-
-@dataclass(frozen=True)
-class OperatingPointChange:
-    """§11.4.2 case III: from at_s the flight moves to the trim at eas_kts, over ramp_s (the FCC's
-    autothrottle target and the (x0, u0) of the FCC and the detector move linearly)."""
-
-    at_s: float
-    eas_kts: float
-    ramp_s: float = 20.0
-
-
-@dataclass(frozen=True)
-class Reference:
-    """r(kT) per output channel, in rad: offset + Σ A·sin(ω t + φ) + Σ steps + Σ doublets."""
-
-    sinusoids: tuple[tuple[tuple[float, float, float], ...], ...]
-    offsets: tuple[float, ...]
-    steps: tuple[tuple[tuple[float, float], ...], ...] = ()            # (amplitude_rad, at_s)
-    doublets: tuple[tuple[tuple[float, float, float], ...], ...] = ()  # (amplitude_rad, start_s, width_s)
-
-    def at(self, t_s: float) -> np.ndarray:
-        n = len(self.offsets)
-        steps = self.steps or ((),) * n
-        doublets = self.doublets or ((),) * n
-        return np.array([off + sum(a * math.sin(w * t_s + p) for a, w, p in chan)
-                         + sum(a for a, t0 in st if t_s >= t0)
-                         + sum(a if t0 <= t_s < t0 + w else -a if t0 + w <= t_s < t0 + 2 * w else 0.0
-                               for a, t0, w in db)
-                         for chan, off, st, db in zip(self.sinusoids, self.offsets, steps, doublets)])
-
-    def amplitude(self) -> np.ndarray:
-        """Largest component per channel (the scale of '1 % of the reference'): sinusoid, step or
-        doublet amplitude, or the constant offset."""
-        n = len(self.offsets)
-        return np.array([max([abs(a) for a, *_ in (*chan, *st, *db)] + [abs(off)])
-                         for chan, off, st, db in zip(self.sinusoids, self.offsets, self.steps or ((),) * n,
-                                                      self.doublets or ((),) * n)])
-
-
-@dataclass(frozen=True)
-class Lockstep:
-    participants: tuple[str, ...] = LOCKSTEP_PARTICIPANTS
-    credit_window_samples: int = 50       # for the acknowledging participants; granting ones use 0
-    timeout_s: float = 5.0
-    safe_hold_max_s: float = 60.0         # FCC lost: trim surfaces this long at most (0: abort instead)
-
-    def window_samples(self, participant: str) -> int:
-        return 0 if participant in GRANTING_PARTICIPANTS else self.credit_window_samples
 
 
 @dataclass(frozen=True)
@@ -158,7 +87,7 @@ class Scenario:
     reference: Reference
     fcc: MracConfig
     detector: DetectorConfig
-    lockstep: Lockstep
+    lockstep: LockstepConfig
     plant: dict = dataclasses.field(default_factory=dict)
     faults: tuple = ()                    # FaultEvent: actuator and sensor faults
     redundant_sensors: dict = dataclasses.field(default_factory=dict)   # channel -> vote weights
@@ -170,11 +99,36 @@ class Scenario:
 
     @property
     def samples(self) -> int:
-        return int(round(self.duration_s / self.period_s))
+        return self.run_config().samples
 
     @property
     def period_usec(self) -> int:
-        return int(round(self.period_s * 1e6))
+        return self.run_config().period_usec
+
+    # -- what each service takes of it ---------------------------------------------------------
+    def run_config(self) -> RunConfig:
+        return RunConfig(self.name, self.vehicle_id, self.period_s, self.duration_s, self.clock)
+
+    def plant_config(self) -> PlantConfig:
+        return PlantConfig(self.model, self.period_s, self.plant, self.seed, self.damage, self.faults,
+                           self.redundant_sensors, self.sensor_noise, self.operating_points)
+
+    def plant_node_config(self) -> PlantNodeConfig:
+        return PlantNodeConfig(self.run_config(), self.lockstep, self.plant_config())
+
+    def fcc_node_config(self) -> FccNodeConfig:
+        return FccNodeConfig(self.run_config(), self.loop, self.fcc, self.reference)
+
+    def detector_node_config(self) -> DetectorNodeConfig:
+        return DetectorNodeConfig(self.run_config(), self.detector)
+
+    def design_models(self, realistic: bool | None = None, outputs: str | None = None,
+                      inputs: tuple[str, ...] | None = None) -> dict[str, tuple]:
+        """plant_service.trim.design_models for the FCC's loop: outputs and inputs default to [fcc]'s."""
+        from plant_service import trim
+
+        return trim.design_models(self.plant_config(), realistic, outputs or "; ".join(self.loop.outputs) or None,
+                                  tuple(inputs or self.loop.inputs) or None)
 
 
 def _get(table: dict, key: str, kind, where: str, default=dataclasses.MISSING):
@@ -399,14 +353,14 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
     detector_table = calibrated_detector_table(raw.get("detector", {}))
     detector = _dataclass_from(DetectorConfig, detector_table, "detector", period_s=period_s)
     ls = raw.get("lockstep", {})
-    unknown = set(ls) - {f.name for f in dataclasses.fields(Lockstep)}
+    unknown = set(ls) - {f.name for f in dataclasses.fields(LockstepConfig)}
     if unknown:
         raise ScenarioError(f"lockstep: unknown fields {sorted(unknown)}")
     participants = tuple(_get(ls, "participants", list, "lockstep", list(LOCKSTEP_PARTICIPANTS)))
     bad = set(participants) - set(KNOWN_PARTICIPANTS)
     if bad:
         raise ScenarioError(f"lockstep.participants: unknown services {sorted(bad)}; known {KNOWN_PARTICIPANTS}")
-    lockstep = Lockstep(participants, _get(ls, "credit_window_samples", int, "lockstep", 50),
+    lockstep = LockstepConfig(participants, _get(ls, "credit_window_samples", int, "lockstep", 50),
                         _get(ls, "timeout_s", float, "lockstep", 5.0),
                         _get(ls, "safe_hold_max_s", float, "lockstep", 60.0))
     if lockstep.credit_window_samples < 1 or not lockstep.timeout_s > 0 or not lockstep.safe_hold_max_s >= 0:

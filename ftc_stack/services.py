@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from ftc_bus import messages, session, signing, state_bundle
+from ftc_aircraft import operating_point
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 
@@ -34,8 +35,7 @@ def run_service(service: str, args) -> int:
         signing_key = signing.resolve_key(args.signing_key)
         op = None
         if service in ("fcc", "detector"):
-            from plant_service import trim
-            op = trim.read(args.operating_point)
+            op = operating_point.read(args.operating_point)
     except (scenario_mod.ScenarioError, session.BusConfigError, ValueError) as exc:   # SigningKeyError too
         print(f"ftc {service}: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -68,13 +68,13 @@ def _build(service: str, fleet, op, bus, args):
     sc = fleet[0]
     if service == "plant":
         from plant_service.node import PlantNode
-        return PlantNode(sc, bus)
+        return PlantNode(sc.plant_node_config(), bus)
     if service == "fcc":
         from fcc_service.node import FccNode
-        return FccNode(sc, op, bus, checkpoint_path=args.checkpoint, resume=args.resume)
+        return FccNode(sc.fcc_node_config(), op, bus, checkpoint_path=args.checkpoint, resume=args.resume)
     if service == "detector":
         from detector_service.node import DetectorNode
-        return DetectorNode(sc, op, bus)
+        return DetectorNode(sc.detector_node_config(), op, bus)
     from ground_station.alert_history import AlertHistory
     from ground_station.dashboard import open_stream
     from ground_station.node import GroundStationNode
@@ -102,7 +102,7 @@ def _build(service: str, fleet, op, bus, args):
             bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate, args.bridge_bind)
         except OSError as exc:
             raise ValueError(f"--bridge-bind {args.bridge_bind}: cannot listen there: {exc}") from exc
-    return GroundStationNode(fleet, bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
+    return GroundStationNode([v.run_config() for v in fleet], bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
                              history=history, serving_url=url, bridge=bridge)
 
 

@@ -17,10 +17,9 @@ import numpy as np
 import rerun as rr
 
 from ftc_bus import dialect, keys, messages
-from ftc_bus.lockstep import SampleTracker
+from ftc_bus.lockstep import RunConfig, SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, FCC_STATUS, DecodeError, SampleAck
 from ftc_bus.node import BusNode
-from ftc_stack.scenario import Scenario
 from ground_station.alert_history import AlertHistory
 from ground_station.recorder import DETECTOR_SERIES, FCC_ROLL_SERIES, FCC_SERIES, STATE_SERIES, TRUTH_SERIES, Recorder
 
@@ -35,15 +34,15 @@ SEVERITY_NAMES = dialect.enum_names("MAV_SEVERITY")
 
 
 class VehicleTrack:
-    """What the ground station keeps of one vehicle: its scenario, its Rerun series, its sample
+    """What the ground station keeps of one vehicle: its run, its Rerun series, its sample
     bookkeeping and its alerts."""
 
-    def __init__(self, scenario: Scenario, stream: rr.RecordingStream, out_dir: Path):
-        self.sc = scenario
-        self.vid = scenario.vehicle_id
+    def __init__(self, run: RunConfig, stream: rr.RecordingStream, out_dir: Path):
+        self.run = run
+        self.vid = run.vehicle_id
         self.recorder = Recorder(stream, self.vid)
         self.out_dir = Path(out_dir)
-        self.period = scenario.period_usec
+        self.period = run.period_usec
         self.tracker = SampleTracker(self.period)
         self.last_sample_usec: int | None = None
         self.finished: messages.RunStatus | None = None
@@ -58,23 +57,23 @@ class VehicleTrack:
 
 
 class GroundStationNode:
-    def __init__(self, scenarios: Scenario | list[Scenario], bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
+    def __init__(self, runs: RunConfig | list[RunConfig], bus: BusNode, stream: rr.RecordingStream, out_dir: Path,
                  print_alert=print, history: AlertHistory | None = None, serving_url: str | None = None,
                  bridge=None):
-        """scenarios: one per vehicle monitored (distinct vehicle ids). serving_url: the web viewer
+        """runs: one per vehicle monitored (distinct vehicle ids). serving_url: the web viewer
         this ground station serves; after the run it keeps serving it until stopped (SIGINT,
         SIGTERM), so the flight can still be looked at."""
-        scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
-        ids = [sc.vehicle_id for sc in scenarios]
+        runs = [runs] if isinstance(runs, RunConfig) else list(runs)
+        ids = [run.vehicle_id for run in runs]
         if not ids or len(set(ids)) != len(ids):
             raise ValueError(f"the ground station needs one scenario per vehicle, with distinct vehicle ids: {ids}")
         self.bus = bus
         self.m = bus.codec.messages
         self.stream = stream
         self.out_dir = Path(out_dir)
-        self.vehicles = {sc.vehicle_id: VehicleTrack(sc, stream, self.out_dir if len(scenarios) == 1
-                                                     else self.out_dir / f"vehicle-{sc.vehicle_id}")
-                         for sc in scenarios}
+        self.vehicles = {run.vehicle_id: VehicleTrack(run, stream, self.out_dir if len(runs) == 1
+                                                      else self.out_dir / f"vehicle-{run.vehicle_id}")
+                         for run in runs}
         self.print_alert = print_alert
         self.history = history
         self.serving_url = serving_url
@@ -194,7 +193,7 @@ class GroundStationNode:
             return False
         if missed:
             self.bus.codec.reject("sample_lost", f"vehicle {v.vid}: {missed} state samples before t={t_usec / 1e6:.3f} s")
-            if v.tracker.missed == missed and v.sc.clock == "lockstep":   # an error; alerted once per run
+            if v.tracker.missed == missed and v.run.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
                 self._on_alert(v, messages.Alert(
                     time_usec=t_usec, onset_usec=newest + v.period, alert_id=0, severity=m.MAV_SEVERITY_ERROR,
@@ -267,7 +266,7 @@ class GroundStationNode:
         v.out_dir.mkdir(parents=True, exist_ok=True)
         np.savez(v.out_dir / "telemetry.npz", **v.recorder.arrays())
         run_state = None if v.finished is None else v.finished.state
-        summary = {"scenario": v.sc.name, "vehicle_id": v.vid, "first_sample_s": v.first_sample_s,
+        summary = {"scenario": v.run.name, "vehicle_id": v.vid, "first_sample_s": v.first_sample_s,
                    "samples_received": v.tracker.received,
                    "samples_missed": v.tracker.missed, "alerts": v.alerts, "alerts_received_unix_s": v.alert_wall_s,
                    "run_state": {self.m.FTC_RUN_STATE_FINISHED: "finished",

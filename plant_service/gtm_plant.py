@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ftc_aircraft import servos
 from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.gtm import actuators, aero, kernel, sample_step
 from plant_service.gtm import trim as gtm_trim
@@ -117,8 +118,8 @@ class NonlinearGTM:
         self.u_trim = np.array([self.trim.elevator_deg, self.trim.aileron_deg, self.trim.rudder_deg,
                                 self.trim.throttle_pct / 100.0])
         self._op = None
-        self.actuators = (actuators.ideal_spec() if self.ideal_actuators
-                          else actuators.spec(self.gtm.params, integration_step_s, delay_scale))
+        self.servo_description = actuators.description(self.gtm.params, self.ideal_actuators)
+        self.actuators = servos.spec(self.servo_description, integration_step_s, delay_scale)
         self.delay_scale = float(delay_scale)
         self.actuator_names = actuators.SERVO_SURFACES
         # servo commands from the grouped inputs: a linear map (gtm_trim.grouped_controls)
@@ -143,8 +144,7 @@ class NonlinearGTM:
                                          0 if self.backlash is None else len(self.backlash[0]))
         # the compiled sample's fixed arguments (sample_step.step)
         none = np.zeros((4, 0))
-        self._actuator_rows = np.array([self.actuators.alpha, self.actuators.rate_step, self.actuators.lower,
-                                        self.actuators.upper])
+        self._actuator_rows = self.actuators.rows
         self._nonlinearity_rows = tuple(none if table is None else np.array(table, dtype=float)
                                         for table in (self.dead_zone, self.backlash, self.sja))
         self._lag_rows = np.array([*self.lag_a, self.lag_b, self.lag_c])
@@ -182,7 +182,7 @@ class NonlinearGTM:
         for name, fault in faults.actuators.items():
             if fault.mode != "loss":
                 i = actuators.SERVO_SURFACES.index(name)
-                mode[i], value[i] = sample_step.FAILURE_CODES[fault.mode], fault.value
+                mode[i], value[i] = servos.FAILURE_CODES[fault.mode], fault.value
         losses = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
         wind = faults.wind
         wind_row = np.zeros(sample_step.N_WIND) if wind is None else np.array(

@@ -27,8 +27,8 @@ import numpy as np
 from ftc_bus import keys, messages
 from ftc_bus.messages import Alert, DecodeError, PlantState, RunStatus
 from ftc_bus.node import BusNode
-from ftc_stack.scenario import Scenario
 from plant_service import fault_commands
+from plant_service.config import PlantNodeConfig
 from plant_service.faults import MAV_RESULT_UNSUPPORTED
 from plant_service.trim import model_for, plant_core_for
 
@@ -50,12 +50,12 @@ class RunAborted(RuntimeError):
 
 
 class PlantNode:
-    def __init__(self, scenario: Scenario, bus: BusNode):
-        self.sc = scenario
+    def __init__(self, config: PlantNodeConfig, bus: BusNode):
+        self.run_config, self.lockstep = config.run, config.lockstep
         self.bus = bus
-        self.vid = scenario.vehicle_id
-        model = model_for(scenario)
-        self.core = plant_core_for(scenario, model)
+        self.vid = config.run.vehicle_id
+        model = model_for(config.plant)
+        self.core = plant_core_for(config.plant, model)
         self.m = bus.codec.messages
         self.input_names = model.input_names
         self.late_answers = 0
@@ -63,7 +63,7 @@ class PlantNode:
         self.answer_latency_s: list[float] = []   # state published -> matching command received
         self.alerts_sent = 0
         self._validity_alerted = False
-        self._credit: dict[str, int] = {p: -1 for p in scenario.lockstep.participants}
+        self._credit: dict[str, int] = {p: -1 for p in config.lockstep.participants}
         self._credit_changed = threading.Condition()
         self._alive: set[str] = set()            # services whose liveliness tokens are up
         self._running = False
@@ -73,7 +73,7 @@ class PlantNode:
         self.holds: list[dict] = []              # every safe hold of the run
         self.warm_up()
         self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
-        for p in scenario.lockstep.participants:
+        for p in config.lockstep.participants:
             bus.subscribe(keys.progress(self.vid, p), self._on_progress_of(p))
         bus.subscribe(keys.command(self.vid, "plant"), self._on_command, signed=True)
         bus.sim_time_usec = lambda: max(self._published_usec, 0)
@@ -120,7 +120,7 @@ class PlantNode:
 
     def _fcc_lost(self) -> bool:
         """True when the run should fly on in safe hold: the FCC's token is gone and holds are allowed."""
-        return self.sc.lockstep.safe_hold_max_s > 0 and "fcc" not in self._alive
+        return self.lockstep.safe_hold_max_s > 0 and "fcc" not in self._alive
 
     def _on_command(self, _key, msgs) -> None:
         cmd = messages.decode_command(msgs)
@@ -148,8 +148,8 @@ class PlantNode:
     # -- helpers ------------------------------------------------------------------------------
     def _run_status(self, state: int, time_usec: int) -> None:
         self.bus.put(keys.run_status(self.vid), messages.encode_run_status(self.bus.codec, RunStatus(
-            time_usec, self.core.period_usec, self.sc.samples + 1, self.late_answers, state,
-            self.m.FTC_CLOCK_MODE_LOCKSTEP if self.sc.clock == "lockstep" else self.m.FTC_CLOCK_MODE_REALTIME)))
+            time_usec, self.core.period_usec, self.run_config.samples + 1, self.late_answers, state,
+            self.m.FTC_CLOCK_MODE_LOCKSTEP if self.run_config.clock == "lockstep" else self.m.FTC_CLOCK_MODE_REALTIME)))
 
     def _alert(self, kind: int, text: str, time_usec: int, severity: int | None = None) -> None:
         self.alerts_sent += 1
@@ -180,7 +180,7 @@ class PlantNode:
         core.advance(None)
 
     def wait_for_participants(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
-        needed = {"fcc", *self.sc.lockstep.participants}
+        needed = {"fcc", *self.lockstep.participants}
         deadline = time.monotonic() + timeout_s
         while not self.bus.stop_event.is_set():
             missing = needed - self.bus.participants_alive()
@@ -226,7 +226,7 @@ class PlantNode:
         """Block until every lockstep participant has acknowledged sample time_usec, less its
         credit window (0 for a granting participant) when `windowed`."""
         deadline = time.monotonic() + timeout_s
-        window = {p: self.sc.lockstep.window_samples(p) * self.core.period_usec if windowed else 0
+        window = {p: self.lockstep.window_samples(p) * self.core.period_usec if windowed else 0
                   for p in self._credit}
         with self._credit_changed:
             while True:
@@ -241,7 +241,7 @@ class PlantNode:
 
     def stats(self, wall_s: float) -> dict:
         lat = np.array(self.answer_latency_s) * 1e6
-        return {"samples": self.sc.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.sc.duration_s / wall_s,
+        return {"samples": self.run_config.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.run_config.duration_s / wall_s,
                 "late_answers": self.late_answers, "first_late_samples": self.late_samples[:20],
                 "safe_holds": self.holds,
                 "answer_latency_median_us": float(np.median(lat)) if lat.size else None,
@@ -257,8 +257,8 @@ class PlantNode:
             self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"SAFE HOLD: fcc lost, trim from t={t_usec / 1e6:.2f}"[:50],
                         t_usec)
             self._run_status(self.m.FTC_RUN_STATE_SAFE_HOLD, t_usec)
-        if (t_usec / 1e6 - self.hold["start_s"]) >= self.sc.lockstep.safe_hold_max_s:
-            raise RunAborted(f"fcc lost for {self.sc.lockstep.safe_hold_max_s:g} s of safe hold")
+        if (t_usec / 1e6 - self.hold["start_s"]) >= self.lockstep.safe_hold_max_s:
+            raise RunAborted(f"fcc lost for {self.lockstep.safe_hold_max_s:g} s of safe hold")
         self.hold["samples"] += 1
         return np.array(self.core.model.u_trim, dtype=float)
 
@@ -275,16 +275,16 @@ class PlantNode:
     # -- the run ------------------------------------------------------------------------------
     def run(self) -> int:
         """Fly the scenario. Returns 0 when every sample was flown, 1 when the run was aborted."""
-        ls = self.sc.lockstep
-        lockstep = self.sc.clock == "lockstep"
-        period_s = self.sc.period_s
+        ls = self.lockstep
+        lockstep = self.run_config.clock == "lockstep"
+        period_s = self.run_config.period_s
         t_usec = 0
         try:
             self.wait_for_participants()
             self._running = True
             self._run_status(self.m.FTC_RUN_STATE_RUNNING, 0)
             start = time.monotonic()
-            for k in range(self.sc.samples + 1):
+            for k in range(self.run_config.samples + 1):
                 if self.bus.stop_event.is_set():
                     raise RunAborted("stopped by signal")
                 state: PlantState = self.core.sample()
@@ -292,7 +292,7 @@ class PlantNode:
                 payload = messages.encode_state(self.bus.codec, state)
                 self.bus.put(keys.state(self.vid), payload)
                 self._published_usec = t_usec
-                if k == self.sc.samples:
+                if k == self.run_config.samples:
                     break   # t = duration: closes the run, reports the surfaces of the last interval
                 published = time.perf_counter()
                 if lockstep:
@@ -325,7 +325,7 @@ class PlantNode:
             if self.hold is not None:
                 self._end_hold(t_usec, fcc_back=False)
             self._run_status(self.m.FTC_RUN_STATE_FINISHED, t_usec)
-            log.info("run finished: %d samples, %d late answers, rejections %s", self.sc.samples,
+            log.info("run finished: %d samples, %d late answers, rejections %s", self.run_config.samples,
                      self.late_answers, dict(self.bus.codec.rejections))
             log.info("run stats %s", json.dumps(self.stats(time.monotonic() - start)))
             self._leave_last()

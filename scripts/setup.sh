@@ -10,7 +10,7 @@ fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
 # the project's bytecode, even where PYTHONDONTWRITEBYTECODE is set: every service process of every
 # test imports the same modules (half a second each when compiled from source)
-.venv/bin/python -m compileall -q fcc_service plant_service detector_service ftc_bus ftc_stack ground_station >/dev/null
+.venv/bin/python -m compileall -q fcc_service plant_service detector_service ftc_bus ftc_aircraft ftc_stack ground_station >/dev/null
 # compile the numba kernels (the GTM plant's, the control laws', the detector's, the state
 # bundle's) into numba's on-disk cache once, not in every process of every test; side by side
 .venv/bin/python -m plant_service.gtm & plant=$!

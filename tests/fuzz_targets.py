@@ -136,10 +136,10 @@ class Nodes:
         self.plant_bus = BusNode("plant", 1, messages.COMP_PLANT, session.embedded(True, hub),
                                  accept_system_ids={1, 255})
         self.fcc_bus = BusNode("fcc", 1, messages.COMP_FCC, session.embedded(False, hub), accept_system_ids={1, 255})
-        self.plant = PlantNode(SC, self.plant_bus)
-        op = trim.operating_point(trim.model_for(SC))
-        self.fcc = FccNode(SC, op, self.fcc_bus)
-        self.x0 = np.array(op["x0"])
+        self.plant = PlantNode(SC.plant_node_config(), self.plant_bus)
+        op = trim.operating_point(trim.model_for(SC.plant_config()))
+        self.fcc = FccNode(SC.fcc_node_config(), op, self.fcc_bus)
+        self.x0 = op.x0.copy()
 
     def close(self):
         self.fcc_bus.close()

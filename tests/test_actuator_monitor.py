@@ -1,6 +1,7 @@
 """The actuator monitor alone (pure): the servos the plant flies, failed by the plant's own failure
 model, against the monitor's bank of pattern models."""
 
+import json
 from collections import deque
 
 import numpy as np
@@ -8,14 +9,13 @@ import pytest
 
 from detector_service.actuator_monitor import ActuatorMonitor, MonitorConfig, Pattern, servo_commands
 from ftc_bus.messages import MONITORED_SERVOS
+from ftc_aircraft import servos
 from plant_service.faults import ActuatorFault
 from plant_service.gtm import actuators
 from plant_service.gtm.model import PARAMS
 
-import json
-
 T_S, SUBSTEPS = 0.03, 6
-SPEC = actuators.spec(json.loads(PARAMS.read_text()), T_S / SUBSTEPS)
+SPEC = servos.spec(actuators.description(json.loads(PARAMS.read_text())), T_S / SUBSTEPS)
 MONITORED = [actuators.SERVO_SURFACES.index(s) for s in MONITORED_SERVOS]
 TRIM = (2.0, 0.0, 0.0)
 

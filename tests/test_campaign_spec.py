@@ -244,9 +244,9 @@ def test_fixed_gain_baseline_never_adapts_and_starts_at_the_nominal_gains():
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
     from plant_service.linear_gtm import LinearGTM
     op = operating_point(LinearGTM(sc.period_s))
-    signs = op["design"]["kp_leading_minor_signs"]
-    fixed = DiscreteMRAC(op["A"], op["B"], op["C"], signs, MracConfig(adapt=False, init_fraction=1.0))
-    adaptive = DiscreteMRAC(op["A"], op["B"], op["C"], signs, MracConfig(init_fraction=1.0))
+    signs = list(op.design.kp_leading_minor_signs)
+    fixed = DiscreteMRAC(op.A, op.B, op.C, signs, MracConfig(adapt=False, init_fraction=1.0))
+    adaptive = DiscreteMRAC(op.A, op.B, op.C, signs, MracConfig(init_fraction=1.0))
     theta0 = fixed.Theta.copy()
     assert np.array_equal(theta0, fixed.nominal.theta)
     rng = np.random.default_rng(1)

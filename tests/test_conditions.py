@@ -7,10 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fcc_service import conditions, design
+from fcc_service import design
+from ftc_aircraft import conditions
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from ftc_stack import scenario as scenario_mod
-from plant_service import linear_gtm, trim
+from plant_service import linear_gtm
 from plant_service.sampling import zoh, zoh_with_delay
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,8 +85,8 @@ def test_the_realistic_gtm_breaks_a1_and_a3_as_the_feasibility_study_found():
     """5 Hz servos and 30 ms of loop delay at T = 0.02 s: relative degree 2 and a zero far outside the
     unit circle (FEASIBILITY.md: the dissertation's configuration diverges at any gain)."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
-    ideal, _ = conditions.check_cases(trim.design_models(sc, realistic=False))
-    realistic, _ = conditions.check_cases(trim.design_models(sc, realistic=True))
+    ideal, _ = conditions.check_cases(sc.design_models(realistic=False))
+    realistic, _ = conditions.check_cases(sc.design_models(realistic=True))
     names = [r.name for r in ideal]
     assert names[0] == "nominal" and len(names) == 7
     ok = {r.name: r.ok for r in ideal}
@@ -154,7 +155,7 @@ def test_blended_outputs_with_the_delay_a_whole_sample_satisfy_the_conditions_on
     import dataclasses
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
     sc = dataclasses.replace(sc, period_s=0.03)
-    models = trim.design_models(sc, realistic=True, outputs="theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps")
+    models = sc.design_models(realistic=True, outputs="theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps")
     reports, cross = conditions.check_cases(models, interactor_degree=2)
     ok = {r.name.split()[0]: r.ok for r in reports}
     assert ok == {"nominal": True, "1": False, "2": False, "3": True, "4": True, "5": True, "6": True}

@@ -15,6 +15,7 @@ from fcc_service.parameters import Parameters
 from fcc_service.sensor_mrac import SensorCompensatingMRAC
 from ftc_stack import scenario as scenario_mod
 from plant_service import linear_gtm as lg
+from plant_service.trim import operating_point
 
 C = lg.OUTPUT_MATRIX
 HEALTHY, DAMAGED = lg.continuous(lg.HEALTHY), lg.continuous(lg.WING_TIP_DAMAGE)
@@ -128,8 +129,7 @@ def test_the_fcc_selects_a_continuous_law_from_the_scenario(law, table, core, ga
     sc = scenario_mod.parse(text.replace("[fcc]", f"[fcc]\n{settings}") if "[fcc]" in text
                             else text + f"\n[fcc]\n{settings}\n")
     assert sc.loop.law == law and getattr(sc.loop, law).h_pole == 6.0
-    op = lg.LinearGTM(sc.period_s).operating_point()
-    op["design"] = {}
+    op = operating_point(lg.LinearGTM(sc.period_s))
     ctl = FlightController(op, sc.loop, sc.fcc)
     assert isinstance(ctl.mrac, core) and ctl.delay_samples == 0
     params = Parameters(ctl)                                  # the operator's tunables for this law

@@ -208,10 +208,10 @@ def test_detector_inputs_are_configured_by_name_and_checked_against_the_operatin
                          input_scale=(0.2, 0.3, 0.2, 0.1))
     assert cfg.blocks() == [([0, 1, 2, 3], [0, 3]), ([4, 5, 6, 7, 8], [1, 2])]
     gtm = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
-    det = DamageDetector(operating_point(model_for(gtm)), cfg)
+    det = DamageDetector(operating_point(model_for(gtm.plant_config())), cfg)
     assert det.damaged.blocks[0].theta.shape == (9 + 4 + 1, 9)
     assert det.u0[3] == pytest.approx(0.2017, abs=1e-3)          # throttle at trim, from the trim command
-    linear_op = operating_point(model_for(SC))
+    linear_op = operating_point(model_for(SC.plant_config()))
     with pytest.raises(ValueError, match="aileron_deg"):
         DamageDetector(linear_op, cfg)
     with pytest.raises(ValueError, match="input_scale needs 2"):
@@ -251,11 +251,15 @@ def test_case_III_speed_change_raises_nothing_and_the_trim_follows():
 
 
 def test_operating_schedule_moves_linearly_and_is_checked():
-    from plant_service.trim import OperatingSchedule
-    op = {"state_names": ["u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps",
-                          "phi_rad", "psi_rad"], "x0": [150.0, 8.0] + [0.0] * 7, "trim_command": {"elevator_deg": 2.0},
-          "schedule": [{"at_s": 10.0, "ramp_s": 20.0, "x0": [170.0, 6.0] + [0.0] * 7,
-                        "trim_command": {"elevator_deg": 1.0}}]}
+    from ftc_aircraft.operating_point import OperatingSchedule, TrimChange
+    from plant_service.linear_gtm import LinearGTM
+    from plant_service.trim import operating_point
+
+    op = dataclasses.replace(
+        operating_point(LinearGTM(0.02)), state_names=("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps",
+                                                       "r_radps", "p_radps", "phi_rad", "psi_rad"),
+        x0=np.array([150.0, 8.0] + [0.0] * 7), trim_command={"elevator_deg": 2.0},
+        schedule=(TrimChange(10.0, 20.0, 100.0, np.array([170.0, 6.0] + [0.0] * 7), {"elevator_deg": 1.0}),))
     s = OperatingSchedule(op)
     x0, trim, v = s.at(5.0)
     assert x0[0] == 150.0 and trim["elevator_deg"] == 2.0

@@ -18,6 +18,7 @@ from fcc_service import ct_mrac, design
 from fcc_service.controller import FlightController
 from ftc_stack import scenario as scenario_mod
 from plant_service import linear_gtm as lg
+from plant_service.trim import operating_point
 from plant_service.sampling import zoh
 
 pytestmark = pytest.mark.slow      # every test here flies for tens of seconds (scripts/test.sh prints the durations)
@@ -101,8 +102,7 @@ def test_the_fcc_flies_chapter_9_from_its_own_table():
     sc = scenario_mod.parse(text.replace("[fcc]", f"[fcc]\n{settings}") if "[fcc]" in text
                             else text + f"\n[fcc]\n{settings}\n")
     assert sc.loop.disturbance == replace(ct_mrac.DISTURBANCE_REJECTION, disturbance_freqs_radps=(1.5,))
-    op = lg.LinearGTM(sc.period_s).operating_point()
-    op["design"] = {}
+    op = operating_point(lg.LinearGTM(sc.period_s))
     ctl = FlightController(op, sc.loop, sc.fcc)
     assert ctl.mrac.basis_amplitude == 1000.0 and np.allclose(np.abs(np.diag(ctl.mrac.Ds)), 1.0)
     assert ctl.mrac.Theta.shape[0] == 9 + 2 + 3

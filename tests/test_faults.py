@@ -134,7 +134,7 @@ def test_scenario_fault_schedule():
              'clear_s = 12.0\n\n[[faults]]\nkind = "sensor"\nchannel = "theta_rad"\nbias = 0.01\nat_s = 5.0\n')
     sc = scenario_mod.parse(text)
     assert [e.target for e in sc.faults] == ["ELROB", "theta_rad"]
-    manager = fault_manager_for(sc, NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True))
+    manager = fault_manager_for(sc.plant_config(), NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True))
     manager.at_sample(int(11e6))
     assert set(manager.active.actuators) == {"ELROB"} and set(manager.active.sensors) == {"theta_rad"}
     manager.at_sample(int(12e6))

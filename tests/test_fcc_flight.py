@@ -28,7 +28,7 @@ def flight_scenario():
 
 @pytest.fixture(scope="module")
 def flight_op(flight_scenario):
-    return operating_point(model_for(flight_scenario))
+    return operating_point(model_for(flight_scenario.plant_config()))
 
 
 def test_flight_design_model_has_the_delay_and_three_channels(flight_scenario, flight_op):
@@ -38,7 +38,7 @@ def test_flight_design_model_has_the_delay_and_three_channels(flight_scenario, f
     assert ctl.mrac.Theta.shape == (9 + 3 + 3 + 1, 3)            # ω = [Δx, Δu(k−1), r, 1]
     assert ctl.mrac.held_rows == [9, 10, 11]                      # the gains of Δu(k−1)
     # the delayed command in the regressor is the one sent (after the limits)
-    x0 = np.array(flight_op["x0"])
+    x0 = flight_op.x0.copy()
     step = ctl.step(x0, np.array([0.5, 0.0, 0.0]), ctl.airspeed0_ftps)   # a huge pitch demand
     sent = np.array([step.commands[n] for n in ctl.input_names])
     assert step.saturated and np.array_equal(ctl._delayed[0], sent - ctl.u0)
@@ -46,8 +46,8 @@ def test_flight_design_model_has_the_delay_and_three_channels(flight_scenario, f
 
 def test_autothrottle_adds_thrust_when_slow_and_stays_in_range(flight_scenario, flight_op):
     ctl = FlightController(flight_op, flight_scenario.loop, flight_scenario.fcc)
-    x0 = np.array(flight_op["x0"])
-    trim = flight_op["trim_command"]["throttle_frac"]
+    x0 = flight_op.x0.copy()
+    trim = flight_op.trim_command["throttle_frac"]
     slow = ctl.step(x0, np.zeros(3), ctl.airspeed0_ftps - 5.0).commands["throttle_frac"]
     assert slow == pytest.approx(trim + 0.03 * 5.0 + 0.005 * 5.0 * 0.03)
     very_slow = ctl.step(x0, np.zeros(3), ctl.airspeed0_ftps - 500.0).commands["throttle_frac"]
@@ -74,8 +74,8 @@ def test_heading_loop_banks_against_the_heading_error(flight_scenario, flight_op
     ctl = FlightController(flight_op, loop, flight_scenario.fcc)
     plain = FlightController(flight_op, dataclasses.replace(loop, heading_to_bank_kp=0.0, heading_to_bank_ki_per_s=0.0),
                              flight_scenario.fcc)
-    x = np.array(flight_op["x0"])
-    x[flight_op["state_names"].index("psi_rad")] += 0.01
+    x = flight_op.x0.copy()
+    x[flight_op.state_names.index("psi_rad")] += 0.01
     corrections, aileron_difference = [], []
     for _ in range(6):
         a, b = ctl.step(x, np.zeros(3), ctl.airspeed0_ftps), plain.step(x, np.zeros(3), plain.airspeed0_ftps)

@@ -20,8 +20,7 @@ from ftc_stack.scenario import parse
 from plant_service.linear_gtm import LinearGTM
 from plant_service.trim import model_for, operating_point, plant_core_for
 
-OP = LinearGTM(0.02).operating_point()
-OP["design"] = {"surface_limits_deg": {"elevator_deg": [-30.0, 20.0], "rudder_deg": [-30.0, 30.0]}}
+OP = operating_point(LinearGTM(0.02))
 
 
 def controller():
@@ -43,8 +42,8 @@ def test_parameters_set_get_and_refuse():
 
 
 def test_attitude_setpoint_is_a_reference_from_trim():
-    x0 = np.array(OP["x0"])
-    names = OP["state_names"]
+    x0 = OP.x0.copy()
+    names = OP.state_names
     trim = {n: x0[names.index(n)] for n in ("phi_rad", "theta_rad", "psi_rad")}
     q = messages.euler_to_quaternion(trim["phi_rad"] + 0.01, trim["theta_rad"] + 0.03, trim["psi_rad"] - 0.05)
     r = parameters.attitude_reference(q, x0, names, 3)
@@ -60,8 +59,8 @@ def _fly_with_a_gap(gap_s: float, fade_s: float):
     """The operator scenario flown by the pure cores with the FCC gone from 10 s for gap_s (the
     plant at trim meanwhile, as in its safe hold). Returns (time_s, |e_θ| deg, saturated) after the gap."""
     sc = parse(SCENARIO.replace("gamma_fraction = 0.3", f"gamma_fraction = 0.3\nreengage_fade_s = {fade_s}"))
-    model = model_for(sc)
-    plant = plant_core_for(sc, model)
+    model = model_for(sc.plant_config())
+    plant = plant_core_for(sc.plant_config(), model)
     ctl = FlightController(operating_point(model), sc.loop, sc.fcc)
     gone, back = round(10.0 / sc.period_s), round((10.0 + gap_s) / sc.period_s)
     rows = []
@@ -93,15 +92,15 @@ def test_a_long_gap_is_flown_back_to_the_reference_without_saturating(gap_s):
 def test_checkpoint_round_trip_and_refusals(tmp_path):
     ctl = controller()
     for k in range(50):
-        ctl.step(np.array(OP["x0"]) + 1e-3 * np.sin(k), np.array([0.01, -0.02]))
+        ctl.step(OP.x0.copy() + 1e-3 * np.sin(k), np.array([0.01, -0.02]))
     print_ = checkpoint.fingerprint(OP, MracConfig())
     path = tmp_path / "cp.pkl"
     checkpoint.save(path, print_, {"controller": ctl, "last_time_usec": 980000})
     saved = checkpoint.load(path, print_)
     assert saved["last_time_usec"] == 980000
     assert np.array_equal(saved["controller"].mrac.Theta, ctl.mrac.Theta)
-    a = saved["controller"].step(np.array(OP["x0"]), np.zeros(2))
-    b = ctl.step(np.array(OP["x0"]), np.zeros(2))
+    a = saved["controller"].step(OP.x0.copy(), np.zeros(2))
+    b = ctl.step(OP.x0.copy(), np.zeros(2))
     assert np.array_equal(a.mrac.du, b.mrac.du)                      # resumes exactly
     with pytest.raises(checkpoint.CheckpointError, match="another configuration"):
         checkpoint.load(path, checkpoint.fingerprint(OP, MracConfig(gamma_fraction=0.2)))
@@ -207,7 +206,7 @@ def test_parameters_and_setpoint_over_the_bus(tmp_path):
         assert {n for n, _ in op.values} >= {"FTC_ADAPT", "FTC_DEADZONE", "FTC_REF_SRC"}
         op.send(m.MAVLink_param_set_message(1, 1, b"FTC_GAMMA_SCL", 7.0, m.MAV_PARAM_TYPE_REAL32))
         op.wait_for(lambda o: ("FTC_GAMMA_SCL", 1.0) in o.values, "the refused value echoed unchanged")
-        x0, names = np.array(OP["x0"]), OP["state_names"]
+        x0, names = OP.x0.copy(), OP.state_names
         q = messages.euler_to_quaternion(x0[names.index("phi_rad")], x0[names.index("theta_rad")] + 0.035,
                                          x0[names.index("psi_rad")])
         op.send(m.MAVLink_set_attitude_target_message(0, 1, 1, 0, [0.0, 0.0, 0.0, 0.0], 0, 0, 0, 0))   # refused
@@ -267,7 +266,7 @@ def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tm
     # surfaces at trim through the hold (the plant's surface sensors report what it held)
     ts, elev = np.array(op.elevator).T
     in_hold = (ts > hold["start_s"] + 0.01) & (ts <= hold["end_s"])
-    assert np.ptp(elev[in_hold]) < 1e-9 and abs(elev[in_hold][0] - OP["u0"][0]) < 1e-9
+    assert np.ptp(elev[in_hold]) < 1e-9 and abs(elev[in_hold][0] - OP.u0[0]) < 1e-9
     # resumed, not restarted: it started from the checkpoint of the sample before the hold (above) and
     # kept the operator's dead zone (a fresh FCC has 0; checked over the bus before the run ended);
     # that the checkpoint restores Θ, Ψ exactly: test_checkpoint_round_trip_and_refusals

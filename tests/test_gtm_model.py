@@ -7,7 +7,7 @@
 import numpy as np
 import pytest
 
-from fcc_service import design
+from ftc_aircraft import conditions
 from plant_service import linear_gtm as lg
 from plant_service.gtm import trim as tr
 from plant_service.gtm.model import GTM
@@ -61,7 +61,7 @@ def test_wing_damage_couples_the_blocks_and_keeps_kp_signs(gtm2009):
     assert abs(B_d[6, 0]) > 0.1 and B_h[6, 0] == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_allclose([A_d[6, 1], A_d[6, 2], B_d[6, 0]], [lg.A2[6, 1], lg.A2[6, 2], lg.B2[6, 0]], rtol=0.05)
     kp_h, kp_d = lg.OUTPUT_MATRIX @ A_h @ B_h, lg.OUTPUT_MATRIX @ A_d @ B_d
-    assert design.leading_minor_signs(kp_d) == design.leading_minor_signs(kp_h) == [-1, 1]
+    assert conditions.leading_minor_signs(kp_d) == conditions.leading_minor_signs(kp_h) == [-1, 1]
     # the true derivative offset f(x0, u0) at the held trim (AERO_MODEL.md Validation): ṗ ≈ −6 rad/s²
     assert f0[6] == pytest.approx(-6.04, rel=0.02) and f0[1] == pytest.approx(2.70, rel=0.02)
 

@@ -1,10 +1,13 @@
 """The nonlinear GTM as the plant's model: ZOH sampling, discretise-then-linearise, hold at trim."""
 
 
+import json
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from ftc_aircraft.operating_point import OperatingPoint
 from plant_service.core import PlantCore
 from plant_service.faults import NO_FAULTS, FaultManager
 from plant_service.gtm import trim as gtm_trim
@@ -47,11 +50,13 @@ def test_discrete_linearization_at_equilibrium_is_the_zoh_of_the_continuous_one(
 
 def test_operating_point_for_the_fcc(plant):
     op = operating_point(plant)
-    assert op["design"]["relative_degrees"] == [1, 1]                     # Thm 7.2.1: ξm(z) = diag{z + ai}
-    kp = np.array(op["C"]) @ np.array(op["B"])
+    assert op.design.relative_degrees == (1, 1)                           # Thm 7.2.1: ξm(z) = diag{z + ai}
+    kp = op.C @ op.B
     np.testing.assert_allclose(np.diag(kp), T ** 2 / 2 * np.array([-1.086, -0.596]), rtol=0.05)   # (7.4.5)
-    assert op["design"]["kp_leading_minor_signs"] == [-1, 1]
-    assert set(op["trim_command"]) == set(INPUT_NAMES) and 0 < op["trim_command"]["throttle_frac"] < 1
+    assert op.design.kp_leading_minor_signs == (-1, 1)
+    assert set(op.trim_command) == set(INPUT_NAMES) and 0 < op.trim_command["throttle_frac"] < 1
+    assert op.servos is not None and op.servos.surfaces[0] == "ELLOB" and op.servos.freq_hz[0] == 5.0
+    assert OperatingPoint.from_dict(json.loads(json.dumps(op.to_dict()))).to_dict() == op.to_dict()
 
 
 def test_held_trim_stays_put_and_damage_pushes_it_away():

@@ -16,6 +16,7 @@ import pytest
 
 from fcc_service import design, inverse_mrac
 from plant_service import linear_gtm as lg
+from plant_service.trim import operating_point
 from plant_service.sampling import zoh
 
 C = lg.OUTPUT_MATRIX
@@ -182,12 +183,11 @@ def test_the_fcc_flies_chapter_8_from_its_table():
     sc = scenario_mod.parse(text.replace("[fcc]", f"[fcc]\n{settings}") if "[fcc]" in text
                             else text + f"\n[fcc]\n{settings}\n")
     assert sc.loop.inverse.theta_n0 == ((1.0, 0.1, 1.0, -0.1), (1.0, 0.0, 1.0, 0.0))
-    op = lg.LinearGTM(sc.period_s).operating_point()
-    op["design"] = {}
+    op = operating_point(lg.LinearGTM(sc.period_s))
     ctl = FlightController(op, sc.loop, sc.fcc)
     assert isinstance(ctl.mrac, inverse_mrac.InverseCompensatingMRAC) and ctl.delay_samples == 0
     assert Parameters(ctl).set("FTC_GAMMA_SCL", 0.5) is None and ctl.mrac.gamma_phi == 100.0
-    step = ctl.step(np.array(op["x0"]), np.radians([1.0, 1.0]))
+    step = ctl.step(op.x0, np.radians([1.0, 1.0]))
     assert all(np.isfinite(v) for v in step.commands.values())
     assert pickle.loads(pickle.dumps(ctl.mrac)).gamma_phi == 100.0
     with pytest.raises(scenario_mod.ScenarioError, match="fcc.inverse"):

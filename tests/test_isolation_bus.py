@@ -10,6 +10,7 @@ import pytest
 
 from ftc_bus import messages
 from ftc_bus.codec import Codec
+from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.launcher import Stack
 
@@ -80,3 +81,6 @@ def test_the_sensor_bank_names_only_biased_sensors_of_the_12_3_pattern(tmp_path)
     output = [a for a in sensor if a["source"] == "detector.output"]
     assert [(channels[a["component"] - 1], a["state"]) for a in output] == [("theta_rad", M.FTC_ALERT_STATE_RAISED)]
     assert 30.0 <= output[0]["onset_s"] < output[0]["time_s"] and "SENSOR output theta_rad bias" in output[0]["text"]
+    # the offline loop runs the same detector system: the same decisions, to the sample
+    run = offline.run(scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml")))
+    assert [(round(t, 6), biased) for t, biased, _onset in run.output_decisions] == [(round(output[0]["time_s"], 6), True)]

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from fcc_service import design
+from ftc_aircraft import conditions
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm as lg
 from plant_service.faults import ActiveFaults
@@ -78,7 +79,7 @@ def test_nominal_gains_match_the_reference_model():
 
 def test_lds_decomposition_reconstructs_kp():
     kp = np.array([[-1.06854, -0.01648], [0.03191, -0.61259]])      # CA2B2, ALGORITHMS.md S11.2
-    signs = design.ds_signs(design.leading_minor_signs(kp))
+    signs = design.ds_signs(conditions.leading_minor_signs(kp))
     assert signs == [-1, -1]                                        # Ds = diag{−30, −30} of §3.5
     Ds = np.diag([-30.0, -30.0])
     Ls, S = design.lds(kp, Ds)
@@ -86,11 +87,11 @@ def test_lds_decomposition_reconstructs_kp():
     np.testing.assert_allclose(Ls @ Ds @ S, kp, atol=1e-12)
     np.testing.assert_allclose(S, S.T, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(S) > 0) and Ls[0, 1] == 0 and np.allclose(np.diag(Ls), 1)
-    assert design.leading_minor_signs(kp) == [-1, 1]
+    assert conditions.leading_minor_signs(kp) == [-1, 1]
 
 
 def test_kp_of_sampled_model_matches_ALGORITHMS_derived_value():
-    kp = design.high_frequency_gain(NOMINAL.A, NOMINAL.B, C)
+    kp = conditions.high_frequency_gain(NOMINAL.A, NOMINAL.B, C)
     np.testing.assert_allclose(np.diag(kp), [-2.1020e-4, -1.1767e-4], rtol=1e-3)
 
 

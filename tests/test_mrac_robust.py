@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from fcc_service import design, mrac_kernel
+from ftc_aircraft import conditions
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from plant_service import linear_gtm as lg
 
@@ -55,8 +56,8 @@ def rms(e):
 
 def test_with_input_delay_raises_the_relative_degree_and_keeps_kp():
     Ad, Bd, Cd = design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1)
-    assert design.relative_degrees(Ad, Bd, Cd) == [2, 2]
-    assert np.allclose(design.high_frequency_gain(Ad, Bd, Cd, 2), C @ NOMINAL.B)
+    assert conditions.relative_degrees(Ad, Bd, Cd) == [2, 2]
+    assert np.allclose(conditions.high_frequency_gain(Ad, Bd, Cd, 2), C @ NOMINAL.B)
     with pytest.raises(design.DesignError, match=r"\(A3\).*relative degrees \[2, 2\]"):
         DiscreteMRAC(Ad, Bd, Cd, [-1, 1], MracConfig(interactor_degree=1))
 

@@ -11,7 +11,7 @@ from ground_station.node import GroundStationNode
 from plant_service.trim import model_for, operating_point
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
-OP = operating_point(model_for(SC))
+OP = operating_point(model_for(SC.plant_config()))
 
 
 class RecordingBus:
@@ -46,13 +46,13 @@ class NullStream:
 
 
 def states(times_usec):
-    x0 = np.array(OP["x0"])
+    x0 = OP.x0.copy()
     return [messages.PlantState.from_vector(t, x0, elevator_deg=0.5) for t in times_usec]
 
 
 def test_detector_pairs_each_state_with_the_surfaces_reported_next_and_alerts_a_lost_sample():
     bus = RecordingBus()
-    node = DetectorNode(SC, OP, bus)
+    node = DetectorNode(SC.detector_node_config(), OP, bus)
     T = SC.period_usec
     times = [0, T, 2 * T, 5 * T, 6 * T]             # 3T and 4T never arrive
     for s in states(times):
@@ -73,7 +73,7 @@ def test_detector_pairs_each_state_with_the_surfaces_reported_next_and_alerts_a_
 def test_ground_station_counts_and_alerts_lost_samples_once(tmp_path):
     bus = RecordingBus()
     printed = []
-    node = GroundStationNode(SC, bus, NullStream(), tmp_path, print_alert=printed.append)
+    node = GroundStationNode(SC.run_config(), bus, NullStream(), tmp_path, print_alert=printed.append)
     v = node.vehicles[SC.vehicle_id]
     T = SC.period_usec
     for s in states([0, T, 4 * T, 5 * T, 9 * T]):
@@ -90,7 +90,7 @@ def test_the_ground_station_keeps_each_vehicle_apart(tmp_path):
     other = dataclasses.replace(SC, vehicle_id=2)
     bus = RecordingBus()
     bus.codec = Codec(255, messages.COMP_GROUND_STATION, accept_system_ids={1, 2})
-    node = GroundStationNode([SC, other], bus, NullStream(), tmp_path)
+    node = GroundStationNode([SC.run_config(), other.run_config()], bus, NullStream(), tmp_path)
     state = states([0])[0]
     node._on("ftc/1/plant/state", bus.codec.decode(messages.encode_state(Codec(2, messages.COMP_PLANT), state)))
     node._on("ftc/2/plant/state", bus.codec.decode(messages.encode_state(Codec(2, messages.COMP_PLANT), state)))
@@ -98,14 +98,14 @@ def test_the_ground_station_keeps_each_vehicle_apart(tmp_path):
     assert bus.codec.rejections["vehicle_mismatch"] == 1
     assert node.vehicles[2].out_dir == tmp_path / "vehicle-2"
     with pytest.raises(ValueError, match="distinct vehicle ids"):
-        GroundStationNode([SC, SC], bus, NullStream(), tmp_path)
+        GroundStationNode([SC.run_config(), SC.run_config()], bus, NullStream(), tmp_path)
 
 
 def test_detector_publishes_the_identified_damaged_model():
     """Once a second (and on every decision): Â(2), B̂(2), f̂0(2) of the coupled detector, as the
     operator's view of the identified model; it decodes to what the core holds (float32 fields)."""
     bus = RecordingBus()
-    node = DetectorNode(SC, OP, bus)
+    node = DetectorNode(SC.detector_node_config(), OP, bus)
     T = SC.period_usec
     every = int(round(1.0 / SC.period_s))
     for s in states([k * T for k in range(every + 2)]):
@@ -113,7 +113,7 @@ def test_detector_publishes_the_identified_damaged_model():
     models = [msgs for key, msgs in bus.published if key.endswith("/detector/model")]
     assert len(models) == 2                          # at the first processed sample and one second later
     t, A, B, f0 = messages.decode_identified_model(models[-1], 9, len(SC.detector.inputs))
-    A_core, B_core, f0_core = node.detector.identified_damaged_model()
+    A_core, B_core, f0_core = node.system.damage.identified_damaged_model()
     assert t == every * T
     np.testing.assert_allclose(A, A_core, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(B, B_core, rtol=1e-6, atol=1e-7)
@@ -142,8 +142,8 @@ def test_a_flapping_decision_is_rate_limited_by_the_node():
             return self.real.identified_damaged_model()
 
     bus = RecordingBus()
-    node = DetectorNode(SC, OP, bus)
-    node.detector = Flapping(node.detector)
+    node = DetectorNode(SC.detector_node_config(), OP, bus)
+    node.system.damage = Flapping(node.system.damage)
     for s in states([k * SC.period_usec for k in range(41)]):
         node._on_state(s)
     alerts = [messages.decode_alert(msgs) for key, msgs in bus.published if key.endswith("/alerts")]
@@ -163,10 +163,10 @@ def test_detector_tells_the_kinematic_bank_how_many_samples_were_lost_before_eac
             self.calls.append((z[0], lost))
             return KinematicDecision(None, False, 0.0, 0.0, None)
 
-    node = DetectorNode(SC, OP, RecordingBus())
-    node.kinematic = bank = RecordingBank()
+    node = DetectorNode(SC.detector_node_config(), OP, RecordingBus())
+    node.system.kinematic = bank = RecordingBank()
     T = SC.period_usec
-    x0 = np.array(OP["x0"])
+    x0 = OP.x0.copy()
     for k in (0, 1, 2, 5, 6, 7):                     # 3T and 4T never arrive
         node._on_state(messages.PlantState.from_vector(k * T, x0 + ([k] + [0.0] * (len(x0) - 1))))
     assert bank.calls == [(x0[0] + k, lost) for k, lost in ((0, 0), (1, 0), (2, 0), (5, 2), (6, 0))]
@@ -177,11 +177,11 @@ def test_the_fcc_status_says_how_much_of_the_bank_reference_the_heading_loop_add
     schedule's, bank_from_heading_rad the loop's correction, as the controller applied it."""
     from fcc_service.node import FccNode
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
-    op = operating_point(model_for(sc))
+    op = operating_point(model_for(sc.plant_config()))
     bus = RecordingBus()
-    fcc = FccNode(sc, op, bus)
-    x0 = np.array(op["x0"])
-    psi = op["state_names"].index("psi_rad")
+    fcc = FccNode(sc.fcc_node_config(), op, bus)
+    x0 = op.x0.copy()
+    psi = op.state_names.index("psi_rad")
     for k in range(3):
         x = x0.copy()
         x[psi] += np.radians(1.0)                  # 1° right of the heading the reference asks for
@@ -217,8 +217,8 @@ def test_detector_pairs_each_position_report_with_its_command_whatever_the_bus_o
 
     gtm = scenario_mod.variant_text(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"), clock=clock)
     sc = scenario_mod.parse(gtm)
-    node = DetectorNode(sc, operating_point(model_for(sc)), RecordingBus())
-    node.actuator_monitor = monitor = RecordingMonitor(node.actuator_monitor.trim_command)
+    node = DetectorNode(sc.detector_node_config(), operating_point(model_for(sc.plant_config())), RecordingBus())
+    node.system.actuators = monitor = RecordingMonitor(node.system.actuators.trim_command)
     T = sc.period_usec
     fcc = Codec(1, messages.COMP_FCC)
     x0 = np.array(node.x0)

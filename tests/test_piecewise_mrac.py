@@ -8,6 +8,8 @@ change, a stand-in: the text prints no second model), switched every 100 s."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,8 @@ from fcc_service.controller import FlightController, LoopConfig
 from fcc_service.parameters import Parameters
 from fcc_service.piecewise_mrac import PiecewiseMRAC
 from plant_service import linear_gtm as lg
+from plant_service.trim import operating_point
+from ftc_aircraft.operating_point import TrimChange
 from plant_service.sampling import zoh
 
 C = lg.OUTPUT_MATRIX
@@ -59,21 +63,18 @@ def test_per_mode_parameters_switch_cleanly_where_one_model_does_not():
 
 
 def test_the_fcc_switches_modes_with_the_scheduled_operating_point():
-    op = lg.LinearGTM(PERIOD_S).operating_point()
-    op["design"] = {}
-    faster = np.array(op["x0"], dtype=float)
+    op = operating_point(lg.LinearGTM(PERIOD_S))
+    faster = op.x0.copy()
     faster[0] *= 100.0 / 90.0                                              # u_b at 100 kt
-    B = np.array(op["B"])
-    op["schedule"] = [{"at_s": 10.0, "ramp_s": 5.0, "eas_kts": 100.0, "x0": faster.tolist(), "trim_command": {},
-                       "state_names": op["state_names"], "A": op["A"],
-                       "B_by_input": dict(zip(op["input_names"], (1.23 * B).T.tolist()))}]
+    op = replace(op, schedule=(TrimChange(10.0, 5.0, 100.0, faster, {}, op.A,
+                                          dict(zip(op.input_names, 1.23 * op.B.T))),))
     ctl = FlightController(op, LoopConfig(law="piecewise", continuous=CONFIG))
     assert isinstance(ctl.mrac, PiecewiseMRAC) and len(ctl.mrac.Theta) == 2
     assert not np.allclose(ctl.mrac.Theta0[0], ctl.mrac.Theta0[1])          # each mode its own design
     speed = lambda x: float(np.linalg.norm(x[[0, 1, 4]]))                  # noqa: E731
-    ctl.move_trim(0.4 * np.array(op["x0"]) + 0.6 * faster, {}, 0.4 * speed(np.array(op["x0"])) + 0.6 * speed(faster))
+    ctl.move_trim(0.4 * op.x0 + 0.6 * faster, {}, 0.4 * speed(op.x0) + 0.6 * speed(faster))
     assert ctl.mrac.mode == 1                                               # nearer the 100 kt trim
-    ctl.move_trim(np.array(op["x0"]), {}, speed(np.array(op["x0"])))
+    ctl.move_trim(op.x0, {}, speed(op.x0))
     assert ctl.mrac.mode == 0
     params = Parameters(ctl)
     assert params.set("FTC_GAMMA_SCL", 0.5) is None

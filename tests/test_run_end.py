@@ -44,7 +44,7 @@ def test_a_detector_ends_its_run_when_the_plant_left_without_an_end_of_run(hub, 
     plant = node("plant", hub, is_hub=True)
     detector_bus = node("detector", hub)
     try:
-        detector = DetectorNode(SC, operating_point(model_for(SC)), detector_bus)
+        detector = DetectorNode(SC.detector_node_config(), operating_point(model_for(SC.plant_config())), detector_bus)
         detector_bus.watch_plant(1)
         plant.declare_alive()
         assert until(lambda: detector_bus._plant_gone_since[1][0] is None), "the plant's token never arrived"
@@ -79,7 +79,7 @@ def test_the_plant_leaves_after_the_others_have_left(hub, caplog):
     plant_bus = node("plant", hub, is_hub=True)
     fcc = node("fcc", hub)
     try:
-        plant = plant_node_mod.PlantNode(SC, plant_bus)
+        plant = plant_node_mod.PlantNode(SC.plant_node_config(), plant_bus)
         plant_bus.declare_alive()
         fcc.declare_alive()
         assert until(lambda: "fcc" in plant._alive)

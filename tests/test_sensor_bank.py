@@ -84,8 +84,8 @@ def test_bad_sensor_bank_configurations_are_refused():
     import dataclasses
     from detector_service.core import DetectorConfig
     from detector_service.sensor_bank import bank_for
-    op = {"A": np.eye(9).tolist(), "B": np.zeros((9, 2)).tolist(), "input_names": ["elevator_deg", "rudder_deg"],
-          "u0": [0.0, 0.0]}
+    from plant_service.trim import operating_point
+    op = operating_point(linear_gtm.LinearGTM(0.02))
     base = DetectorConfig(period_s=0.02, healthy_threshold=1.0, damaged_threshold=1.0)
     assert bank_for(base, op) is None                                    # off without sensor_channels
     for bad in (dict(sensor_channels=("altitude",)), dict(sensor_channels=("w_b_ftps",), sensor_signal_radps=(1.0, 2.0)),

@@ -34,7 +34,7 @@ def schedule(sc, model) -> list[Injection]:
     """Every onset and clear of the scenario's faults as commands, in time order (stable)."""
     m = dialect.load()
     servos = tuple(getattr(model, "actuator_names", ()))
-    channels = sensor_channels(sc)
+    channels = sensor_channels(sc.plant_config())
     events = [(d.at_s, "damage", "damage", d.case) for d in sc.damage]
     events += [(d.clear_s, "damage", "damage", None) for d in sc.damage if d.clear_s is not None]
     events += [(e.at_s, e.kind, e.target, e.fault) for e in sc.faults]

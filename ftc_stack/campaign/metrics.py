@@ -13,7 +13,7 @@ import numpy as np
 from ftc_bus import dialect
 from ftc_bus import messages
 from ftc_bus.messages import component_name
-from fcc_service.conditions import output_matrix
+from ftc_aircraft.conditions import output_matrix
 from ftc_stack.campaign.spec import Expectation
 
 FTPS_PER_KT = 1.6878098571

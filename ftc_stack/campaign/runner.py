@@ -27,6 +27,7 @@ import tomli_w
 
 from ftc_bus import keys, messages, session, signing
 from ftc_bus.messages import Command, SampleAck
+from ftc_bus.lockstep import LOCKSTEP_PARTICIPANTS
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 from ftc_stack.campaign import injection, metrics, spec
@@ -120,7 +121,7 @@ class ScenarioRun:
             tables["detector"] = scenario_mod.calibrated_detector_table(tables["detector"])
         tables["scenario"] = {**tables["scenario"], "vehicle_id": self.vid, "clock": "lockstep"}
         ls = dict(tables.get("lockstep", {}))
-        ls["participants"] = list(ls.get("participants", scenario_mod.LOCKSTEP_PARTICIPANTS)) + ["campaign"]
+        ls["participants"] = list(ls.get("participants", LOCKSTEP_PARTICIPANTS)) + ["campaign"]
         tables["lockstep"] = ls
         path = self.dir / "scenario.toml"
         path.write_text(f"# {self.cs.name}: written by `ftc campaign run`; faults are sent over the bus\n"
@@ -230,7 +231,7 @@ def score(cs: spec.CampaignScenario, run_dir: Path) -> dict:
     op = json.loads((run_dir / "operating_point.json").read_text())
     model = spec.check_model(cs.scenario)
     m = metrics.compute(cs.scenario, telemetry, summary, op, tuple(getattr(model, "actuator_names", ())),
-                        sensor_channels(cs.scenario))
+                        sensor_channels(cs.scenario.plant_config()))
     return {"metrics": m, "expectations": metrics.evaluate(cs.expectations, m)}
 
 

@@ -308,7 +308,7 @@ def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Loc
     try:
         sc = scenario_mod.from_tables(tables, loc.path)
         model = check_model(sc)                     # trims: an impossible operating point fails here
-        trim.fault_manager_for(sc, model)
+        trim.fault_manager_for(sc.plant_config(), model)
         injection.schedule(sc, model)               # every fault must have a bus command
     except ValueError as exc:        # ScenarioError, fault_commands.Unsupported, a model's own refusal
         field = _path_of(str(exc))

@@ -5,11 +5,9 @@ and the import. Run it twice to see the cached load."""
 import json
 import time
 
-import numpy as np
 
 t0 = time.perf_counter()
 from plant_service.faults import NO_FAULTS, ActiveFaults, Wind  # noqa: E402
-from plant_service.gtm import sample_step  # noqa: E402
 from plant_service.gtm_plant import NonlinearGTM  # noqa: E402
 
 imported = time.perf_counter()
@@ -19,9 +17,5 @@ for ideal in (True, False):          # every signature a flight uses: with and w
     for faults in (NO_FAULTS, ActiveFaults(damage_case=4, wind=Wind(sigma_u_ftps=1.0))):
         x = plant.step(x, plant.u_trim, faults)
     plant.operating_point()
-    # the servos alone, as the actuator monitor steps its model bank
-    actuator, dims = plant._actuator_rows, plant.layout.dims
-    sample_step.servo_models(np.zeros((2, plant.layout.size)), dims, np.zeros(16), actuator,
-                             np.zeros((2, 16), dtype=np.int64), np.zeros((2, 16)), 2)
 done = time.perf_counter()
 print(json.dumps({"import_s": round(imported - t0, 3), "trim_and_first_steps_s": round(done - imported, 3)}))

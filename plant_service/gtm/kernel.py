@@ -46,9 +46,6 @@ N_SERVOS = 16
  A_ROTOR_INERTIA, A_RAM_DRAG, A_LEGACY_ENGINE, A_AERO_ON, A_THRUST_ON) = range(12)
 N_AIRFRAME = 12
 
-# actuator failure modes (faults.ACTUATOR_MODES, loss acting on the aerodynamics)
-FAIL_NONE, FAIL_LOCK, FAIL_HARD_OVER, FAIL_FLOAT = range(4)
-
 
 def pack_tables(db) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(meta, axes, data) of an aero.AeroDatabase, in the T_* order."""

@@ -1,4 +1,4 @@
-"""One sample of the GTM plant, compiled: servos and loop delays, actuator nonlinearities, engine
+"""One sample of the GTM plant, compiled: servos and loop delays (ftc_aircraft.servos), actuator nonlinearities, engine
 lag, Dryden turbulence and RK4 over the sample's integration steps (commands held: zero-order hold).
 
 The plant's whole state is one flat vector (`Layout`): rigid body, servo positions, turbulence
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ftc_aircraft.servos import SERVO_SURFACES, servo_step, shift_in
 from plant_service.gtm import aero, kernel
-from plant_service.gtm.actuators import SERVO_SURFACES
 
 RIGID, SERVO, TURBULENCE, GUST, LAG, TIME, FIXED = 0, 12, 28, 33, 36, 38, 39
 SENSED_ROW = 12 + 16 + 3          # rigid state, servo positions, body-axis wind of one integration step
@@ -25,9 +25,7 @@ SERVO_TO_SURFACE = np.array([aero.SURFACES.index(name) for name in SERVO_SURFACE
 #               σ_u σ_v σ_w ft/s, scale length ft]
 N_WIND = 11
 SJA_LOWEST_DEG = 20.0      # the SJA model's virtual deflection is kept above −this about trim
-# the kernel's code per failure mode of plant_service.faults.ActuatorFault ((2.1.16); a loss of
-# effectiveness acts on the aerodynamics, not on the servo)
-FAILURE_CODES = {"lock": kernel.FAIL_LOCK, "hard_over": kernel.FAIL_HARD_OVER, "float": kernel.FAIL_FLOAT}
+
 
 
 @dataclass(frozen=True)
@@ -63,71 +61,6 @@ class Layout:
     def dims(self) -> np.ndarray:
         return np.array([self.command_delay_steps, self.output_delay_steps, self.sensor_delay_steps,
                          self.n_backlash], dtype=np.int64)
-
-
-@njit(cache=True)
-def _shift_in(line, offset, rows, width, new):
-    """Drop a delay line's oldest row (first), append `new` as its newest (last)."""
-    for i in range(rows - 1):
-        for j in range(width):
-            line[offset + i * width + j] = line[offset + (i + 1) * width + j]
-    for j in range(width):
-        line[offset + (rows - 1) * width + j] = new[j]
-
-
-@njit(cache=True)
-def _servos(x, dims, command, actuator, fail_mode, fail_value):
-    """One integration step of the 16 servos (actuators.step): the uplink delay, the failure modes
-    (2.1.16), y ← clamp(y + clamp((1 − e^{−ωh})(cmd − y), ±rate·h), limits), the output delay.
-    Updates x in place; returns the surfaces the airframe sees now."""
-    n_cmd, n_out = dims[0], dims[1]
-    cmd_at, out_at = FIXED, FIXED + 16 * n_cmd
-    servo_input = np.empty(16)
-    for i in range(16):
-        servo_input[i] = x[cmd_at + i] if n_cmd else command[i]
-    if n_cmd:
-        _shift_in(x, cmd_at, n_cmd, 16, command)
-    alpha, rate_step, lower, upper = actuator[0], actuator[1], actuator[2], actuator[3]
-    for i in range(16):
-        mode = fail_mode[i]
-        if mode == kernel.FAIL_HARD_OVER:   # a runaway past the stop, held by the position limit
-            limit = upper[i] if fail_value[i] > 0 else lower[i]
-            servo_input[i] = limit + 1e3 * fail_value[i] if math.isfinite(limit) else 30.0 * fail_value[i]
-        elif mode == kernel.FAIL_FLOAT:
-            servo_input[i] = 0.0
-        y = x[SERVO + i]
-        move = min(max(alpha[i] * (servo_input[i] - y), -rate_step[i]), rate_step[i])
-        if mode == kernel.FAIL_LOCK:
-            move = 0.0
-        x[SERVO + i] = min(max(y + move, lower[i]), upper[i])
-    seen = np.empty(16)
-    for i in range(16):
-        seen[i] = x[out_at + i] if n_out else x[SERVO + i]
-    if n_out:
-        _shift_in(x, out_at, n_out, 16, x[SERVO:SERVO + 16])
-    return seen
-
-
-@njit(cache=True)
-def servo_models(states, dims, command, actuator, fail_mode, fail_value, substeps):
-    """`substeps` integration steps of the servos alone, no airframe, for several copies at once
-    (the actuator monitor's model bank): row m of `states` is copy m's flat vector, of which only
-    the servo positions and the three delay lines are used (where Layout puts them), and
-    fail_mode[m], fail_value[m] its failure per servo. Updates `states` in place; returns each
-    copy's sensed positions (16 per row), the oldest row of its sensor delay line: what the plant's
-    servo position sensors report."""
-    n_sensor = dims[2]
-    sensed_at = FIXED + 16 * (dims[0] + dims[1])
-    row = np.zeros(SENSED_ROW)
-    sensed = np.empty((states.shape[0], 16))
-    for m in range(states.shape[0]):
-        x = states[m]
-        for _ in range(substeps):
-            _servos(x, dims, command, actuator, fail_mode[m], fail_value[m])
-            row[12:28] = x[SERVO:SERVO + 16]
-            _shift_in(x, sensed_at, n_sensor + 1, SENSED_ROW, row)
-        sensed[m] = x[sensed_at + 12:sensed_at + 28]
-    return sensed
 
 
 @njit(cache=True)
@@ -198,8 +131,9 @@ def step(state, u, noise, dims, h, servo_map, actuator, fail_mode, fail_value, d
     s = np.zeros(kernel.N_SURFACES)
     wind_body = np.zeros(3)
     row = np.empty(SENSED_ROW)
+    n_cmd, n_out = dims[0], dims[1]
     for k in range(noise.shape[0]):
-        seen = _servos(x, dims, command, actuator, fail_mode, fail_value)
+        seen = servo_step(x, SERVO, FIXED, n_cmd, FIXED + 16 * n_cmd, n_out, command, actuator, fail_mode, fail_value)
         _nonlinearities(seen, x, backlash_at, dead_zone, backlash, sja)
         for i in range(16):
             s[SERVO_TO_SURFACE[i]] = seen[i]
@@ -221,5 +155,5 @@ def step(state, u, noise, dims, h, servo_map, actuator, fail_mode, fail_value, d
         row[0:12] = x[RIGID:RIGID + 12]
         row[12:28] = x[SERVO:SERVO + 16]
         row[28:31] = wind_body
-        _shift_in(x, sensed_at, n_sensor + 1, SENSED_ROW, row)
+        shift_in(x, sensed_at, n_sensor + 1, SENSED_ROW, row)
     return x

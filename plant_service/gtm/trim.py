@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant_service.gtm.actuators import grouped_controls
+from ftc_aircraft.servos import grouped_controls
 from plant_service.gtm.model import GTM, atmosphere, dcm_body_from_ned
 
 KTS_TO_FTPS = 1.687800745

@@ -20,9 +20,50 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg
 
-from fcc_service import design
-
 RANK_TOL = 1e-9          # relative to the largest singular value
+
+
+class DesignError(ValueError):
+    """A configuration that breaks a condition the §7.3 proofs need; the message names it."""
+
+
+def relative_degrees(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> list[int]:
+    """ρi = min{k ≥ 1 : ci A^{k−1} B ≠ 0} with a relative tolerance (ALGORITHMS.md S2.2)."""
+    n = A.shape[0]
+    degrees = []
+    norm_a, norm_b = max(np.linalg.norm(A, 2), 1e-300), np.linalg.norm(B, 2)
+    for ci in C:
+        row, power = ci.copy(), 1.0
+        for k in range(1, n + 1):
+            if np.linalg.norm(row @ B) > tol * np.linalg.norm(ci) * power * norm_b:
+                degrees.append(k)
+                break
+            row, power = row @ A, power * norm_a
+        else:
+            raise DesignError(f"output row {ci} never sees the input (ci A^k B = 0 for all k < n)")
+    return degrees
+
+
+def high_frequency_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, degree: int = 1) -> np.ndarray:
+    """Kp for the diagonal interactor ξm(z) = diag{z^{ρ−1}(z + ai)} of degree ρ: Kp = C A^{ρ−1} B.
+    ρ = 1 is §7.3 as printed (Kp = CB (7.2.21), Thm 7.2.1); ρ = 2 is the same plant seen through a
+    one-sample input delay (the delayed command a state of the design model, design.with_input_delay)."""
+    degrees = relative_degrees(A, B, C)
+    if any(d != degree for d in degrees):
+        raise DesignError(f"(A3): the sampled model has relative degrees {degrees}; the FCC's interactor is "
+                          f"diag{{z^{degree - 1}(z + ai)}} (all relative degrees {degree})")
+    kp = C @ np.linalg.matrix_power(A, degree - 1) @ B
+    if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
+        raise DesignError("(A3): Kp = CB is singular")
+    return kp
+
+
+def leading_minor_signs(K: np.ndarray) -> list[int]:
+    """sign(Δi), Δi = det K[:i, :i] (A4)."""
+    minors = [np.linalg.det(K[:i, :i]) for i in range(1, K.shape[0] + 1)]
+    if any(m == 0 for m in minors):
+        raise DesignError(f"(A4): a leading principal minor of Kp is zero: {minors}")
+    return [int(np.sign(m)) for m in minors]
 
 
 @dataclass
@@ -111,15 +152,15 @@ def check(A, B, C, name: str = "model", interactor_degree: int = 1) -> Condition
         problems.append("(A2): (A, C) is not observable")
     degrees, kp, signs = [], None, []
     try:
-        degrees = design.relative_degrees(A, B, C)
+        degrees = relative_degrees(A, B, C)
         kp = np.array([C[i] @ np.linalg.matrix_power(A, d - 1) @ B for i, d in enumerate(degrees)])
         if any(d != interactor_degree for d in degrees):
             problems.append(f"(A3): relative degrees {degrees}, the FCC's interactor is diag{{z^{interactor_degree}}}")
         if abs(np.linalg.det(kp)) < 1e-14 * max(np.abs(kp).max(), 1e-300) ** kp.shape[0]:
             problems.append("(A3): Kp is singular")
         else:
-            signs = design.leading_minor_signs(kp)   # (A4)
-    except design.DesignError as exc:
+            signs = leading_minor_signs(kp)   # (A4)
+    except DesignError as exc:
         problems.append(str(exc))
     return Conditions(name, zeros, ctrb, obsv, degrees, kp, signs, problems)
 
@@ -139,7 +180,7 @@ def require(A, B, C, interactor_degree: int = 1) -> None:
     """Raise DesignError naming the first condition that fails (the FCC refuses to start)."""
     report = check(A, B, C, "nominal", interactor_degree)
     if report.problems:
-        raise design.DesignError(report.problems[0])
+        raise DesignError(report.problems[0])
 
 
 def table(reports: list[Conditions]) -> str:
