@@ -57,11 +57,13 @@ def main() -> int:
     result = {
         "encode_state": timed(lambda: messages.encode_state(plant, STATE), samples),
         "decode_state_payload": timed(lambda: messages.decode_state_payload(consumer, payload), samples),
-        "decode + decode_state (message objects)": timed(lambda: messages.decode_state(consumer.decode(payload)), samples),
+        "decode + decode_state (message objects)": timed(lambda: messages.decode_state(consumer.decode(payload)),
+                                                          samples),
         "pymavlink pack of the same messages": timed(lambda: [m.pack(mav) for m in decoded], samples),
         "pymavlink decode of the same frames": timed(lambda: [mav.decode(bytearray(f)) for f in frames], samples),
         "bundle_bytes": len(payload)}
-    result["encode + decode median_us"] = result["encode_state"]["median_us"] + result["decode_state_payload"]["median_us"]
+    result["encode + decode median_us"] = (result["encode_state"]["median_us"]
+                                           + result["decode_state_payload"]["median_us"])
     report(result, args.out)
     return 0
 

@@ -101,7 +101,7 @@ def ping_pong(n: int, payload: bytes, period_s: float = 0.0) -> tuple[np.ndarray
         except subprocess.TimeoutExpired:       # never leave it behind (it would hold our stderr open)
             child.kill()
             child.wait()
-            raise RuntimeError("the echo process did not exit within 10 s of its stdin's end")
+            raise RuntimeError("the echo process did not exit within 10 s of its stdin's end") from None
     cpu_us = (cpu1.user - cpu0.user + cpu1.system - cpu0.system) / n * 1e6
     return np.array(rtt) * 1e6, cpu_us
 
@@ -228,7 +228,8 @@ def main() -> int:
                                     "fcc_answer_median_us": lockstep["answer_latency_median_us"],
                                     "samples_missed": lockstep["samples_missed_by_ground_station"],
                                     # the loop is CPU-bound when their sum over the cores nears the cycle
-                                    "cpu_per_sample_us": lockstep_short and cpu_per_sample_us(lockstep, lockstep_short)},
+                                    "cpu_per_sample_us": lockstep_short and cpu_per_sample_us(lockstep,
+                                                                                              lockstep_short)},
         "lockstep_waiting_for_fcc_only": {"sim_s_per_wall_s": lockstep_fcc_only["sim_s_per_wall_s"],
                                           "cycle_us": cycle_fcc_only_us,
                                           "cycle_over_round_trip": cycle_fcc_only_us / rtt_median},

@@ -46,7 +46,8 @@ def models():
 def cost_us(A, B, C, samples: int, law=None) -> dict:
     if law is None:
         kp = conditions.high_frequency_gain(A, B, C)
-        law = DiscreteMRAC(A, B, C, conditions.leading_minor_signs(kp), MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
+        law = DiscreteMRAC(A, B, C, conditions.leading_minor_signs(kp),
+                           MracConfig(a=(0.0,) * C.shape[0], gamma_fraction=0.3))
     mrac = law
     rng = np.random.default_rng(0)
     dx = rng.normal(size=(samples, A.shape[0])) * 1e-3
@@ -76,7 +77,7 @@ def flight_costs_us(samples: int, tmp_dir: str) -> dict:
     x0 = op.x0.copy()
     step_times, save_times = [], []
     path = Path(tmp_dir) / "checkpoint.pkl"
-    for k in range(samples):
+    for _ in range(samples):
         x = x0 + rng.normal(size=x0.size) * 1e-3
         t0 = time.perf_counter()
         ctl.step(x, rng.normal(size=3) * 1e-3, ctl.airspeed0_ftps)

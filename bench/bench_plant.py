@@ -159,7 +159,8 @@ def main() -> int:
         jsb = runs["jsbsim_737_100Hz"]
         for name in ("gtm_ideal_100Hz", "gtm_realistic_flight"):
             ratios = [g / j for g, j in zip(runs[name], jsb)]
-            result[f"{name}_over_jsbsim"] = {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)}
+            result[f"{name}_over_jsbsim"] = {"median": statistics.median(ratios), "min": min(ratios),
+                                             "max": max(ratios)}
         shutil.rmtree(root, ignore_errors=True)
     result["offline_loop"] = offline_loop(3.0 if args.quick else 60.0)
     report(result, args.out)

@@ -88,7 +88,8 @@ def seed_list(text: str) -> list[int]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--campaign", default=str(Path(__file__).resolve().parent.parent / "campaigns/detector_gtm.toml"))
+    parser.add_argument("--campaign",
+                        default=str(Path(__file__).resolve().parent.parent / "campaigns/detector_gtm.toml"))
     parser.add_argument("--speed", default="90 kt", help="prefix of the campaign entries flown ('90 kt')")
     parser.add_argument("--calibration-seeds", type=seed_list, default="1,4,5,6")
     parser.add_argument("--test-seeds", type=seed_list, default="2,3,7-20",
@@ -146,9 +147,10 @@ def main() -> int:
             first = next((t for t, st in after if st == Status.DAMAGED), None)
             delays.append(("false alarm before onset; " if early else "")
                           + ("not detected" if first is None else f"{first:.1f} s")
-                          + (f" (DISTURBANCE at {after[0][0]:.1f} s)" if after and after[0][1] == Status.DISTURBANCE else ""))
-        print(f"| {drift:g} | {eta1:.4g} | {eta2:.4g} | {alarms} ({alarms / test_hours:.2g}) | {test_peak / eta1:.2f} | "
-              + " | ".join(delays) + " |")
+                          + (f" (DISTURBANCE at {after[0][0]:.1f} s)"
+                             if after and after[0][1] == Status.DISTURBANCE else ""))
+        print(f"| {drift:g} | {eta1:.4g} | {eta2:.4g} | {alarms} ({alarms / test_hours:.2g}) "
+              f"| {test_peak / eta1:.2f} | " + " | ".join(delays) + " |")
     return 0
 
 

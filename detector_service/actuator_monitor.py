@@ -38,7 +38,7 @@ which moves the surface as commanded (§5.2.1 treats it as damage: the chapter-1
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -185,7 +185,7 @@ class _Servo:
     count: int = 0
     pattern_index: int | None = None # failed: the hypothesis isolated (None: unisolated)
     sum_sq_healthy: float = 0.0      # over the second half of the decision window
-    sum_sq_patterns: np.ndarray | None = None
+    sum_sq_patterns: np.ndarray = field(default_factory=lambda: np.zeros(0))
     calm: int = 0                    # consecutive samples with |r̄| below hysteresis × threshold (failed)
     contradicted: bool = False       # within them, the isolated pattern's model was off by > tolerance
 
@@ -221,7 +221,7 @@ class ActuatorMonitor:
         self.history.append(z)
         r = self.residual_deg = z - predicted
         self.residual_mean_deg = self._recent.append(r).mean(axis=0)
-        pattern_r = [z - p for p in predicted_patterns] if watching else None
+        pattern_r = [z - p for p in predicted_patterns]           # [] unless watching
         cfg, events = self.cfg, []
         if not watching:
             self.max_healthy_mean_deg = max(self.max_healthy_mean_deg, float(np.abs(self.residual_mean_deg).max()))

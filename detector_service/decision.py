@@ -30,9 +30,10 @@ nominal flight); the cap g_max lets a condition that clears (the healthy model r
 clear in bounded time: g_max = max(2 η1, hysteresis·η1 + ν·hold), so that a declared damage is held
 at least `hold_samples` once the evidence stops (with 2 η1 alone the hold is (2 − hysteresis) η1 / ν
 samples: 2.5 s for the 90 kt GTM pair ν = 0.1, η1 = 7.07, where the healthy model re-adapts to a lost
-stabilizer within seconds and the alert cleared 3 s after it was raised). Onset estimate: the sample after g last left zero, unless a single sample in the
-ONSET_LOOKBACK_WINDOWS windows before that had d > η1 on its own (the jump a sudden damage gives at its onset, before both
-models re-converge and the steady evidence builds up): then the latest such sample. The disturbance rule
+stabilizer within seconds and the alert cleared 3 s after it was raised). Onset estimate: the sample
+after g last left zero, unless a single sample in the ONSET_LOOKBACK_WINDOWS windows before that had
+d > η1 on its own (the jump a sudden damage gives at its onset, before both models re-converge and
+the steady evidence builds up): then the latest such sample. The disturbance rule
 stays on J2, after the damage rule (g > η1 is damage whatever J2 says: the CUSUM already cancels
 what both models share). A damage onset spikes both residuals, and the spike holds J2 up for one
 window, the transient right after it a few samples longer: disturbance_persistence (set to the
@@ -87,7 +88,8 @@ class DecisionConfig:
         if not (self.healthy_threshold > 0 and self.damaged_threshold > 0):
             raise ValueError("decision thresholds must be > 0 (calibrate them from a healthy run)")
         if self.disturbance_persistence_samples < 0:
-            raise ValueError(f"decision disturbance_persistence_samples must be >= 0, got {self.disturbance_persistence_samples}")
+            raise ValueError("decision disturbance_persistence_samples must be >= 0, "
+                             f"got {self.disturbance_persistence_samples}")
         if self.hold_samples < 0:
             raise ValueError(f"decision hold_samples must be >= 0, got {self.hold_samples}")
         if not self.coupling_drift >= 0:

@@ -29,8 +29,9 @@ model assumes a held command) b̂ of the elevator settles near 0.3 × the design
 flight, the rudder's near 0.8; `ftc calibrate` measures the baseline (the mean of b̂ / b_nominal
 over nominal flight). Ratios per surface: in nominal flight the elevator's fraction of its
 baseline went down to 0.55, the rudder's to 0.86; a lost rudder reads 0.00, half the elevator
-0.15–0.3, and the rudder's dip after the elevator loss 0.17 (detect_gtm.toml: 0.4 and 0.1). The aileron's estimate is not usable (its spread in nominal flight includes 0:
-aileron and rudder move together in the loop's coordinated turns).
+0.15–0.3, and the rudder's dip after the elevator loss 0.17 (detect_gtm.toml: 0.4 and 0.1). The aileron's estimate is
+not usable (its spread in nominal flight includes 0: aileron and rudder move together in the loop's
+coordinated turns).
 """
 
 from __future__ import annotations
@@ -51,10 +52,12 @@ class EffectivenessMonitor:
         watched = tuple(cfg.effectiveness_inputs)
         unknown = set(watched) - set(PRIMARY_AXIS)
         if unknown:
-            raise ValueError(f"effectiveness_inputs: {sorted(unknown)} have no primary axis; known {sorted(PRIMARY_AXIS)}")
+            raise ValueError(f"effectiveness_inputs: {sorted(unknown)} have no primary axis; "
+                             f"known {sorted(PRIMARY_AXIS)}")
         missing = set(watched) - set(inputs)
         if missing:
-            raise ValueError(f"effectiveness_inputs: {sorted(missing)} are not among the detector's inputs {list(inputs)}")
+            raise ValueError(f"effectiveness_inputs: {sorted(missing)} are not among the detector's "
+                             f"inputs {list(inputs)}")
         baseline = tuple(cfg.effectiveness_baseline) or (1.0,) * len(watched)
         if len(baseline) != len(watched) or min(baseline) <= 0:
             raise ValueError(f"effectiveness_baseline needs {len(watched)} positive values (one per "
@@ -62,7 +65,8 @@ class EffectivenessMonitor:
         ratios = tuple(cfg.effectiveness_ratio)
         if len(ratios) != len(watched) or not all(0 < r < cfg.effectiveness_clear_ratio for r in ratios):
             raise ValueError(f"effectiveness_ratio needs {len(watched)} values (one per {list(watched)}) with "
-                             f"0 < ratio < effectiveness_clear_ratio = {cfg.effectiveness_clear_ratio}, got {list(ratios)}")
+                             f"0 < ratio < effectiveness_clear_ratio = {cfg.effectiveness_clear_ratio}, "
+                             f"got {list(ratios)}")
         n = nominal_B.shape[0]
         self.entries = []       # (name, axis, column of the surface in [x, u], b_nominal · baseline, ratio)
         for name, base, ratio in zip(watched, baseline, ratios):
@@ -72,7 +76,7 @@ class EffectivenessMonitor:
         self.window = cfg.samples(cfg.effectiveness_window_s)
         self.persistence = cfg.samples(cfg.effectiveness_persistence_s)
         self.settle = int(round(cfg.settle_s / cfg.period_s))
-        self._rows = deque(maxlen=self.window)                     # [x(k), u(k), x(k+1)]
+        self._rows: deque = deque(maxlen=self.window)              # [x(k), u(k), x(k+1)]
         self._count = {name: 0 for name, *_ in self.entries}     # samples the decision has held against the status
         self._in_band = {name: 0 for name, *_ in self.entries}   # last sample with the estimate above clear_ratio
         self.fraction = {name: float("nan") for name, *_ in self.entries}   # the latest estimate

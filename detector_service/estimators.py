@@ -124,6 +124,7 @@ class LeastSquaresPredictor:
             em = self._x_pred - x
             epsilon = em - self.am * self._em_prev
             H, lam = self._H_prev, self.forgetting
+            assert H is not None                        # set with the first prediction
             PHt = self.P @ H.T
             gain = np.linalg.solve(lam * np.eye(len(H)) + H @ PHt, PHt.T).T      # P Hᵀ S⁻¹
             self.params -= gain @ epsilon

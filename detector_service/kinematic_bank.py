@@ -126,7 +126,8 @@ def navigation_rates(attitude, velocity_body_ftps) -> tuple[np.ndarray, np.ndarr
     turns (N, E) into (−E, N))."""
     phi, theta, psi = (float(x) for x in attitude)
     u, v, w = (float(x) for x in velocity_body_ftps)
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
     y1, z1 = cf * v - sf * w, sf * v + cf * w                # Rx(φ) v_b: its y and z
     x2, down = ct * u + st * z1, -st * u + ct * z1           # then Ry(θ): x and z (down)
     north, east = cp * x2 - sp * y1, sp * x2 + cp * y1        # then Rz(ψ)
@@ -178,7 +179,8 @@ class KinematicBank:
         self._missing = 0                        # samples missing since it (lost, or unusable)
         self.k = 0
         self.status: tuple[str, str] | None = None
-        self._candidate, self._count, self._quiet, self._confidence = None, 0, 0, 0.0
+        self._candidate: tuple[str, str] | None = None
+        self._count, self._quiet, self._confidence = 0, 0, 0.0
         self._leaders: tuple = ()                # the two patterns that explain most, at the last detection
         self._present = 0                        # samples in a row with some pattern above threshold
         self.max_explained = np.zeros(len(PATTERNS))       # largest Ri so far (calibration: ηi = margin × it)
@@ -259,8 +261,8 @@ class KinematicBank:
             vague = self.status is None or self.status[1] in (UNISOLATED[1], AXIS_GAIN)
             axis = AXIS_PAIRS.get(frozenset(self._leaders))
             pair_margin = _margin(explained[j], explained[k])
-            if (self._confidence < self.isolation_confidence and axis is not None and pair_margin >= self.pair_confidence
-                    and (vague or self.status in self._leaders)):
+            if (self._confidence < self.isolation_confidence and axis is not None
+                    and pair_margin >= self.pair_confidence and (vague or self.status in self._leaders)):
                 # one axis's gain pair: the navigation rows name the sensor, else the axis (or the
                 # pair's sensor already named) stands
                 kept = self.status if self.status in self._leaders else (axis, AXIS_GAIN)
@@ -284,7 +286,8 @@ class KinematicBank:
         if changed:
             self.status = raw
         estimated = _estimated_pattern(self.status)
-        return KinematicDecision(self.status, changed, best, float(beta[PATTERNS.index(estimated)]) if estimated else 0.0,
+        estimate = float(beta[PATTERNS.index(estimated)]) if estimated else 0.0
+        return KinematicDecision(self.status, changed, best, estimate,
                                  self._quiet if changed and raw is not None else None,
                                  self._confidence if self.status else 0.0,
                                  self._leaders if self.status == UNISOLATED else ())
@@ -323,4 +326,5 @@ def kinematic_bank_for(cfg) -> KinematicBank | None:
         return None
     thresholds = cfg.kinematic_thresholds or None
     return KinematicBank(cfg.period_s, cfg.samples(cfg.kinematic_window_s), thresholds,
-                         cfg.samples(cfg.kinematic_persistence_s), isolation_confidence=cfg.kinematic_isolation_confidence)
+                         cfg.samples(cfg.kinematic_persistence_s),
+                         isolation_confidence=cfg.kinematic_isolation_confidence)

@@ -149,18 +149,16 @@ class DetectorNode:
         out = step.damage
         for surface, lost, fraction, onset_sample in out.effectiveness:
             self._effectiveness_alert(t_usec, surface, lost, fraction, onset_sample * self.period)
-        if (sensed := step.sensor) is not None:
+        if (sensed := step.sensor) is not None and (bank := self.system.sensor_bank) is not None:
             now = {(messages.STATE_ORDER[i], "bias") for i in sensed.biased or ()}
             self._sensor_decision(self.sensor_limiter, sensed.changed, sensed.biased, t_usec, "detector.sensor", now,
-                                  sensed.onset_sample, sensed.confidence, sensed.explained,
-                                  self.system.sensor_bank.cfg.threshold)
-        if (checked := step.output) is not None:
-            channel = self.system.output_channel
+                                  sensed.onset_sample, sensed.confidence, sensed.explained, bank.cfg.threshold)
+        if (checked := step.output) is not None and (output := self.system.output_check) is not None:
+            check, channel, _columns = output
             now = {(messages.STATE_ORDER[channel], "bias")} if checked.biased else set()
             status = messages.STATE_ORDER[channel] if checked.biased else None
             self._sensor_decision(self.output_limiter, checked.changed, status, t_usec, "detector.output", now,
-                                  checked.onset_sample, checked.confidence, checked.explained,
-                                  self.system.output_check[0].cfg.threshold)
+                                  checked.onset_sample, checked.confidence, checked.explained, check.cfg.threshold)
         d = out.decision
         cfg = self.system.damage.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -188,6 +186,8 @@ class DetectorNode:
     def _kinematic_step(self, state: messages.PlantState, lost: int) -> None:
         t_usec = state.time_usec
         kin = self.system.step_kinematic(state.vector(), lost, (state.north_ft, state.east_ft, state.down_ft))
+        if kin is None:
+            return
         self._sensor_decision(self.kinematic_limiter, kin.changed, kin.pattern, t_usec, "detector.kinematic",
                               {kin.pattern} - {None}, kin.onset_sample, kin.confidence, kin.statistic, 1.0,
                               kin.candidates)
@@ -202,7 +202,10 @@ class DetectorNode:
                 if not self._command_lost(t_cmd):
                     return
                 self.bus.codec.reject("command_missing", f"no FCC command for t={t_cmd / 1e6:.3f} s: previous one held")
-                command = self._held_command if self._held_command is not None else self.system.actuators.trim_command
+                command = self._held_command
+                if command is None:
+                    assert self.system.actuators is not None    # only a model with servos reports positions
+                    command = self.system.actuators.trim_command
             self._servo_pending.popleft()
             self._held_command = command
             for t in [t for t in self._commands if t < t_cmd]:
@@ -251,10 +254,12 @@ class DetectorNode:
 
     def _actuator_alert(self, t_usec: int, e: ActuatorEvent) -> None:
         m = self.m
-        patterns = {Pattern.LOCK_IN_PLACE: m.FTC_FAULT_PATTERN_LOCK_IN_PLACE, Pattern.HARD_OVER: m.FTC_FAULT_PATTERN_HARD_OVER,
+        patterns = {Pattern.LOCK_IN_PLACE: m.FTC_FAULT_PATTERN_LOCK_IN_PLACE,
+                    Pattern.HARD_OVER: m.FTC_FAULT_PATTERN_HARD_OVER,
                     Pattern.FLOAT: m.FTC_FAULT_PATTERN_FLOAT, Pattern.UNISOLATED: m.FTC_FAULT_PATTERN_UNISOLATED}
         onset_usec = e.onset_sample * self.period
         if e.failed:
+            assert e.pattern is not None                      # a failure is always isolated as some pattern
             severity, state = m.MAV_SEVERITY_CRITICAL, m.FTC_ALERT_STATE_RAISED
             text = f"ACTUATOR {e.servo} {e.pattern.value} at {e.position_deg:.1f}deg t={t_usec / 1e6:.2f}s"
         else:
@@ -262,7 +267,8 @@ class DetectorNode:
             text = f"ACTUATOR {e.servo} follows its command again t={t_usec / 1e6:.2f}s"
         self._publish(t_usec, onset_usec, severity, m.FTC_FAULT_KIND_ACTUATOR, state, text, e.residual_mean_deg,
                       e.threshold_deg, source="detector.actuator", component=e.component,
-                      pattern=patterns[e.pattern] if e.failed else m.FTC_FAULT_PATTERN_NONE, confidence=e.confidence)
+                      pattern=patterns[e.pattern] if e.pattern is not None and e.failed else m.FTC_FAULT_PATTERN_NONE,
+                      confidence=e.confidence)
 
     def _sensor_decision(self, limiter: AlertRateLimiter, changed: bool, status, t_usec: int, *alert) -> None:
         """A sensor bank's decision through its rate limiter; what is due goes out as _sensor_alerts."""
@@ -295,7 +301,8 @@ class DetectorNode:
             if kind == UNISOLATED[1]:
                 return "fault, not isolated yet (leading: " + ", ".join(label(*c) for c in candidates) + ")"
             if kind == AXIS_GAIN:
-                return f"{channel} or {RATES[ATTITUDE.index(channel)]} gain (one axis: near-level flight cannot tell them apart)"
+                return (f"{channel} or {RATES[ATTITUDE.index(channel)]} gain "
+                        "(one axis: near-level flight cannot tell them apart)")
             return f"{channel} {kind}"
         for channel, kind in sorted(before - now):
             if kind != UNISOLATED[1]:
@@ -306,9 +313,10 @@ class DetectorNode:
                           f"{sensor} {what} t={t_usec / 1e6:.2f}s", statistic, threshold,
                           source=source, component=component(channel, kind), pattern=patterns[kind])
         for channel, kind in sorted(now - before):
-            self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR, m.FTC_ALERT_STATE_RAISED,
-                          f"{sensor} {label(channel, kind)} t={t_usec / 1e6:.2f}s", statistic, threshold, source=source,
-                          component=component(channel, kind), pattern=patterns[kind], confidence=confidence)
+            self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_SENSOR,
+                          m.FTC_ALERT_STATE_RAISED, f"{sensor} {label(channel, kind)} t={t_usec / 1e6:.2f}s", statistic,
+                          threshold, source=source, component=component(channel, kind), pattern=patterns[kind],
+                          confidence=confidence)
         self.sensor_faults[source] = now
 
     def _effectiveness_alert(self, t_usec: int, surface: str, lost: bool, fraction: float, onset_usec: int) -> None:

@@ -35,15 +35,16 @@ a gain change has left the window by then, a bias has not.
 
 The order matters, both ways. Fewer than n leave the plant's own dynamics in both residuals, and
 the total model's bias terms fit part of them (on the §12.3 loop with order 3, R already exceeded
-the threshold 20 s before the bias, whose onset was then estimated at 10 s instead of 30 s). More than n let the bias-free model absorb a bias whose signal satisfies a recurrence: sin ω t is
-annihilated by z² − 2 cos(ωT) z + 1, a constant by z − 1, so with n + 2 (n + 1) filtered signals
+the threshold 20 s before the bias, whose onset was then estimated at 10 s instead of 30 s). More than n let the
+bias-free model absorb a bias whose signal satisfies a recurrence: sin ω t is annihilated by
+z² − 2 cos(ωT) z + 1, a constant by z − 1, so with n + 2 (n + 1) filtered signals
 P(z)(z² − 2 cos(ωT) z + 1) zy is an exact bias-free relation (the internal-model principle;
 tests/test_output_sensor.py shows it). The order is the configuration's, the plant's order from
 the chosen inputs to the output; it is not estimated (the sampled Hankel matrix of the 9-state
 linear GTM has no clear rank gap at T = 0.02 s). The text gives no Λ. Its poles set how much of the
 bias the bias-free model cannot absorb, P(z)/Λ(z)[fy]: on the §12.3 loop a 1° sin 2t bias leaves
-R = 1e-3 deg² with τΛ = 1 s and 5e-9 deg² with τΛ = 0.1 s (the slow filter is the default). A gain fault on an absolute reading whose trim value
-is not 0 reads (ky − 1) y0 as a constant bias about the trim, and is reported as one.
+R = 1e-3 deg² with τΛ = 1 s and 5e-9 deg² with τΛ = 0.1 s (the slow filter is the default). A gain fault on an absolute
+reading whose trim value is not 0 reads (ky − 1) y0 as a constant bias about the trim, and is reported as one.
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@ the chapter-11 estimators (estimators.NormalizedGradientPredictor):
 
 with, for each sensor i ∈ S whose known signal varies (sin ω t), a free estimate on fi(k) in every
 row (Θ̂zi of (12.2.35), absorbing θ̂bxi's share) and one on ḟi(k) in row i only (T θ̂bxi, (12.2.36);
-a structural mask), and the laws of (12.2.24)–(12.2.25) as normalised gradients. Prop. 12.2.1: the residual of the model whose S
-contains the true pattern goes to 0; of the others (and of the bias-free one) it does not.
+a structural mask), and the laws of (12.2.24)–(12.2.25) as normalised gradients. Prop. 12.2.1: the residual of the model
+whose S contains the true pattern goes to 0; of the others (and of the bias-free one) it does not.
 
 Ambiguity resolved (constant biases): with fi = 1 the two terms of (12.2.33) coincide, fi(k) =
 fi(k+1) = 1, and Θ̂zi + ei θ̂bxi is a free offset vector: every single-sensor model then explains a
@@ -122,6 +122,7 @@ class PatternModel:
         d = (np.eye(n) - A_s)[:, self.constant]
         self._direction_norm = np.linalg.norm(d, axis=0)
         self._directions = d / self._direction_norm if self.constant else None
+        self.predictor: NormalizedGradientPredictor | LeastSquaresPredictor
         if cfg.forgetting is None:
             self.predictor = NormalizedGradientPredictor(theta0, cfg.mu * np.eye(len(theta0)), cfg.am, mask,
                                                          len(self.constant), cfg.bias_gain)
@@ -262,7 +263,8 @@ def bank_for(cfg, op: OperatingPoint) -> SensorBank | None:
         raise ValueError(f"sensor bank: sensor_forgetting must be in [0, 1] and sensor_mu in (0, 100] "
                          f"(larger least-squares priors went non-finite), got {cfg.sensor_forgetting}, {cfg.sensor_mu}")
     B, _u0 = op.input_columns(cfg.inputs)
-    unknown = [c for c in cfg.sensor_states if c not in STATE_ORDER] + [u for u in cfg.sensor_inputs if u not in cfg.inputs]
+    unknown = ([c for c in cfg.sensor_states if c not in STATE_ORDER]
+               + [u for u in cfg.sensor_inputs if u not in cfg.inputs])
     if unknown:
         raise ValueError(f"sensor bank: sensor_states must be state names and sensor_inputs detector inputs; {unknown}")
     channels = tuple(STATE_ORDER.index(c) for c in cfg.sensor_channels)

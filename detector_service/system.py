@@ -47,7 +47,6 @@ class DetectorSystem:
         self.kinematic = kinematic_bank_for(cfg)
         self.actuators = monitor_for(op, cfg)
         self.trim = TrimFollower(OperatingSchedule(op), cfg, op.x0, self.damage.u0)
-        self.output_channel = self.output_check[1] if self.output_check is not None else None
 
     def step(self, t_s: float, x: np.ndarray, u: np.ndarray) -> SampleOutput:
         """x(k) (absolute, STATE_ORDER) at t_s = kT, and the detector inputs held over [kT, (k+1)T)."""

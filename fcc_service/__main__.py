@@ -24,12 +24,14 @@ for config in (mrac.MracConfig(), mrac.MracConfig(sigma0=1e-4, projection_radius
     law = mrac.DiscreteMRAC(sampled.A, sampled.B, C, signs, config, held_rows=(0,))
     law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
 for feedback in ct_mrac.FEEDBACKS:
-    law = ct_mrac.ContinuousMRAC(model.A, model.B, C, 0.02, signs, ct_mrac.ContinuousMracConfig(feedback=feedback))
-    law.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
+    continuous = ct_mrac.ContinuousMRAC(model.A, model.B, C, 0.02, signs,
+                                        ct_mrac.ContinuousMracConfig(feedback=feedback))
+    continuous.step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
 names = tuple(f"x{i}" for i in range(model.A.shape[0]))
 sensor_mrac.SensorCompensatingMRAC(model.A, model.B, C, 0.02, names).step(np.zeros(model.A.shape[0]),
                                                                          np.zeros(C.shape[0]))
-inverse_mrac.InverseCompensatingMRAC(model.A, model.B, C, 0.02).step(np.zeros(model.A.shape[0]), np.full(C.shape[0], 0.01))
+inverse_mrac.InverseCompensatingMRAC(model.A, model.B, C, 0.02).step(np.zeros(model.A.shape[0]),
+                                                                     np.full(C.shape[0], 0.01))
 piecewise_mrac.PiecewiseMRAC([(model.A, model.B)], C, 0.02).step(np.zeros(model.A.shape[0]), np.zeros(C.shape[0]))
 done = time.perf_counter()
 print(json.dumps({"import_s": round(imported - t0, 3), "first_steps_s": round(done - imported, 3)}))

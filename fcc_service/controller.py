@@ -44,8 +44,9 @@ and the fixed-gain law): the bank channel's reference gets the heading channel's
 added to r after the DC-gain scaling of reference_unit_dc_gain (so with aφ = −0.3 the bank
 reference model's output settles (kψ eψ + …)/(1 + aφ) = 1.43 kψ eψ away), so that when the yaw
 channel loses its authority (the rudder gone) the heading is still flown by turning; with the rudder
-working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of bank. The `flight` configuration uses kψ alone: with kI = 0.5/s the fixed-gain law's steady heading
-error after the damage wound the integral up (33° of bank after the elevator loss, a departure after
+working the adaptive law keeps eψ near 0.003° and the loop adds < 0.01° of bank. The `flight` configuration uses kψ
+alone: with kI = 0.5/s the fixed-gain law's steady heading error after the damage wound the integral up (33°
+of bank after the elevator loss, a departure after
 the stabilizer loss). The heading and bank channels are the outputs that contain psi_rad and phi_rad
 (each in exactly one).
 Autothrottle (not in the dissertation; a plain speed hold so that Kp stays near its design value):
@@ -120,12 +121,12 @@ class FlightController:
         A = op.A.copy()
         self.C = output_matrix("; ".join(loop.outputs), op.state_names) if loop.outputs else op.C.copy()
         self.y0 = self.C @ self.x0                               # outputs at trim
-        self._mode_airspeeds_ftps = ()
+        self._mode_airspeeds_ftps: tuple[float, ...] = ()
         if loop.law in CONTINUOUS_LAWS:
             self.delay_samples = 0
             self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
             if loop.law == "piecewise":
-                self._mode_airspeeds_ftps = tuple(op.airspeed_ftps(p.x0) for p in [op, *op.schedule])
+                self._mode_airspeeds_ftps = tuple(op.airspeed_ftps(x0) for x0 in [op.x0, *(c.x0 for c in op.schedule)])
             # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
             dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
         elif loop.law == "discrete":
@@ -146,7 +147,7 @@ class FlightController:
         self.reference_gain = dc if loop.reference_unit_dc_gain else None
         self._holding_dc = np.asarray(dc, dtype=float)    # r = dc·Δy holds ym at Δy
         self.reengage_fade_s = float(loop.reengage_fade_s)
-        self._fade = None                                  # (offset, samples since re-engaging) while fading
+        self._fade: tuple | None = None                    # (offset, samples since re-engaging) while fading
         limits = op.design.surface_limits_deg
         self.lower = np.array([limits.get(n, [-np.inf, np.inf])[0] for n in self.input_names])
         self.upper = np.array([limits.get(n, [-np.inf, np.inf])[1] for n in self.input_names])
@@ -224,6 +225,7 @@ class FlightController:
 
     def _bank_from_heading(self, r: np.ndarray) -> np.ndarray:
         """The bank channel's reference with the heading loop's correction (module docstring)."""
+        assert self._heading_channels is not None          # only with the heading loop on
         bank = self._heading_channels[1]
         (kp, ki), (e_psi, integral) = self.heading_to_bank, self._heading_error
         self.bank_from_heading_rad = -(kp * e_psi + ki * integral)

@@ -208,7 +208,7 @@ class ContinuousMRAC:
         self.Gamma_theta = cfg.Gamma_theta
         self.nominal = matching_gains(A, B, C, self.a, self.degrees, self.Ds)
         self.output_feedback = cfg.feedback == "output"
-        extra = ()
+        extra: tuple = ()
         if cfg.feedback not in FEEDBACKS:
             raise design.DesignError(f"continuous law: feedback must be one of {list(FEEDBACKS)}, got {cfg.feedback!r}")
         if self.output_feedback:

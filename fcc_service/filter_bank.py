@@ -9,6 +9,8 @@ group being consecutive filters (e.g. "zeta": h(s) on each entry of ω)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy import linalg
 
@@ -21,9 +23,11 @@ def repeated_pole(pole: float, degree: int) -> np.ndarray:
 class FilterBank:
     """Groups of scalar filters num(s)/den(s) (proper), in the order given."""
 
-    def __init__(self, groups: list[tuple[str, list[tuple[np.ndarray, np.ndarray]]]]):
+    def __init__(self, groups: list[tuple[str, list[tuple[Any, Any]]]]):
+        """groups: (name, [(numerator, denominator) coefficients, highest power first])."""
         from scipy import signal      # here, not at import: scipy.signal costs a service 0.8 s of start-up
-        blocks, self.group = [], {}
+        blocks: list = []
+        self.group: dict[str, slice] = {}
         for name, transfer_functions in groups:
             self.group[name] = slice(len(blocks), len(blocks) + len(transfer_functions))
             blocks += [signal.tf2ss(num, den) for num, den in transfer_functions]

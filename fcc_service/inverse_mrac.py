@@ -39,8 +39,8 @@ not saturated):
 
 with the parameter projection of §8.2.2 on θ_Ni (each inverse's `lower`/`upper` bounds: the SJA's
 θ_i1 and the dead-zone's slopes ≥ theta1_min > 0, its break-point products of the right sign), so
-the inverse never divides by zero or changes sign. One filter h(s) = 1/(s + λ)^ρ̄ serves every row (the text's fi = h⁻¹ of degree
-max{deg di, deg ξm,kl}: with a diagonal ξm of one degree, the same for all i). Run digitally as
+the inverse never divides by zero or changes sign. One filter h(s) = 1/(s + λ)^ρ̄ serves every row (the text's fi = h⁻¹
+of degree max{deg di, deg ξm,kl}: with a diagonal ξm of one degree, the same for all i). Run digitally as
 fcc_service.ct_mrac: v(k) out, then every ODE integrated over the sample by RK4 with v, ω_N, r held and
 y extrapolated from the last two samples inside F(s)[y].
 """
@@ -103,7 +103,7 @@ class DeadZoneInverse:
         return 0.0, np.zeros(4), False
 
 
-INVERSES = {"sja": SjaInverse, "dead_zone": DeadZoneInverse}
+INVERSES: dict[str, type[SjaInverse | DeadZoneInverse]] = {"sja": SjaInverse, "dead_zone": DeadZoneInverse}
 
 
 @dataclass(frozen=True)
@@ -140,7 +140,8 @@ class InverseCompensatingMRAC:
         if report.problems:
             raise design.DesignError(report.problems[0])
         if cfg.nonlinearity not in INVERSES:
-            raise design.DesignError(f"chapter 8: nonlinearity must be one of {list(INVERSES)}, got {cfg.nonlinearity!r}")
+            raise design.DesignError(f"chapter 8: nonlinearity must be one of {list(INVERSES)}, "
+                                     f"got {cfg.nonlinearity!r}")
         self.inverse = INVERSES[cfg.nonlinearity]
         n_i = self.inverse.size
         theta_n = np.array(cfg.theta_n0, dtype=float)

@@ -201,18 +201,18 @@ def _sensor_rhs(x, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, G
 
 
 @njit(cache=True, error_model="numpy")
-def sensor_rk4(x, duration_s, steps, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y, theta_ky_lower,
-        adapt):
+def sensor_rk4(x, duration_s, steps, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y,
+               theta_ky_lower, adapt):
     """Classical RK4 over the sample, `steps` steps, inputs held (the zero-order hold)."""
     h = duration_s / steps
     for _ in range(steps):
         k1 = _sensor_rhs(x, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y, theta_ky_lower, adapt)
         k2 = _sensor_rhs(x + 0.5 * h * k1, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y,
-                  theta_ky_lower, adapt)
+                         theta_ky_lower, adapt)
         k3 = _sensor_rhs(x + 0.5 * h * k2, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y,
-                  theta_ky_lower, adapt)
-        k4 = _sensor_rhs(x + h * k3, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y, theta_ky_lower,
-                  adapt)
+                         theta_ky_lower, adapt)
+        k4 = _sensor_rhs(x + h * k3, v_in, psi_y, F, G, H, J, groups, q, M, y_starts, Gamma, Sp, Gamma_y,
+                         theta_ky_lower, adapt)
         x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
 
@@ -297,14 +297,14 @@ def inverse_rk4(x, duration_s, steps, dy, v_in, slope, F, G, H, J, groups, M, nu
     """Classical RK4 over the sample, `steps` steps, inputs held (the zero-order hold)."""
     h = duration_s / steps
     for _ in range(steps):
-        k1 = _inverse_rhs(x, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d, bound_lower, bound_upper,
-                  gamma_phi, gamma_theta, gamma_d, adapt)
-        k2 = _inverse_rhs(x + 0.5 * h * k1, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d, bound_lower,
-                  bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
-        k3 = _inverse_rhs(x + 0.5 * h * k2, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d, bound_lower,
-                  bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
-        k4 = _inverse_rhs(x + h * k3, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d, bound_lower,
-                  bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
+        k1 = _inverse_rhs(x, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d,
+                          bound_lower, bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
+        k2 = _inverse_rhs(x + 0.5 * h * k1, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d,
+                          bound_lower, bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
+        k3 = _inverse_rhs(x + 0.5 * h * k2, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d,
+                          bound_lower, bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
+        k4 = _inverse_rhs(x + h * k3, dy, v_in, slope, F, G, H, J, groups, M, nu, phi_starts, n_i, sign_d,
+                          bound_lower, bound_upper, gamma_phi, gamma_theta, gamma_d, adapt)
         x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
 

@@ -49,7 +49,7 @@ class Parameters:
             def setter(v: float) -> None:
                 gains = list(controller.autothrottle)
                 gains[i] = v
-                controller.autothrottle = tuple(gains)
+                controller.autothrottle = (gains[0], gains[1])
             return setter
 
         def set_source(v: float) -> None:

@@ -19,8 +19,8 @@ and names projection or switching-σ): Fi = −σ(‖Θ(i) − Θ(i)(0)‖)(Θ(i
 at M0 to σ0 at 2 M0, M0 = sigma_m0 · ‖Θ(i)(0)‖; σ0 = 0 turns it off. Each mode's Θ(i)(0) is its
 design model's nominal (chapter 5's matching, fcc_service.output_feedback); Dsi has the signs of
 its own Kpi's leading minors. Digital implementation as fcc_service.ct_mrac (RK4 over the sample,
-inputs and χ held, F(s)[Δy] fed Δy extrapolated through the sample). The filters of an inactive mode are driven by zero and decay (χi multiplies
-their inputs), as the text's do.
+inputs and χ held, F(s)[Δy] fed Δy extrapolated through the sample). The filters of an inactive mode are driven by zero
+and decay (χi multiplies their inputs), as the text's do.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ class PiecewiseMRAC:
         self.Ds_scale_design, self._Ds_scale = 1.0, 1.0
         self.Gamma, self.Gamma_theta = first.Gamma, first.Gamma_theta
         self.delta0, self.sigma0 = float(pw.delta0), float(pw.sigma0)
-        self.sigma_m = [pw.sigma_m0 * max(np.linalg.norm(t), 1e-12) for t in self.Theta0]
+        self.sigma_m = [pw.sigma_m0 * max(float(np.linalg.norm(t)), 1e-12) for t in self.Theta0]
         self.adapt, self.substeps = first.adapt, first.substeps
         modes = len(models)
         h = ([1.0], filter_bank.repeated_pole(cfg.h_pole, max(self.degrees)))

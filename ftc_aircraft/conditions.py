@@ -31,7 +31,7 @@ def relative_degrees(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1
     """ρi = min{k ≥ 1 : ci A^{k−1} B ≠ 0} with a relative tolerance (ALGORITHMS.md S2.2)."""
     n = A.shape[0]
     degrees = []
-    norm_a, norm_b = max(np.linalg.norm(A, 2), 1e-300), np.linalg.norm(B, 2)
+    norm_a, norm_b = max(float(np.linalg.norm(A, 2)), 1e-300), float(np.linalg.norm(B, 2))
     for ci in C:
         row, power = ci.copy(), 1.0
         for k in range(1, n + 1):
@@ -168,7 +168,7 @@ def check(A, B, C, name: str = "model", interactor_degree: int = 1) -> Condition
 def check_cases(models: dict[str, tuple], interactor_degree: int = 1) -> tuple[list[Conditions], list[str]]:
     """Each (A, B, C) checked, and (A4) across them: the minor signs must agree with the first
     (nominal) model's. Returns the reports and the cross-case problems."""
-    reports = [check(*abc, name=name, interactor_degree=interactor_degree) for name, abc in models.items()]
+    reports = [check(A, B, C, name=name, interactor_degree=interactor_degree) for name, (A, B, C) in models.items()]
     nominal = reports[0].minor_signs
     disagree = [r.name for r in reports[1:] if r.minor_signs and r.minor_signs != nominal]
     problems = [f"(A4): signs of the leading principal minors of Kp differ from the nominal {nominal} in: "
@@ -185,7 +185,8 @@ def require(A, B, C, interactor_degree: int = 1) -> None:
 
 def table(reports: list[Conditions]) -> str:
     """Markdown table: one row per model."""
-    rows = ["| model | max abs zero (A1) | zeros outside | ctrb / obsv (A2) | rel. degrees (A3) | Kp | minor signs (A4) | ok |",
+    rows = ["| model | max abs zero (A1) | zeros outside | ctrb / obsv (A2) | rel. degrees (A3) | Kp "
+            "| minor signs (A4) | ok |",
             "|---|---|---|---|---|---|---|---|"]
     for r in reports:
         kp = "–" if r.kp is None else "[" + "; ".join(" ".join(f"{v:.4g}" for v in row) for row in r.kp) + "]"

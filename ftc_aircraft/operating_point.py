@@ -133,8 +133,10 @@ class OperatingPoint:
         try:
             design = DesignInfo(d["interactor"], tuple(d["relative_degrees"]), tuple(d["kp_leading_minor_signs"]),
                                 {k: tuple(v) for k, v in d.get("surface_limits_deg", {}).items()})
-            servos = ServoDescription(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw["servos"].items()}) \
-                if raw.get("servos") else None
+            servos = None
+            if raw.get("servos"):
+                fields: dict = {k: tuple(v) if isinstance(v, list) else v for k, v in raw["servos"].items()}
+                servos = ServoDescription(**fields)
         except (KeyError, TypeError) as exc:
             raise OperatingPointError(f"{where}: design or servos: {exc}") from None
         return cls(model=raw.get("model", ""), period_s=float(raw["period_s"]), state_names=tuple(raw["state_names"]),

@@ -70,7 +70,8 @@ def spec(servos: ServoDescription, step_s: float, delay_scale: float = 1.0) -> A
     omega = np.array([2 * math.pi * f for f in servos.freq_hz])
     return ActuatorSpec(alpha=1 - np.exp(-omega * step_s),
                         rate_step=np.array([r * step_s for r in servos.rate_limit_degps]),
-                        lower=np.array(servos.pos_min_deg, dtype=float), upper=np.array(servos.pos_max_deg, dtype=float),
+                        lower=np.array(servos.pos_min_deg, dtype=float),
+                        upper=np.array(servos.pos_max_deg, dtype=float),
                         command_delay_steps=steps(servos.uplink_command_delay_s, "uplink command"),
                         output_delay_steps=steps(servos.actuator_output_delay_s, "surface output"),
                         sensor_delay_steps=steps(servos.downlink_sensor_delay_s, "sensor downlink"))

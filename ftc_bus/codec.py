@@ -49,7 +49,8 @@ class Codec:
             sig.secret_key, sig.link_id, sig.sign_outgoing = signing_key, link_id, True
         self.accept_system_ids = None if accept_system_ids is None else frozenset(accept_system_ids)
         # the same as a lookup table by system id, for the compiled state bundle (state_bundle.decode)
-        self.accepted_systems = np.array([accept_system_ids is None or i in self.accept_system_ids for i in range(256)])
+        accepted = self.accept_system_ids
+        self.accepted_systems = np.array([accepted is None or i in accepted for i in range(256)])
         self.name = name
         self.rejections: Counter[str] = Counter()
         self.frames_accepted = 0
@@ -113,7 +114,7 @@ class Codec:
         """All valid messages in `payload`, in order. Never raises. verify(frame) -> None or a
         rejection kind (signing.SignatureCheck) is asked first about every frame; a frame it
         rejects is counted as "command_<kind>"."""
-        out = []
+        out: list = []
         try:
             data = bytes(payload)
         except Exception as exc:  # a payload object that cannot even become bytes

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 
-def read_json_object(path: str | Path, error: type[Exception], what: str) -> dict:
+def read_json_object(path: str | os.PathLike, error: type[Exception], what: str) -> dict:
     """The JSON object in the file; `error` names `what` and the problem (unreadable, not JSON,
     not an object)."""
     try:

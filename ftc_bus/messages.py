@@ -4,32 +4,32 @@ Every service converts between its own physical quantities and MAVLink only thro
 Units inside the stack are the GTM's imperial ones (ft, ft/s, rad, rad/s, surface deflections in
 deg); units on the wire are MAVLink's (SI, or as the message definition says).
 
-| topic (see keys.py)   | message(s)                           | signal -> field, wire unit, scaling                    |
-|-----------------------|--------------------------------------|--------------------------------------------------------|
-| plant/state           | ODOMETRY (frame LOCAL_NED, child     | u_b, v_b, w_b [ft/s] -> vx, vy, vz [m/s] x 0.3048;     |
-|                       | BODY_FRD)                            | p, q, r [rad/s] -> rollspeed, pitchspeed, yawspeed;    |
-|                       |                                      | phi, theta, psi [rad] -> q (w, x, y, z), ZYX Euler;    |
-|                       |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
-|                       | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
-|                       |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
-|                       | SIM_STATE (when the plant sends      | the simulator's truth, before sensor faults and noise: |
-|                       | truth)                               | phi, theta, psi [rad] -> roll, pitch, yaw; p, q, r     |
-|                       |                                      | [rad/s] -> xgyro, ygyro, zgyro (for metrics only)      |
-|                       | ACTUATOR_OUTPUT_STATUS               | surfaces held over [(k-1)T, kT) (position sensors):    |
-|                       |                                      | actuator[0..3] = elevator, aileron, rudder [deg],      |
-|                       |                                      | throttle [0..1]; actuator[4..11] = each servo of      |
-|                       |                                      | MONITORED_SERVOS [deg] when the model has servos      |
-|                       |                                      | (active bits 4..11 set), 15 ms old like the rest       |
-| fcc/actuators         | HIL_ACTUATOR_CONTROLS                | elevator [deg] -> controls[0] / 30; aileron [deg] ->   |
-|                       |                                      | controls[1] / 20; rudder [deg] -> controls[2] / 30;    |
-|                       |                                      | throttle [0..1] -> controls[3]; |control| <= 1         |
-| fcc/status            | DEBUG_FLOAT_ARRAY name FCC_STAT      | FCC_STATUS_FIELDS, SI / rad                            |
-| detector/residuals    | DEBUG_FLOAT_ARRAY name DET_RESID     | DETECTOR_FIELDS                                        |
-| detector/alerts       | STATUSTEXT + FTC_ALERT               | Alert fields (humans + machines)                       |
-| <svc>/progress        | FTC_SAMPLE_ACK                       | lockstep credit                                        |
-| plant/run             | FTC_RUN_STATUS                       | run clock                                              |
-| <svc>/heartbeat       | HEARTBEAT                            | liveness, MAV_STATE                                    |
-| cmd/<target>(/ack)    | COMMAND_LONG / COMMAND_ACK           | fault injection and project commands                   |
+| topic (see keys.py)  | message(s)                           | signal -> field, wire unit, scaling                    |
+|----------------------|--------------------------------------|--------------------------------------------------------|
+| plant/state          | ODOMETRY (frame LOCAL_NED, child     | u_b, v_b, w_b [ft/s] -> vx, vy, vz [m/s] x 0.3048;     |
+|                      | BODY_FRD)                            | p, q, r [rad/s] -> rollspeed, pitchspeed, yawspeed;    |
+|                      |                                      | phi, theta, psi [rad] -> q (w, x, y, z), ZYX Euler;    |
+|                      |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
+|                      | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
+|                      |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
+|                      | SIM_STATE (when the plant sends      | the simulator's truth, before sensor faults and noise: |
+|                      | truth)                               | phi, theta, psi [rad] -> roll, pitch, yaw; p, q, r     |
+|                      |                                      | [rad/s] -> xgyro, ygyro, zgyro (for metrics only)      |
+|                      | ACTUATOR_OUTPUT_STATUS               | surfaces held over [(k-1)T, kT) (position sensors):    |
+|                      |                                      | actuator[0..3] = elevator, aileron, rudder [deg],      |
+|                      |                                      | throttle [0..1]; actuator[4..11] = each servo of      |
+|                      |                                      | MONITORED_SERVOS [deg] when the model has servos      |
+|                      |                                      | (active bits 4..11 set), 15 ms old like the rest       |
+| fcc/actuators        | HIL_ACTUATOR_CONTROLS                | elevator [deg] -> controls[0] / 30; aileron [deg] ->   |
+|                      |                                      | controls[1] / 20; rudder [deg] -> controls[2] / 30;    |
+|                      |                                      | throttle [0..1] -> controls[3]; |control| <= 1         |
+| fcc/status           | DEBUG_FLOAT_ARRAY name FCC_STAT      | FCC_STATUS_FIELDS, SI / rad                            |
+| detector/residuals   | DEBUG_FLOAT_ARRAY name DET_RESID     | DETECTOR_FIELDS                                        |
+| detector/alerts      | STATUSTEXT + FTC_ALERT               | Alert fields (humans + machines)                       |
+| <svc>/progress       | FTC_SAMPLE_ACK                       | lockstep credit                                        |
+| plant/run            | FTC_RUN_STATUS                       | run clock                                              |
+| <svc>/heartbeat      | HEARTBEAT                            | liveness, MAV_STATE                                    |
+| cmd/<target>(/ack)   | COMMAND_LONG / COMMAND_ACK           | fault injection and project commands                   |
 
 Time on every per-sample message: time_usec = k * T_usec, the sample index k times the period.
 """
@@ -143,7 +143,8 @@ class PlantState:
 
     @staticmethod
     def from_vector(time_usec: int, x, **extra) -> "PlantState":
-        return PlantState(time_usec=time_usec, **dict(zip(STATE_ORDER, map(float, x))), **extra)
+        state: dict = dict(zip(STATE_ORDER, map(float, x)))
+        return PlantState(time_usec=time_usec, **state, **extra)
 
 
 # The attitude and position conversions below are the state bundle's own compiled ones
@@ -200,7 +201,7 @@ def decode_state(msgs) -> PlantState:
     if not odo.time_usec == hil.time_usec == servo.time_usec:
         raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec}, {hil.time_usec}, {servo.time_usec}")
     phi, theta, psi = quaternion_to_euler(odo.q)
-    servo_deg = ()
+    servo_deg: tuple[float, ...] = ()
     if servo.active & _SERVOS_ACTIVE == _SERVOS_ACTIVE:
         servo_deg = tuple(float(v) for v in servo.actuator[_SERVO_SLOT:_SERVO_SLOT + len(MONITORED_SERVOS)])
     m_to_ft = 1.0 / FT_TO_M
@@ -459,14 +460,15 @@ def component_name(kind: str, component: int, servos: tuple[str, ...] = MONITORE
     """FTC_ALERT.component as a name, by the fault kind's name (dialect FTC_FAULT_KIND without its
     prefix): a servo instance (1-based, as MAV_CMD_INJECT_FAILURE) for ACTUATOR, a sensor channel
     (default PlantState.channels()) for SENSOR, a control channel ("rudder") for DAMAGE within one
-    surface, a service (its MAVLink component id) for PARTICIPANT_LOST, the rejection for SECURITY; "" for 0, the whole aircraft."""
+    surface, a service (its MAVLink component id) for PARTICIPANT_LOST, the rejection for SECURITY;
+    "" for 0, the whole aircraft."""
     if component <= 0:
         return ""
     if kind == "PARTICIPANT_LOST":
         return {c: n for n, c in SERVICE_COMPONENTS.items()}.get(component, str(component))
     if kind == "SECURITY":
-        names = signing.REJECTION_KINDS
-        return names[component - 1] if component <= len(names) else str(component)
-    names = {"ACTUATOR": servos, "SENSOR": PlantState.channels() if sensors is None else sensors,
+        rejections = signing.REJECTION_KINDS
+        return rejections[component - 1] if component <= len(rejections) else str(component)
+    names: tuple[str, ...] = {"ACTUATOR": servos, "SENSOR": PlantState.channels() if sensors is None else sensors,
              "DAMAGE": tuple(n.split("_")[0] for n in ACTUATOR_CHANNELS)}.get(kind, ())
     return names[component - 1] if component <= len(names) else str(component)

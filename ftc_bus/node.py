@@ -47,7 +47,7 @@ class BusNode:
                            link_id=component_id)
         self.signature_check = signing.SignatureCheck(signing_key) if signing_key is not None else None
         self.sim_time_usec: Callable[[], int] = lambda: 0     # for the time of this node's alerts
-        self._security = {}                                     # kind -> [count not yet alerted, last alert wall]
+        self._security: dict[str, tuple[int, float]] = {}      # kind -> (count not yet alerted, last alert wall)
         self._security_alerts = 0
         self.session = open_session(bus)
         self.stop_event = threading.Event()
@@ -111,6 +111,7 @@ class BusNode:
         return q
 
     def _verify(self, frame: bytes) -> str | None:
+        assert self.signature_check is not None          # subscribe() verifies only with a key
         refused = self.signature_check(frame)
         if refused is not None:
             self._security_rejection(refused)

@@ -33,7 +33,8 @@ if sys.byteorder != "little":       # the kernels write the wire's little-endian
 _CODES = "BbHhIiQqfd"               # the struct format characters, by kernel type code
 _SIZES = np.array([1, 1, 2, 2, 4, 4, 8, 8, 4, 8], dtype=np.int64)
 _RANGES = np.array([[0, 255], [-128, 127], [0, 65535], [-32768, 32767], [0, 2 ** 32 - 1],
-                    [-2 ** 31, 2 ** 31 - 1], [0, 2 ** 63 - 1], [-2 ** 63, 2 ** 63 - 1], [0, 0], [0, 0]], dtype=np.float64)
+                    [-2 ** 31, 2 ** 31 - 1], [0, 2 ** 63 - 1], [-2 ** 63, 2 ** 63 - 1], [0, 0], [0, 0]],
+                   dtype=np.float64)
 _F32, _F64 = 8, 9
 FLT_MAX = 3.4028234663852886e38
 # the bundle's messages, in the order the plant sends them
@@ -44,7 +45,8 @@ _CODE, _OFFSET, _NAN_ALLOWED = range(3)        # _Layout.table's rows
 _COUNT, _SIZE, _ID, _CRC_EXTRA = range(4)        # _Layout.meta's columns
 # encode's error codes
 OK, NOT_INTEGRAL, OUT_OF_RANGE, FLOAT_OVERFLOW = range(4)
-ERRORS = {NOT_INTEGRAL: "a non-finite value for an integer field", OUT_OF_RANGE: "a value outside its integer field's range",
+ERRORS = {NOT_INTEGRAL: "a non-finite value for an integer field",
+          OUT_OF_RANGE: "a value outside its integer field's range",
           FLOAT_OVERFLOW: "a value too large for a float32 field"}
 
 
@@ -65,14 +67,16 @@ class _Layout:
                 self.table[i, _CODE, j], self.table[i, _OFFSET, j] = code, position
                 position += _SIZES[code]
         # per message: [flat elements, payload size, message id, CRC_EXTRA]
-        self.meta = np.array([[len(f), c.unpacker.size, c.id, c.crc_extra] for f, c in zip(flat, classes)], dtype=np.int64)
+        self.meta = np.array([[len(f), c.unpacker.size, c.id, c.crc_extra] for f, c in zip(flat, classes)],
+                             dtype=np.int64)
         starts = [self._starts(c) for c in classes]
         odometry = starts[ODOMETRY]
         for name in ("pose_covariance", "velocity_covariance"):   # "unknown covariance": NaN, then zeros
             start, length = odometry[name]
             self.template[ODOMETRY, start] = math.nan
             self.table[ODOMETRY, _NAN_ALLOWED, start:start + length] = 1
-        for name, value in (("frame_id", mav_module.MAV_FRAME_LOCAL_NED), ("child_frame_id", mav_module.MAV_FRAME_BODY_FRD),
+        for name, value in (("frame_id", mav_module.MAV_FRAME_LOCAL_NED),
+                            ("child_frame_id", mav_module.MAV_FRAME_BODY_FRD),
                             ("estimator_type", mav_module.MAV_ESTIMATOR_TYPE_NAIVE), ("quality", 100)):
             self.template[ODOMETRY, odometry[name][0]] = value
         # where each field the kernels write or read sits in its message's flat tuple
@@ -172,7 +176,8 @@ def quaternion_to_euler(w, x, y, z):
 @njit(cache=True)
 def body_to_ned(phi, theta, psi, x, y, z):
     """A body-axis vector in north-east-down, ZYX Euler angles [rad] (messages.body_to_ned)."""
-    cph, sph, cth, sth, cps, sps = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
     return ((cth * cps) * x + (sph * sth * cps - cph * sps) * y + (cph * sth * cps + sph * sps) * z,
             (cth * sps) * x + (sph * sth * sps + cph * cps) * y + (cph * sth * sps - sph * cps) * z,
             -sth * x + (sph * cth) * y + (cph * cth) * z)
@@ -399,9 +404,9 @@ def encode(codec, state: m.PlantState) -> bytes:
         raise ValueError(f"time_usec {state.time_usec} does not fit the wire's uint64 field")
     lay = layout(codec)
     out = np.empty(lay.bundle_bytes, dtype=np.uint8)      # per call: Zenoh calls back on several threads
-    n, error = encode_bundle(int(state.time_usec), np.array(_scalars(state) + state.servo_deg + state.truth, dtype=float),
-                             bool(state.servo_deg), bool(state.truth), codec.sequence, codec.system_id,
-                             codec.component_id, lay.template, lay.table, lay.meta, lay.where, out)
+    values = np.array(_scalars(state) + state.servo_deg + state.truth, dtype=float)
+    n, error = encode_bundle(int(state.time_usec), values, bool(state.servo_deg), bool(state.truth), codec.sequence,
+                             codec.system_id, codec.component_id, lay.template, lay.table, lay.meta, lay.where, out)
     if error != OK:
         raise ValueError(f"the state at time_usec {state.time_usec} has {ERRORS[error]}: the wire cannot carry it")
     return out[:n].tobytes()

@@ -50,10 +50,12 @@ class Calibration:
             return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
         return (f"state_scale = {numbers(self.state_scale)}\ninput_scale = {numbers(self.input_scale)}\n"
                 f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n"
-                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n" if self.kinematic_thresholds else "")
+                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n"
+                   if self.kinematic_thresholds else "")
                 + (f"effectiveness_baseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal flight: "
                    f"{numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else "")
-                + (f"output_sensor_threshold = {self.output_sensor_threshold:.4g}\n" if self.output_sensor_threshold else ""))
+                + (f"output_sensor_threshold = {self.output_sensor_threshold:.4g}\n"
+                   if self.output_sensor_threshold else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
@@ -112,7 +114,8 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
             filtered.append(np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:])
         amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
         n = flights[0].x.shape[1]
-        cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()), input_scale=tuple(amplitude[n:].tolist()))
+        cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()),
+                                  input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
     measuring = dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded,
                                     effectiveness_baseline=(), kinematic_thresholds=(),

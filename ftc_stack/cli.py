@@ -94,12 +94,14 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--actuators", choices=("scenario", "ideal", "realistic"), default="scenario",
                      help="sampled model with or without the servos and loop delays (default: as the scenario flies)")
     chk.add_argument("--outputs", default=None, help="outputs as combinations of states, e.g. "
-                                                     "'theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps' (default: the scenario's)")
+                                                     "'theta_rad + 0.5*q_radps; psi_rad + 0.5*r_radps' "
+                                                     "(default: the scenario's)")
     chk.add_argument("--period", type=float, default=None, help="sample period T [s] (default: the scenario's)")
     chk.add_argument("--inputs", default=None, help="comma-separated plant inputs, e.g. "
                                                     "'elevator_deg,rudder_deg,aileron_deg' (default: the scenario's)")
     chk.add_argument("--interactor", type=int, default=None,
-                     help="interactor degree the FCC is built for (default: the scenario's fcc.interactor_degree, else 1)")
+                     help="interactor degree the FCC is built for "
+                          "(default: the scenario's fcc.interactor_degree, else 1)")
     chk.add_argument("--models", default=None, help="check the models of a JSON file instead: "
                                                     '{"models": {name: {"A": .., "B": .., "C": ..}}} (first = nominal)')
     chk.add_argument("--save", default=None, help="write the models checked to this JSON file (for --models)")
@@ -202,9 +204,11 @@ def _calibrate(args) -> int:
         print(f"ftc calibrate: {exc}", file=sys.stderr)
         return 2
     flights = f"{len(seeds)} flights (seeds {args.seeds}) of " if seeds else ""
-    print(f"# [detector] from {flights}{sc.duration_s:g} s of nominal flight of {args.scenario} (after {sc.detector.settle_s:g} s "
+    print(f"# [detector] from {flights}{sc.duration_s:g} s of nominal flight of {args.scenario} "
+          f"(after {sc.detector.settle_s:g} s "
           f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
-          f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, J2 max {result.damaged_statistic.max():.4g})")
+          f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, "
+          f"J2 max {result.damaged_statistic.max():.4g})")
     print(result.toml(), end="")
     return 0
 

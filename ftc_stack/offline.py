@@ -86,10 +86,12 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                 sensor_explained.append(sd.explained)
                 if sd.changed:
                     sensor_decisions.append((t_prev,
-                                             None if sd.biased is None else tuple(messages.STATE_ORDER[i] for i in sd.biased),
+                                             None if sd.biased is None
+                                             else tuple(messages.STATE_ORDER[i] for i in sd.biased),
                                              None if sd.onset_sample is None else sd.onset_sample * sc.period_s))
             if (od := sample.output) is not None and od.changed:
-                output_decisions.append((t_prev, od.biased, None if od.onset_sample is None else od.onset_sample * sc.period_s))
+                output_decisions.append((t_prev, od.biased,
+                                         None if od.onset_sample is None else od.onset_sample * sc.period_s))
             kd = system.step_kinematic(rows["x"][-1], position_ned_ft=rows["position"][-1])
             if kd is not None and kd.changed:
                 kinematic_decisions.append((t_prev, kd.pattern,

@@ -16,7 +16,8 @@ One file is read by every service; each takes its own table. Errors name the off
                  autothrottle_ki_per_ft, reengage_fade_s (τ of the fade back to the reference after a
                  gap, default 1 s; 0 steps back), heading_to_bank_kp, heading_to_bank_ki_per_s (the
                  heading loop through the bank reference), adaptation_weights = {w_b_ftps = 0.1, ...}
-                 (Γζ per state, in (0, 1]), law = "discrete" (chapter 7) | "continuous" (chapters 3-5) | "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
+                 (Γζ per state, in (0, 1]), law = "discrete" (chapter 7) | "continuous" (chapters 3-5) |
+                 "sensor" (ch. 6) | "piecewise" (ch. 10) | "disturbance" (ch. 9) | "inverse" (ch. 8)
     [fcc.continuous]  ContinuousMracConfig fields (fcc_service.ct_mrac), for law = "continuous"
     [fcc.disturbance] the same fields for law = "disturbance" (chapter 9; defaults ct_mrac.DISTURBANCE_REJECTION)
     [fcc.sensor]      SensorMracConfig fields (fcc_service.sensor_mrac), for law = "sensor"

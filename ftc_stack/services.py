@@ -102,7 +102,8 @@ def _build(service: str, fleet, op, bus, args):
             bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate, args.bridge_bind)
         except OSError as exc:
             raise ValueError(f"--bridge-bind {args.bridge_bind}: cannot listen there: {exc}") from exc
-    return GroundStationNode([v.run_config() for v in fleet], bus, stream, out_dir, print_alert=lambda line: print(line, flush=True),
+    return GroundStationNode([v.run_config() for v in fleet], bus, stream, out_dir,
+                             print_alert=lambda line: print(line, flush=True),
                              history=history, serving_url=url, bridge=bridge)
 
 

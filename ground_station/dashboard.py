@@ -7,8 +7,9 @@ also serves the web viewer on localhost (gRPC server + HTTP). Every mode records
 to flight.rrd, with the blueprint in it, so what was watched live can be opened again.
 
 Entity paths per vehicle (vehicle/<vid>/...): outputs/, attitude/, truth/ (the simulator's, beside
-the sensors'), surfaces/, tracking/, fcc/, detector/ (time series, recorder.py), alerts (text log), pose/ (the aircraft's attitude: shape and
-body axes turned by Transform3D, at the origin) and path (the positions flown, NED in ft). Timelines:
+the sensors'), surfaces/, tracking/, fcc/, detector/ (time series, recorder.py), alerts (text log), pose/ (the
+aircraft's attitude: shape and body axes turned by Transform3D, at the origin) and path (the positions flown,
+NED in ft). Timelines:
 sim_time (the bus's sample time) and wall_time (when the ground station received it).
 """
 
@@ -66,7 +67,8 @@ def vehicle_view(vid: int) -> rrb.Container:
 def blueprint(vehicle_ids) -> rrb.Blueprint:
     views = [vehicle_view(v) for v in vehicle_ids]
     return rrb.Blueprint(rrb.Tabs(*views) if len(views) > 1 else views[0],
-                         rrb.TimePanel(expanded=True, timeline="sim_time", play_state="following"), collapse_panels=False)
+                         rrb.TimePanel(expanded=True, timeline="sim_time", play_state="following"),
+                         collapse_panels=False)
 
 
 def log_static_scene(stream: rr.RecordingStream, vid: int) -> None:

@@ -104,7 +104,8 @@ class GroundStationNode:
             if self._count_state(v, s.time_usec):
                 v.recorder.add(s.time_usec / 1e6, s.__dict__, STATE_SERIES)
                 v.recorder.add(s.time_usec / 1e6, s.truth_values(), TRUTH_SERIES)
-                v.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad, (s.north_ft, s.east_ft, s.down_ft))
+                v.recorder.pose(s.time_usec / 1e6, s.phi_rad, s.theta_rad, s.psi_rad,
+                                (s.north_ft, s.east_ft, s.down_ft))
                 if self.bridge is not None:
                     self.bridge.on_state(v.vid, s)
         elif producer == "fcc" and topic == "status":
@@ -192,7 +193,8 @@ class GroundStationNode:
             self.bus.codec.reject("stale_sample", f"vehicle {v.vid}: t={t_usec} us after t={newest} us")
             return False
         if missed:
-            self.bus.codec.reject("sample_lost", f"vehicle {v.vid}: {missed} state samples before t={t_usec / 1e6:.3f} s")
+            self.bus.codec.reject("sample_lost",
+                                  f"vehicle {v.vid}: {missed} state samples before t={t_usec / 1e6:.3f} s")
             if v.tracker.missed == missed and v.run.clock == "lockstep":   # an error; alerted once per run
                 m = self.m
                 self._on_alert(v, messages.Alert(

@@ -24,22 +24,23 @@ WALL_TIMELINE = "wall_time"
 PATH_EVERY_S = 1.0
 PATH_COLOR = (240, 180, 40)     # the path flown (the web viewer test looks for it)
 
+DEG = math.degrees(1)            # rad -> deg
 # (entity under vehicle/<vid>/, source dict key, scale to display unit)
-STATE_SERIES = (("outputs/theta_deg", "theta_rad", math.degrees(1)), ("outputs/psi_deg", "psi_rad", math.degrees(1)),
-                ("attitude/phi_deg", "phi_rad", math.degrees(1)), ("airspeed_ftps", "airspeed_ftps", 1.0))
+STATE_SERIES = (("outputs/theta_deg", "theta_rad", DEG), ("outputs/psi_deg", "psi_rad", DEG),
+                ("attitude/phi_deg", "phi_rad", DEG), ("airspeed_ftps", "airspeed_ftps", 1.0))
 # the simulator's truth (SIM_STATE), beside the sensors' view: what a sensor fault hides
-TRUTH_SERIES = (("truth/phi_deg", "true_phi_rad", math.degrees(1)), ("truth/theta_deg", "true_theta_rad", math.degrees(1)),
-                ("truth/psi_deg", "true_psi_rad", math.degrees(1)), ("truth/p_degps", "true_p_radps", math.degrees(1)),
-                ("truth/q_degps", "true_q_radps", math.degrees(1)), ("truth/r_degps", "true_r_radps", math.degrees(1)))
-FCC_SERIES = (("outputs/theta_ref_deg", "ym1_rad", math.degrees(1)), ("outputs/psi_ref_deg", "ym2_rad", math.degrees(1)),
-              ("tracking/e_theta_deg", "e1_rad", math.degrees(1)), ("tracking/e_psi_deg", "e2_rad", math.degrees(1)),
+TRUTH_SERIES = (("truth/phi_deg", "true_phi_rad", DEG), ("truth/theta_deg", "true_theta_rad", DEG),
+                ("truth/psi_deg", "true_psi_rad", DEG), ("truth/p_degps", "true_p_radps", DEG),
+                ("truth/q_degps", "true_q_radps", DEG), ("truth/r_degps", "true_r_radps", DEG))
+FCC_SERIES = (("outputs/theta_ref_deg", "ym1_rad", DEG), ("outputs/psi_ref_deg", "ym2_rad", DEG),
+              ("tracking/e_theta_deg", "e1_rad", DEG), ("tracking/e_psi_deg", "e2_rad", DEG),
               ("surfaces/elevator_deg", "elevator_deg", 1.0), ("surfaces/rudder_deg", "rudder_deg", 1.0),
               ("surfaces/aileron_deg", "aileron_deg", 1.0), ("surfaces/throttle_frac", "throttle_frac", 1.0),
               ("fcc/theta_norm", "theta_norm", 1.0), ("fcc/psi_norm", "psi_norm", 1.0),
               ("fcc/epsilon_over_m", "epsilon_over_m", 1.0), ("fcc/saturated_samples", "saturated_samples", 1.0))
 # the roll channel, when the FCC has one (status field channels = 3)
-FCC_ROLL_SERIES = (("outputs/phi_ref_deg", "ym3_rad", math.degrees(1)), ("tracking/e_phi_deg", "e3_rad", math.degrees(1)),
-                   ("fcc/bank_from_heading_deg", "bank_from_heading_rad", math.degrees(1)))
+FCC_ROLL_SERIES = (("outputs/phi_ref_deg", "ym3_rad", DEG), ("tracking/e_phi_deg", "e3_rad", DEG),
+                   ("fcc/bank_from_heading_deg", "bank_from_heading_rad", DEG))
 DETECTOR_SERIES = (("detector/healthy_statistic", "healthy_statistic", 1.0),
                    ("detector/damaged_statistic", "damaged_statistic", 1.0),
                    ("detector/healthy_threshold", "healthy_threshold", 1.0),
@@ -91,7 +92,8 @@ class Recorder:
 
     @staticmethod
     def _indexes(times: list, walls: list) -> list:
-        return [rr.TimeColumn(TIMELINE, duration=np.array(times)), rr.TimeColumn(WALL_TIMELINE, timestamp=np.array(walls))]
+        return [rr.TimeColumn(TIMELINE, duration=np.array(times)),
+                rr.TimeColumn(WALL_TIMELINE, timestamp=np.array(walls))]
 
     def flush(self) -> None:
         for entity, (times, walls, values) in self._pending.items():

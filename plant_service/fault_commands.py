@@ -1,14 +1,14 @@
 """MAV_CMD_INJECT_FAILURE → plant faults: the capability table (pure; the plant node answers with
 the MAV_RESULT). Anything not listed is NACKed with MAV_RESULT_UNSUPPORTED, never silently ignored.
 
-| FAILURE_UNIT (param1)         | instance (param3)                  | FAILURE_TYPE (param2) → fault                    |
-|-------------------------------|------------------------------------|--------------------------------------------------|
-| SYSTEM_SERVO                  | 1..16 = ELLOB ELLIB ELRIB ELROB    | OK: clear; STUCK: lock in place; WRONG: hard-over |
-|                               | AILL AILR RUDU RUDL SPLLIB SPLLOB  | (param4 ≥ 0 upper limit, < 0 lower); OFF: float;  |
-|                               | SPLRIB SPLROB FLAPLIB FLAPLOB      | SLOW: loss of effectiveness, param4 = remaining   |
-|                               | FLAPRIB FLAPROB (actuators.py)     |                                                   |
-| SENSOR_GYRO                   | 1..3 = p, q, r                     | OK: clear; STUCK: stuck; WRONG: bias = param4;    |
-| SENSOR_AIRSPEED / BARO / MAG  | any: airspeed / altitude / ψ       | GARBAGE: noise, σ = param4                        |
+| FAILURE_UNIT (param1)        | instance (param3)                 | FAILURE_TYPE (param2) → fault                     |
+|------------------------------|-----------------------------------|---------------------------------------------------|
+| SYSTEM_SERVO                 | 1..16 = ELLOB ELLIB ELRIB ELROB   | OK: clear; STUCK: lock in place; WRONG: hard-over |
+|                              | AILL AILR RUDU RUDL SPLLIB SPLLOB | (param4 ≥ 0 upper limit, < 0 lower); OFF: float;  |
+|                              | SPLRIB SPLROB FLAPLIB FLAPLOB     | SLOW: loss of effectiveness, param4 = remaining   |
+|                              | FLAPRIB FLAPROB (servos.py)       |                                                   |
+| SENSOR_GYRO                  | 1..3 = p, q, r                    | OK: clear; STUCK: stuck; WRONG: bias = param4;    |
+| SENSOR_AIRSPEED / BARO / MAG | any: airspeed / altitude / ψ      | GARBAGE: noise, σ = param4                        |
 
 Any published channel (θ, φ, body velocities, …) through the project command FTC_CMD_SET_SENSOR_FAULT
 (param1 channel index, then gain, bias, drift, noise, stuck; the identity clears it): `sensor_command`;
@@ -68,15 +68,15 @@ def translate(m, unit: int, failure_type: int, instance: int, value: float,
                 channels[0] if len(channels) == 1 else None
             if channel is None:
                 raise Unsupported(f"{name} instance {instance}: known 1..{len(channels)}")
-            faults = {m.FAILURE_TYPE_OK: None, m.FAILURE_TYPE_STUCK: SensorFault(stuck=True),
-                      m.FAILURE_TYPE_WRONG: SensorFault(bias=value)}
+            sensor_faults = {m.FAILURE_TYPE_OK: None, m.FAILURE_TYPE_STUCK: SensorFault(stuck=True),
+                             m.FAILURE_TYPE_WRONG: SensorFault(bias=value)}
             if failure_type == m.FAILURE_TYPE_GARBAGE:
                 if value < 0:
                     raise Unsupported("noise σ (param4) must be >= 0")
                 return ScheduledFault(0, "sensor", channel, SensorFault(noise_std=value))
-            if failure_type not in faults:
+            if failure_type not in sensor_faults:
                 raise Unsupported(f"failure type {failure_type} not supported for {name}")
-            return ScheduledFault(0, "sensor", channel, faults[failure_type])
+            return ScheduledFault(0, "sensor", channel, sensor_faults[failure_type])
     raise Unsupported(f"failure unit {unit} is not simulated by this plant")
 
 
@@ -177,7 +177,8 @@ def _command_for(m, kind: str, target: str, fault, servo_names: tuple[str, ...],
         if fault is None:
             return m.MAV_CMD_INJECT_FAILURE, (unit, m.FAILURE_TYPE_OK, instance, 0.0)
         failure_type, value = {"lock": (m.FAILURE_TYPE_STUCK, 0.0), "hard_over": (m.FAILURE_TYPE_WRONG, fault.value),
-                               "float": (m.FAILURE_TYPE_OFF, 0.0), "loss": (m.FAILURE_TYPE_SLOW, fault.value)}[fault.mode]
+                               "float": (m.FAILURE_TYPE_OFF, 0.0),
+                               "loss": (m.FAILURE_TYPE_SLOW, fault.value)}[fault.mode]
         return m.MAV_CMD_INJECT_FAILURE, (unit, failure_type, instance, value)
     if kind == "sensor":
         return _sensor_command_for(m, target, fault, sensor_channels)

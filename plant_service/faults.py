@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
@@ -123,7 +124,7 @@ class ScheduledFault:
     time_usec: int
     kind: str = field(compare=False)   # "damage" | "actuator" | "sensor" | "sensor_signal" | "wind" | "wind_periodic"
     target: str = field(compare=False, default="")
-    fault: object = field(compare=False, default=None)
+    fault: Any = field(compare=False, default=None)   # ActuatorFault | SensorFault | Wind | a case | (values)
 
 
 class FaultManager:

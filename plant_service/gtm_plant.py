@@ -117,7 +117,7 @@ class NonlinearGTM:
         self.trim = gtm_trim.trim(self.gtm, eas_kts, altitude_ft, gamma_deg)
         self.u_trim = np.array([self.trim.elevator_deg, self.trim.aileron_deg, self.trim.rudder_deg,
                                 self.trim.throttle_pct / 100.0])
-        self._op = None
+        self._op: dict | None = None
         self.servo_description = actuators.description(self.gtm.params, self.ideal_actuators)
         self.actuators = servos.spec(self.servo_description, integration_step_s, delay_scale)
         self.delay_scale = float(delay_scale)
@@ -149,7 +149,8 @@ class NonlinearGTM:
                                         for table in (self.dead_zone, self.backlash, self.sja))
         self._lag_rows = np.array([*self.lag_a, self.lag_b, self.lag_c])
         self._no_noise = np.zeros((self.substeps, 3))
-        self._faults_seen, self._has_wind, self._bound = None, False, ()
+        self._faults_seen, self._has_wind = None, False
+        self._bound: tuple = ()           # the compiled sample's arguments after (state, u, noise): _bind
 
     def initial_state(self) -> "GtmState":
         """At trim: servos at rest on the trim commands, every delay line full of now, the engine
@@ -202,7 +203,8 @@ class NonlinearGTM:
         if faults is not self._faults_seen:
             self._bind(faults)
         noise = self._rng.standard_normal((self.substeps, 3)) if self._has_wind else self._no_noise
-        return GtmState(sample_step.step(x.vector, np.ascontiguousarray(u, dtype=float), noise, *self._bound), self.layout)
+        return GtmState(sample_step.step(x.vector, np.ascontiguousarray(u, dtype=float), noise, *self._bound),
+                        self.layout)
 
     def validity(self, x: "GtmState") -> str | None:
         """Why the simulation is no longer trustworthy, or None: a non-finite state, or α/β outside
@@ -333,6 +335,7 @@ def _sja(spec: dict, trim_deg: np.ndarray):
     def thetas(name, pair):
         theta1, theta2 = map(float, pair)
         if not (np.isfinite(theta1) and np.isfinite(theta2) and theta1 > 0 and theta2 > -SJA_LOWEST_DEG):
-            raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; got {pair!r}")
+            raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; "
+                             f"got {pair!r}")
         return theta1, theta2
     return _servo_table(spec, trim_deg, "sja", thetas)

@@ -21,6 +21,7 @@ import logging
 import queue
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ STARTUP_TIMEOUT_S = 60.0
 LEAVE_LAST_S = 5.0             # after the end of the run, the longest the plant waits for the others to leave
 CONSUMERS = frozenset(messages.SERVICE_COMPONENTS) - {"plant"}   # the services that act on the end of the run
 STATE_REPEAT_S = 0.5           # lockstep: the pending state again on state_repeat after this long without an answer
-_WAKE = (None, None)           # put in the actuator queue when a token changes: the wait looks again
+_WAKE: Any = (None, None)      # put in the actuator queue when a token changes: the wait looks again
 
 
 class RunAborted(RuntimeError):
@@ -69,7 +70,7 @@ class PlantNode:
         self._running = False
         self._published_usec = -1                # the newest state sample put on the bus
         self._last_answer_usec = -1              # the newest sample an FCC answered
-        self.hold = None                         # the safe hold in progress: dict, or None
+        self.hold: dict | None = None            # the safe hold in progress
         self.holds: list[dict] = []              # every safe hold of the run
         self.warm_up()
         self._actuators = bus.subscribe_queue(keys.actuators(self.vid))
@@ -143,7 +144,8 @@ class PlantNode:
             except (ValueError, OverflowError) as exc:     # Unsupported, or int() of a NaN/inf parameter
                 log.warning("command %d %s refused: %s", cmd.command, cmd.params, exc)
         self.bus.put(keys.command_ack(self.vid, "plant"),
-                     messages.encode_command_ack(self.bus.codec, cmd.command, result, messages.GROUND_STATION_SYSTEM_ID))
+                     messages.encode_command_ack(self.bus.codec, cmd.command, result,
+                                                 messages.GROUND_STATION_SYSTEM_ID))
 
     # -- helpers ------------------------------------------------------------------------------
     def _run_status(self, state: int, time_usec: int) -> None:
@@ -241,7 +243,8 @@ class PlantNode:
 
     def stats(self, wall_s: float) -> dict:
         lat = np.array(self.answer_latency_s) * 1e6
-        return {"samples": self.run_config.samples, "wall_s": wall_s, "sim_s_per_wall_s": self.run_config.duration_s / wall_s,
+        return {"samples": self.run_config.samples, "wall_s": wall_s,
+                "sim_s_per_wall_s": self.run_config.duration_s / wall_s,
                 "late_answers": self.late_answers, "first_late_samples": self.late_samples[:20],
                 "safe_holds": self.holds,
                 "answer_latency_median_us": float(np.median(lat)) if lat.size else None,
@@ -254,8 +257,8 @@ class PlantNode:
             after = (t_usec - self._last_answer_usec) // self.core.period_usec
             self.hold = {"start_s": t_usec / 1e6, "samples_after_last_answer": int(after), "samples": 0,
                          "wall0": time.monotonic(), "k0": k}
-            self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST, f"SAFE HOLD: fcc lost, trim from t={t_usec / 1e6:.2f}"[:50],
-                        t_usec)
+            self._alert(self.m.FTC_FAULT_KIND_PARTICIPANT_LOST,
+                        f"SAFE HOLD: fcc lost, trim from t={t_usec / 1e6:.2f}"[:50], t_usec)
             self._run_status(self.m.FTC_RUN_STATE_SAFE_HOLD, t_usec)
         if (t_usec / 1e6 - self.hold["start_s"]) >= self.lockstep.safe_hold_max_s:
             raise RunAborted(f"fcc lost for {self.lockstep.safe_hold_max_s:g} s of safe hold")
@@ -264,6 +267,7 @@ class PlantNode:
 
     def _end_hold(self, t_usec: int, fcc_back: bool = True) -> None:
         hold, self.hold = self.hold, None
+        assert hold is not None
         hold["end_s"] = t_usec / 1e6
         self.holds.append({k: v for k, v in hold.items() if k not in ("wall0", "k0")})
         if not fcc_back:                  # the run ended in the hold

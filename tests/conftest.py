@@ -32,9 +32,9 @@ SYSTEM_MODULES = {"test_bench_smoke", "test_campaign_run", "test_compose", "test
 # scripts/test.sh runs the tests on every core (pytest-xdist, --dist loadgroup). A module whose tests
 # share a module-scoped fixture (a flight, a campaign, a calibration) keeps them on one worker, so
 # that the fixture runs once; the slow tests are handed out first, so that none starts last.
-SHARED_FIXTURE_MODULES = {"test_campaign_run", "test_compose", "test_disturbance_mrac", "test_faults", "test_fcc_flight",
-                          "test_fleet", "test_fuzz", "test_gtm_model", "test_gtm_plant", "test_integration",
-                          "test_kinematic_bank", "test_multihost"}
+SHARED_FIXTURE_MODULES = {"test_campaign_run", "test_compose", "test_disturbance_mrac", "test_faults",
+                          "test_fcc_flight", "test_fleet", "test_fuzz", "test_gtm_model", "test_gtm_plant",
+                          "test_integration", "test_kinematic_bank", "test_multihost"}
 
 
 def pytest_collection_modifyitems(config, items):

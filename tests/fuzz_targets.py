@@ -225,7 +225,7 @@ def bridge_datagrams(datagram: bytes) -> None:
     """The MAVLink bridge's GCS side routes or counts every datagram, never raises."""
     from ground_station.mavlink_bridge import GcsRouter
     router = GcsRouter([1, 2])
-    for vid, target, msg in router.inbound(datagram):
+    for vid, target, _msg in router.inbound(datagram):
         assert vid in (1, 2) and target in ("fcc", "plant")
 
 

@@ -25,10 +25,10 @@ def commands(k: int) -> np.ndarray:
     return servo_commands(2.0 + 1.0 * np.sin(0.7 * t), 2.0 * np.sin(1.3 * t), 0.8 * np.sin(0.9 * t))
 
 
-def fly(samples: int, schedule=(), config=MonitorConfig(), lose=()):
+def fly(samples: int, schedule=(), config: MonitorConfig | None = None, lose=()):
     """schedule: (sample, {surface: ActuatorFault} or None) switches; lose: samples whose report is lost.
     Returns the monitor and its events as (sample, event)."""
-    monitor = ActuatorMonitor(SPEC, SUBSTEPS, servo_commands(*TRIM), config)
+    monitor = ActuatorMonitor(SPEC, SUBSTEPS, servo_commands(*TRIM), config or MonitorConfig())
     state = actuators.initial(SPEC, servo_commands(*TRIM))
     sensed = deque([state.position] * (SPEC.sensor_delay_steps + 1))
     switches, failures, events = dict(schedule), None, []

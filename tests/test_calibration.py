@@ -19,7 +19,8 @@ def test_reproduces_the_shipped_linear_threshold_and_scales():
     assert kept.healthy_threshold == pytest.approx(SC.detector.healthy_threshold, rel=0.05)
     assert kept.state_scale == SC.detector.state_scale
     measured = calibration.calibrate(sc, margin=2.0)
-    for got, shipped in zip(measured.state_scale + measured.input_scale, SC.detector.state_scale + SC.detector.input_scale):
+    for got, shipped in zip(measured.state_scale + measured.input_scale,
+                            SC.detector.state_scale + SC.detector.input_scale):
         assert got == pytest.approx(shipped, rel=0.2)
     # a lower quantile gives a lower threshold (and the statistic is the one after settling)
     q = calibration.calibrate(sc, margin=2.0, quantile=0.5, rescale=False)

@@ -82,7 +82,8 @@ def test_the_example_campaign_passes_with_a_report(example_runs):
     adaptive, fixed = report["scenarios"][:2]
     assert adaptive["metrics"]["detection_delay_s"] <= 5.0 and adaptive["metrics"]["isolated"] == "DAMAGE"
     # the comparison says something: the fixed-gain loop tracks worse after the damage
-    assert fixed["metrics"]["tracking_rms_after_fault_deg"]["psi"] > 3 * adaptive["metrics"]["tracking_rms_after_fault_deg"]["psi"]
+    after = "tracking_rms_after_fault_deg"
+    assert fixed["metrics"][after]["psi"] > 3 * adaptive["metrics"][after]["psi"]
 
 
 @pytest.mark.slow
@@ -136,7 +137,8 @@ tracking_rms_deg = 1e-9
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     [scenario] = report["scenarios"]
     assert scenario["status"] == "failed"
-    assert [(e["name"], e["passed"]) for e in scenario["expectations"]] == [("finished", True), ("tracking_rms_deg", False)]
+    assert [(e["name"], e["passed"]) for e in scenario["expectations"]] == [("finished", True),
+                                                                            ("tracking_rms_deg", False)]
 
 
 def test_a_malformed_campaign_is_rejected_before_anything_flies(tmp_path):

@@ -87,17 +87,23 @@ def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables
 @pytest.mark.parametrize("change, where", [
     (("at_s = 5.0", "at_s = 50.0"), "c.toml:17: scenarios[0].faults[0].at_s: must be within the run"),
     (("detected_within_s = 3", "detected_in = 3"), "c.toml:19: scenarios[0].expect.detected_in: unknown expectation"),
-    (("detected_within_s = 3", "detected_within_s = \"soon\""), "c.toml:19: scenarios[0].expect.detected_within_s: expected float"),
+    (("detected_within_s = 3", "detected_within_s = \"soon\""),
+     "c.toml:19: scenarios[0].expect.detected_within_s: expected float"),
     (("period_s = 0.02", "period_s = -1"), "c.toml:6: defaults.period_s: must be in (0, 1] s"),
     (('controllers = ["adaptive", "fixed"]', 'controllers = ["pid"]'), "c.toml:13: scenarios[0].controllers:"),
     (('name = "b"', 'name = "a"'), "c.toml:21: scenarios[1].name: duplicate scenario name"),
-    (('name = "b"', 'name = "b"\nvehicle_id = 3'), "c.toml:22: scenarios[1].vehicle_id: unknown field (the runner assigns it)"),
+    (('name = "b"', 'name = "b"\nvehicle_id = 3'),
+     "c.toml:22: scenarios[1].vehicle_id: unknown field (the runner assigns it)"),
     (("bias = 0.01", "noise_std = -1.0"), "c.toml:22: scenarios[1].faults[0]: sensor fault needs finite values"),
-    (('channel = "theta_rad"', 'channel = "nose_cone"'), "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
+    (('channel = "theta_rad"', 'channel = "nose_cone"'),
+     "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
     (("case = 1", "case = 7"), "c.toml:14: scenarios[0].faults: scheduled fault at t=5.0 s: damage case 7"),
-    (("damaged_threshold = 0.05", "damaged_threshold = nan"), "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
-    (("damaged_threshold = 0.05", 'damaged_threshold = 0.05\ncalibration = "gtm_95kt"'), "c.toml:11: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
-    (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""), "c.toml:23: scenarios[1].fcc.gamma:"),
+    (("damaged_threshold = 0.05", "damaged_threshold = nan"),
+     "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
+    (("damaged_threshold = 0.05", 'damaged_threshold = 0.05\ncalibration = "gtm_95kt"'),
+     "c.toml:11: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
+    (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""),
+     "c.toml:23: scenarios[1].fcc.gamma:"),
 ])
 def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):
     old, new = change
@@ -155,7 +161,8 @@ def test_faults_become_the_commands_the_plant_translates_back():
         else:
             for field in fault.__dataclass_fields__:
                 want, got = getattr(fault, field), getattr(back.fault, field)
-                assert got == (want if isinstance(want, (str, bool)) else pytest.approx(want, rel=1e-6)), (target, field)
+                expected = want if isinstance(want, (str, bool)) else pytest.approx(want, rel=1e-6)
+                assert got == expected, (target, field)
     for case in (4, None):
         [(command, params)] = fault_commands.commands_for(M, "damage", "damage", case, (), ())
         assert command == M.FTC_CMD_SET_DAMAGE and fault_commands.damage_command(params).fault == (case or 0)
@@ -201,8 +208,8 @@ def test_a_signal_bias_is_a_second_command_that_adds_to_the_channels_fault():
     manager.request(fault_commands.signal_bias_command(commands[1][1], channels))
     manager.at_sample(20_000)
     assert manager.active.sensors["theta_rad"] == (fault, 20_000)
-    only_signal = fault_commands.commands_for(M, "sensor", "w_b_ftps", SensorFault(signal_bias=1.0, signal_freq_radps=1.0),
-                                              (), channels)
+    only_signal = fault_commands.commands_for(M, "sensor", "w_b_ftps",
+                                              SensorFault(signal_bias=1.0, signal_freq_radps=1.0), (), channels)
     assert [c for c, _ in only_signal] == [M.FTC_CMD_SET_SENSOR_SIGNAL_BIAS]
     manager.request(fault_commands.signal_bias_command(only_signal[0][1], channels))
     manager.request(fault_commands.signal_bias_command((0.0, 0.0, 0.0), channels))     # b_f = 0: removed again
@@ -216,7 +223,8 @@ def test_injections_are_due_at_sample_boundaries_in_time_order():
     c = spec.parse(SMALL.replace("at_s = 2.0", "at_s = 2.011"), "c.toml")
     b = c.scenarios[2]
     items = injection.schedule(b.scenario, spec.check_model(b.scenario))
-    assert [(i.sample, i.what.split(":")[0]) for i in items] == [(101, "sensor theta_rad"), (200, "clear sensor theta_rad")]
+    assert [(i.sample, i.what.split(":")[0]) for i in items] == [(101, "sensor theta_rad"),
+                                                                  (200, "clear sensor theta_rad")]
     assert items[0].command == M.FTC_CMD_SET_SENSOR_FAULT and items[0].time_s == pytest.approx(2.02)
 
 
@@ -232,7 +240,8 @@ def test_reference_steps_and_doublets():
     assert d == pytest.approx((0.05 + 0.01, -0.05 + 0.01, 0.01))
     assert sc.reference.amplitude()[0] >= 0.1
     with pytest.raises(scenario_mod.ScenarioError, match="width_s must be > 0"):
-        scenario_mod.parse(scenario_mod.variant_text().replace("[reference]", "[reference]\npsi_doublets = [[0.05, 1.0, 0]]"))
+        scenario_mod.parse(scenario_mod.variant_text().replace("[reference]",
+                                                               "[reference]\npsi_doublets = [[0.05, 1.0, 0]]"))
 
 
 def dataclasses_free_reference(ref):
@@ -250,7 +259,7 @@ def test_fixed_gain_baseline_never_adapts_and_starts_at_the_nominal_gains():
     theta0 = fixed.Theta.copy()
     assert np.array_equal(theta0, fixed.nominal.theta)
     rng = np.random.default_rng(1)
-    for k in range(200):
+    for _ in range(200):
         dx, r = rng.normal(size=9) * 0.01, rng.normal(size=2) * 0.01
         a, f = adaptive.step(dx, r), fixed.step(dx, r)
         assert np.array_equal(a.ym, f.ym)                    # the same reference model
@@ -330,7 +339,8 @@ def test_adaptive_over_fixed_ratios():
     adaptive = {"tracking_rms_after_fault_deg": {"theta": 0.3, "psi": 0.04, "phi": None}}
     fixed = {"tracking_rms_after_fault_deg": {"theta": 3.0, "psi": 0.05, "phi": 0.1}}
     assert ratio_after_fault(adaptive, fixed) == pytest.approx(0.8)          # the worst output: ψ
-    assert vector_ratio_after_fault(adaptive, fixed) == pytest.approx((0.3**2 + 0.04**2) ** 0.5 / (3.0**2 + 0.05**2) ** 0.5)
+    assert vector_ratio_after_fault(adaptive, fixed) == pytest.approx((0.3**2 + 0.04**2) ** 0.5
+                                                                      / (3.0**2 + 0.05**2) ** 0.5)
 
 
 def test_ambient_turbulence_from_t0_is_not_a_fault_onset():
@@ -344,7 +354,8 @@ def test_ambient_turbulence_from_t0_is_not_a_fault_onset():
 def test_a_variant_controller_flies_its_law_and_gets_a_comparison_row():
     from ftc_stack.campaign.report import controller_table
     c = spec.parse(SMALL.replace('controllers = ["adaptive", "fixed"]',
-                                 'controllers = ["adaptive", "fixed", "continuous", "sensor", "disturbance", "inverse"]'),
+                                 'controllers = ["adaptive", "fixed", "continuous", "sensor", "disturbance", '
+                                 '"inverse"]'),
                    "c.toml")
     by_controller = {cs.controller: cs.scenario for cs in c.scenarios if cs.entry == "a"}
     assert by_controller["continuous"].loop.law == "continuous" and by_controller["adaptive"].loop.law == "discrete"

@@ -197,7 +197,8 @@ def test_random_garbage_never_raises(codec):
     assert sum(codec.rejections.values()) > 0
 
 
-# --- the fast frame paths (ftc_bus.frames, ftc_bus.state_bundle) against pymavlink itself ---------------------------------
+# --- the fast frame paths (ftc_bus.frames, ftc_bus.state_bundle) against pymavlink itself
+# ---------------------------------
 def _pymavlink(codec):
     """A bare pymavlink endpoint of the same dialect and ids: the reference."""
     mav = codec.mav_module.MAVLink(None, srcSystem=1, srcComponent=messages.COMP_PLANT)
@@ -322,7 +323,8 @@ def _reference_bundle(module, mav, state: PlantState) -> bytes:
            ((cth * sps) * u + (sph * sth * sps + cph * cps) * v + (cph * sth * sps - sph * cps) * w) * ft,
            (-sth * u + (sph * cth) * v + (cph * cth) * w) * ft]
     lat = messages.ORIGIN_LAT_DEG + s.north_ft * ft / messages._M_PER_DEG_LAT
-    lon = messages.ORIGIN_LON_DEG + s.east_ft * ft / (messages._M_PER_DEG_LAT * math.cos(math.radians(messages.ORIGIN_LAT_DEG)))
+    lon = messages.ORIGIN_LON_DEG + s.east_ft * ft / (messages._M_PER_DEG_LAT
+                                                      * math.cos(math.radians(messages.ORIGIN_LAT_DEG)))
     cms = [int(min(max(x * 100.0, -32767.0), 32767.0)) for x in ned]
     airspeed = int(min(max(s.airspeed_ftps * ft * 100.0, 0.0), 65535.0))
     covariance = [math.nan] + [0.0] * 20
@@ -386,4 +388,5 @@ def test_a_valid_bundle_in_another_order_decodes_alike_through_the_message_objec
     assert messages.decode_state_payload(consumer, reordered) == expected
     assert consumer.frames_accepted == 4 and not consumer.rejections
     from ftc_bus import state_bundle
-    assert state_bundle.decode(consumer, reordered) is None and state_bundle.decode(consumer, b"".join(frames)) == expected
+    assert state_bundle.decode(consumer, reordered) is None
+    assert state_bundle.decode(consumer, b"".join(frames)) == expected

@@ -111,7 +111,8 @@ def test_ftc_check_prints_the_table_and_says_by_its_exit_code():
                                     text=True, cwd=ROOT, timeout=120)
     good = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO))
     assert good.returncode == 0 and "| nominal | 0.9988 |" in good.stdout
-    bad = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")), "--actuators", "realistic")
+    bad = run("--scenario", str(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")),
+              "--actuators", "realistic")
     assert bad.returncode == 1 and "nominal: (A1): transmission zeros on or outside the unit circle" in bad.stdout
     assert run("--operating-point", "/nonexistent.json").returncode == 2
 

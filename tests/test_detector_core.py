@@ -268,8 +268,8 @@ def test_operating_schedule_moves_linearly_and_is_checked():
     assert v == pytest.approx(np.hypot(160.0, 7.0))
     assert s.at(40.0)[0][0] == 170.0 and s.ramp_ends() == [(10.0, 30.0)]
     base = scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml").read_text()
-    for bad in ("at_s = 500.0\neas_kts = 100.0", "at_s = 10.0\neas_kts = 300.0", "at_s = 10.0\neas_kts = 100.0\nramp_s = 0.0",
-                "at_s = 10.0\neas_kts = 100.0\nspeed = 1"):
+    for bad in ("at_s = 500.0\neas_kts = 100.0", "at_s = 10.0\neas_kts = 300.0",
+                "at_s = 10.0\neas_kts = 100.0\nramp_s = 0.0", "at_s = 10.0\neas_kts = 100.0\nspeed = 1"):
         with pytest.raises(scenario_mod.ScenarioError, match="operating_points"):
             scenario_mod.parse(base + f"\n[[operating_points]]\n{bad}\n")
     linear = scenario_mod.DEFAULT_SCENARIO.read_text()

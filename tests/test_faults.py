@@ -122,7 +122,8 @@ def test_inject_failure_capability_table():
     assert servo(M.FAILURE_TYPE_OK).fault is None
     gyro = fault_commands.translate(M, M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_WRONG, 2, 0.05, SERVO_SURFACES)
     assert gyro.target == "q_radps" and gyro.fault == SensorFault(bias=0.05)
-    for args in [(M.FAILURE_UNIT_SYSTEM_BATTERY, M.FAILURE_TYPE_OFF, 1), (M.FAILURE_UNIT_SYSTEM_SERVO, M.FAILURE_TYPE_STUCK, 17),
+    for args in [(M.FAILURE_UNIT_SYSTEM_BATTERY, M.FAILURE_TYPE_OFF, 1),
+                 (M.FAILURE_UNIT_SYSTEM_SERVO, M.FAILURE_TYPE_STUCK, 17),
                  (M.FAILURE_UNIT_SENSOR_GYRO, M.FAILURE_TYPE_DELAYED, 1)]:
         with pytest.raises(fault_commands.Unsupported):
             fault_commands.translate(M, *args, 0.0, SERVO_SURFACES)
@@ -134,7 +135,8 @@ def test_scenario_fault_schedule():
              'clear_s = 12.0\n\n[[faults]]\nkind = "sensor"\nchannel = "theta_rad"\nbias = 0.01\nat_s = 5.0\n')
     sc = scenario_mod.parse(text)
     assert [e.target for e in sc.faults] == ["ELROB", "theta_rad"]
-    manager = fault_manager_for(sc.plant_config(), NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True))
+    manager = fault_manager_for(sc.plant_config(),
+                                NonlinearGTM(T, parameter_set="2009", eas_kts=90.0, ideal_actuators=True))
     manager.at_sample(int(11e6))
     assert set(manager.active.actuators) == {"ELROB"} and set(manager.active.sensors) == {"theta_rad"}
     manager.at_sample(int(12e6))

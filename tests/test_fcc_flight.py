@@ -88,11 +88,12 @@ def test_heading_loop_banks_against_the_heading_error(flight_scenario, flight_op
     with pytest.raises(design.DesignError, match="heading_to_bank_kp"):
         FlightController(flight_op, dataclasses.replace(loop, heading_to_bank_kp=-1.0), flight_scenario.fcc)
     with pytest.raises(design.DesignError, match="psi_rad in exactly one output"):
-        FlightController(flight_op, dataclasses.replace(loop, outputs=("theta_rad + 0.3*q_radps", "psi_rad + 0.3*r_radps",
-                                                                       "phi_rad + 0.3*p_radps + 0.1*psi_rad")),
+        FlightController(flight_op, dataclasses.replace(loop, outputs=(
+            "theta_rad + 0.3*q_radps", "psi_rad + 0.3*r_radps", "phi_rad + 0.3*p_radps + 0.1*psi_rad")),
                          flight_scenario.fcc)
     with pytest.raises(design.DesignError, match="unknown state 'alpha'"):
-        FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("alpha", 0.1),)), flight_scenario.fcc)
+        FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("alpha", 0.1),)),
+                         flight_scenario.fcc)
     with pytest.raises(design.DesignError, match=r"w_b_ftps: must be in \(0, 1\]"):
         FlightController(flight_op, dataclasses.replace(loop, adaptation_weights=(("w_b_ftps", 0.0),)),
                          flight_scenario.fcc)
@@ -125,13 +126,17 @@ def test_flight_configuration_holds_the_wing_tip_loss_and_held_delay_gains_preve
 @pytest.mark.slow
 def test_flight_campaign_over_the_bus_records_the_roll_channel(tmp_path):
     text = (ROOT / "campaigns" / "fcc_flight.toml").read_text()
-    head = text[:text.index("[defaults.expect]")].replace('controllers = ["adaptive", "fixed"]', 'controllers = ["adaptive"]')
+    head = text[:text.index("[defaults.expect]")].replace('controllers = ["adaptive", "fixed"]',
+                                                          'controllers = ["adaptive"]')
     head = head.replace("duration_s = 180.0", "duration_s = 8.0")
     path = tmp_path / "flight.toml"
-    path.write_text(head + '[[scenarios]]\nname = "short"\n[[scenarios.faults]]\nkind = "damage"\ncase = 4\nat_s = 4.0\n'
-                    "[scenarios.expect]\nfinished = true\nmax_bank_deg = 15.0\nsurfaces_within_limits = true\n")   # damage during the start-up bank
+    path.write_text(head + '[[scenarios]]\nname = "short"\n'
+                    '[[scenarios.faults]]\nkind = "damage"\ncase = 4\nat_s = 4.0\n'
+                    # damage during the start-up bank
+                    "[scenarios.expect]\nfinished = true\nmax_bank_deg = 15.0\nsurfaces_within_limits = true\n")
     proc = subprocess.run([sys.executable, "-m", "ftc_stack.cli", "campaign", "run", str(path), "--out",
-                           str(tmp_path / "out"), "--no-progress"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+                           str(tmp_path / "out"), "--no-progress"], capture_output=True, text=True, timeout=600,
+                          cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     m = report["scenarios"][0]["metrics"]

@@ -71,7 +71,8 @@ def _stabilizing_law(reading: PlantState, plant) -> np.ndarray:
     """A plain PD on θ, φ and r about trim, on the (faulty) sensor readings: keeps the damaged
     aircraft flying so that 180 s compare states, not a tumble."""
     elevator, aileron, rudder, throttle = plant.u_trim
-    return np.array([elevator + math.degrees(reading.theta_rad - plant.trim.x[10]) + 0.5 * math.degrees(reading.q_radps),
+    return np.array([elevator + math.degrees(reading.theta_rad - plant.trim.x[10])
+                     + 0.5 * math.degrees(reading.q_radps),
                      aileron + math.degrees(reading.phi_rad) + 0.5 * math.degrees(reading.p_radps),
                      rudder + 0.5 * math.degrees(reading.r_radps),
                      throttle + 0.01 * (plant.trim.x[0] - reading.u_b_ftps)])
@@ -104,7 +105,8 @@ def test_a_180_s_faulted_turbulent_flight_equals_the_reference():
     compiled_states, compiled_readings = _fly(NonlinearGTM, 180.0, _faulted_schedule())
     oracle_states, oracle_readings = _fly(ReferenceGTM, 180.0, _faulted_schedule())
     assert np.all(np.isfinite(oracle_states))
-    assert np.degrees(np.abs(oracle_readings[:, PlantState.channels().index("phi_rad")]).max()) > 5.0   # it flew the faults
+    # it flew the faults
+    assert np.degrees(np.abs(oracle_readings[:, PlantState.channels().index("phi_rad")]).max()) > 5.0
     assert _relative_deviation(compiled_states, oracle_states) < 1e-10
     assert _relative_deviation(compiled_readings, oracle_readings) < 1e-10
 

@@ -249,7 +249,8 @@ def test_a_killed_detector_is_not_waited_for_and_a_restarted_one_rejoins(first_r
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["samples_missed"] == 0 and summary["run_state"] == "finished"
     lost, back = summary["alerts"][:2]
-    assert (lost["text"], back["text"]) == ("DETECTOR LOST: liveliness token gone", "DETECTOR BACK: liveliness token up")
+    assert (lost["text"], back["text"]) == ("DETECTOR LOST: liveliness token gone",
+                                            "DETECTOR BACK: liveliness token up")
     tm2 = dict(np.load(tmp_path / "run" / "telemetry.npz"))
     for name in tm1:
         if not name.startswith("detector/"):

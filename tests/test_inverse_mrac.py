@@ -144,7 +144,8 @@ def test_the_dead_zone_inverse_identifies_its_break_points_where_the_regressor_i
     0.3: there the excitation is missing. Thm 8.2.1 promises boundedness, not convergence of θ_N."""
     A, B, C_toy = TOY_PLANTS[plant]
     M = C_toy.shape[0]
-    cfg = inverse_mrac.InverseMracConfig(nonlinearity="dead_zone", a=(2.0,) * M, nu_bound=2, theta_n0=UNKNOWN_DEAD_ZONE[:M])
+    cfg = inverse_mrac.InverseMracConfig(nonlinearity="dead_zone", a=(2.0,) * M, nu_bound=2,
+                                         theta_n0=UNKNOWN_DEAD_ZONE[:M])
     ctl = inverse_mrac.InverseCompensatingMRAC(A, B, C_toy, PERIOD_S, cfg)
     Ad, Bu = zoh(A, B, PERIOD_S)
     t = np.arange(int(400 / PERIOD_S)) * PERIOD_S
@@ -166,7 +167,8 @@ def test_the_dead_zone_inverse_identifies_its_break_points_where_the_regressor_i
 def test_the_design_is_checked():
     with pytest.raises(design.DesignError, match="theta_n0"):
         inverse_mrac.InverseCompensatingMRAC(HEALTHY.A, HEALTHY.B, C, PERIOD_S,
-                                     inverse_mrac.InverseMracConfig(nonlinearity="sja", theta_n0=((0.0, 1.0), (1.0, 1.0))))
+                                             inverse_mrac.InverseMracConfig(nonlinearity="sja",
+                                                                            theta_n0=((0.0, 1.0), (1.0, 1.0))))
     with pytest.raises(design.DesignError, match=r"\(A4\)|\(A1\)|\(A3\)"):
         inverse_mrac.InverseCompensatingMRAC(HEALTHY.A, HEALTHY.B[:, :1], C, PERIOD_S)
 
@@ -179,7 +181,8 @@ def test_the_fcc_flies_chapter_8_from_its_table():
     from fcc_service.parameters import Parameters
     from ftc_stack import scenario as scenario_mod
     text = scenario_mod.variant_text(duration_s=40.0)
-    settings = 'law = "inverse"\ninverse = { gamma_phi = 200.0, theta_n0 = [[1.0, 0.1, 1.0, -0.1], [1.0, 0.0, 1.0, 0.0]] }'
+    settings = ('law = "inverse"\n'
+                'inverse = { gamma_phi = 200.0, theta_n0 = [[1.0, 0.1, 1.0, -0.1], [1.0, 0.0, 1.0, 0.0]] }')
     sc = scenario_mod.parse(text.replace("[fcc]", f"[fcc]\n{settings}") if "[fcc]" in text
                             else text + f"\n[fcc]\n{settings}\n")
     assert sc.loop.inverse.theta_n0 == ((1.0, 0.1, 1.0, -0.1), (1.0, 0.0, 1.0, 0.0))

@@ -38,7 +38,8 @@ def scenario_with_locks(path: Path, duration_s: float) -> Path:
     base = scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml").read_text()
     start, end = base.index('[[faults]]\nkind = "damage"'), base.index("[sensors.noise_std]")
     locks = "".join(f'[[faults]]\nkind = "actuator"\nsurface = "{s}"\nmode = "lock"\nat_s = {t}\n\n' for s, t in LOCKS)
-    locks += f'[[faults]]\nkind = "actuator"\nsurface = "{HARD_OVER[0]}"\nmode = "hard_over"\nvalue = 1.0\nat_s = {HARD_OVER[1]}\n\n'
+    locks += (f'[[faults]]\nkind = "actuator"\nsurface = "{HARD_OVER[0]}"\nmode = "hard_over"\nvalue = 1.0\n'
+              f'at_s = {HARD_OVER[1]}\n\n')
     text = (base[:start] + locks + base[end:]).replace("duration_s = 180.0", f"duration_s = {duration_s}")
     path.write_text(text)
     return path
@@ -83,4 +84,5 @@ def test_the_sensor_bank_names_only_biased_sensors_of_the_12_3_pattern(tmp_path)
     assert 30.0 <= output[0]["onset_s"] < output[0]["time_s"] and "SENSOR output theta_rad bias" in output[0]["text"]
     # the offline loop runs the same detector system: the same decisions, to the sample
     run = offline.run(scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml")))
-    assert [(round(t, 6), biased) for t, biased, _onset in run.output_decisions] == [(round(output[0]["time_s"], 6), True)]
+    assert [(round(t, 6), biased) for t, biased, _onset in run.output_decisions] == [
+        (round(output[0]["time_s"], 6), True)]

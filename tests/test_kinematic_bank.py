@@ -144,7 +144,8 @@ def test_an_ambiguous_fault_is_raised_unisolated_then_isolated_to_its_axis(thres
     assert first.pattern == UNISOLATED and t0 == plain[0][0] and first.estimate == 0.0
     assert set(first.candidates) == {("q_radps", "gain"), ("theta_rad", "gain")}
     assert axis.pattern == ("theta_rad", AXIS_GAIN) and t0 < t1 < 80.0 and axis.confidence >= 0.5
-    assert axis.estimate > 0.0 and len(gated) == 2       # β̂ = k − 1 of the θ gain, diluted in a window not yet all fault
+    # β̂ = k − 1 of the θ gain, diluted in a window not yet all fault
+    assert axis.estimate > 0.0 and len(gated) == 2
     clear = decisions(thresholds, flight(120.0, seed=3, fault=("q_radps", "bias", 0.002)), isolation_confidence=0.1)
     assert clear[0][1].pattern == ("q_radps", "bias") and clear[0][1].candidates == ()
 

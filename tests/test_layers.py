@@ -50,7 +50,8 @@ def test_the_check_sees_imports_inside_functions(tmp_path):
     assert imports("fcc_service", tmp_path) == [(str(Path("fcc_service") / "x.py"), 2, "plant_service")]
 
 
-ASSEMBLED = ("DamageDetector(", "bank_for(", "monitor_for(", "output_check_for(", "kinematic_bank_for(", "TrimFollower(")
+ASSEMBLED = ("DamageDetector(", "bank_for(", "monitor_for(", "output_check_for(", "kinematic_bank_for(",
+             "TrimFollower(")
 
 
 def test_the_detectors_are_assembled_in_one_place():

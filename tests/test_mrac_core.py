@@ -31,8 +31,8 @@ def fly(damage_at_s, duration_s=120.0, config=None):
         step = ctl.step(x[:9] - lg.X0, case_one(t))
         errors.append(step.e)
         norms.append(ctl.parameter_norms()["theta_norm"])
-        x = model.step(x, lg.U0 + step.du, ActiveFaults(lg.WING_TIP_DAMAGE if damage_at_s is not None and t >= damage_at_s
-                                                      else lg.HEALTHY))
+        damaged = damage_at_s is not None and t >= damage_at_s
+        x = model.step(x, lg.U0 + step.du, ActiveFaults(lg.WING_TIP_DAMAGE if damaged else lg.HEALTHY))
     return np.array(errors), np.array(norms), ctl
 
 

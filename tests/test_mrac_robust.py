@@ -126,7 +126,8 @@ def test_switching_sigma_is_per_channel():
     assert drift(mixed)[0] < 0.5 * drift(plain)[0]
     assert drift(mixed)[1] > 0.5 * drift(plain)[1] > 0
     with pytest.raises(design.DesignError, match="sigma_m0 must be one number or 2"):
-        DiscreteMRAC(*design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1), [-1, 1], MracConfig(**base, sigma0=1e-3, sigma_m0=(1.0, 1.0, 1.0)))
+        DiscreteMRAC(*design.with_input_delay(NOMINAL.A, NOMINAL.B, C, 1), [-1, 1],
+                     MracConfig(**base, sigma0=1e-3, sigma_m0=(1.0, 1.0, 1.0)))
 
 
 def test_projection_keeps_theta_inside_its_ball():

@@ -102,7 +102,8 @@ def test_a_detector_calibration_is_taken_by_name_and_the_table_s_own_fields_win(
     assert taken.coupling_drift == 0.02 and taken.effectiveness_baseline == (0.296, 0.818)
     assert taken.inputs == ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac") != plain.inputs
     assert taken.healthy_threshold == plain.healthy_threshold == 0.0046       # the table sets it: the table's wins
-    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.calibration: unknown calibration 'gtm_1kt'.*gtm_90kt"):
+    with pytest.raises(scenario_mod.ScenarioError,
+                       match=r"detector\.calibration: unknown calibration 'gtm_1kt'.*gtm_90kt"):
         scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "gtm_1kt"'))
     monkeypatch.setattr(scenario_mod, "CALIBRATIONS", tmp_path)     # a calibration may hold only measured values
     (tmp_path / "loose.toml").write_text("healthy_threshold = 3.0\nwindow_s = 5.0\n")

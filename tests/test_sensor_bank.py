@@ -88,8 +88,10 @@ def test_bad_sensor_bank_configurations_are_refused():
     op = operating_point(linear_gtm.LinearGTM(0.02))
     base = DetectorConfig(period_s=0.02, healthy_threshold=1.0, damaged_threshold=1.0)
     assert bank_for(base, op) is None                                    # off without sensor_channels
-    for bad in (dict(sensor_channels=("altitude",)), dict(sensor_channels=("w_b_ftps",), sensor_signal_radps=(1.0, 2.0)),
-                dict(sensor_channels=("w_b_ftps",), sensor_mu=1e4), dict(sensor_channels=("w_b_ftps",), sensor_inputs=("aileron_deg",))):
+    for bad in (dict(sensor_channels=("altitude",)),
+                dict(sensor_channels=("w_b_ftps",), sensor_signal_radps=(1.0, 2.0)),
+                dict(sensor_channels=("w_b_ftps",), sensor_mu=1e4),
+                dict(sensor_channels=("w_b_ftps",), sensor_inputs=("aileron_deg",))):
         with pytest.raises(ValueError):
             bank_for(dataclasses.replace(base, **bad), op)
     for bad in (dict(threshold=0.0), dict(fit_ratio=0.5), dict(channels=(9,)), dict(states=(0, 1), channels=(3,))):

@@ -66,6 +66,7 @@ def load() -> ModuleType:
         # module costs every process that loads it 0.3 s (py_compile also writes atomically)
         py_compile.compile(str(path), doraise=True)
     spec = importlib.util.spec_from_file_location("ftc_mavlink_dialect", path)
+    assert spec is not None and spec.loader is not None, path
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

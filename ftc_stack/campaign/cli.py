@@ -32,7 +32,8 @@ def main(args) -> int:
     from ftc_stack.campaign.report import slug
     from ftc_stack.campaign.runner import Campaign
 
-    out = Path(args.out) if args.out else Path("runs") / f"campaign-{slug(campaign.name)}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out = (Path(args.out) if args.out
+           else Path("runs") / f"campaign-{slug(campaign.name)}-{time.strftime('%Y%m%d-%H%M%S')}")
     if args.signing_key:
         from ftc_bus import signing
         try:

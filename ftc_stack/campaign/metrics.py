@@ -161,7 +161,8 @@ def _label(alert: dict, servo_names, sensor_channels) -> str:
     kind = FAULT_KINDS.get(alert.get("kind"), str(alert.get("kind")))
     component = component_name(kind, int(alert.get("component", 0)), servo_names, sensor_channels)
     pattern = int(alert.get("pattern", 0))
-    return "/".join([kind] + ([component] if component else []) + ([FAULT_PATTERNS.get(pattern, str(pattern))] if pattern else []))
+    return "/".join([kind] + ([component] if component else [])
+                    + ([FAULT_PATTERNS.get(pattern, str(pattern))] if pattern else []))
 
 
 def _worst(values: dict) -> float | None:
@@ -192,7 +193,8 @@ def _check(exp: Expectation, m: dict):
     if name == "isolated":
         got = m["isolated"]
         return got, got is not None and (got == want or got.startswith(want + "/"))
-    if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg", "tracking_rms_last_60s_deg"):
+    if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg",
+                "tracking_rms_last_60s_deg"):
         worst = _worst(m[name])
         return worst, worst is not None and m["finished"] and worst <= want
     if name == "surfaces_within_limits":

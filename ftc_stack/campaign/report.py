@@ -57,9 +57,10 @@ def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: f
                          "scenario_wall_s_sum": sum(r.get("run", {}).get("wall_s", 0.0) for r in results)},
               "scenarios": results}
     pairs = _pairs(results)
-    report["comparison"] = {entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"]),
-                                    "rms_after_fault_ratio_error_vector": vector_ratio_after_fault(a["metrics"], f["metrics"])}
-                            for entry, (a, f) in pairs.items()}
+    report["comparison"] = {
+        entry: {"rms_after_fault_ratio_adaptive_over_fixed": ratio_after_fault(a["metrics"], f["metrics"]),
+                "rms_after_fault_ratio_error_vector": vector_ratio_after_fault(a["metrics"], f["metrics"])}
+        for entry, (a, f) in pairs.items()}
     report["controllers"] = controller_table(results)
     (out_dir / "report.json").write_text(json.dumps(_clean(report), indent=1, allow_nan=False))
     for r in results:
@@ -101,8 +102,9 @@ def controller_table(results: list[dict]) -> dict[str, dict[str, dict]]:
             "ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed) if fixed and c != "fixed" else None,
             "true_rms_after_fault_deg": r["metrics"].get("true_tracking_rms_after_fault_deg"),
             "true_rms_last_60s_deg": r["metrics"].get("true_tracking_rms_last_60s_deg"),
-            "true_ratio_after_fault_over_fixed": ratio_after_fault(r["metrics"], fixed, "true_tracking_rms_after_fault_deg")
-            if fixed and c != "fixed" else None})}
+            "true_ratio_after_fault_over_fixed":
+                ratio_after_fault(r["metrics"], fixed, "true_tracking_rms_after_fault_deg")
+                if fixed and c != "fixed" else None})}
             for c, r in runs.items()}
     return table
 
@@ -163,8 +165,8 @@ def control_rows(results: list[dict]) -> list[str]:
         m = r.get("metrics")
         if not m:
             continue
-        surfaces = lambda key: " / ".join(_fmt(m.get(key, {}).get(n), 2)   # noqa: E731
-                                          for n in ("elevator", "aileron", "rudder"))
+        def surfaces(key: str, m: dict = m) -> str:
+            return " / ".join(_fmt(m.get(key, {}).get(n), 2) for n in ("elevator", "aileron", "rudder"))
         rows.append(f"| {r['index']} | {r['name']} | {_per_output(m.get('tracking_rms_before_fault_deg', {}))} "
                     f"| {_per_output(m.get('tracking_rms_after_fault_deg', {}))} "
                     f"| {_per_output(m.get('peak_transient_after_fault_deg', {}))} | {_fmt(m.get('max_bank_deg'))} "
@@ -186,7 +188,8 @@ def _markdown(report: dict, pairs: dict) -> str:
              "## Control metrics", "", *control_rows(results), ""]
     if pairs:
         lines += ["## Adaptive vs fixed-gain", "",
-                  "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed | ratio adaptive/fixed: worst output, error vector "
+                  "| scenario | RMS e after fault θ / ψ (/ φ) [deg], adaptive | fixed "
+                  "| ratio adaptive/fixed: worst output, error vector "
                   "| peak surface Δ [deg], adaptive | fixed | peak φ [deg], adaptive | fixed |",
                   "|" + "|".join(["---"] * 8) + "|"]
         for entry, (a, f) in pairs.items():

@@ -43,7 +43,8 @@ EXPECTATIONS = {
     "detected_within_s": (float, "a detector alert within this many seconds of the first fault onset"),
     "isolated": (str, "the first detector alert after the onset that isolates (not UNISOLATED: that one "
                       "says a fault is certain, not which; without one the first alert, KIND/UNISOLATED) "
-                      "names this fault kind (DAMAGE, ACTUATOR, SENSOR, ...), optionally with a component and the isolated pattern: \"ACTUATOR/ELLOB\", "
+                      "names this fault kind (DAMAGE, ACTUATOR, SENSOR, ...), optionally with a component and the "
+                      "isolated pattern: \"ACTUATOR/ELLOB\", "
                       "\"ACTUATOR/RUDU/LOCK_IN_PLACE\""),
     "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
     "tracking_rms_after_fault_deg": (float, "RMS of each output's tracking error from the first onset <= this (deg)"),
@@ -263,7 +264,8 @@ def parse(text: str, path: str = "<campaign>") -> Campaign:
                 tables["fcc"] = {**tables.get("fcc", {}), "law": controller}
             elif controller == "output":
                 fcc = tables.get("fcc", {})
-                tables["fcc"] = {**fcc, "law": "continuous", "continuous": {**fcc.get("continuous", {}), "feedback": "output"}}
+                tables["fcc"] = {**fcc, "law": "continuous",
+                                 "continuous": {**fcc.get("continuous", {}), "feedback": "output"}}
             sc = _validate(tables, entry, defaults, where, loc)
             scenarios.append(CampaignScenario(len(scenarios), label, entry["name"], controller,
                                               str(entry.get("description", "")), tables, sc, expectations))

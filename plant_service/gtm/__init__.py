@@ -7,7 +7,8 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 PARAMS = _HERE.parent / "gtm_data" / "gtm_t2_params.json"      # the GTM T2 parameters (gtm_data/README)
 _COMPILED = ("kernel", "sample_step")
-_SERVOS = Path(importlib.util.find_spec("ftc_aircraft.servos").origin)    # compiled into sample_step.step
+_SERVOS = Path(str(importlib.util.find_spec("ftc_aircraft.servos").origin))    # type: ignore[union-attr]
+# (ftc_aircraft/servos.py: compiled into sample_step.step)
 
 
 def _drop_stale_numba_cache() -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,7 +76,7 @@ class GTM:
             self.engine_axis.append(np.array([math.cos(a2) * math.cos(a3), math.sin(a3), -math.sin(a2) * math.cos(a3)]))
         d, length, rho = e["shaft_diameter_ft_derived"], e["shaft_length_ft_derived"], e["shaft_density_slugft3"]
         self.rotor_inertia = math.pi * d ** 4 / 32 * length * rho
-        self._mass_cache: dict[tuple, object] = {}
+        self._mass_cache: dict[tuple, Any] = {}
         self.static_args = (*kernel.pack_tables(self.db), self._flap_derivatives(), self._airframe_vector(),
                              np.array([self.r_ref, *self.engine_pos, *self.engine_axis]),
                              *self._engine_curves())
@@ -98,7 +99,8 @@ class GTM:
     def _engine_curves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(throttle % → N % polynomial, N % → thrust lbf polynomial, 2009 rows handle %, N %, lbf)."""
         e, legacy = self.params["engines"], self.params["legacy_2009_T2_mass_properties_validation_only"]
-        return (np.array(e["throttle_to_rpm_pct_poly"], dtype=float), np.array(e["rpm_pct_to_thrust_poly_lbf"], dtype=float),
+        return (np.array(e["throttle_to_rpm_pct_poly"], dtype=float),
+                np.array(e["rpm_pct_to_thrust_poly_lbf"], dtype=float),
                 np.array([legacy["thrust_model_handle_pct"], legacy["thrust_model_rpm_pct"],
                           legacy["thrust_model_thrust_lbf"]], dtype=float))
 
@@ -174,7 +176,8 @@ class GTM:
         times the damage gains; wind_body_ftps: air velocity over the ground in body axes (steady wind
         and gusts)."""
         surfaces = np.array([float(controls.get(k, 0.0)) for k in aero.SURFACES])
-        return kernel.derivative(np.ascontiguousarray(x, dtype=float), surfaces, float(controls.get("throttle_left_pct", 0.0)),
+        return kernel.derivative(np.ascontiguousarray(x, dtype=float), surfaces,
+                                 float(controls.get("throttle_left_pct", 0.0)),
                                  float(controls.get("throttle_right_pct", 0.0)), damage_case,
                                  self.surface_gains(damage_case, surface_gains),
                                  np.ascontiguousarray(wind_body_ftps, dtype=float),

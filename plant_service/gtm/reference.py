@@ -79,11 +79,11 @@ def coefficients(db: AeroDatabase, geo: Geometry, alpha_deg: float, beta_deg: fl
     c[XZM] += gain("STAB") * e0
     for name, span in ELEVATOR_SPAN.items():
         inc = 0.25 * (db.ele(al, be, s["STAB"], s[name]) - e0)        # [CX CZ Cm]
-        seg = np.zeros(6)
-        seg[XZM] = inc
-        seg[3] += span * inc[1]
-        seg[5] -= span * inc[0]
-        c += gain(name) * seg
+        segment = np.zeros(6)
+        segment[XZM] = inc
+        segment[3] += span * inc[1]
+        segment[5] -= span * inc[0]
+        c += gain(name) * segment
     for name, deriv in db.flaps.items():
         c += gain(name) * deriv * s[name]
     c[XZM] += gain("GEAR") * db.lgr(al, 1.0 if s["GEAR"] != 0 else 0.0)
@@ -217,7 +217,8 @@ def step(plant, state: np.ndarray, u: np.ndarray, faults, rng: np.random.Generat
     failures = {k: f for k, f in faults.actuators.items() if f.mode != "loss"}
     gains = {k: f.value for k, f in faults.actuators.items() if f.mode == "loss"}
     rows = lambda at, n, width: [state[at + i * width: at + (i + 1) * width].copy() for i in range(n)]  # noqa: E731
-    servos = actuators.ActuatorState(state[SERVO:SERVO + 16].copy(), tuple(rows(lay.commands, lay.command_delay_steps, 16)),
+    servos = actuators.ActuatorState(state[SERVO:SERVO + 16].copy(),
+                                     tuple(rows(lay.commands, lay.command_delay_steps, 16)),
                                      tuple(rows(lay.outputs, lay.output_delay_steps, 16)))
     sensed = deque(rows(lay.sensed, lay.sensor_delay_steps + 1, SENSED_ROW))
     rigid, lag = state[RIGID:RIGID + 12].copy(), state[LAG:LAG + 2].copy()
@@ -233,7 +234,8 @@ def step(plant, state: np.ndarray, u: np.ndarray, faults, rng: np.random.Generat
         if plant.backlash is not None:
             surfaces, backlash = _apply_backlash(surfaces, backlash, *plant.backlash)
         if plant.sja is not None:
-            surfaces = _apply_sja(surfaces, *plant.sja, SJA_LOWEST_DEG)
+            index, trim, theta1, theta2 = plant.sja
+            surfaces = _apply_sja(surfaces, index, trim, theta1, theta2, SJA_LOWEST_DEG)
         controls.update(zip(actuators.SERVO_SURFACES, surfaces))
         lag = plant.lag_a @ lag + plant.lag_b * throttle_cmd_pct
         controls["throttle_left_pct"] = controls["throttle_right_pct"] = float(plant.lag_c @ lag)

@@ -75,7 +75,8 @@ def jacobians(model: GTM, x: np.ndarray, controls: dict, inputs: dict[str, dict]
     for j in range(n):
         dx = np.zeros(n)
         dx[j] = step * max(1.0, abs(x[j]))
-        A[:, j] = (model.derivative(x + dx, controls, damage_case) - model.derivative(x - dx, controls, damage_case)) / (2 * dx[j])
+        A[:, j] = (model.derivative(x + dx, controls, damage_case)
+                   - model.derivative(x - dx, controls, damage_case)) / (2 * dx[j])
     B = np.zeros((n, len(inputs)))
     for j, increments in enumerate(inputs.values()):
         plus = {k: controls.get(k, 0.0) + step * increments.get(k, 0.0) for k in set(controls) | set(increments)}
