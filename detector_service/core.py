@@ -119,7 +119,7 @@ class HighPass:
     Applied identically to every state and input, it keeps the linear relation
     x(k+1) = A x(k) + B u(k) + f0 (it commutes with the shift) while removing the constant offset
     and the new trim that damage brings, which otherwise dominate the regressor and stall the
-    gradient laws (FEASIBILITY.md: "m² jumps ~250×"). The offset term f̂0 then estimates ≈ 0.
+    gradient laws (docs/theory.md, F3: "m² jumps ~250×"). The offset term f̂0 then estimates ≈ 0.
     """
 
     def __init__(self, tau_s: float, period_s: float, size: int):

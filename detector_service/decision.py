@@ -146,7 +146,7 @@ class DamageDecision:
         """No decision for the next `samples` samples, and the CUSUM restarts from zero: a
         scheduled operating-point change (§11.4.2 case III) moves the trim both models are fitted
         about, a transient that is neither damage nor disturbance ([TEXT SILENT] how the text
-        switches (x0, u0); ALGORITHMS.md §9.5 recommends inhibiting decisions while it settles)."""
+        switches (x0, u0); docs/theory.md, T10, recommends inhibiting decisions while it settles)."""
         self._inhibit_until = max(self._inhibit_until, self.k + samples)
         self._cusum, self._cusum_start = 0.0, self._inhibit_until
 

@@ -18,7 +18,7 @@ Chapter 11's self-stabilising controller (11.3.1)-(11.3.12) is this law with the
 Nominal gains (2.4.17) with ξm,i(s)[yi] = ci (A + ai I)^ρi Δx + ci A^{ρi−1} B Δu for relative degree
 ρi: K1*ᵀ = −Kp⁻¹ K0 (rows of K0: ci (A + ai I)^ρi), K2* = Kp⁻¹, Kp rows ci A^{ρi−1} B (3.2.3)-(3.2.5);
 k3* = −Kp⁻¹ [ci (A + ai I)^{ρi} (A + B K1*ᵀ)⁻¹ f0 ...] is not needed: f0 = 0 at a trim, k3(0) = 0
-(ALGORITHMS.md S3.10), and the law adapts k3 when damage makes f0 ≠ 0 (4.3.3)-(4.3.9).
+(docs/theory.md, T6), and the law adapts k3 when damage makes f0 ≠ 0 (4.3.3)-(4.3.9).
 
 Chapter 9 (adaptive disturbance rejection, `disturbance_freqs_radps`): the plant gains Bd d(t) with
 d = Φ*ᵀΨ(t), Ψ = [1, sin ω1 t, cos ω1 t, …] of known frequencies (9.1.1)-(9.1.2), (9.2.32); the law is
@@ -33,9 +33,9 @@ DISTURBANCE_REJECTION).
 
 Discretisation for a digital FCC (the dissertation's laws are continuous): at each sample kT the
 controller outputs Δu(k) = Θᵀ(kT) ω(k), then integrates its own ODEs - every filter, the reference
-model and the three adaptive laws, i.e. the right-hand side of ALGORITHMS.md S3.7 - over
+model and the three adaptive laws, i.e. the right-hand side of docs/theory.md, T7 - over
 [kT, (k+1)T] by classical RK4 (`substeps` steps) with Δx(k), r(k) and Δu(k) held: the zero-order
-hold the plant applies, and the commanded Δu in h(s)[Δu] as pitfall 2 requires. Inside a sample
+hold the plant applies, and the commanded Δu in h(s)[Δu] as docs/theory.md, T2, requires. Inside a sample
 the held Δu differs from Θᵀ(t)ω by O(T·Θ̇), an error the continuous proofs do not cover; it
 vanishes as T → 0 (tests/test_ct_mrac.py shows the chapter-4 tracking at T = 0.01 and 0.02 s).
 With output feedback (chapter 5) the filter F(s)[Δy] is fed Δy extrapolated through the sample from

@@ -61,7 +61,7 @@ def matching_gains(A, B, C, a, Ds, f0=None, degree: int = 1) -> MatchingGains:
 
     k0iᵀ = −ci A^ρ − ai ci A^{ρ−1} (ρ = 1: −ci A − ai ci), K1*ᵀ = Kp⁻¹ K0, K2* = Kp⁻¹ (7.3.2) with
     (2.4.15)–(2.4.17) in discrete time; K3* = −Kp⁻¹ ξm(1) d, d = C(I − A − B K1*ᵀ)⁻¹ f0
-    (7.3.7)–(7.3.8) (K1* read as K1*ᵀ, S12 A9).
+    (7.3.7)–(7.3.8) (K1* read as K1*ᵀ: docs/theory.md, T18).
     """
     A, B, C = (np.asarray(m, dtype=float) for m in (A, B, C))
     a = np.asarray(a, dtype=float)

@@ -4,7 +4,7 @@ dissertation chapter 8 (pure core).
 Plant (8.1.1)-(8.1.4): ẋ = A x + B u, y = C x, u = N(v) not measured; objective y → ym = Wm(s)[r],
 Wm = ξm⁻¹ diagonal. Each channel's nonlinearity is parametrised as u_i = −θ*_Niᵀ ω*_Ni + a*_i and its
 inverse as ud_i = −θ_Niᵀ ω_Ni + a_i (2.1.19)-(2.1.22), the "minus" convention read throughout (the text
-mixes signs, ALGORITHMS.md A26), with a = 0 for both nonlinearities here:
+mixes signs, docs/theory.md, T8), with a = 0 for both nonlinearities here:
 - `SjaInverse`, the chapter's synthetic-jet actuator (8.1.13)-(8.1.14): u_i = θ*_i2 − θ*_i1 / v_i,
   v_i > 0 the squared peak-to-peak voltage; inverse v_i = θ_i1 / (θ_i2 − ud_i), θ_Ni = [θ_i1, θ_i2]ᵀ,
   ω_Ni = [1/v_i, −1]ᵀ, exact (d_N ≡ 0).
@@ -108,7 +108,7 @@ INVERSES: dict[str, type[SjaInverse | DeadZoneInverse]] = {"sja": SjaInverse, "d
 
 @dataclass(frozen=True)
 class InverseMracConfig:
-    """Tunables ([fcc.inverse]); the text prints none for §8.3 (ALGORITHMS.md S7.8)."""
+    """Tunables ([fcc.inverse]); the text prints none for §8.3 (docs/theory.md, T9)."""
 
     nonlinearity: str = "dead_zone"              # "sja" | "dead_zone" (INVERSES)
     a: tuple[float, ...] = (2.0, 1.0)            # ξm,i(s) = (s + ai)^ρi (§8.3: (s+1)²; chapter 5's (s+2)² for pitch)

@@ -6,7 +6,7 @@ constant (damage). Reference model (7.1.6): Δym = Wm(z)[r], Wm(z) = ξm(z)⁻¹
 delay is part of the design model, design.with_input_delay). Filter h(z) = 1/(z^{ρ−1}(z + c)), of the
 degree of ξm(z), |c| < 1, so that ξm(z)h(z) = diag{(z + ai)/(z + c)} for every ρ.
 
-Per sample k, in this order (ALGORITHMS.md S4.6; causal: everything uses data up to k):
+Per sample k, in this order (docs/theory.md, T3; causal: everything uses data up to k):
     e(k)  = C Δx(k) − Δym(k)
     ē(k)  = ξm(z) h(z)[e](k)                                   (7.3.16)
     ηi(k) = [ē1(k), …, ē_{i−1}(k)]ᵀ                             (7.3.17)
@@ -17,10 +17,10 @@ Per sample k, in this order (ALGORITHMS.md S4.6; causal: everything uses data up
     Θᵀ(k+1)  = Θᵀ(k) − Ds ε(k) ζᵀ(k) / m²(k)                   (7.3.23)
     Ψ(k+1)   = Ψ(k) − Γ ε(k) ξᵀ(k) / m²(k)                     (7.3.24)
     m²(k) = 1 + ζᵀζ + ξᵀξ + Σ ηiᵀηi
-The adaptive law sees the *commanded* Δu (pitfall 2 of ALGORITHMS.md §0.1): any saturation is
+The adaptive law sees the *commanded* Δu (docs/theory.md, T2): any saturation is
 applied outside, by the node, and counted there.
 
-Robust modifications (the end of §7.3 names projection and switching σ; ALGORITHMS.md S4.7 gives
+Robust modifications (the end of §7.3 names projection and switching σ; docs/theory.md, T4, gives
 the standard forms; all three are off by default, so the laws above are unchanged):
 - dead zone: no update while ‖ε(k)‖/m(k) ≤ dead_zone (noise and unmodelled dynamics below that
   level cannot drive the parameters);
@@ -50,7 +50,7 @@ from ftc_aircraft import conditions
 class MracConfig:
     """Tunables. γi > 0 are the magnitudes of Ds; their signs come from the design info (7.3.12).
 
-    Defaults follow ALGORITHMS.md S4.8: γi = gamma_fraction / |Kp,ii| so that Ds S Ds ≈ fraction·I,
+    Defaults follow docs/theory.md, T5: γi = gamma_fraction / |Kp,ii| so that Ds S Ds ≈ fraction·I,
     Γ = I, Γθi = I, and Θ(0), Ψ(0), θi(0) = init_fraction × the nominal matching values.
     """
 

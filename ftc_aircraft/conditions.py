@@ -28,7 +28,7 @@ class DesignError(ValueError):
 
 
 def relative_degrees(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> list[int]:
-    """ρi = min{k ≥ 1 : ci A^{k−1} B ≠ 0} with a relative tolerance (ALGORITHMS.md S2.2)."""
+    """ρi = min{k ≥ 1 : ci A^{k−1} B ≠ 0} with a relative tolerance (docs/theory.md, T1)."""
     n = A.shape[0]
     degrees = []
     norm_a, norm_b = max(float(np.linalg.norm(A, 2)), 1e-300), float(np.linalg.norm(B, 2))

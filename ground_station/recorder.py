@@ -1,7 +1,7 @@
 """Telemetry buffer and its Rerun sink.
 
 Every sample's signals are buffered as columns and sent with `send_columns` in blocks (a per-
-sample `rr.log` per signal would be the lockstep bottleneck: DESIGN.md field notes). Angles are
+sample `rr.log` per signal was the lockstep bottleneck when measured on this stack). Angles are
 shown in degrees. Entity paths: vehicle/<vid>/<group>/<signal> (dashboard.py lays them out);
 timelines "sim_time" (the sample's time on the bus) and "wall_time" (when it was received).
 The aircraft's attitude goes to vehicle/<vid>/pose/aircraft as a Transform3D per sample, the path

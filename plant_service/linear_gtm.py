@@ -8,9 +8,10 @@ state  x = [u_b ft/s, w_b ft/s, q_b rad/s, θ rad, v_b ft/s, r_b rad/s, p_b rad/
 input  u = [elevator deg, rudder deg]
 
 (A1, B1, f0 = 0) is the healthy aircraft, (A2, B2, f0) the aircraft that lost its left wing tip.
-Units are not printed in the text (ALGORITHMS.md S12 A17); they follow from the entries (g = 32.1
+Units are not printed in the text (docs/theory.md, T11); they follow from the entries (g = 32.1
 in the θ column, 146 ≈ u_b0 in the q column) and surface deflections are taken in deg. The damaged
-model's kinematic rows do not match a zero-rate operating point (S12 A16): it is used as given.
+model's kinematic rows do not match a zero-rate operating point (docs/theory.md, "Readings chosen"):
+it is used as given.
 
 The model is integrated exactly over each sample with the input held (zero-order hold): the
 augmented matrix exponential gives Ad = e^{AT}, Bd = ∫0^T e^{Aτ}dτ B, fd = ∫0^T e^{Aτ}dτ f0.

@@ -20,7 +20,7 @@ C_THETA_PSI[0, 3] = C_THETA_PSI[1, 8] = 1.0
 
 
 def test_the_linear_gtm_satisfies_every_condition_with_the_printed_sampling_zeros():
-    """ALGORITHMS.md S11.5: at T = 0.02 s the ZOH sampling zeros are ≈ −0.988 and −0.969, all inside."""
+    """docs/theory.md, T14: at T = 0.02 s the ZOH sampling zeros are ≈ −0.988 and −0.969, all inside."""
     for case in (0, 1):
         m = linear_gtm.discrete(case, 0.02)
         r = conditions.check(m.A, m.B, C_THETA_PSI)
@@ -83,7 +83,7 @@ def test_zoh_with_a_loop_delay_is_exact(delay_s):
 
 def test_the_realistic_gtm_breaks_a1_and_a3_as_the_feasibility_study_found():
     """5 Hz servos and 30 ms of loop delay at T = 0.02 s: relative degree 2 and a zero far outside the
-    unit circle (FEASIBILITY.md: the dissertation's configuration diverges at any gain)."""
+    unit circle (docs/theory.md, F1: the dissertation's configuration diverges at any gain)."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml"))
     ideal, _ = conditions.check_cases(sc.design_models(realistic=False))
     realistic, _ = conditions.check_cases(sc.design_models(realistic=True))
@@ -150,7 +150,7 @@ def test_outputs_as_combinations_of_states():
 
 
 def test_blended_outputs_with_the_delay_a_whole_sample_satisfy_the_conditions_on_the_realistic_gtm():
-    """FEASIBILITY.md row 5 on the checker's evidence: y = [θ + 0.5q, ψ + 0.5r], servos and 30 ms of
+    """docs/theory.md, F1, on the checker's evidence: y = [θ + 0.5q, ψ + 0.5r], servos and 30 ms of
     delay at T = 0.03 s: relative degree 2 (interactor z²), zeros inside, Kp signs as nominal for
     the damage cases that keep the rudder; rudder or tail off still fail."""
     import dataclasses

@@ -1,5 +1,5 @@
 """The continuous-time MRAC of chapters 3-4 (fcc_service.ct_mrac): its design against the numbers
-derived from (4.4.1) in ALGORITHMS.md S3.10, and the chapter-4 simulation study on the linearised
+derived from (4.4.1) (docs/theory.md, T6), and the chapter-4 simulation study on the linearised
 GTM of (4.4.1) (§4.4.1, Figs. 4.2-4.3): Δy tracks Δym before and after the wing-tip damage."""
 
 from __future__ import annotations

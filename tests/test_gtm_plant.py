@@ -73,7 +73,7 @@ def test_held_trim_stays_put_and_damage_pushes_it_away():
     for _ in range(int(1 / T)):
         damaged.sample()                                                 # applies due faults, as the node does
         damaged.advance()
-    assert damaged.sample().phi_rad < -0.1                              # rolls left (FEASIBILITY.md)
+    assert damaged.sample().phi_rad < -0.1                              # rolls left (docs/theory.md, F2)
 
 
 def test_integration_step_must_divide_the_period():

@@ -380,7 +380,7 @@ def test_fault_injection_over_the_bus_is_acknowledged_and_takes_effect(tmp_path)
 
 @pytest.mark.slow
 def test_realistic_actuators_make_the_dissertation_configuration_depart_and_the_plant_says_so(tmp_path):
-    """FEASIBILITY.md row 2: y = [θ, ψ] with the GTM's 5 Hz servos and delays diverges at any gain.
+    """docs/theory.md, F1: y = [θ, ψ] with the GTM's 5 Hz servos and delays diverges at any gain.
     The stack keeps running and the plant raises one simulation-validity alert when α leaves the tables."""
     base = scenario_mod.DEFAULT_SCENARIO.with_name("case1_gtm_ideal.toml")
     text = scenario_mod.variant_text(base, duration_s=3.0).replace("ideal_actuators = true", "ideal_actuators = false")

@@ -2,7 +2,7 @@
 then the dead-zone (which the text only cites).
 
 §8.3 flies an ICE aircraft's lateral model whose matrices, SJA parameters and gains are not printed
-(ALGORITHMS.md S7.8: text silent). The stand-in is the chapter-4 model (4.4.1) with both inputs
+(docs/theory.md, T9: text silent). The stand-in is the chapter-4 model (4.4.1) with both inputs
 produced by SJAs, u_i = θ*_i2 − θ*_i1 / v_i, θ*_1 = [4, 3], θ*_2 = [5, 4] (deg, deg·V²): each input
 reaches at most θ*_i2. The controller starts from θ_N(0) = [[3, 4], [2.4, 3.2]] (25 % and 20 % low),
 with §8.3's references: (i) constant, (ii) sinusoidal with periods of 100 s and 110 s. Pitch uses

@@ -78,7 +78,7 @@ def test_nominal_gains_match_the_reference_model():
 
 
 def test_lds_decomposition_reconstructs_kp():
-    kp = np.array([[-1.06854, -0.01648], [0.03191, -0.61259]])      # CA2B2, ALGORITHMS.md S11.2
+    kp = np.array([[-1.06854, -0.01648], [0.03191, -0.61259]])      # CA2B2, docs/theory.md, T17
     signs = design.ds_signs(conditions.leading_minor_signs(kp))
     assert signs == [-1, -1]                                        # Ds = diag{−30, −30} of §3.5
     Ds = np.diag([-30.0, -30.0])

@@ -57,7 +57,7 @@ def _fly(ctl, locks, damage_s: float, duration_s: float):
 
 
 def test_output_feedback_matching_needs_the_observability_index():
-    assert output_feedback.observability_index(HEALTHY.A, C) == 5          # ALGORITHMS.md S5.5: ν̄0 = 5
+    assert output_feedback.observability_index(HEALTHY.A, C) == 5          # docs/theory.md, T16: ν̄0 = 5
     ctl = _controller()
     assert ctl.Theta.shape == (2 * 2 * 4 + 2 + 2 + 1, 2)                     # ω ∈ R^21
     with pytest.raises(design.DesignError, match="observability index"):

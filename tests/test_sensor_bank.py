@@ -2,7 +2,7 @@
 
 §12.3: the linearized longitudinal model x = [u_b ft/s, w_b ft/s, q deg/s, θ deg], u = elevator
 (12.3.1)–(12.3.3), sensors (12.3.4) zx2 = kx2 x2 + bx2 sin t, zx4 = kx4 x4 + bx4 sin 2t, the others
-exact. The text prints no numbers (ALGORITHMS.md §10.5, TEXT SILENT): A, B are the longitudinal
+exact. The text prints no numbers (docs/theory.md, T12): A, B are the longitudinal
 block of the 90 kt GTM model of §4.4.1 with q, θ in deg; kx2 = 1.1, bx2 = 2 ft/s, kx4 = 0.9,
 bx4 = 1 deg; sampled at T = 0.02 s. The self-stabilising controller of (12.2.9) is replaced by a
 fixed LQR state feedback on the sensed states plus a reference and an input dither: the detectors
@@ -62,7 +62,7 @@ def test_section_12_3_residuals_follow_the_text_figures_12_1_to_12_4():
 
 @pytest.mark.parametrize("bx2, bx4, pattern", [(2.0, 0.0, (1,)), (0.0, 1.0, (3,)), (0.0, 0.0, None)])
 def test_the_truth_table_of_the_bank(bx2, bx4, pattern):
-    """The other rows of the §12.3 truth table (ALGORITHMS.md §10.3): a bias on one sensor only is
+    """The other rows of the §12.3 truth table (docs/theory.md, T13): a bias on one sensor only is
     isolated to that sensor; none, with the gain uncertainties kx2, kx4 still there, raises nothing
     (the bias-free model absorbs Kx A Kx⁻¹)."""
     bank, decisions = fly(config(), bx2, bx4)

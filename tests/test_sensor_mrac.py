@@ -73,7 +73,7 @@ def test_design_matches_section_6_3():
     np.testing.assert_allclose(report.zeros, [-118.33], atol=5e-3)              # "z = −118.33"
     np.testing.assert_allclose(ctl.kp, [[-0.0431, 0.3774], [-0.5709, 0.1859]], atol=1e-4)      # (6.3.4)
     np.testing.assert_allclose(ctl.Sp, [[-0.2155, -2.8545], [3.7740, 1.8590]], atol=1e-3)       # (6.3.5)
-    star = _star(ctl)                                                           # ALGORITHMS.md S6.5
+    star = _star(ctl)                                                           # docs/theory.md, T15
     np.testing.assert_allclose(star[:6].T, [[-1.62429, 0.32486, -17.38821, 109.07182, -29.87940, 0.29879],
                                             [-1.54126, 0.30825, -35.99331, 323.62585, -97.75252, 0.97753]],
                                atol=1e-4)

@@ -1,7 +1,8 @@
 """Convert NASA's GTM T2 aerodynamic database (.mat) and parameters into the project's own copy.
 
-Run by a developer when the source data changes (the services never read ../shared):
-    .venv/bin/python tools/convert_gtm_data.py ../shared/gtm plant_service/gtm_data
+Run by a developer when the source data changes (the services read only their own copy):
+    .venv/bin/python tools/convert_gtm_data.py SOURCE_DIR plant_service/gtm_data
+(SOURCE_DIR: the folder with GTM_DesignSim's T2_polynomial_aerodatabase.mat and gtm_t2_params.json)
 Every table becomes arrays "<table>/<field>" in one uncompressed .npz (loads faster than the .mat);
 the parameter JSON is copied byte for byte.
 """
