@@ -10,6 +10,13 @@ For Δx(k+1) = A Δx(k) + B Δu(k) (+ f0), Δy = C Δx with M inputs and M outpu
          every ρi must equal it;
     (A4) the signs of the leading principal minors Δi of Kp are known: the same for every
          damage case the controller must survive (Ds of (7.3.12) is chosen from them once).
+
+Why not python-control's zeros, ctrb and obsv: they give the same results here (tests/test_conditions.py
+pins transmission_zeros, controllable and observable to them on the linear and the realistic GTM
+models), but `import control` costs a process 1.4–2.0 s (measured, `python -X importtime`), and
+the FCC checks these conditions as it starts. (Without a rudder, python-control 0.10.2 also reports
+the model's infinite zero as a NaN among the finite ones; transmission_zeros leaves it out.) The
+relative degrees and Kp (A3) have no python-control counterpart.
 """
 
 from __future__ import annotations

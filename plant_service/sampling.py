@@ -1,4 +1,8 @@
-"""Zero-order-hold sampling of a linear system, shared by every sampled model in the plant."""
+"""Zero-order-hold sampling of a linear system, shared by every sampled model in the plant.
+
+`zoh` is python-control's c2d(…, "zoh") bit for bit (tests/test_conditions.py), written out because
+`import control` costs a service 1.4–2.0 s of start-up (measured); python-control has no sampling
+with a fractional input delay (`zoh_with_delay`)."""
 
 from __future__ import annotations
 

@@ -19,6 +19,30 @@ C_THETA_PSI = np.zeros((2, 9))
 C_THETA_PSI[0, 3] = C_THETA_PSI[1, 8] = 1.0
 
 
+def test_the_hand_written_linear_analysis_gives_python_controls_results():
+    """ZOH sampling bit for bit, the transmission zeros, controllability and observability, on the
+    linearized GTM and on the realistic GTM's design models (servos and loop delay: 15 states, two of
+    them unobservable without a rudder)."""
+    import warnings
+    import control
+
+    warnings.filterwarnings("ignore", category=RuntimeWarning)       # python-control's division for that NaN
+    healthy = linear_gtm.continuous(linear_gtm.HEALTHY)
+    A, B = zoh(healthy.A, healthy.B, 0.02)
+    sampled = control.c2d(control.ss(healthy.A, healthy.B, C_THETA_PSI, 0), 0.02, "zoh")
+    assert np.array_equal(A, sampled.A) and np.array_equal(B, sampled.B)
+    sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
+    models = {"linear": (A, B, C_THETA_PSI), **sc.design_models(realistic=True)}
+    for name, (A, B, C) in models.items():
+        theirs = control.ss(A, B, C, 0).zeros()        # without a rudder: one NaN among them (an infinite zero)
+        np.testing.assert_allclose(conditions.transmission_zeros(A, B, C),
+                                   np.sort_complex(theirs[np.isfinite(theirs)]), rtol=1e-9, atol=1e-12)
+        n = A.shape[0]
+        assert conditions.controllable(A, B) == (np.linalg.matrix_rank(control.ctrb(A, B)) == n), name
+        assert conditions.observable(A, C) == (np.linalg.matrix_rank(control.obsv(A, C)) == n), name
+    assert not conditions.observable(*models["1 Rudder Off"][::2])      # the check can say no
+
+
 def test_the_linear_gtm_satisfies_every_condition_with_the_printed_sampling_zeros():
     """docs/theory.md, T14: at T = 0.02 s the ZOH sampling zeros are ≈ −0.988 and −0.969, all inside."""
     for case in (0, 1):
