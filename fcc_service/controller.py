@@ -65,7 +65,8 @@ from ftc_aircraft import conditions
 from ftc_aircraft.conditions import output_matrix
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig
 from fcc_service.inverse_mrac import InverseCompensatingMRAC, InverseMracConfig
-from fcc_service.mrac import DiscreteMRAC, MracConfig, MracStep
+from fcc_service.law import ContinuousTimeLaw, ControlLaw, MracStep
+from fcc_service.mrac import DiscreteMRAC, MracConfig
 from fcc_service.piecewise_mrac import PiecewiseConfig, PiecewiseMRAC
 from fcc_service.sensor_mrac import SensorCompensatingMRAC, SensorMracConfig
 from ftc_aircraft.operating_point import OperatingPoint
@@ -122,13 +123,14 @@ class FlightController:
         self.C = output_matrix("; ".join(loop.outputs), op.state_names) if loop.outputs else op.C.copy()
         self.y0 = self.C @ self.x0                               # outputs at trim
         self._mode_airspeeds_ftps: tuple[float, ...] = ()
+        self.mrac: ControlLaw
         if loop.law in CONTINUOUS_LAWS:
             self.delay_samples = 0
-            self.mrac = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
+            self.mrac = continuous = _continuous_law(A, B, self.C, self.period_s, loop, op, self.input_names)
             if loop.law == "piecewise":
                 self._mode_airspeeds_ftps = tuple(op.airspeed_ftps(x0) for x0 in [op.x0, *(c.x0 for c in op.schedule)])
             # Wm(0) = 1/∏ ai^ρi: scaled by ai^ρi, ym settles at r's level
-            dc = np.array([a ** d for a, d in zip(self.mrac.a, self.mrac.degrees)])
+            dc = np.array([a ** d for a, d in zip(continuous.a, continuous.degrees)])
         elif loop.law == "discrete":
             self.delay_samples = mrac.interactor_degree - 1
             Ad, Bd, Cd = design.with_input_delay(A, B, self.C, self.delay_samples)
@@ -273,7 +275,8 @@ def _heading_and_bank_channels(gains: tuple[float, float], C: np.ndarray, state_
     return channels[0], channels[1]
 
 
-def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: OperatingPoint, input_names):
+def _continuous_law(Ad, Bd, C, period_s: float, loop: LoopConfig, op: OperatingPoint,
+                    input_names) -> ContinuousTimeLaw:
     """The chapter-3/4, 6, 8, 9 or 10 law on the continuous model behind the operating point's sampled
     (Ad, Bd); chapter 10's also on each scheduled operating point's."""
     A, B = ct_mrac.from_sampled(Ad, Bd, period_s)

@@ -55,7 +55,7 @@ from scipy import linalg
 
 from fcc_service import design, filter_bank, kernels, output_feedback
 from ftc_aircraft import conditions
-from fcc_service.mrac import MracStep
+from fcc_service.law import ContinuousTimeLaw, MracStep
 
 
 # ci A^{k−1} B below this (relative) counts as zero: a model recovered from the nonlinear GTM's
@@ -174,8 +174,8 @@ def law_filters(dim_omega: int, a, degrees, lam: float, extra=()) -> filter_bank
                                    *extra])
 
 
-class ContinuousMRAC:
-    """Same interface as mrac.DiscreteMRAC: step(Δx, r) → MracStep, reengage, parameter_norms."""
+class ContinuousMRAC(ContinuousTimeLaw):
+    """Chapters 3-5 (and 9): the law of fcc_service.law.ControlLaw in continuous time."""
 
     def __init__(self, A, B, C, period_s: float, minor_signs: list[int] | None = None,
                  config: ContinuousMracConfig | None = None):
@@ -268,10 +268,7 @@ class ContinuousMRAC:
         cdx, p = self.C @ dx, self.Theta.shape[0]
         x = kernels().ct_pack(self.z, self.Theta, self.Psi, self.theta_lower)
         epsilon, m2, _, _, _, e, ym = kernels().ct_signals(x, cdx, fl.H, fl.J, self._groups, p, self.M)
-        slope = np.zeros(self.M)
-        if self.output_feedback:
-            slope = slope if self._dy_last is None else (cdx - self._dy_last) / self.period_s
-            self._dy_last = cdx
+        slope = self.dy_slope(cdx) if self.output_feedback else np.zeros(self.M)
         x = kernels().ct_rk4(x, self.period_s, self.substeps, cdx, v, slope, fl.F, fl.G, fl.H, fl.J, self._groups, p,
                           self.M, self.nu if self.output_feedback else 1, np.ascontiguousarray(self.Ds, dtype=float),
                           self.Gamma, float(self.Gamma_theta), self.adapt)
@@ -279,12 +276,3 @@ class ContinuousMRAC:
         self.k += 1
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
-    def reengage(self, output_offset: np.ndarray) -> None:
-        """After a gap (as DiscreteMRAC.reengage; the stack's choice, not the dissertation's):
-        filters restart from zero, the reference models from the measured output Δy."""
-        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
-        self._dy_last = None
-
-    def parameter_norms(self) -> dict:
-        return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
-                "theta2_norm": design.lower_norm(self.theta_lower)}

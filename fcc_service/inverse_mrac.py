@@ -52,7 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcc_service import ct_mrac, design, filter_bank, kernels, output_feedback
-from fcc_service.mrac import MracStep
+from fcc_service.law import ContinuousTimeLaw, MracStep
 
 
 class SjaInverse:
@@ -126,7 +126,7 @@ class InverseMracConfig:
     substeps: int = 1
 
 
-class InverseCompensatingMRAC:
+class InverseCompensatingMRAC(ContinuousTimeLaw):
     """Same interface as the other laws: step(Δx, r) → MracStep (du = v, the nonlinearity's inputs
     about trim), reengage, parameter_norms; FTC_GAMMA_SCL scales Γφ."""
 
@@ -219,8 +219,7 @@ class InverseCompensatingMRAC:
         vin[fl.group["ym"]] = r
         vin[fl.group["omega4"]] = np.tile(omega_n, self.nu - 1)
         vin[fl.group["omega2"]] = np.tile(dy, self.nu - 1)
-        slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
-        self._dy_last = dy
+        slope = self.dy_slope(dy)
         ym = fl.output("ym", self.z)
         x = kernels().inverse_pack(self.z, self.phi, self.d, self.theta_lower)
         epsilon, m2, *_ = kernels().inverse_signals(x, dy - ym, fl.H, fl.J, self._groups, self.M, self._phi_starts)
@@ -236,11 +235,7 @@ class InverseCompensatingMRAC:
         self.k += 1
         return MracStep(du=v, e=dy - ym, ym=ym, epsilon=epsilon, m2=m2)
 
-    def reengage(self, output_offset: np.ndarray) -> None:
-        """As ct_mrac: filters from zero, the reference models from Δy."""
-        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
-        self._dy_last = None
-
     def parameter_norms(self) -> dict:
+        """Θ's place holds the rows φi of (8.2.12), Ψ's the estimates d of the LDU factor."""
         return {"theta_norm": float(np.sqrt(sum(p @ p for p in self.phi))), "psi_norm": float(np.linalg.norm(self.d)),
                 "theta2_norm": design.lower_norm(self.theta_lower)}

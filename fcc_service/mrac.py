@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcc_service import design
+from fcc_service.law import ControlLaw, MracStep
 from ftc_aircraft import conditions
 
 
@@ -74,18 +75,7 @@ class MracConfig:
     projection_radius: float = 0.0             # ‖Θ − Θ(0)‖_F ≤ this (Θ's units; 0: off)
 
 
-@dataclass
-class MracStep:
-    """What one sample produced (for the node's status message and for tests)."""
-
-    du: np.ndarray
-    e: np.ndarray
-    ym: np.ndarray
-    epsilon: np.ndarray
-    m2: float
-
-
-class DiscreteMRAC:
+class DiscreteMRAC(ControlLaw):
     def __init__(self, A, B, C, minor_signs: list[int], config: MracConfig | None = None,
                  held_rows: tuple[int, ...] = (), row_weights=None):
         """held_rows: rows of Θ (entries of ω) held at Θ(0), a projection onto the parameters the
@@ -199,6 +189,3 @@ class DiscreteMRAC:
         self.e_prev = np.zeros(self.M)
         self.ebar_prev = np.zeros(self.M)
 
-    def parameter_norms(self) -> dict:
-        return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
-                "theta2_norm": design.lower_norm(self.theta_lower)}

@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from fcc_service.controller import FlightController
+from fcc_service.mrac import DiscreteMRAC
 
 REFERENCE_PROFILE, REFERENCE_SETPOINT = 0, 1       # FTC_REF_SRC: the scenario's profile | the bus setpoint
 
@@ -35,15 +36,14 @@ class Parameters:
     def __init__(self, controller: FlightController):
         self.controller = controller
         self.reference_source = REFERENCE_PROFILE
-        mrac = controller.mrac
-        # the adaptation gain the law's bounds name: Ds ((7.3.23), (3.3.15)) or Sp (6.2.24)
-        gain = getattr(mrac, "ADAPTATION_GAIN", "Ds")
-        gain0 = getattr(mrac, f"{gain}_design")            # the design's value (FTC_GAMMA_SCL scales it)
+        mrac = controller.mrac        # a fcc_service.law.ControlLaw
+        robust = mrac if isinstance(mrac, DiscreteMRAC) else None     # the law with §7.3's robust options
         self._gamma_scale = 1.0
 
         def set_gamma_scale(v: float) -> None:
+            """The adaptation gain the law's bounds name (Ds of (7.3.23), (3.3.15); Sp of (6.2.24))."""
             self._gamma_scale = v
-            setattr(mrac, gain, gain0 * v)
+            mrac.scale_adaptation(v)
 
         def set_autothrottle(i: int) -> Callable[[float], None]:
             def setter(v: float) -> None:
@@ -60,11 +60,11 @@ class Parameters:
                   lambda: float(mrac.adapt), lambda v: setattr(mrac, "adapt", bool(v)), integer=True),
             Param("FTC_GAMMA_SCL", 1e-3, 1.0, "scale of the adaptation gains Ds or Sp (≤ 1 keeps Ds S Ds < 2I)",
                   lambda: self._gamma_scale, set_gamma_scale),
-            *(() if not hasattr(mrac, "dead_zone") else (      # the chapter-7 law's robust options
+            *(() if robust is None else (                   # the chapter-7 law's dead zone and σ
                 Param("FTC_DEADZONE", 0.0, 1.0, "dead zone on ‖ε‖/m (0: off)",
-                      lambda: mrac.dead_zone, lambda v: setattr(mrac, "dead_zone", v)),
+                      lambda: robust.dead_zone, lambda v: setattr(robust, "dead_zone", v)),
                 Param("FTC_SIGMA0", 0.0, 1.0, "switching-σ leakage σ0 (0: off)",
-                      lambda: mrac.sigma0, lambda v: setattr(mrac, "sigma0", v)))),
+                      lambda: robust.sigma0, lambda v: setattr(robust, "sigma0", v)))),
             Param("FTC_AT_KP", 0.0, 1.0, "autothrottle: throttle fraction per ft/s of airspeed error",
                   lambda: controller.autothrottle[0], set_autothrottle(0)),
             Param("FTC_AT_KI", 0.0, 1.0, "autothrottle: throttle fraction per ft of integrated error",

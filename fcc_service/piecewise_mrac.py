@@ -32,7 +32,7 @@ import numpy as np
 
 from fcc_service import design, filter_bank, kernels, output_feedback
 from fcc_service.ct_mrac import ContinuousMRAC, ContinuousMracConfig, law_filters
-from fcc_service.mrac import MracStep
+from fcc_service.law import ContinuousTimeLaw, MracStep
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class PiecewiseConfig:
     sigma_m0: float = 1.0                      # M0 = sigma_m0 · ‖Θ(i)(0)‖
 
 
-class PiecewiseMRAC:
+class PiecewiseMRAC(ContinuousTimeLaw):
     """Same interface as the other laws (step, reengage, parameter_norms), plus set_mode(i)."""
 
     ADAPTATION_GAIN = "Ds_scale"              # the operator's FTC_GAMMA_SCL scales every mode's Ds
@@ -135,8 +135,7 @@ class PiecewiseMRAC:
         modes, p = len(self.Theta), self.Theta[0].shape[0]
         x = kernels().piecewise_pack(self.z, self.Theta, self.Psi, self.theta_lower, self.ms)
         epsilon, m2, *_ = kernels().piecewise_signals(x, e, chi, fl.H, fl.J, self._mode_rows, p, self.M)
-        slope = np.zeros(self.M) if self._dy_last is None else (dy - self._dy_last) / self.period_s
-        self._dy_last = dy
+        slope = self.dy_slope(dy)
         x = kernels().piecewise_rk4(x, self.period_s, self.substeps, dy, v, chi, du, dy, slope, fl.F, fl.G, fl.H,
                                       fl.J, self._rows, self._mode_rows, p, self.M, self.nu, np.array(self.Ds),
                                       self._Theta0, self._sigma_m, self.sigma0, self.delta0, self.Gamma,
@@ -147,11 +146,9 @@ class PiecewiseMRAC:
         return MracStep(du=du, e=e, ym=ym, epsilon=epsilon, m2=m2)
 
     def reengage(self, output_offset: np.ndarray) -> None:
-        """As ct_mrac: filters from zero, the reference models from Δy."""
-        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
-        self.ms, self._dy_last = 0.0, None
+        super().reengage(output_offset)
+        self.ms = 0.0
 
-    def parameter_norms(self) -> dict:
-        return {"theta_norm": float(np.linalg.norm(self.Theta[self.mode])),
-                "psi_norm": float(np.linalg.norm(self.Psi[self.mode])),
-                "theta2_norm": design.lower_norm(self.theta_lower[self.mode])}
+    def current_parameters(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mode's own (Θ, Ψ, θ-lower)."""
+        return self.Theta[self.mode], self.Psi[self.mode], self.theta_lower[self.mode]

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcc_service import ct_mrac, design, filter_bank, kernels
-from fcc_service.mrac import MracStep
+from fcc_service.law import ContinuousTimeLaw, MracStep
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,7 @@ def output_states(C) -> list[int]:
     return states
 
 
-class SensorCompensatingMRAC:
+class SensorCompensatingMRAC(ContinuousTimeLaw):
     """Same interface as mrac.DiscreteMRAC: step(Δz, r) → MracStep (its e is ê = ŷ − ym, the error
     the law knows; the true error needs the true state), reengage, parameter_norms."""
 
@@ -213,10 +213,7 @@ class SensorCompensatingMRAC:
         """The identified output-sensor gains k̂yi = 1/θkyi (θ*kyi = 1/kyi, (6.2.10))."""
         return np.array([1.0 / th[0] for th in self.theta_y])
 
-    def reengage(self, output_offset: np.ndarray) -> None:
-        """After a gap (as ct_mrac): filters restart from zero, the reference models from Δy."""
-        self.z = self.filters.steady(np.zeros_like(self.z), "ym", np.asarray(output_offset, dtype=float))
-
     def parameter_norms(self) -> dict:
+        """θ2's place holds the output-sensor estimates θy: chapter 6 has no LDS factor θ2…θM."""
         return {"theta_norm": float(np.linalg.norm(self.Theta)), "psi_norm": float(np.linalg.norm(self.Psi)),
                 "theta2_norm": float(np.linalg.norm(np.concatenate(self.theta_y)))}

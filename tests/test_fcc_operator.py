@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from fcc_service import checkpoint, parameters
-from fcc_service.controller import FlightController
+from fcc_service.controller import LAWS, FlightController, LoopConfig
+from fcc_service.law import ControlLaw
 from fcc_service.mrac import MracConfig
 from ftc_bus import keys, messages, session
 from ftc_bus.codec import Codec
@@ -279,3 +280,33 @@ def test_a_killed_fcc_puts_the_plant_in_safe_hold_and_a_restarted_one_resumes(tm
     assert saturated.max() == saturated.min()
     assert e[(t > hold["end_s"] + 5.0) & (t < hold["end_s"] + 10.0)].max() < 1e-3
     assert "re-engaged" in fcc_log and "Traceback" not in fcc_log
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_every_law_implements_the_control_law_interface(law):
+    """Each fcc.law is a ControlLaw: it steps, re-engages from a measured output (the reference
+    model restarts there: bumpless, e = 0 at the next sample), reports its norms, scales its
+    adaptation gain from the design value and back, and has one mode unless it is chapter 10's."""
+    ctl = FlightController(OP, LoopConfig(law=law), MracConfig(gamma_fraction=0.3))
+    mrac = ctl.mrac
+    assert isinstance(mrac, ControlLaw) and mrac.M == 2
+    x = OP.x0.copy()
+    for k in range(5):
+        ctl.step(x + 1e-3 * np.sin(k), np.array([0.01, -0.02]))
+    norms = mrac.parameter_norms()
+    assert set(norms) == {"theta_norm", "psi_norm", "theta2_norm"} and all(np.isfinite(list(norms.values())))
+    design_gain = np.copy(getattr(mrac, f"{mrac.ADAPTATION_GAIN}_design"))
+    mrac.scale_adaptation(0.5)
+    assert np.allclose(getattr(mrac, mrac.ADAPTATION_GAIN), 0.5 * design_gain)
+    mrac.scale_adaptation(1.0)
+    assert np.allclose(getattr(mrac, mrac.ADAPTATION_GAIN), design_gain)
+    if law != "piecewise":
+        with pytest.raises(ValueError, match="one mode"):
+            mrac.set_mode(1)
+    offset = np.array([0.002, -0.001])
+    mrac.reengage(offset)
+    dx = np.linalg.lstsq(ctl.C, offset, rcond=None)[0]     # a state whose output is the offset
+    step = mrac.step(dx, np.zeros(2))
+    np.testing.assert_allclose(step.ym, offset, rtol=1e-9)           # the reference model restarts at Δy
+    if law != "sensor":                      # the sensor law's e is through its sensor estimates (θky(0) ≠ 1)
+        np.testing.assert_allclose(step.e, 0.0, atol=1e-9)
