@@ -192,7 +192,8 @@ class Fleet:
 def up(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     try:
-        scenario_mod.load(args.scenario)           # a bad file is named before anything starts
+        for path in [args.scenario, *args.vehicle]:     # a bad file is named before anything starts, and
+            scenario_mod.load(path).preflight()        # so is a setting the FCC or the detector would refuse
         if args.signing_key:
             signing.load_key(args.signing_key)     # a bad key file is named before anything starts
         stack = (Fleet([args.scenario, *args.vehicle], out, viewer=args.viewer, signing_key=args.signing_key)

@@ -123,6 +123,31 @@ class Scenario:
     def detector_node_config(self) -> DetectorNodeConfig:
         return DetectorNodeConfig(self.run_config(), self.detector)
 
+    def preflight(self, model=None) -> None:
+        """Build what the services will build from this scenario, before any process starts: the
+        plant model (its trim), the operating point, the FCC's controller and the detector system.
+        ScenarioError names the part that refuses ("fcc: ...", "detector: ..."): the checks the
+        controllers and detectors make of their settings against the aircraft run here too, so that
+        `ftc campaign check` and `ftc up` refuse what the FCC would refuse at start-up.
+        model: the plant model, when the caller has built one already."""
+        from detector_service.system import DetectorSystem
+        from fcc_service.controller import FlightController
+        from plant_service import trim
+
+        plant = self.plant_config()
+        try:
+            model = model or trim.model_for(plant)
+            op = trim.operating_point(model, trim.schedule(plant))
+        except ValueError as exc:
+            raise ScenarioError(f"plant: {exc}") from exc
+        for part, build in (("fcc", lambda: FlightController(op, self.loop, self.fcc)),
+                            ("detector", lambda: DetectorSystem(op, self.detector))):
+            try:
+                build()
+            except ValueError as exc:        # DesignError too
+                message = str(exc) if str(exc).startswith(f"{part}.") else f"{part}: {exc}"
+                raise ScenarioError(message) from exc
+
     def design_models(self, realistic: bool | None = None, outputs: str | None = None,
                       inputs: tuple[str, ...] | None = None) -> dict[str, tuple]:
         """plant_service.trim.design_models for the FCC's loop: outputs and inputs default to [fcc]'s."""

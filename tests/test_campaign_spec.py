@@ -104,6 +104,12 @@ def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables
      "c.toml:11: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
     (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""),
      "c.toml:23: scenarios[1].fcc.gamma:"),
+    # refused by the FCC's or the detector's own checks against the aircraft (Scenario.preflight)
+    (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\n"
+      "adaptation_weights = { w_b_ftps = 1.5 }"),
+     "c.toml:23: scenarios[1].fcc.adaptation_weights.w_b_ftps: must be in (0, 1]"),
+    (("damaged_threshold = 0.05", "damaged_threshold = 0.05\ninput_scale = [1.0]"),
+     "c.toml:8: defaults.detector: input_scale needs 2 positive values"),
 ])
 def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):
     old, new = change

@@ -123,3 +123,20 @@ def test_every_shipped_calibration_is_whole():
         assert set(values) == set(scenario_mod.CALIBRATED_FIELDS), path
         assert len(values["input_scale"]) == len(values["inputs"]) and len(values["state_scale"]) == 9, path
         assert len(values["kinematic_thresholds"]) == len(kinematic_bank.PATTERNS), path
+
+
+def test_ftc_up_refuses_a_setting_the_fcc_would_refuse_before_any_process_starts(tmp_path):
+    """Scenario.preflight builds the FCC and the detector system: a weight outside (0, 1] is named
+    with its field, exit 2, and no service (no run folder) is started."""
+    import subprocess
+    import sys
+
+    text = scenario_mod.variant_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[fcc]", "[fcc]\nadaptation_weights = { w_b_ftps = 1.5 }", 1))
+    proc = subprocess.run([sys.executable, "-m", "ftc_stack.cli", "up", "--scenario", str(bad), "--out",
+                           str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "fcc.adaptation_weights.w_b_ftps: must be in (0, 1]" in proc.stderr
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(scenario_mod.ScenarioError, match="detector: input_scale needs 2"):
+        scenario_mod.parse(text.replace("[detector]", "[detector]\ninput_scale = [1.0]", 1)).preflight()

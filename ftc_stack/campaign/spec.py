@@ -312,6 +312,7 @@ def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Loc
         model = check_model(sc)                     # trims: an impossible operating point fails here
         trim.fault_manager_for(sc.plant_config(), model)
         injection.schedule(sc, model)               # every fault must have a bus command
+        sc.preflight(model)                         # the FCC and the detector accept their settings
     except ValueError as exc:        # ScenarioError, fault_commands.Unsupported, a model's own refusal
         field = _path_of(str(exc))
         problem = str(exc)[len(_dotted(field)) + 2:] if field else str(exc)
