@@ -2,12 +2,12 @@
 that records the command and commit that made it (docs/results/)."""
 
 import json
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+
+from ftc_stack import provenance
 
 
 def summary_us(times_s) -> dict:
@@ -22,16 +22,7 @@ def report(result: dict, path: Path | None) -> None:
     print(json.dumps(result, indent=1))
     if path is None:
         return
-    root = Path(__file__).resolve().parents[1]
-    commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=7", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
-    # dirty: uncommitted changes to anything but the results themselves (a run of several
-    # benchmarks writes them one after the other)
-    changed = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", ".",
-                              ":(exclude)docs/results"], capture_output=True, text=True).stdout.strip()
-    commit += "-dirty" if changed else ""
-    script = Path(sys.argv[0]).resolve().relative_to(root)
-    made = {"command": " ".join([str(script), *sys.argv[1:]]), "commit": commit, "date": time.strftime("%Y-%m-%d"),
-            **result}
+    script = Path(sys.argv[0]).resolve().relative_to(provenance.ROOT)
+    made = {**provenance.made_by(" ".join([str(script), *sys.argv[1:]])), **result}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(made, indent=1) + "\n")

@@ -2,6 +2,7 @@
 faults sent as bus commands, several scenarios at once under their own vehicle ids."""
 
 import json
+import re
 import os
 import signal
 import subprocess
@@ -69,6 +70,9 @@ def test_the_example_campaign_passes_with_a_report(example_runs):
     assert len({s["run"]["vehicle_id"] for s in report["scenarios"]}) == 3      # one bus, own vehicle ids
     md = (out / "report.md").read_text()
     assert "| 0 | linear wing-tip loss [adaptive] | passed |" in md and "## Adaptive vs fixed-gain" in md
+    made = report["made"]                                       # the command and commit that made it
+    assert made["command"].startswith("ftc campaign run ") and "example.toml" in made["command"]
+    assert re.fullmatch(r"[0-9a-f]{7}(-dirty)?", made["commit"]) and f"Made by `{made['command']}`" in md
     for s in report["scenarios"]:
         d = out / s["dir"]
         assert (d / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (d / "plot.png").stat().st_size > 20_000

@@ -1,10 +1,13 @@
 """The documentation: the README is one screen, the generated parts of docs/ are current, every path
 it names exists, and nothing refers to files outside the repository."""
 
+import json
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
@@ -42,3 +45,27 @@ def test_nothing_refers_to_files_outside_the_repository():
              and not (name.startswith("docs/results/") and not name.endswith(".md"))    # provenance records
              and OUTSIDE.search((ROOT / name).read_text(errors="replace"))]
     assert not wrong, "refer to files outside the repository: " + ", ".join(wrong)
+
+
+def test_a_published_report_is_the_generated_files_of_a_committed_run(tmp_path):
+    """tools/publish_campaign.py copies report.md, report.json and the plots the report shows, and
+    refuses a report made from uncommitted code."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    from publish_campaign import publish
+
+    run = tmp_path / "run"
+    (run / "000-a").mkdir(parents=True)
+    (run / "report.md").write_text("# Campaign report\n![a](000-a/plot.png)\n![c](compare-a.png)\n")
+    (run / "000-a" / "plot.png").write_bytes(b"png")
+    (run / "compare-a.png").write_bytes(b"png")
+    (run / "000-a" / "flight.rrd").write_bytes(b"big")
+    for commit, refused in (("abc1234-dirty", True), ("", True), ("abc1234", False)):
+        (run / "report.json").write_text(json.dumps({"made": {"command": "ftc campaign run x", "commit": commit}}))
+        if refused:
+            with pytest.raises(SystemExit, match="committed code"):
+                publish(run, tmp_path / "dest")
+            continue
+        copied = publish(run, tmp_path / "dest")
+        assert sorted(p.relative_to(tmp_path / "dest").as_posix() for p in copied) == [
+            "000-a/plot.png", "compare-a.png", "report.json", "report.md"]
+        assert not (tmp_path / "dest" / "000-a" / "flight.rrd").exists()

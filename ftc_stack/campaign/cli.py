@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from ftc_stack import provenance
 from ftc_stack.campaign import report, spec
 
 
@@ -62,7 +63,8 @@ def main(args) -> int:
               f"time; report in {out}/", flush=True)
         results = runner.run()
         parallel, interrupted = runner.parallel, runner.interrupted
-    rep = report.write(out, campaign, results, time.monotonic() - start, parallel, interrupted)
+    made = provenance.made_by(" ".join(["ftc", *sys.argv[1:]]))
+    rep = report.write(out, campaign, results, time.monotonic() - start, parallel, interrupted, made)
     print("\n" + "\n".join(report.summary_rows(results)))
     failed = [(r["name"], e["name"], e["expected"], e["actual"]) for r in results
               for e in r.get("expectations", []) if not e["passed"]]

@@ -48,10 +48,12 @@ def _worst(d):
 
 
 def write(out_dir: Path, campaign: spec.Campaign, results: list[dict], wall_s: float, parallel: int,
-          interrupted: bool) -> dict:
+          interrupted: bool, made: dict | None = None) -> dict:
+    """made: the command, commit and date that made the report (ftc_stack.provenance.made_by)."""
     out_dir = Path(out_dir)
     counts = {s: sum(r["status"] == s for r in results) for s in STATUS_ORDER}
     report = {"campaign": campaign.name, "description": campaign.description, "file": campaign.path,
+              "made": made or {},
               "counts": counts, "passed": counts["passed"] == len(results), "interrupted": interrupted,
               "timing": {"wall_s": wall_s, "parallel": parallel,
                          "scenario_wall_s_sum": sum(r.get("run", {}).get("wall_s", 0.0) for r in results)},
@@ -179,7 +181,10 @@ def _markdown(report: dict, pairs: dict) -> str:
     results = report["scenarios"]
     c = report["counts"]
     t = report["timing"]
+    made = report.get("made") or {}
     lines = [f"# Campaign report: {report['campaign']}", "", report["description"] or "", "",
+             *([f"Made by `{made['command']}` at commit {made['commit'] or '(none)'} on {made['date']}.", ""]
+               if made else []),
              f"File `{report['file']}`: {len(results)} scenarios — " + ", ".join(f"{n} {s}" for s, n in c.items() if n)
              + f". Wall time {t['wall_s']:.1f} s with {t['parallel']} at a time "
                f"(sum of scenario wall times {t['scenario_wall_s_sum']:.1f} s)."
