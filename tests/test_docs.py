@@ -55,7 +55,7 @@ def test_a_published_report_is_the_generated_files_of_a_committed_run(tmp_path):
 
     run = tmp_path / "run"
     (run / "000-a").mkdir(parents=True)
-    (run / "report.md").write_text("# Campaign report\n![a](000-a/plot.png)\n![c](compare-a.png)\n")
+    (run / "report.md").write_text("# Campaign report\n![a [adaptive]](000-a/plot.png)\n![c](compare-a.png)\n")
     (run / "000-a" / "plot.png").write_bytes(b"png")
     (run / "compare-a.png").write_bytes(b"png")
     (run / "000-a" / "flight.rrd").write_bytes(b"big")

@@ -23,7 +23,7 @@ def publish(run_dir: Path, dest: Path) -> list[Path]:
     made = json.loads((run_dir / "report.json").read_text()).get("made", {})
     if not made.get("commit") or made["commit"].endswith("-dirty"):
         raise SystemExit(f"{run_dir}: made at commit {made.get('commit')!r}: publish reports of committed code only")
-    images = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", report.read_text())
+    images = re.findall(r"\]\(([^)\s]+\.png)\)", report.read_text())          # ![alt](file.png), alt may hold [ ]
     if dest.exists():
         shutil.rmtree(dest)
     copied = []
