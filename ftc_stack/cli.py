@@ -52,6 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
                           "processes, or the scheduler at this address (ftc_stack/campaign/cluster.py)")
     run.add_argument("--signing-key", default=None, help="sign the fault commands (and have the services check "
                                                          "them) with this key file")
+    run_all = camp_sub.add_parser("run-all", help="fly every shipped campaign (campaigns/*.toml) one after the "
+                                  "other; --publish copies each report into docs/results/campaigns/")
+    run_all.add_argument("--only", default=None, help="comma-separated campaign names (default: all)")
+    run_all.add_argument("--parallel", type=int, default=None, help="scenarios at once within each campaign")
+    run_all.add_argument("--publish", action="store_true", help="copy each report into docs/results/campaigns/ "
+                         "and rewrite its index (refused for uncommitted code)")
     check = camp_sub.add_parser("check", help="validate a campaign file and list its scenarios")
     check.add_argument("file")
 

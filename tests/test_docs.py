@@ -48,10 +48,9 @@ def test_nothing_refers_to_files_outside_the_repository():
 
 
 def test_a_published_report_is_the_generated_files_of_a_committed_run(tmp_path):
-    """tools/publish_campaign.py copies report.md, report.json and the plots the report shows, and
-    refuses a report made from uncommitted code."""
-    sys.path.insert(0, str(ROOT / "tools"))
-    from publish_campaign import publish
+    """ftc_stack.campaign.publish copies report.md, report.json and the plots the report shows, and
+    refuses a report made from uncommitted code; the index lists what is published."""
+    from ftc_stack.campaign.publish import index, publish
 
     run = tmp_path / "run"
     (run / "000-a").mkdir(parents=True)
@@ -69,3 +68,8 @@ def test_a_published_report_is_the_generated_files_of_a_committed_run(tmp_path):
         assert sorted(p.relative_to(tmp_path / "dest").as_posix() for p in copied) == [
             "000-a/plot.png", "compare-a.png", "report.json", "report.md"]
         assert not (tmp_path / "dest" / "000-a" / "flight.rrd").exists()
+    (tmp_path / "published" / "t").mkdir(parents=True)
+    (tmp_path / "published" / "t" / "report.json").write_text(json.dumps({
+        "campaign": "t", "counts": {"passed": 2, "failed": 1}, "timing": {"wall_s": 12.3},
+        "made": {"commit": "abc1234", "date": "2026-12-22"}}))
+    assert "| [t](t/report.md) | 2 / 3 | 12 | abc1234 | 2026-12-22 |" in index(tmp_path / "published")

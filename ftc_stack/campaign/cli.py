@@ -14,6 +14,13 @@ from ftc_stack.campaign import report, spec
 
 def main(args) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s campaign %(levelname)-7s %(message)s")
+    if args.campaign_command == "run-all":
+        from ftc_stack.campaign import publish
+        if args.parallel is not None and args.parallel < 1:
+            print(f"ftc campaign: --parallel must be >= 1, got {args.parallel}", file=sys.stderr)
+            return 2
+        names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+        return publish.run_all(names, args.parallel, args.publish, echo=lambda line: print(line, flush=True))
     try:
         campaign = spec.load(args.file)
     except spec.CampaignError as exc:
