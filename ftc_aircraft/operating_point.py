@@ -139,6 +139,17 @@ class OperatingPoint:
                 servos = ServoDescription(**fields)
         except (KeyError, TypeError) as exc:
             raise OperatingPointError(f"{where}: design or servos: {exc}") from None
+        try:
+            return cls._build(raw, where, arrays, input_names, by_input, design, servos)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:    # B_by_input, trim_command, schedule
+            raise OperatingPointError(f"{where}: {type(exc).__name__}: {exc}") from None
+
+    @classmethod
+    def _build(cls, raw: dict, where: str, arrays: dict, input_names: tuple, by_input: dict, design: DesignInfo,
+               servos: ServoDescription | None) -> OperatingPoint:
+        schedule = tuple(_trim_change(c) for c in raw.get("schedule", ()))
+        if any(c.x0.shape != arrays["x0"].shape for c in schedule):
+            raise ValueError("a schedule entry's x0 does not match x0")
         return cls(model=raw.get("model", ""), period_s=float(raw["period_s"]), state_names=tuple(raw["state_names"]),
                    x0=arrays["x0"], input_names=input_names, u0=arrays["u0"],
                    output_names=tuple(raw.get("output_names", ())), A=arrays["A"], B=arrays["B"], C=arrays["C"],
@@ -146,8 +157,7 @@ class OperatingPoint:
                    trim_command=dict(raw.get("trim_command", {})), airspeed_kts_eas=raw.get("airspeed_kts_eas"),
                    altitude_ft=raw.get("altitude_ft"), gamma_deg=raw.get("gamma_deg"),
                    f0=None if raw.get("f0") is None else np.array(raw["f0"], dtype=float),
-                   source=raw.get("source", ""), servos=servos,
-                   schedule=tuple(_trim_change(c) for c in raw.get("schedule", ())))
+                   source=raw.get("source", ""), servos=servos, schedule=schedule)
 
     def to_dict(self) -> dict:
         """The file's JSON object (from_dict's inverse)."""
