@@ -58,7 +58,7 @@ name = "quick"
 model = "linear"
 period_s = 0.02
 duration_s = 4.0
-[defaults.detector]
+[defaults.detector.damage]
 healthy_threshold = 0.0046
 damaged_threshold = 0.05
 [[scenarios]]

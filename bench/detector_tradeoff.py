@@ -43,9 +43,10 @@ UNBOUNDED = float("inf")
 def residuals(sc) -> np.ndarray:
     """(samples, 2, states): S em1 and S em2 of the flight, thresholds off."""
     op = operating_point(model_for(sc.plant_config()))
-    cfg = dataclasses.replace(sc.detector, healthy_threshold=UNBOUNDED, damaged_threshold=UNBOUNDED,
-                              effectiveness_ratio=(), sensor_channels=(), output_sensor_channel="",
-                              kinematic_window_s=0.0)           # the damage detector's residuals alone
+    cfg = sc.detector.with_settings(damage={"healthy_threshold": UNBOUNDED, "damaged_threshold": UNBOUNDED},
+                                    effectiveness={"ratio": ()}, sensor_bank={"channels": ()},
+                                    output_sensor={"channel": ""},
+                                    kinematic={"window_s": 0.0})     # the damage detector's residuals alone
     system = DetectorSystem(op, cfg)
     scale = system.damage.state_scale
     return np.array([(sample.damage.healthy_residual / scale, sample.damage.damaged_residual / scale)
@@ -120,10 +121,10 @@ def main() -> int:
 
     cfg = template.detector
     period = cfg.period_s
-    settle = int(round(cfg.settle_s / period))
+    settle = int(round(cfg.damage.settle_s / period))
     n_cal = len(seeds["calibration"])
     nominal_runs = list(flights.values())[:n_cal + len(seeds["test"])]
-    test_hours = len(seeds["test"]) * (args.duration - cfg.settle_s) / 3600
+    test_hours = len(seeds["test"]) * (args.duration - cfg.damage.settle_s) / 3600
     print(f"# {args.speed}: calibration seeds {seeds['calibration']}, test seeds {seeds['test']}, "
           f"{args.duration:g} s each; margin {args.margin:g}; damage cases {cases} at "
           f"{[damaged[c].damage[0].at_s for c in cases]} s")

@@ -43,6 +43,8 @@ from enum import Enum
 
 import numpy as np
 
+from ftc_bus.ranges import Positive
+from detector_service.sampling import samples
 from ftc_aircraft import servos
 from ftc_aircraft.operating_point import OperatingPoint
 from ftc_aircraft.servos import SERVO_SURFACES, grouped_controls
@@ -68,12 +70,27 @@ HYPOTHESES = ((Pattern.HARD_OVER, "hard_over", 1.0), (Pattern.HARD_OVER, "hard_o
 
 
 @dataclass(frozen=True)
+class ActuatorSettings:
+    """[detector.actuators]: the monitor's settings (it is on whenever the plant reports each servo's position)."""
+    threshold_deg: Positive = 0.15      # on the mean_s mean of each servo's healthy residual
+    persistence_s: Positive = 0.3
+    clear_s: Positive = 2.0
+    mean_s: Positive = 1.0                 # the trip statistic's window
+    pattern_tolerance_deg: Positive = 0.5  # RMS residual within which a pattern model explains the data
+
+    def in_samples(self, period_s: float) -> "MonitorConfig":
+        return MonitorConfig(self.threshold_deg, samples(self.persistence_s, period_s), samples(self.clear_s, period_s),
+                             samples(self.mean_s, period_s), self.pattern_tolerance_deg)
+
+
+@dataclass(frozen=True)
 class MonitorConfig:
-    threshold_deg: float = 0.15         # on the 1 s mean of the healthy residual
-    persistence_samples: int = 10
-    clear_samples: int = 60
-    mean_samples: int = 33              # the trip statistic's window (1 s at T = 0.03 s)
-    pattern_tolerance_deg: float = 0.5  # RMS residual within which a pattern model explains the data
+    """ActuatorSettings in samples, with the monitor's fixed constants."""
+    threshold_deg: float
+    persistence_samples: int
+    clear_samples: int
+    mean_samples: int
+    pattern_tolerance_deg: float
     onset_floor_deg: float = 0.02
     hysteresis: float = 0.5
     history_samples: int = 4000         # positions kept for the lock onset estimate
@@ -110,7 +127,7 @@ def monitor_for(op: OperatingPoint, cfg) -> "ActuatorMonitor | None":
     """The monitor of the operating point's aircraft (None for a model without servos): its nominal
     servo and delay model (op.servos: nominal delays whatever the plant flies), stepped every 5 ms,
     or ideal servos as the plant has them, at rest at the operating point's trim. cfg: the
-    detector's configuration (detector_service.core.DetectorConfig). ValueError for a
+    detector's configuration (detector_service.config.DetectorConfig). ValueError for a
     configuration the servo model cannot run."""
     if op.servos is None:
         return None
@@ -121,9 +138,7 @@ def monitor_for(op: OperatingPoint, cfg) -> "ActuatorMonitor | None":
         raise ValueError(f"actuator monitor: the servo model's 5 ms step must divide the period {op.period_s} s")
     spec = servos.spec(op.servos, step_s)
     return ActuatorMonitor(spec, int(round(substeps)), servo_commands(*trim_surfaces_deg),
-                           MonitorConfig(cfg.actuator_threshold_deg, cfg.samples(cfg.actuator_persistence_s),
-                                         cfg.samples(cfg.actuator_clear_s), cfg.samples(cfg.actuator_mean_s),
-                                         cfg.actuator_pattern_tolerance_deg))
+                           cfg.actuators.in_samples(cfg.period_s))
 
 
 class _ServoBank:

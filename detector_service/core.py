@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ftc_bus.ranges import Fraction, NonNegative, Positive
 from detector_service import estimators
 from detector_service.decision import DamageDecision, Decision, DecisionConfig
 from detector_service.effectiveness import EffectivenessMonitor
 from ftc_aircraft.operating_point import OperatingPoint
+
+if TYPE_CHECKING:
+    from detector_service.config import DetectorConfig
 
 # Healthy structure (11.2.5): longitudinal states [u, w, q, θ] with the longitudinal inputs (elevator;
 # throttle when the detector regresses on it), lateral-directional [v, r, p, φ, ψ] with the others
@@ -20,88 +25,27 @@ LONGITUDINAL_INPUTS = ("elevator_deg", "throttle_frac")
 PHI_INDEX = 7   # the text plots the 8th residual component, Δφ (Figs 11.2, 11.5, ...)
 
 
-@dataclass
-class DetectorConfig:
-    period_s: float
-    healthy_threshold: float
-    damaged_threshold: float
-    window_s: float = 10.0
-    persistence_s: float = 2.0
-    settle_s: float = 20.0
-    hysteresis: float = 0.8
-    am: float = 0.0
-    mu: float = 1.0
-    highpass_s: float = 10.0
-    coupling_drift: float = 0.0      # ν > 0: damage from the coupling CUSUM, healthy_threshold on g (decision.py)
-    disturbance_persistence_s: float = 0.0   # 0: persistence_s (decision.py)
-    damage_hold_s: float = 0.0       # coupling CUSUM: a declared damage held at least this long (decision.py)
-    damage_latch: bool = False       # a declared damage is never cleared; its evidence ending is reported (decision.py)
-    # nominal amplitudes (RMS of the high-passed signals in healthy flight of the shipped scenario):
-    # residual scaling S and regressor scaling Γ = μ / scale²
-    state_scale: tuple[float, ...] = (10.0, 0.7, 0.008, 0.03, 1.1, 0.014, 0.09, 0.08, 0.085)
-    input_scale: tuple[float, ...] = (0.37, 0.65)
-    # the inputs regressed on, as measured by the surface position sensors (§11.1 manipulates the
-    # elevator and the rudder; a loop that also drives aileron and throttle needs them here)
-    inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
-    # actuator-failure monitor (detector_service/actuator_monitor.py), on whenever the plant reports
-    # each servo's position
-    actuator_threshold_deg: float = 0.15          # on the 1 s mean of each servo's residual
-    actuator_persistence_s: float = 0.3
-    actuator_clear_s: float = 2.0
-    actuator_mean_s: float = 1.0
-    actuator_pattern_tolerance_deg: float = 0.5
-    # chapter-12 sensor-bias bank (detector_service/sensor_bank.py), off without sensor_channels: the
-    # candidate sensors (STATE_ORDER names) and the frequency of each one's known bias signal
-    # (rad/s; 0: a constant bias)
-    sensor_channels: tuple[str, ...] = ()
-    sensor_states: tuple[str, ...] = ()      # the block the bank models (default every state)
-    sensor_inputs: tuple[str, ...] = ()      # and its inputs (default the detector's)
-    sensor_signal_radps: tuple[float, ...] = ()
-    sensor_max_faulty: int = 2
-    sensor_window_s: float = 10.0
-    sensor_smoothing_s: float = 0.0
-    sensor_threshold: float = 1e-3
-    sensor_fit_ratio: float = 2.0
-    sensor_fit_floor: float = 0.0
-    sensor_persistence_s: float = 1.0
-    sensor_settle_s: float = 50.0
-    sensor_forgetting: float = 0.999     # normalised least squares; 1: no forgetting, 0: the gradient law
-    sensor_mu: float = 1.0
-    sensor_bias_gain: float = 0.01
-    # kinematic sensor bank (detector_service/kinematic_bank.py): off with a window of 0; one
-    # threshold per kinematic_bank.PATTERNS entry (`ftc calibrate`; () = all 1, uncalibrated)
-    kinematic_window_s: float = 0.0
-    # control-effectiveness loss (detector_service/effectiveness.py): off with (); a surface whose
-    # least-squares effectiveness on its own axis stays below its fraction of baseline × nominal
-    effectiveness_ratio: tuple[float, ...] = ()        # one per effectiveness_inputs
-    effectiveness_clear_ratio: float = 0.8
-    effectiveness_window_s: float = 45.0
-    effectiveness_persistence_s: float = 3.0
-    effectiveness_inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")
-    effectiveness_baseline: tuple[float, ...] = ()     # b̂ / b_nominal in nominal flight (`ftc calibrate`); (): 1
-    # output-sensor check of §12.2.2.2 (detector_service/output_sensor.py): off without a channel;
-    # output_sensor_order: the plant's order from output_sensor_inputs (default the detector's) to it
-    output_sensor_channel: str = ""
-    output_sensor_inputs: tuple[str, ...] = ()
-    output_sensor_order: int = 0
-    output_sensor_signal_radps: float = 0.0       # the known bias signal: sin(ω t), 0: a constant
-    output_sensor_filter_s: float = 1.0           # τΛ of Λ(z) = (z − exp(−T/τΛ))^n
-    output_sensor_window_s: float = 10.0
-    output_sensor_threshold: float = 1e-4
-    output_sensor_min_confidence: float = 0.5
-    output_sensor_persistence_s: float = 12.0     # longer than the window (output_sensor.py)
-    output_sensor_settle_s: float = 20.0
-    kinematic_thresholds: tuple[float, ...] = ()
-    kinematic_persistence_s: float = 2.0
-    kinematic_isolation_confidence: float = 0.0   # below it a certain fault is raised UNISOLATED (kinematic_bank.py)
+@dataclass(frozen=True)
+class DamageSettings:
+    """[detector.damage]: the two adaptive models of §11.3.2 and the decision rule (decision.py)."""
+    healthy_threshold: Positive      # η1 (on J1, or on the coupling CUSUM g when coupling_drift > 0)
+    damaged_threshold: Positive      # η2 (on J2)
+    window_s: Positive = 10.0
+    persistence_s: Positive = 2.0
+    settle_s: NonNegative = 20.0
+    hysteresis: Fraction = 0.8
+    am: NonNegative = 0.0
+    mu: Positive = 1.0
+    highpass_s: Positive = 10.0
+    coupling_drift: NonNegative = 0.0  # ν > 0: damage from the coupling CUSUM, healthy_threshold on g (decision.py)
+    disturbance_persistence_s: NonNegative = 0.0  # 0: persistence_s (decision.py)
+    hold_s: NonNegative = 0.0  # coupling CUSUM: a declared damage held at least this long (decision.py)
+    latch: bool = False  # a declared damage is never cleared; its evidence ending is reported (decision.py)
 
-    def samples(self, seconds: float) -> int:
-        return max(1, int(round(seconds / self.period_s)))
-
-    def blocks(self) -> list[tuple[list[int], list[int]]]:
+    def blocks(self, inputs: tuple[str, ...]) -> list[tuple[list[int], list[int]]]:
         """The healthy model's (states, inputs) blocks (11.2.5), inputs by their index in `inputs`."""
-        longitudinal = [i for i, n in enumerate(self.inputs) if n in LONGITUDINAL_INPUTS]
-        lateral = [i for i, n in enumerate(self.inputs) if n not in LONGITUDINAL_INPUTS]
+        longitudinal = [i for i, n in enumerate(inputs) if n in LONGITUDINAL_INPUTS]
+        lateral = [i for i, n in enumerate(inputs) if n not in LONGITUDINAL_INPUTS]
         return [(LONGITUDINAL_STATES, longitudinal), (LATERAL_STATES, lateral)]
 
 
@@ -137,15 +81,16 @@ class HighPass:
 
 def decision_config(config: DetectorConfig) -> DecisionConfig:
     """The decision layer's settings (decision.py) in samples."""
+    damage = config.damage
     return DecisionConfig(
-        window_samples=config.samples(config.window_s),
-        persistence_samples=config.samples(config.persistence_s),
-        settle_samples=int(round(config.settle_s / config.period_s)),
-        healthy_threshold=config.healthy_threshold, damaged_threshold=config.damaged_threshold,
-        hysteresis=config.hysteresis, coupling_drift=config.coupling_drift,
-        disturbance_persistence_samples=(config.samples(config.disturbance_persistence_s)
-                                         if config.disturbance_persistence_s > 0 else 0),
-        hold_samples=int(round(config.damage_hold_s / config.period_s)), latch=config.damage_latch)
+        window_samples=config.samples(damage.window_s),
+        persistence_samples=config.samples(damage.persistence_s),
+        settle_samples=config.settle_samples(damage.settle_s),
+        healthy_threshold=damage.healthy_threshold, damaged_threshold=damage.damaged_threshold,
+        hysteresis=damage.hysteresis, coupling_drift=damage.coupling_drift,
+        disturbance_persistence_samples=(config.samples(damage.disturbance_persistence_s)
+                                         if damage.disturbance_persistence_s > 0 else 0),
+        hold_samples=config.settle_samples(damage.hold_s), latch=damage.latch)
 
 
 class DamageDetector:
@@ -161,14 +106,15 @@ class DamageDetector:
         if len(config.input_scale) != B.shape[1] or min(config.input_scale) <= 0:
             raise ValueError(f"input_scale needs {B.shape[1]} positive values (one per input of "
                              f"{list(config.inputs)}), got {config.input_scale}")
-        self.healthy = estimators.healthy_model(A, B, config.blocks(), self.state_scale,
-                                                config.input_scale, config.am, config.mu)
-        self.damaged = estimators.damaged_model(A, B, self.state_scale, config.input_scale, config.am, config.mu)
+        damage = config.damage
+        self.healthy = estimators.healthy_model(A, B, damage.blocks(config.inputs), self.state_scale,
+                                                config.input_scale, damage.am, damage.mu)
+        self.damaged = estimators.damaged_model(A, B, self.state_scale, config.input_scale, damage.am, damage.mu)
         n, m = B.shape
-        self._condition = HighPass(config.highpass_s, config.period_s, n + m)
+        self._condition = HighPass(damage.highpass_s, config.period_s, n + m)
         self.decision = DamageDecision(decision_config(config))
         self.effectiveness = (EffectivenessMonitor(tuple(config.inputs), B, config)
-                              if config.effectiveness_ratio else None)
+                              if config.effectiveness.ratio else None)
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> DetectorOutput:
         """Δx(k) and the Δu(k) that answers it."""
@@ -206,5 +152,6 @@ class TrimFollower:
         for i, (start, end) in enumerate(self.schedule.ramp_ends()):
             if i not in self._started and t_s >= start:
                 self._started.add(i)
-                decision.inhibit(self.cfg.samples(end - start + max(self.cfg.settle_s, self.cfg.window_s)))
+                damage = self.cfg.damage
+                decision.inhibit(self.cfg.samples(end - start + max(damage.settle_s, damage.window_s)))
         return self.x0, self.u0

@@ -71,13 +71,13 @@ class DecisionConfig:
     settle_samples: int
     healthy_threshold: float        # η1
     damaged_threshold: float        # η2
-    hysteresis: float = 0.8
+    hysteresis: float
+    coupling_drift: float           # ν of the coupling CUSUM (0: the windowed J1 rule)
+    disturbance_persistence_samples: int   # 0: persistence_samples; set it to window + persistence so
+                                           # that one transient (it inflates J2 for one window) is not one
+    hold_samples: int               # coupling CUSUM: least hold of a declared damage (its cap, above)
+    latch: bool                     # a declared damage is never cleared (module docstring)
     quiet_samples: int = 50         # consecutive quiet samples that end an excursion (onset estimate)
-    coupling_drift: float = 0.0     # ν of the coupling CUSUM (0: the windowed J1 rule)
-    disturbance_persistence_samples: int = 0   # 0: persistence_samples; set it to window + persistence so
-                                               # that one transient (it inflates J2 for one window) is not one
-    hold_samples: int = 0           # coupling CUSUM: least hold of a declared damage (its cap, above)
-    latch: bool = False             # a declared damage is never cleared (module docstring)
 
     def validate(self) -> "DecisionConfig":
         for name in ("window_samples", "persistence_samples", "quiet_samples"):

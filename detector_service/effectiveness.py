@@ -37,6 +37,7 @@ coordinated turns).
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,37 +46,49 @@ PRIMARY_AXIS = {"elevator_deg": 2, "aileron_deg": 6, "rudder_deg": 5}
 SOLVE_EVERY_SAMPLES = 10          # the estimate is refreshed every 0.3 s at T = 0.03 s
 
 
+@dataclass(frozen=True)
+class EffectivenessSettings:
+    """[detector.effectiveness]: the monitor, off without ratios."""
+    ratio: tuple[float, ...] = ()          # one per watched input: lost below ratio × baseline × nominal
+    clear_ratio: float = 0.8               # cleared above it
+    window_s: float = 45.0
+    persistence_s: float = 3.0
+    inputs: tuple[str, ...] = ("elevator_deg", "rudder_deg")   # the surfaces watched
+    baseline: tuple[float, ...] = ()       # b̂ / b_nominal in nominal flight (`ftc calibrate`); (): 1
+
+
 class EffectivenessMonitor:
     def __init__(self, inputs: tuple[str, ...], nominal_B: np.ndarray, cfg):
         """inputs: the detector's input names; nominal_B: their columns of the design B; cfg: a
-        DetectorConfig (effectiveness_* fields)."""
-        watched = tuple(cfg.effectiveness_inputs)
+        DetectorConfig (its effectiveness table; the windows start after the damage detector's settle_s)."""
+        settings = cfg.effectiveness
+        watched = tuple(settings.inputs)
         unknown = set(watched) - set(PRIMARY_AXIS)
         if unknown:
-            raise ValueError(f"effectiveness_inputs: {sorted(unknown)} have no primary axis; "
+            raise ValueError(f"effectiveness.inputs: {sorted(unknown)} have no primary axis; "
                              f"known {sorted(PRIMARY_AXIS)}")
         missing = set(watched) - set(inputs)
         if missing:
-            raise ValueError(f"effectiveness_inputs: {sorted(missing)} are not among the detector's "
+            raise ValueError(f"effectiveness.inputs: {sorted(missing)} are not among the detector's "
                              f"inputs {list(inputs)}")
-        baseline = tuple(cfg.effectiveness_baseline) or (1.0,) * len(watched)
+        baseline = tuple(settings.baseline) or (1.0,) * len(watched)
         if len(baseline) != len(watched) or min(baseline) <= 0:
-            raise ValueError(f"effectiveness_baseline needs {len(watched)} positive values (one per "
-                             f"{list(watched)}), got {list(cfg.effectiveness_baseline)}")
-        ratios = tuple(cfg.effectiveness_ratio)
-        if len(ratios) != len(watched) or not all(0 < r < cfg.effectiveness_clear_ratio for r in ratios):
-            raise ValueError(f"effectiveness_ratio needs {len(watched)} values (one per {list(watched)}) with "
-                             f"0 < ratio < effectiveness_clear_ratio = {cfg.effectiveness_clear_ratio}, "
+            raise ValueError(f"effectiveness.baseline needs {len(watched)} positive values (one per "
+                             f"{list(watched)}), got {list(settings.baseline)}")
+        ratios = tuple(settings.ratio)
+        if len(ratios) != len(watched) or not all(0 < r < settings.clear_ratio for r in ratios):
+            raise ValueError(f"effectiveness.ratio needs {len(watched)} values (one per {list(watched)}) with "
+                             f"0 < ratio < clear_ratio = {settings.clear_ratio}, "
                              f"got {list(ratios)}")
         n = nominal_B.shape[0]
         self.entries = []       # (name, axis, column of the surface in [x, u], b_nominal · baseline, ratio)
         for name, base, ratio in zip(watched, baseline, ratios):
             j, axis = inputs.index(name), PRIMARY_AXIS[name]
             self.entries.append((name, axis, n + j, float(nominal_B[axis, j]) * base, float(ratio)))
-        self.clear_ratio = cfg.effectiveness_clear_ratio
-        self.window = cfg.samples(cfg.effectiveness_window_s)
-        self.persistence = cfg.samples(cfg.effectiveness_persistence_s)
-        self.settle = int(round(cfg.settle_s / cfg.period_s))
+        self.clear_ratio = settings.clear_ratio
+        self.window = cfg.samples(settings.window_s)
+        self.persistence = cfg.samples(settings.persistence_s)
+        self.settle = cfg.settle_samples(cfg.damage.settle_s)
         self._rows: deque = deque(maxlen=self.window)              # [x(k), u(k), x(k+1)]
         self._count = {name: 0 for name, *_ in self.entries}     # samples the decision has held against the status
         self._in_band = {name: 0 for name, *_ in self.entries}   # last sample with the estimate above clear_ratio

@@ -78,6 +78,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ftc_bus.messages import STATE_ORDER
+from ftc_bus.ranges import Confidence, NonNegative, Positive
 
 RATES = ("p_radps", "q_radps", "r_radps")
 ATTITUDE = ("phi_rad", "theta_rad", "psi_rad")
@@ -152,9 +153,18 @@ class KinematicDecision:
     candidates: tuple = ()              # UNISOLATED: the two patterns that explain most, best first
 
 
+@dataclass(frozen=True)
+class KinematicSettings:
+    """[detector.kinematic]: the kinematic sensor bank, off with a window of 0."""
+    window_s: NonNegative = 0.0
+    thresholds: tuple[Positive, ...] = ()  # ηi, one per PATTERNS entry (`ftc calibrate`; (): all 1, uncalibrated)
+    persistence_s: Positive = 2.0
+    isolation_confidence: Confidence = 0.0  # below it a certain fault is raised UNISOLATED
+
+
 class KinematicBank:
-    def __init__(self, period_s: float, window_samples: int, thresholds=None, persistence_samples: int = 30,
-                 hysteresis: float = 0.5, residual_limit: float = 3e-3, isolation_confidence: float = 0.0,
+    def __init__(self, period_s: float, window_samples: int, thresholds, persistence_samples: int,
+                 isolation_confidence: float, hysteresis: float = 0.5, residual_limit: float = 3e-3,
                  pair_confidence: float = 0.5):
         """thresholds: ηi per PATTERNS entry (None: all 1, for calibration runs); residual_limit [rad]:
         the clip of one sample's residual (3e-3: ~4 × its RMS with IMU-grade noise, 7e-4);
@@ -321,10 +331,9 @@ def _margin(larger: float, smaller: float) -> float:
 
 
 def kinematic_bank_for(cfg) -> KinematicBank | None:
-    """The bank a detector configuration asks for (kinematic_window_s > 0), else None."""
-    if not cfg.kinematic_window_s > 0:
+    """The bank a detector configuration asks for (kinematic.window_s > 0), else None."""
+    bank = cfg.kinematic
+    if not bank.window_s > 0:
         return None
-    thresholds = cfg.kinematic_thresholds or None
-    return KinematicBank(cfg.period_s, cfg.samples(cfg.kinematic_window_s), thresholds,
-                         cfg.samples(cfg.kinematic_persistence_s),
-                         isolation_confidence=cfg.kinematic_isolation_confidence)
+    return KinematicBank(cfg.period_s, cfg.samples(bank.window_s), bank.thresholds or None,
+                         cfg.samples(bank.persistence_s), bank.isolation_confidence)

@@ -323,7 +323,7 @@ class DetectorNode:
         """A surface's identified effectiveness lost (damage inside a block: detector_service/effectiveness.py)."""
         m = self.m
         name = surface.removesuffix("_deg")
-        ratio = self.cfg.effectiveness_ratio[self.cfg.effectiveness_inputs.index(surface)]
+        ratio = self.cfg.effectiveness.ratio[self.cfg.effectiveness.inputs.index(surface)]
         component = 1 + tuple(messages.ACTUATOR_CHANNELS).index(surface)   # the dialect's numbering
         if lost:
             self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE,

@@ -55,23 +55,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_bus.ranges import Count, NonNegative, OpenFraction, Positive
 from detector_service.sensor_bank import KnownSignal
 from ftc_bus.messages import STATE_ORDER
 
 
 @dataclass(frozen=True)
+class OutputSensorSettings:
+    """[detector.output_sensor]: the check of §12.2.2.2, off without a channel."""
+    channel: str = ""                        # the output sensor checked (a STATE_ORDER name)
+    inputs: tuple[str, ...] = ()             # the inputs its model takes (default the detector's)
+    order: Count = 0                         # n: the plant's order from those inputs to the output (>= 1 when on)
+    signal_radps: float = 0.0                # the known bias signal: sin(ω t), 0: a constant
+    filter_s: Positive = 1.0                 # τΛ of Λ(z) = (z − exp(−T/τΛ))^n
+    window_s: Positive = 10.0
+    threshold: Positive = 1e-4               # on R = P_bias-free − P_total (scaled units²)
+    min_confidence: OpenFraction = 0.5       # and 1 − P_total / P_bias-free at least this
+    persistence_s: Positive = 12.0           # longer than the window (module docstring)
+    settle_s: NonNegative = 20.0
+
+
+@dataclass(frozen=True)
 class OutputSensorConfig:
+    """OutputSensorSettings resolved on a model: samples, the scales of the output and its inputs."""
     period_s: float
-    order: int                               # n: the plant's order from the inputs to this output
+    order: int
     input_scale: tuple[float, ...]           # nominal amplitude of each input (regressor scaling)
     output_scale: float                      # nominal amplitude of the output (residual scaling)
-    signal: KnownSignal = KnownSignal()      # fy
-    filter_tau_s: float = 1.0                # Λ(z) = (z − λ)^n, λ = exp(−T / τΛ)
-    window_samples: int = 500
-    threshold: float = 1e-4                  # on R = P_bias-free − P_total (scaled units²)
-    persistence_samples: int = 600           # longer than the window (module docstring)
-    settle_samples: int = 1000
-    min_confidence: float = 0.5              # and 1 − P_total / P_bias-free at least this
+    signal: KnownSignal                      # fy
+    filter_tau_s: float
+    window_samples: int
+    threshold: float
+    persistence_samples: int
+    settle_samples: int
+    min_confidence: float
     solve_every_samples: int = 10
 
 
@@ -178,26 +195,24 @@ class OutputSensorCheck:
 
 
 def output_check_for(cfg) -> tuple[OutputSensorCheck, int, tuple[int, ...]] | None:
-    """The check a detector configuration (detector_service.core.DetectorConfig) asks for, with the
+    """The check a detector configuration (detector_service.config.DetectorConfig) asks for, with the
     output's index in the state and its inputs' indices among the detector's; None without
-    output_sensor_channel. ValueError names what does not fit."""
-    if not cfg.output_sensor_channel:
+    output_sensor.channel. ValueError names what does not fit."""
+    check = cfg.output_sensor
+    if not check.channel:
         return None
-    inputs = tuple(cfg.output_sensor_inputs) or tuple(cfg.inputs)
-    unknown = ([cfg.output_sensor_channel] if cfg.output_sensor_channel not in STATE_ORDER else []) + \
-        [u for u in inputs if u not in cfg.inputs]
+    inputs = tuple(check.inputs) or tuple(cfg.inputs)
+    unknown = ([check.channel] if check.channel not in STATE_ORDER else []) + [u for u in inputs if u not in cfg.inputs]
     if unknown:
-        raise ValueError(f"output-sensor check: output_sensor_channel must be a state name {STATE_ORDER} and "
-                         f"output_sensor_inputs detector inputs {list(cfg.inputs)}; got {unknown}")
-    if cfg.output_sensor_order < 1:
-        raise ValueError(f"output-sensor check: output_sensor_order (the plant's order from {list(inputs)} to "
-                         f"{cfg.output_sensor_channel}) must be >= 1, got {cfg.output_sensor_order}")
-    channel, columns = STATE_ORDER.index(cfg.output_sensor_channel), tuple(cfg.inputs.index(u) for u in inputs)
-    check = OutputSensorCheck(OutputSensorConfig(
-        period_s=cfg.period_s, order=cfg.output_sensor_order, input_scale=tuple(cfg.input_scale[j] for j in columns),
-        output_scale=cfg.state_scale[channel], signal=KnownSignal(cfg.output_sensor_signal_radps),
-        filter_tau_s=cfg.output_sensor_filter_s, window_samples=cfg.samples(cfg.output_sensor_window_s),
-        threshold=cfg.output_sensor_threshold, min_confidence=cfg.output_sensor_min_confidence,
-        persistence_samples=cfg.samples(cfg.output_sensor_persistence_s),
-        settle_samples=int(round(cfg.output_sensor_settle_s / cfg.period_s))))
-    return check, channel, columns
+        raise ValueError(f"output_sensor: channel must be a state name {STATE_ORDER} and inputs detector "
+                         f"inputs {list(cfg.inputs)}; got {unknown}")
+    if check.order < 1:
+        raise ValueError(f"output_sensor.order: the plant's order from {list(inputs)} to {check.channel} "
+                         f"must be >= 1, got {check.order}")
+    channel, columns = STATE_ORDER.index(check.channel), tuple(cfg.inputs.index(u) for u in inputs)
+    return OutputSensorCheck(OutputSensorConfig(
+        period_s=cfg.period_s, order=check.order, input_scale=tuple(cfg.input_scale[j] for j in columns),
+        output_scale=cfg.state_scale[channel], signal=KnownSignal(check.signal_radps),
+        filter_tau_s=check.filter_s, window_samples=cfg.samples(check.window_s), threshold=check.threshold,
+        persistence_samples=cfg.samples(check.persistence_s), settle_samples=cfg.settle_samples(check.settle_s),
+        min_confidence=check.min_confidence)), channel, columns

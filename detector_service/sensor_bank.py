@@ -59,6 +59,7 @@ from itertools import combinations
 import numpy as np
 
 from detector_service.estimators import LeastSquaresPredictor, NormalizedGradientPredictor
+from ftc_bus.ranges import AtLeastOne, AtLeastUnity, NonNegative, Positive, UnitInterval
 from ftc_bus.messages import STATE_ORDER
 from ftc_aircraft.operating_point import OperatingPoint
 
@@ -74,27 +75,49 @@ class KnownSignal:
 
 
 @dataclass(frozen=True)
+class SensorBankSettings:
+    """[detector.sensor_bank]: the chapter-12 sensor-bias bank, off without channels."""
+    channels: tuple[str, ...] = ()          # the candidate sensors (STATE_ORDER names)
+    states: tuple[str, ...] = ()            # the block of states the bank models (default every state; §12.3:
+    inputs: tuple[str, ...] = ()            # the longitudinal states and the elevator), and its inputs
+                                            # (default the detector's)
+    signal_radps: tuple[float, ...] = ()    # each channel's known bias signal sin(ω t) (0, or (): a constant)
+    max_faulty: AtLeastOne = 2
+    window_s: Positive = 10.0
+    smoothing_s: NonNegative = 0.0          # moving average of the residual before its power is taken (0: none)
+    threshold: Positive = 1e-3              # η on max R_S
+    fit_ratio: AtLeastUnity = 2.0           # κ: pattern S explains the data if P_S <= κ min P + fit_floor
+    fit_floor: NonNegative = 0.0
+    persistence_s: Positive = 1.0
+    settle_s: NonNegative = 50.0
+    forgetting: UnitInterval = 0.999        # λ of normalised least squares (P(0) = μ I); 1: none, 0: the gradient law
+    mu: Positive = 1.0                      # <= 100 (bank_for: larger least-squares priors went non-finite)
+    bias_gain: NonNegative = 0.01           # γβ of the gradient law (scaled coordinates, unit directions):
+                                            # slow, so that β̂ estimates a constant, not a varying residual
+
+
+@dataclass(frozen=True)
 class SensorBankConfig:
+    """SensorBankSettings resolved on a model: samples, channel and input indices, the detector's scales."""
     period_s: float
     state_scale: tuple[float, ...]          # nominal amplitude of each channel (residual and regressor scaling)
     input_scale: tuple[float, ...]
     signals: dict                           # channel index -> KnownSignal (channels not listed: constant)
-    channels: tuple[int, ...] = ()          # candidate sensors (default: every observable channel)
-    max_faulty: int = 2
-    window_samples: int = 300
-    smoothing_samples: int = 1              # moving average of the residual before its power is taken
-    threshold: float = 1.0                  # η on max R_S
-    fit_ratio: float = 2.0                  # κ: pattern S explains the data if P_S <= κ min P + fit_floor
-    fit_floor: float = 0.0
-    persistence_samples: int = 30
-    settle_samples: int = 300
+    channels: tuple[int, ...]               # candidate sensors (empty: every observable channel)
+    max_faulty: int
+    window_samples: int
+    smoothing_samples: int
+    threshold: float
+    fit_ratio: float
+    fit_floor: float
+    persistence_samples: int
+    settle_samples: int
+    mu: float
+    bias_gain: float
+    forgetting: float | None                # None: the gradient law
+    states: tuple[int, ...]                 # empty: every state
+    inputs: tuple[int, ...]                 # empty: every input
     am: float = 0.0
-    mu: float = 1.0
-    bias_gain: float = 0.01                 # γβ of the gradient law (scaled coordinates, unit directions):
-                                            # slow, so that β̂ estimates a constant, not a varying residual
-    forgetting: float | None = None         # λ: normalised least squares (P(0) = μ I) instead of the gradient law
-    states: tuple[int, ...] = ()            # the block of states the bank models (default all; §12.3:
-    inputs: tuple[int, ...] = ()            # the longitudinal states and the elevator), and its inputs
 
 
 class PatternModel:
@@ -250,32 +273,32 @@ class SensorBank:
 
 
 def bank_for(cfg, op: OperatingPoint) -> SensorBank | None:
-    """The bank a detector configuration (detector_service.core.DetectorConfig) asks for, on the
-    operating point's sampled model and the detector's inputs; None without sensor_channels.
+    """The bank a detector configuration (detector_service.config.DetectorConfig) asks for, on the
+    operating point's sampled model and the detector's inputs; None without sensor_bank.channels.
     ValueError names what does not fit."""
-    if not cfg.sensor_channels:
+    bank = cfg.sensor_bank
+    if not bank.channels:
         return None
-    unknown = [c for c in cfg.sensor_channels if c not in STATE_ORDER]
-    if unknown or len(cfg.sensor_signal_radps) not in (0, len(cfg.sensor_channels)):
-        raise ValueError(f"sensor bank: sensor_channels must be state names {STATE_ORDER} (got unknown {unknown}) "
-                         f"and sensor_signal_radps empty or one per channel")
-    if not 0.0 <= cfg.sensor_forgetting <= 1.0 or not 0.0 < cfg.sensor_mu <= 100.0:
-        raise ValueError(f"sensor bank: sensor_forgetting must be in [0, 1] and sensor_mu in (0, 100] "
-                         f"(larger least-squares priors went non-finite), got {cfg.sensor_forgetting}, {cfg.sensor_mu}")
+    unknown = [c for c in bank.channels if c not in STATE_ORDER]
+    if unknown or len(bank.signal_radps) not in (0, len(bank.channels)):
+        raise ValueError(f"sensor_bank.channels: must be state names {STATE_ORDER} (got unknown {unknown}) "
+                         f"and sensor_bank.signal_radps empty or one per channel")
+    if not 0.0 <= bank.forgetting <= 1.0 or not 0.0 < bank.mu <= 100.0:
+        raise ValueError(f"sensor_bank: forgetting must be in [0, 1] and mu in (0, 100] "
+                         f"(larger least-squares priors went non-finite), got {bank.forgetting}, {bank.mu}")
     B, _u0 = op.input_columns(cfg.inputs)
-    unknown = ([c for c in cfg.sensor_states if c not in STATE_ORDER]
-               + [u for u in cfg.sensor_inputs if u not in cfg.inputs])
+    unknown = [c for c in bank.states if c not in STATE_ORDER] + [u for u in bank.inputs if u not in cfg.inputs]
     if unknown:
-        raise ValueError(f"sensor bank: sensor_states must be state names and sensor_inputs detector inputs; {unknown}")
-    channels = tuple(STATE_ORDER.index(c) for c in cfg.sensor_channels)
-    omegas = cfg.sensor_signal_radps or (0.0,) * len(channels)
+        raise ValueError(f"sensor_bank: states must be state names and inputs detector inputs; {unknown}")
+    channels = tuple(STATE_ORDER.index(c) for c in bank.channels)
+    omegas = bank.signal_radps or (0.0,) * len(channels)
     return SensorBank(op.A.copy(), B, SensorBankConfig(
         period_s=cfg.period_s, state_scale=cfg.state_scale, input_scale=cfg.input_scale,
         signals={i: KnownSignal(w) for i, w in zip(channels, omegas)}, channels=channels,
-        max_faulty=cfg.sensor_max_faulty, window_samples=cfg.samples(cfg.sensor_window_s),
-        smoothing_samples=cfg.samples(cfg.sensor_smoothing_s) if cfg.sensor_smoothing_s > 0 else 1,
-        threshold=cfg.sensor_threshold, fit_ratio=cfg.sensor_fit_ratio, fit_floor=cfg.sensor_fit_floor,
-        persistence_samples=cfg.samples(cfg.sensor_persistence_s),
-        settle_samples=int(round(cfg.sensor_settle_s / cfg.period_s)), mu=cfg.sensor_mu, bias_gain=cfg.sensor_bias_gain,
-        forgetting=cfg.sensor_forgetting or None, states=tuple(STATE_ORDER.index(c) for c in cfg.sensor_states),
-        inputs=tuple(cfg.inputs.index(u) for u in cfg.sensor_inputs)))
+        max_faulty=bank.max_faulty, window_samples=cfg.samples(bank.window_s),
+        smoothing_samples=cfg.samples(bank.smoothing_s) if bank.smoothing_s > 0 else 1,
+        threshold=bank.threshold, fit_ratio=bank.fit_ratio, fit_floor=bank.fit_floor,
+        persistence_samples=cfg.samples(bank.persistence_s), settle_samples=cfg.settle_samples(bank.settle_s),
+        mu=bank.mu, bias_gain=bank.bias_gain, forgetting=bank.forgetting or None,
+        states=tuple(STATE_ORDER.index(c) for c in bank.states),
+        inputs=tuple(cfg.inputs.index(u) for u in bank.inputs)))

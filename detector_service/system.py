@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from detector_service.actuator_monitor import ActuatorEvent, monitor_for
-from detector_service.core import DamageDetector, DetectorConfig, DetectorOutput, TrimFollower
+from detector_service.config import DetectorConfig
+from detector_service.core import DamageDetector, DetectorOutput, TrimFollower
 from detector_service.kinematic_bank import KinematicDecision, kinematic_bank_for
 from detector_service.output_sensor import OutputSensorDecision, output_check_for
 from detector_service.sensor_bank import SensorDecision, bank_for

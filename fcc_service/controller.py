@@ -60,6 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_bus.ranges import NonNegative
 from fcc_service import ct_mrac, design
 from ftc_aircraft import conditions
 from ftc_aircraft.conditions import output_matrix
@@ -80,11 +81,11 @@ class LoopConfig:
     outputs: tuple[str, ...] = ()              # "theta_rad + 0.5*q_radps", one per input; (): the op's C
     adapt_delay_gains: bool = True             # False: the gains on Δu(k−1)… stay at their design values
     reference_unit_dc_gain: bool = False       # True: r enters as ξm(1) r = (1 + ai) r, so ym settles at r
-    reengage_fade_s: float = 1.0               # τ of the reference's fade back to the schedule after a gap; 0: a step
-    autothrottle_kp_per_ftps: float = 0.0      # throttle fraction per ft/s of airspeed error
-    autothrottle_ki_per_ft: float = 0.0        # throttle fraction per ft of integrated airspeed error
-    heading_to_bank_kp: float = 0.0            # rad of bank reference per rad of heading-channel error
-    heading_to_bank_ki_per_s: float = 0.0      # rad of bank reference per rad·s of integrated heading error
+    reengage_fade_s: NonNegative = 1.0         # τ of the reference's fade back after a gap; 0: a step
+    autothrottle_kp_per_ftps: NonNegative = 0.0  # throttle fraction per ft/s of airspeed error
+    autothrottle_ki_per_ft: NonNegative = 0.0  # throttle fraction per ft of integrated airspeed error
+    heading_to_bank_kp: NonNegative = 0.0      # rad of bank reference per rad of heading-channel error
+    heading_to_bank_ki_per_s: NonNegative = 0.0  # rad of bank reference per rad·s of integrated heading error
     adaptation_weights: tuple[tuple[str, float], ...] = ()   # (state name, Γζ weight in (0, 1]); others 1
     law: str = "discrete"                      # "discrete" (ch. 7), "continuous" (3-5), "sensor" (6),
     #                                            "piecewise" (10), "disturbance" (9), "inverse" (8)

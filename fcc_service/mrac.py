@@ -45,6 +45,7 @@ import numpy as np
 from fcc_service import design
 from fcc_service.law import ControlLaw, MracStep
 from ftc_aircraft import conditions
+from ftc_bus.ranges import AtLeastOne, NonNegative, Positive
 
 
 @dataclass
@@ -60,19 +61,19 @@ class MracConfig:
                                                # (1 + ai) for ym to settle at r's level
     c: float = 0.0                             # h(z) = 1/(z + c)
     gamma: tuple[float, ...] | None = None     # None: gamma_fraction / |Kp,ii| of the nominal model
-    gamma_fraction: float = 0.8
+    gamma_fraction: Positive = 0.8
     Gamma: tuple[tuple[float, ...], ...] | None = None        # None: I
     Gamma_theta: float = 1.0                   # Γθi = Gamma_theta · I_{i−1}
     init_fraction: float = 0.8
     adapt: bool = True                         # False: the fixed-gain baseline, Δu = Θ(0)ᵀω for ever
                                                # (with init_fraction = 1, the nominal matching
                                                # controller (7.3.2), (7.3.7)–(7.3.8))
-    interactor_degree: int = 1                 # ρ of ξm(z) = diag{z^{ρ−1}(z + ai)}
-    dead_zone: float = 0.0                     # no update while ‖ε‖/m ≤ this (0: off)
-    sigma0: float = 0.0                        # switching-σ leakage at ‖P − P(0)‖ ≥ 2 M0 (0: off)
+    interactor_degree: AtLeastOne = 1          # ρ of ξm(z) = diag{z^{ρ−1}(z + ai)}
+    dead_zone: NonNegative = 0.0               # no update while ‖ε‖/m ≤ this (0: off)
+    sigma0: NonNegative = 0.0                  # switching-σ leakage at ‖P − P(0)‖ ≥ 2 M0 (0: off)
     sigma_m0: float | tuple[float, ...] | None = None   # M0,i per channel (one number: every channel;
                                                # None: 1), on the deviation of each of its pieces
-    projection_radius: float = 0.0             # ‖Θ − Θ(0)‖_F ≤ this (Θ's units; 0: off)
+    projection_radius: NonNegative = 0.0       # ‖Θ − Θ(0)‖_F ≤ this (Θ's units; 0: off)
 
 
 class DiscreteMRAC(ControlLaw):

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ftc_bus.ranges import AtLeastOne, NonNegative, Positive
+
 CLOCKS = ("lockstep", "realtime")
 LOCKSTEP_PARTICIPANTS = ("detector", "ground_station")
 # A granting participant (the campaign runner) says how far the plant may go instead of what it has
@@ -36,9 +38,9 @@ class RunConfig:
 @dataclass(frozen=True)
 class LockstepConfig:
     participants: tuple[str, ...] = LOCKSTEP_PARTICIPANTS
-    credit_window_samples: int = 50       # for the acknowledging participants; granting ones use 0
-    timeout_s: float = 5.0
-    safe_hold_max_s: float = 60.0         # FCC lost: trim surfaces this long at most (0: abort instead)
+    credit_window_samples: AtLeastOne = 50  # for the acknowledging participants; granting ones use 0
+    timeout_s: Positive = 5.0
+    safe_hold_max_s: NonNegative = 60.0   # FCC lost: trim surfaces this long at most (0: abort instead)
 
     def window_samples(self, participant: str) -> int:
         return 0 if participant in GRANTING_PARTICIPANTS else self.credit_window_samples

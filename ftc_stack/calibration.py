@@ -7,14 +7,14 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
 (what the plant held over [kT, (k+1)T)), as the node does. Then
 - state_scale, input_scale: the RMS of the high-passed Δx, Δu after the settling time, i.e. the
   nominal amplitudes that scale the residuals and the regressors (DetectorConfig);
-- healthy_threshold η1, damaged_threshold η2: margin × the given quantile (1 = the largest value)
+- damage.healthy_threshold η1, damage.damaged_threshold η2: margin × the given quantile (1 = the largest value)
   of the statistics J1, J2 after settling, with the detector run on those scales;
-- kinematic_thresholds (with a kinematic bank configured): margin × the largest explained power Ri
+- kinematic.thresholds (with a kinematic bank configured): margin × the largest explained power Ri
   of each pattern (detector_service/kinematic_bank.py) over the flights;
-- effectiveness_baseline (with effectiveness_ratio set): per watched surface the mean of its
+- effectiveness.baseline (with effectiveness.ratio set): per watched surface the mean of its
   least-squares effectiveness b̂ / b_nominal over the flights (detector_service/effectiveness.py),
   and its smallest value as a fraction of that mean (the margin the declaration ratio has);
-- output_sensor_threshold (with output_sensor_channel set): margin × the largest R = P_bias-free −
+- output_sensor.threshold (with output_sensor.channel set): margin × the largest R = P_bias-free −
   P_total of the §12.2.2.2 check over the flights (detector_service/output_sensor.py).
 """
 
@@ -46,15 +46,18 @@ class Calibration:
     output_sensor_threshold: float = 0.0               # 0: no output-sensor check configured
 
     def toml(self) -> str:
+        """The measured values as a calibration file (ftc_stack/calibrations/<name>.toml): the shared
+        scales at the top, each detector's thresholds in its own table."""
         def numbers(values):
             return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
         return (f"state_scale = {numbers(self.state_scale)}\ninput_scale = {numbers(self.input_scale)}\n"
-                f"healthy_threshold = {self.healthy_threshold:.4g}\ndamaged_threshold = {self.damaged_threshold:.4g}\n"
-                + (f"kinematic_thresholds = {numbers(self.kinematic_thresholds)}\n"
+                f"\n[damage]\nhealthy_threshold = {self.healthy_threshold:.4g}\n"
+                f"damaged_threshold = {self.damaged_threshold:.4g}\n"
+                + (f"\n[kinematic]\nthresholds = {numbers(self.kinematic_thresholds)}\n"
                    if self.kinematic_thresholds else "")
-                + (f"effectiveness_baseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal flight: "
-                   f"{numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else "")
-                + (f"output_sensor_threshold = {self.output_sensor_threshold:.4g}\n"
+                + (f"\n[effectiveness]\nbaseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal "
+                   f"flight: {numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else "")
+                + (f"\n[output_sensor]\nthreshold = {self.output_sensor_threshold:.4g}\n"
                    if self.output_sensor_threshold else ""))
 
 
@@ -101,25 +104,26 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     if not margin > 0 or not 0 < quantile <= 1:
         raise ValueError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
     cfg = sc.detector
-    settle = int(round(cfg.settle_s / cfg.period_s))
+    settle = cfg.settle_samples(cfg.damage.settle_s)
     if sc.samples <= settle + 1:
-        raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time {cfg.settle_s} s")
+        raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time "
+                         f"{cfg.damage.settle_s} s")
     op = operating_point(model_for(sc.plant_config()))
     flights = [flight(nominal(dataclasses.replace(sc, seed=seed))) for seed in (seeds or (sc.seed,))]
     if rescale:
         filtered = []
         for f in flights:
             dx, du = f.perturbations(DetectorSystem(op, cfg))
-            hp = HighPass(cfg.highpass_s, cfg.period_s, dx.shape[1] + du.shape[1])
+            hp = HighPass(cfg.damage.highpass_s, cfg.period_s, dx.shape[1] + du.shape[1])
             filtered.append(np.array([hp.step(np.concatenate(pair)) for pair in zip(dx, du)])[settle:])
         amplitude = np.maximum(np.sqrt(np.mean(np.vstack(filtered) ** 2, axis=0)), 1e-9)
         n = flights[0].x.shape[1]
         cfg = dataclasses.replace(cfg, state_scale=tuple(amplitude[:n].tolist()),
                                   input_scale=tuple(amplitude[n:].tolist()))
     unbounded = float("inf")                           # no decision, no cap on the coupling CUSUM
-    measuring = dataclasses.replace(cfg, healthy_threshold=unbounded, damaged_threshold=unbounded,
-                                    effectiveness_baseline=(), kinematic_thresholds=(),
-                                    output_sensor_threshold=unbounded)
+    measuring = cfg.with_settings(damage={"healthy_threshold": unbounded, "damaged_threshold": unbounded},
+                                  effectiveness={"baseline": ()}, kinematic={"thresholds": ()},
+                                  output_sensor={"threshold": unbounded})
     stats, fractions = [], []
     kinematic = np.zeros(len(PATTERNS))
     output_largest = 0.0
@@ -143,7 +147,7 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     baseline = fractions.mean(axis=0) if len(fractions) else np.array([])
     lowest = fractions.min(axis=0) / baseline if len(fractions) else np.array([])
     eta = margin * np.quantile(stats, quantile, axis=0)
-    kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic_window_s > 0 else ()
+    kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic.window_s > 0 else ()
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
                        stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()),
-                       margin * max(output_largest, 1e-12) if cfg.output_sensor_channel else 0.0)
+                       margin * max(output_largest, 1e-12) if cfg.output_sensor.channel else 0.0)

@@ -143,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--seeds", default="", help="comma-separated noise/turbulence seeds, one nominal flight each "
                                                  "(default: the scenario's seed)")
 
+    sub.add_parser("schema", help="print the scenario file's JSON schema (for editors that check TOML against one)")
     return parser
 
 
@@ -160,6 +161,12 @@ def main(argv: list[str] | None = None) -> int:
         return _check(args)
     if args.command == "calibrate":
         return _calibrate(args)
+    if args.command == "schema":
+        import json
+
+        from ftc_stack import schema
+        print(json.dumps(schema.json_schema(), indent=1))
+        return 0
     if args.command == "alerts":
         from ground_station.alert_monitor import main as alerts_main
         return alerts_main(args)
@@ -210,8 +217,9 @@ def _calibrate(args) -> int:
         print(f"ftc calibrate: {exc}", file=sys.stderr)
         return 2
     flights = f"{len(seeds)} flights (seeds {args.seeds}) of " if seeds else ""
-    print(f"# [detector] from {flights}{sc.duration_s:g} s of nominal flight of {args.scenario} "
-          f"(after {sc.detector.settle_s:g} s "
+    print(f"# a detector calibration (ftc_stack/calibrations/<name>.toml) from {flights}{sc.duration_s:g} s "
+          f"of nominal flight of {args.scenario} "
+          f"(after {sc.detector.damage.settle_s:g} s "
           f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
           f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, "
           f"J2 max {result.damaged_statistic.max():.4g})")

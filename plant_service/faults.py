@@ -26,6 +26,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from ftc_bus.ranges import NonNegative, Positive
+
 log = logging.getLogger(__name__)
 
 MAV_RESULT_ACCEPTED = 0
@@ -51,13 +53,13 @@ class ActuatorFault:
 
 @dataclass(frozen=True)
 class SensorFault:
-    gain: float = 1.0                 # k_s > 0
+    gain: Positive = 1.0              # k_s > 0
     bias: float = 0.0                 # b, in the channel's unit
     signal_bias: float = 0.0          # b_f, times the known signal sin(ω t)
     signal_freq_radps: float = 0.0
     drift_per_s: float = 0.0
     stuck: bool = False
-    noise_std: float = 0.0
+    noise_std: NonNegative = 0.0
 
     def __post_init__(self):
         values = (self.gain, self.bias, self.signal_bias, self.signal_freq_radps, self.drift_per_s, self.noise_std)
@@ -75,10 +77,10 @@ class Wind:
     north_ftps: float = 0.0
     east_ftps: float = 0.0
     down_ftps: float = 0.0
-    sigma_u_ftps: float = 0.0
-    sigma_v_ftps: float = 0.0
-    sigma_w_ftps: float = 0.0
-    scale_length_ft: float = 1750.0
+    sigma_u_ftps: NonNegative = 0.0
+    sigma_v_ftps: NonNegative = 0.0
+    sigma_w_ftps: NonNegative = 0.0
+    scale_length_ft: Positive = 1750.0
     periodic_north_ftps: float = 0.0
     periodic_east_ftps: float = 0.0
     periodic_down_ftps: float = 0.0

@@ -7,7 +7,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from detector_service.actuator_monitor import ActuatorMonitor, MonitorConfig, Pattern, servo_commands
+from detector_service.actuator_monitor import ActuatorMonitor, ActuatorSettings, MonitorConfig, Pattern, servo_commands
 from ftc_bus.messages import MONITORED_SERVOS
 from ftc_aircraft import servos
 from plant_service.faults import ActuatorFault
@@ -28,7 +28,7 @@ def commands(k: int) -> np.ndarray:
 def fly(samples: int, schedule=(), config: MonitorConfig | None = None, lose=()):
     """schedule: (sample, {surface: ActuatorFault} or None) switches; lose: samples whose report is lost.
     Returns the monitor and its events as (sample, event)."""
-    monitor = ActuatorMonitor(SPEC, SUBSTEPS, servo_commands(*TRIM), config or MonitorConfig())
+    monitor = ActuatorMonitor(SPEC, SUBSTEPS, servo_commands(*TRIM), config or ActuatorSettings().in_samples(T_S))
     state = actuators.initial(SPEC, servo_commands(*TRIM))
     sensed = deque([state.position] * (SPEC.sensor_delay_steps + 1))
     switches, failures, events = dict(schedule), None, []
@@ -104,7 +104,7 @@ def test_lost_and_malformed_reports_keep_the_models_in_step():
 def test_bad_monitor_configurations_are_refused():
     for bad in (dict(threshold_deg=0.0), dict(onset_floor_deg=1.0), dict(hysteresis=0.0), dict(persistence_samples=0)):
         with pytest.raises(ValueError):
-            MonitorConfig(**bad)
+            MonitorConfig(**{**vars(ActuatorSettings().in_samples(T_S)), **bad})
 
 
 def test_alert_components_number_the_servos_as_fault_injection_does():

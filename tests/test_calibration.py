@@ -16,7 +16,7 @@ def test_reproduces_the_shipped_linear_threshold_and_scales():
     shipped scales are the rounded nominal amplitudes."""
     sc = dataclasses.replace(SC, duration_s=120.0)
     kept = calibration.calibrate(sc, margin=2.0, rescale=False)
-    assert kept.healthy_threshold == pytest.approx(SC.detector.healthy_threshold, rel=0.05)
+    assert kept.healthy_threshold == pytest.approx(SC.detector.damage.healthy_threshold, rel=0.05)
     assert kept.state_scale == SC.detector.state_scale
     measured = calibration.calibrate(sc, margin=2.0)
     for got, shipped in zip(measured.state_scale + measured.input_scale,
@@ -25,7 +25,7 @@ def test_reproduces_the_shipped_linear_threshold_and_scales():
     # a lower quantile gives a lower threshold (and the statistic is the one after settling)
     q = calibration.calibrate(sc, margin=2.0, quantile=0.5, rescale=False)
     assert q.healthy_threshold < kept.healthy_threshold
-    assert len(kept.healthy_statistic) == sc.samples - 1 - int(round(SC.detector.settle_s / SC.period_s))
+    assert len(kept.healthy_statistic) == sc.samples - 1 - int(round(SC.detector.damage.settle_s / SC.period_s))
 
 
 @pytest.mark.slow
@@ -34,9 +34,9 @@ def test_the_output_sensor_threshold_is_measured_and_the_shipped_one_has_its_mar
     printed; the shipped threshold is 10.8 × that R (README). A scenario without the check prints none."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("sensor_12_3_linear.toml"))
     measured = calibration.calibrate(sc, margin=2.0, rescale=False)
-    assert 0 < measured.output_sensor_threshold < sc.detector.output_sensor_threshold
-    assert sc.detector.output_sensor_threshold / (measured.output_sensor_threshold / 2) == pytest.approx(10.8, rel=0.05)
-    assert "output_sensor_threshold = " in measured.toml()
+    assert 0 < measured.output_sensor_threshold < sc.detector.output_sensor.threshold
+    assert sc.detector.output_sensor.threshold / (measured.output_sensor_threshold / 2) == pytest.approx(10.8, rel=0.05)
+    assert "[output_sensor]\nthreshold = " in measured.toml()
     assert "output_sensor" not in calibration.calibrate(dataclasses.replace(SC, duration_s=40.0), rescale=False).toml()
 
 
@@ -53,7 +53,8 @@ def test_nominal_flight_drops_damage_and_faults_and_keeps_wind():
 def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
     assert cli.main(["calibrate", "--duration", "30", "--keep-scales"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("# [detector] from 30 s") and "healthy_threshold = " in out
+    assert out.startswith("# a detector calibration (ftc_stack/calibrations/<name>.toml) from 30 s")
+    assert "[damage]\nhealthy_threshold = " in out
     assert cli.main(["calibrate", "--quantile", "1.5"]) == 2
     assert "quantile" in capsys.readouterr().err
     assert cli.main(["calibrate", "--duration", "10"]) == 2         # not longer than the settling time

@@ -33,7 +33,7 @@ theta = [[0.0698, 0.1, 0.0]]
 psi = [[-0.1396, 0.15, 0.0]]
 [defaults.fcc]
 gamma_fraction = 0.3
-[defaults.detector]
+[defaults.detector.damage]
 healthy_threshold = 0.0046
 damaged_threshold = 0.05
 """

@@ -9,6 +9,7 @@ import pytest
 from fcc_service.mrac import DiscreteMRAC, MracConfig
 from ftc_bus import dialect
 from ftc_stack import scenario as scenario_mod
+from ftc_stack import toml_lines
 from ftc_stack.campaign import injection, metrics, spec
 from plant_service import fault_commands
 from plant_service.faults import ActuatorFault, SensorFault, Wind
@@ -26,7 +27,7 @@ name = "t"
 model = "linear"
 period_s = 0.02
 duration_s = 10.0
-[defaults.detector]
+[defaults.detector.damage]
 healthy_threshold = 0.0046
 damaged_threshold = 0.05
 [[scenarios]]
@@ -68,14 +69,14 @@ def test_scenarios_merge_defaults_and_expand_controllers():
     adaptive, fixed, b = c.scenarios
     assert adaptive.scenario.fcc.adapt and not fixed.scenario.fcc.adapt
     assert fixed.scenario.fcc.init_fraction == 1.0                  # the nominal matching gains
-    assert adaptive.scenario.detector.healthy_threshold == 0.0046    # from the defaults
+    assert adaptive.scenario.detector.damage.healthy_threshold == 0.0046    # from the defaults
     assert [e.name for e in adaptive.expectations] == ["detected_within_s"]
     assert b.scenario.faults[0].clear_s == 4.0
 
 
 def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables_merge():
-    text = SMALL.replace("[defaults.detector]", "[defaults.reference]\ntheta = [[0.1, 1.0, 0.0]]\n"
-                                                "[defaults.fcc]\ngamma_fraction = 0.3\n[defaults.detector]")
+    text = SMALL.replace("[defaults.detector.damage]", "[defaults.reference]\ntheta = [[0.1, 1.0, 0.0]]\n"
+                         "[defaults.fcc]\ngamma_fraction = 0.3\n[defaults.detector.damage]")
     text = text.replace('name = "b"\n', 'name = "b"\n[scenarios.reference]\ntheta_steps = [[0.05, 1.0]]\n'
                                          '[scenarios.fcc]\ninit_fraction = 0.9\n')
     a, _, b = spec.parse(text, "c.toml").scenarios
@@ -89,26 +90,31 @@ def test_a_scenarios_reference_replaces_the_default_one_whole_while_other_tables
     (("detected_within_s = 3", "detected_in = 3"), "c.toml:19: scenarios[0].expect.detected_in: unknown expectation"),
     (("detected_within_s = 3", "detected_within_s = \"soon\""),
      "c.toml:19: scenarios[0].expect.detected_within_s: expected float"),
-    (("period_s = 0.02", "period_s = -1"), "c.toml:6: defaults.period_s: must be in (0, 1] s"),
+    (("period_s = 0.02", "period_s = -1"), "c.toml:6: defaults.period_s: must be greater than 0, got -1"),
     (('controllers = ["adaptive", "fixed"]', 'controllers = ["pid"]'), "c.toml:13: scenarios[0].controllers:"),
     (('name = "b"', 'name = "a"'), "c.toml:21: scenarios[1].name: duplicate scenario name"),
     (('name = "b"', 'name = "b"\nvehicle_id = 3'),
      "c.toml:22: scenarios[1].vehicle_id: unknown field (the runner assigns it)"),
-    (("bias = 0.01", "noise_std = -1.0"), "c.toml:22: scenarios[1].faults[0]: sensor fault needs finite values"),
+    (("bias = 0.01", "noise_std = -1.0"),
+         "c.toml:25: scenarios[1].faults[0].noise_std: must be greater than or equal to 0, got -1.0"),
     (('channel = "theta_rad"', 'channel = "nose_cone"'),
      "c.toml:22: scenarios[1].faults: scheduled fault at t=2.0 s: no sensor channel"),
     (("case = 1", "case = 7"), "c.toml:14: scenarios[0].faults: scheduled fault at t=5.0 s: damage case 7"),
     (("damaged_threshold = 0.05", "damaged_threshold = nan"),
-     "c.toml:10: defaults.detector.damaged_threshold: expected a finite number"),
-    (("damaged_threshold = 0.05", 'damaged_threshold = 0.05\ncalibration = "gtm_95kt"'),
-     "c.toml:11: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
+     "c.toml:10: defaults.detector.damage.damaged_threshold: must be a finite number, got nan"),
+    (("[defaults.detector.damage]", '[defaults.detector]\ncalibration = "gtm_95kt"\n[defaults.detector.damage]'),
+     "c.toml:9: defaults.detector.calibration: unknown calibration 'gtm_95kt'"),
+    (("damaged_threshold = 0.05", "damaged_threshold = 0.05\nwindow_s = true"),
+     "c.toml:11: defaults.detector.damage.window_s: must be a valid number, got True"),
+    (("damaged_threshold = 0.05", "damaged_threshold = 0.05\nwindw_s = 3.0"),
+     "c.toml:11: defaults.detector.damage.windw_s: unknown field; known: ['am', "),
     (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\ngamma = \"big\""),
      "c.toml:23: scenarios[1].fcc.gamma:"),
-    # refused by the FCC's or the detector's own checks against the aircraft (Scenario.preflight)
     (("[[scenarios]]\nname = \"b\"", "[[scenarios]]\nname = \"b\"\n[scenarios.fcc]\n"
       "adaptation_weights = { w_b_ftps = 1.5 }"),
-     "c.toml:23: scenarios[1].fcc.adaptation_weights.w_b_ftps: must be in (0, 1]"),
-    (("damaged_threshold = 0.05", "damaged_threshold = 0.05\ninput_scale = [1.0]"),
+     "c.toml:23: scenarios[1].fcc.adaptation_weights.w_b_ftps: must be less than or equal to 1, got 1.5"),
+    # refused by the detector's own checks against the aircraft (Scenario.preflight)
+    (("[defaults.detector.damage]", "[defaults.detector]\ninput_scale = [1.0]\n[defaults.detector.damage]"),
      "c.toml:8: defaults.detector: input_scale needs 2 positive values"),
 ])
 def test_a_bad_campaign_is_rejected_naming_line_and_field(change, where):
@@ -138,10 +144,10 @@ def test_toml_syntax_errors_name_the_line():
 
 
 def test_key_lines_follow_arrays_of_tables():
-    lines = spec.key_lines(SMALL)
+    lines = toml_lines.key_lines(SMALL)
     assert lines[("scenarios", 1, "faults", 0, "channel")] == 24
     assert lines[("scenarios", 0, "expect", "detected_within_s")] == 19
-    assert lines[("defaults", "detector", "healthy_threshold")] == 9
+    assert lines[("defaults", "detector", "damage", "healthy_threshold")] == 9
 
 
 def test_faults_become_the_commands_the_plant_translates_back():
@@ -245,7 +251,7 @@ def test_reference_steps_and_doublets():
         sc.reference.at(2.1)[1] - ref.at(2.1)[1]
     assert d == pytest.approx((0.05 + 0.01, -0.05 + 0.01, 0.01))
     assert sc.reference.amplitude()[0] >= 0.1
-    with pytest.raises(scenario_mod.ScenarioError, match="width_s must be > 0"):
+    with pytest.raises(scenario_mod.ScenarioError, match=r"reference\.psi_doublets\[0\]\[2\]: must be greater than 0"):
         scenario_mod.parse(scenario_mod.variant_text().replace("[reference]",
                                                                "[reference]\npsi_doublets = [[0.05, 1.0, 0]]"))
 

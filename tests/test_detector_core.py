@@ -10,9 +10,10 @@ from detector_service.decision import ONSET_LOOKBACK_WINDOWS, DamageDecision, De
 from detector_service.kinematic_bank import UNISOLATED
 from ftc_stack import offline
 from ftc_stack import scenario as scenario_mod
+from plant_service.config import OperatingPointChange
 
 SC = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO)
-SETTLE = int(round(SC.detector.settle_s / SC.period_s))
+SETTLE = int(round(SC.detector.damage.settle_s / SC.period_s))
 MAX_DELAY_S = 5.0      # documented detection delay bound (persistence 2 s + statistic rise)
 
 
@@ -28,7 +29,7 @@ def test_no_damage_decision_in_120_s_of_healthy_flight_with_another_reference():
     sc = healthy(dataclasses.replace(SC, reference=dataclasses.replace(ref, sinusoids=other)))
     run = offline.run(sc)
     assert run.decisions == []
-    assert run.healthy_statistic[SETTLE:].max() < SC.detector.healthy_threshold
+    assert run.healthy_statistic[SETTLE:].max() < SC.detector.damage.healthy_threshold
 
 
 @pytest.mark.slow
@@ -42,8 +43,8 @@ def test_damage_is_decided_within_the_documented_delay():
     assert abs(onset - damage_at) <= 0.1
     # Prop. 11.3.2 / 11.3.3 pattern: after the transient the healthy model stays off, the coupled fits
     tail = slice(int(60 / SC.period_s), None)
-    assert run.healthy_statistic[tail].min() > SC.detector.healthy_threshold
-    assert run.damaged_statistic[tail].max() < SC.detector.damaged_threshold
+    assert run.healthy_statistic[tail].min() > SC.detector.damage.healthy_threshold
+    assert run.damaged_statistic[tail].max() < SC.detector.damage.damaged_threshold
 
 
 @pytest.mark.slow
@@ -59,7 +60,8 @@ def test_without_rich_excitation_the_healthy_model_absorbs_the_damage():
 
 def cfg(**kw):
     base = dict(window_samples=5, persistence_samples=3, settle_samples=0, healthy_threshold=1.0,
-                damaged_threshold=1.0, hysteresis=0.5, quiet_samples=2)
+                damaged_threshold=1.0, hysteresis=0.5, coupling_drift=0.0, disturbance_persistence_samples=0,
+                hold_samples=0, latch=False, quiet_samples=2)
     base.update(kw)
     return DecisionConfig(**base)
 
@@ -200,13 +202,14 @@ def test_detector_inputs_are_configured_by_name_and_checked_against_the_operatin
     """The healthy blocks (11.2.5) follow the inputs' names: elevator and throttle longitudinal,
     aileron and rudder lateral; an input the model does not have, or a scale per input that does not
     match, is refused with its name."""
-    from detector_service.core import DamageDetector, DetectorConfig
+    from detector_service.config import DetectorConfig
+    from detector_service.core import DamageDetector, DamageSettings
     from plant_service.trim import model_for, operating_point
 
-    cfg = DetectorConfig(period_s=0.03, healthy_threshold=1.0, damaged_threshold=1.0,
+    cfg = DetectorConfig(period_s=0.03, damage=DamageSettings(1.0, 1.0),
                          inputs=("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac"),
                          input_scale=(0.2, 0.3, 0.2, 0.1))
-    assert cfg.blocks() == [([0, 1, 2, 3], [0, 3]), ([4, 5, 6, 7, 8], [1, 2])]
+    assert cfg.damage.blocks(cfg.inputs) == [([0, 1, 2, 3], [0, 3]), ([4, 5, 6, 7, 8], [1, 2])]
     gtm = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("flight_gtm.toml"))
     det = DamageDetector(operating_point(model_for(gtm.plant_config())), cfg)
     assert det.damaged.blocks[0].theta.shape == (9 + 4 + 1, 9)
@@ -230,7 +233,7 @@ def test_gtm_stabilizer_loss_is_declared_damage_in_noise_and_turbulence():
     assert len(run.decisions) == 1 and run.decisions[0][1] == "DAMAGED"
     t_decided, _, onset = run.decisions[0]
     assert 60.0 < t_decided <= 65.0 and abs(onset - 60.0) <= 0.5
-    assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.2 * sc.detector.healthy_threshold
+    assert run.healthy_statistic[:int(60.0 / sc.period_s)].max() < 0.2 * sc.detector.damage.healthy_threshold
 
 
 @pytest.mark.slow
@@ -240,14 +243,14 @@ def test_case_III_speed_change_raises_nothing_and_the_trim_follows():
     below its threshold before the ramp (after it the detector is inhibited for ramp + window)."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
     sc = dataclasses.replace(sc, duration_s=175.0, damage=(),
-                             operating_points=(scenario_mod.OperatingPointChange(120.0, 100.0, 20.0),))
+                             operating_points=(OperatingPointChange(120.0, 100.0, 20.0),))
     run = offline.run(sc)
     assert run.decisions == [] and run.actuator_events == []
     kt = run.airspeed_ftps / 1.68781
     before, after = kt[int(100 / sc.period_s):int(120 / sc.period_s)], kt[int(160 / sc.period_s):]
     assert after.mean() - before.mean() > 8.0                  # TAS: ≈ 10 kt EAS more at 800 ft
     assert np.degrees(np.abs(run.e[int(120 / sc.period_s):])).max() < 2.0
-    assert run.healthy_statistic[SETTLE:int(120 / sc.period_s)].max() < 0.5 * sc.detector.healthy_threshold
+    assert run.healthy_statistic[SETTLE:int(120 / sc.period_s)].max() < 0.5 * sc.detector.damage.healthy_threshold
 
 
 def test_operating_schedule_moves_linearly_and_is_checked():
@@ -305,11 +308,11 @@ def test_gtm_damage_inside_a_block_is_seen_as_lost_effectiveness(case, surface):
     model, so the coupling rule cannot see them; the least-squares effectiveness of the surface on
     its own axis collapses: declared within 20 s, no other surface named, nothing before the damage."""
     sc = scenario_mod.load(scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml"))
-    assert sc.detector.effectiveness_ratio                          # shipped on
+    assert sc.detector.effectiveness.ratio                          # shipped on
     sc = dataclasses.replace(sc, duration_s=100.0, damage=(dataclasses.replace(sc.damage[0], case=case, at_s=60.0),))
     events = offline.run(sc).effectiveness_events
     assert events and events[0][1:3] == (surface, True) and 60.0 < events[0][0] < 80.0
-    ratio = sc.detector.effectiveness_ratio[sc.detector.effectiveness_inputs.index(surface)]
+    ratio = sc.detector.effectiveness.ratio[sc.detector.effectiveness.inputs.index(surface)]
     assert {e[1] for e in events} == {surface} and events[0][3] < ratio and 55.0 <= events[0][4] <= events[0][0]
 
 

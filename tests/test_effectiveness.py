@@ -3,17 +3,19 @@
 import numpy as np
 import pytest
 
-from detector_service.core import DetectorConfig
-from detector_service.effectiveness import PRIMARY_AXIS, EffectivenessMonitor
+from detector_service.config import DetectorConfig
+from detector_service.core import DamageSettings
+from detector_service.effectiveness import PRIMARY_AXIS, EffectivenessMonitor, EffectivenessSettings
 
 T = 0.03
 INPUTS = ("elevator_deg", "rudder_deg")
 
 
 def config(**overrides) -> DetectorConfig:
-    fields = dict(period_s=T, healthy_threshold=1.0, damaged_threshold=1.0, inputs=INPUTS, settle_s=5.0,
-                  effectiveness_ratio=(0.45, 0.45), effectiveness_window_s=10.0, effectiveness_persistence_s=1.0)
-    return DetectorConfig(**{**fields, **overrides})
+    """overrides: fields of the effectiveness table."""
+    fields = dict(ratio=(0.45, 0.45), window_s=10.0, persistence_s=1.0)
+    return DetectorConfig(period_s=T, damage=DamageSettings(1.0, 1.0, settle_s=5.0), inputs=INPUTS,
+                          effectiveness=EffectivenessSettings(**{**fields, **overrides}))
 
 
 def fly(cfg, b_q_of_t, seconds=90.0, nan_at=()):
@@ -58,7 +60,7 @@ def test_a_loss_is_declared_after_the_window_and_cleared_when_it_comes_back():
 def test_the_baseline_scales_the_reference_entry():
     """An estimate that settles at 0.3 × the design entry in healthy flight (the GTM's elevator) is
     nominal with baseline 0.3, and a loss with baseline 1."""
-    _, with_baseline = fly(config(effectiveness_baseline=(0.3, 1.0)), lambda t: 0.003)
+    _, with_baseline = fly(config(baseline=(0.3, 1.0)), lambda t: 0.003)
     _, without = fly(config(), lambda t: 0.003)
     assert with_baseline == [] and without[0][1:3] == ("elevator_deg", True)
 
@@ -70,11 +72,11 @@ def test_a_non_finite_sample_is_counted_and_kept_out_of_the_window():
 
 
 @pytest.mark.parametrize("overrides, match", [
-    (dict(effectiveness_inputs=("throttle_frac",)), "no primary axis"),
-    (dict(effectiveness_inputs=("aileron_deg",)), "not among the detector's inputs"),
-    (dict(effectiveness_baseline=(0.3,)), "needs 2 positive values"),
-    (dict(effectiveness_ratio=(0.9, 0.4)), "0 < ratio < effectiveness_clear_ratio"),
-    (dict(effectiveness_ratio=(0.4,)), "effectiveness_ratio needs 2 values"),
+    (dict(inputs=("throttle_frac",)), "no primary axis"),
+    (dict(inputs=("aileron_deg",)), "not among the detector's inputs"),
+    (dict(baseline=(0.3,)), "needs 2 positive values"),
+    (dict(ratio=(0.9, 0.4)), "0 < ratio < clear_ratio"),
+    (dict(ratio=(0.4,)), "effectiveness.ratio needs 2 values"),
 ])
 def test_bad_configurations_are_refused_naming_the_field(overrides, match):
     cfg = config(**overrides)

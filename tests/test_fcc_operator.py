@@ -123,7 +123,7 @@ theta = [[0.0698, 0.1, 0.0]]
 psi = [[-0.1396, 0.15, 0.0]]
 [fcc]
 gamma_fraction = 0.3
-[detector]
+[detector.damage]
 healthy_threshold = 1.0
 damaged_threshold = 1.0
 [lockstep]

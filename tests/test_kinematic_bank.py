@@ -88,14 +88,14 @@ def flight(seconds: float, seed: int, fault=None, at_s: float = 60.0, rates=rate
 
 @pytest.fixture(scope="module")
 def thresholds():
-    bank = KinematicBank(T_S, WINDOW)
+    bank = KinematicBank(T_S, WINDOW, None, PERSIST, 0.0)
     for z in flight(300.0, seed=1):
         bank.step(z)
     return 3.0 * bank.max_explained
 
 
 def decisions(thresholds, zs, isolation_confidence=0.0):
-    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, isolation_confidence=isolation_confidence)
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, isolation_confidence)
     return [(k * T_S, d) for k, d in enumerate(bank.step(z) for z in zs) if d.changed]
 
 
@@ -170,7 +170,7 @@ def test_the_navigation_rows_name_the_sensor_of_an_axis_gain(thresholds, channel
     zs, positions = flight(150.0, seed=4, fault=(channel, "gain", gain), with_position=True)
     positions[4000] = np.nan
     for with_position in (True, False):
-        bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, isolation_confidence=0.1)
+        bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, 0.1)
         found = [d for z, p in zip(zs, positions)
                  if (d := bank.step(z, position_ned_ft=p if with_position else None)).changed]
         named = {d.pattern for d in found} - {UNISOLATED}
@@ -186,14 +186,14 @@ def test_the_navigation_rows_name_the_sensor_of_an_axis_gain(thresholds, channel
 def test_thresholds_must_fit_the_bank():
     for bad in ([1.0] * (len(PATTERNS) - 1), [0.0] * len(PATTERNS)):
         with pytest.raises(ValueError):
-            KinematicBank(T_S, WINDOW, bad)
+            KinematicBank(T_S, WINDOW, bad, PERSIST, 0.0)
     for bad in ({"isolation_confidence": -0.1}, {"isolation_confidence": 1.0}, {"pair_confidence": 0.0}):
         with pytest.raises(ValueError, match="isolation_confidence"):
-            KinematicBank(T_S, WINDOW, None, **bad)
+            KinematicBank(T_S, WINDOW, None, PERSIST, **{'isolation_confidence': 0.0, **bad})
 
 
 def test_a_vertical_attitude_is_skipped_and_counted_not_a_crash(thresholds):
-    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, 0.0)
     zs = flight(30.0, seed=5)
     zs[100:103, STATE_ORDER.index("theta_rad")] = np.pi / 2          # E(φ, θ) singular there
     decisions_seen = [bank.step(z) for z in zs]
@@ -209,7 +209,7 @@ def test_a_departure_is_outside_the_envelope_and_raises_no_sensor_fault(threshol
         tumble = 1.0 if 30.0 <= t < 45.0 else 0.0
         return rates(t) + tumble * np.array([2.5 * np.sin(6.0 * t), 1.5 * np.sin(4.6 * t), 1.0 * np.sin(5.3 * t)])
 
-    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, 0.0)
     seen = [bank.step(z) for z in flight(70.0, seed=6, rates=tumbling)]
     assert not any(d.changed for d in seen)
     assert bank.rejected >= 0.8 * 15.0 / T_S
@@ -234,7 +234,7 @@ def test_a_lost_sample_is_bridged_by_a_residual_over_the_gap(thresholds, every_s
     as a fault (each lost sample leaves ≈ T ω of residual). Weighted by the gap's span rather than
     one period's, the statistic reached 1.7 (one in 3 s) and 13 (one in 0.3 s)."""
     def fly(tell: bool, seed: int) -> tuple[list, float]:
-        bank, seen, lost = KinematicBank(T_S, WINDOW, thresholds, PERSIST), [], 0
+        bank, seen, lost = KinematicBank(T_S, WINDOW, thresholds, PERSIST, 0.0), [], 0
         for k, z in enumerate(flight(100.0, seed=seed)):
             if k >= 30.0 / T_S and k % int(every_s / T_S) == 0:
                 lost += 1
@@ -253,7 +253,7 @@ def test_an_unusable_reading_is_skipped_and_counted_and_bridged(thresholds):
     zs = flight(100.0, seed=6)
     bad = np.arange(int(30.0 / T_S), len(zs), int(3.0 / T_S))
     zs[bad, STATE_ORDER.index("q_radps")] = np.nan
-    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST)
+    bank = KinematicBank(T_S, WINDOW, thresholds, PERSIST, 0.0)
     seen = [bank.step(z) for z in zs]
     assert bank.rejected == len(bad)
     assert not any(d.changed for d in seen) and np.all(np.isfinite(bank.max_explained))

@@ -10,14 +10,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from detector_service.core import DetectorConfig
+from detector_service.config import DetectorConfig
+from detector_service.core import DamageSettings
 from detector_service.output_sensor import OutputSensorCheck, OutputSensorConfig, output_check_for
 from detector_service.sensor_bank import KnownSignal
 from tests.test_sensor_bank import AD, BD, K_LQR, T_S
 
 ONSET_S = 30.0
 CONFIG = OutputSensorConfig(period_s=T_S, order=4, input_scale=(1.0,), output_scale=1.0, signal=KnownSignal(2.0),
-                            threshold=1e-6, window_samples=500, persistence_samples=600, settle_samples=500)
+                            filter_tau_s=1.0, window_samples=500, threshold=1e-6, persistence_samples=600,
+                            settle_samples=500, min_confidence=0.5)
 
 
 def fly(cfg=CONFIG, ky=0.9, by=1.0, constant_deg=0.0, noise_deg=0.0, seconds=120.0, every=None):
@@ -95,12 +97,11 @@ def test_bad_configurations_are_refused(bad):
         OutputSensorCheck(dataclasses.replace(CONFIG, **bad))
 
 
-@pytest.mark.parametrize("field, value", [("output_sensor_order", 0), ("output_sensor_channel", "theta"),
-                                          ("output_sensor_inputs", ("aileron_deg",))])
+@pytest.mark.parametrize("field, value", [("order", 0), ("channel", "theta"), ("inputs", ("aileron_deg",))])
 def test_a_detector_configuration_that_does_not_fit_names_the_field(field, value):
-    base = DetectorConfig(period_s=T_S, healthy_threshold=1.0, damaged_threshold=1.0, output_sensor_channel="theta_rad",
-                          output_sensor_order=4)
-    assert output_check_for(dataclasses.replace(base, output_sensor_channel="")) is None     # off
+    base = DetectorConfig(period_s=T_S, damage=DamageSettings(1.0, 1.0)).with_settings(
+        output_sensor={"channel": "theta_rad", "order": 4})
+    assert output_check_for(base.with_settings(output_sensor={"channel": ""})) is None     # off
     assert output_check_for(base)[1:] == (3, (0, 1))           # θ, the detector's two inputs
     with pytest.raises(ValueError, match=field):
-        output_check_for(dataclasses.replace(base, **{field: value}))
+        output_check_for(base.with_settings(output_sensor={field: value}))

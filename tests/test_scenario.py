@@ -35,9 +35,9 @@ def test_bad_fields_are_named(overrides, field):
 
 
 def test_unknown_tables_and_fields_are_named():
-    with pytest.raises(scenario_mod.ScenarioError, match="unknown tables"):
+    with pytest.raises(scenario_mod.ScenarioError, match=r"surprise: unknown field; known: \['detector'"):
         scenario_mod.parse(scenario_text() + "\n[surprise]\nx = 1\n")
-    with pytest.raises(scenario_mod.ScenarioError, match="fcc: unknown fields"):
+    with pytest.raises(scenario_mod.ScenarioError, match=r"<string>:\d+: fcc\.warp: unknown field; known: \['Gamma'"):
         scenario_mod.parse(scenario_text().replace("[fcc]", "[fcc]\nwarp = 9"))
     with pytest.raises(scenario_mod.ScenarioError, match=r"faults\[0\].at_s"):
         scenario_mod.parse(scenario_text().replace("at_s = 30.0", "at_s = 900.0"))
@@ -73,10 +73,11 @@ def test_bus_config_file(tmp_path):
 
 def test_detector_inputs_are_a_list_of_names():
     text = scenario_text()
-    sc = scenario_mod.parse(text.replace("[detector]", '[detector]\ninputs = ["elevator_deg", "rudder_deg"]'))
+    sc = scenario_mod.parse(text.replace("[detector.damage]",
+                                         '[detector]\ninputs = ["elevator_deg", "rudder_deg"]\n[detector.damage]'))
     assert sc.detector.inputs == ("elevator_deg", "rudder_deg")
-    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.inputs: expected a list of strings"):
-        scenario_mod.parse(text.replace("[detector]", "[detector]\ninputs = [1, 2]"))
+    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.inputs\[0\]: must be a valid string, got 1"):
+        scenario_mod.parse(text.replace("[detector.damage]", "[detector]\ninputs = [1, 2]\n[detector.damage]"))
 
 
 def test_a_plant_dead_zone_is_checked_where_it_is_written():
@@ -98,20 +99,24 @@ def test_a_plant_dead_zone_is_checked_where_it_is_written():
 def test_a_detector_calibration_is_taken_by_name_and_the_table_s_own_fields_win(tmp_path, monkeypatch):
     text = scenario_text()
     plain = scenario_mod.parse(text).detector
-    taken = scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "gtm_100kt"')).detector
-    assert taken.coupling_drift == 0.02 and taken.effectiveness_baseline == (0.296, 0.818)
+    taken = scenario_mod.parse(with_calibration(text, "gtm_100kt")).detector
+    assert taken.damage.coupling_drift == 0.02 and taken.effectiveness.baseline == (0.296, 0.818)
     assert taken.inputs == ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac") != plain.inputs
-    assert taken.healthy_threshold == plain.healthy_threshold == 0.0046       # the table sets it: the table's wins
+    assert taken.damage.healthy_threshold == plain.damage.healthy_threshold == 0.0046   # the table's own wins
     with pytest.raises(scenario_mod.ScenarioError,
                        match=r"detector\.calibration: unknown calibration 'gtm_1kt'.*gtm_90kt"):
-        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "gtm_1kt"'))
+        scenario_mod.parse(with_calibration(text, "gtm_1kt"))
     monkeypatch.setattr(scenario_mod, "CALIBRATIONS", tmp_path)     # a calibration may hold only measured values
-    (tmp_path / "loose.toml").write_text("healthy_threshold = 3.0\nwindow_s = 5.0\n")
+    (tmp_path / "loose.toml").write_text("[damage]\nhealthy_threshold = 3.0\nwindow_s = 5.0\n")
     (tmp_path / "broken.toml").write_text("healthy_threshold = \n")
-    with pytest.raises(scenario_mod.ScenarioError, match=r"loose\.toml sets \['window_s'\]"):
-        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "loose"'))
+    with pytest.raises(scenario_mod.ScenarioError, match=r"loose\.toml sets damage = .*'window_s'"):
+        scenario_mod.parse(with_calibration(text, "loose"))
     with pytest.raises(scenario_mod.ScenarioError, match=r"cannot read .*broken\.toml"):
-        scenario_mod.parse(text.replace("[detector]", '[detector]\ncalibration = "broken"'))
+        scenario_mod.parse(with_calibration(text, "broken"))
+
+
+def with_calibration(text: str, name: str) -> str:
+    return text.replace("[detector.damage]", f'[detector]\ncalibration = "{name}"\n[detector.damage]', 1)
 
 
 def test_every_shipped_calibration_is_whole():
@@ -122,7 +127,8 @@ def test_every_shipped_calibration_is_whole():
         values = tomllib.loads(path.read_text())
         assert set(values) == set(scenario_mod.CALIBRATED_FIELDS), path
         assert len(values["input_scale"]) == len(values["inputs"]) and len(values["state_scale"]) == 9, path
-        assert len(values["kinematic_thresholds"]) == len(kinematic_bank.PATTERNS), path
+        assert set(values["damage"]) == set(scenario_mod.CALIBRATED_FIELDS["damage"]), path
+        assert len(values["kinematic"]["thresholds"]) == len(kinematic_bank.PATTERNS), path
 
 
 def test_ftc_up_refuses_a_setting_the_fcc_would_refuse_before_any_process_starts(tmp_path):
@@ -136,7 +142,8 @@ def test_ftc_up_refuses_a_setting_the_fcc_would_refuse_before_any_process_starts
     bad.write_text(text.replace("[fcc]", "[fcc]\nadaptation_weights = { w_b_ftps = 1.5 }", 1))
     proc = subprocess.run([sys.executable, "-m", "ftc_stack.cli", "up", "--scenario", str(bad), "--out",
                            str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "fcc.adaptation_weights.w_b_ftps: must be in (0, 1]" in proc.stderr
+    assert proc.returncode == 2 and "fcc.adaptation_weights.w_b_ftps: must be less than or equal to 1" in proc.stderr
     assert not (tmp_path / "run").exists()
     with pytest.raises(scenario_mod.ScenarioError, match="detector: input_scale needs 2"):
-        scenario_mod.parse(text.replace("[detector]", "[detector]\ninput_scale = [1.0]", 1)).preflight()
+        scenario_mod.parse(text.replace("[detector.damage]", "[detector]\ninput_scale = [1.0]\n[detector.damage]",
+                                        1)).preflight()

@@ -29,8 +29,9 @@ SIGNALS = {1: KnownSignal(1.0), 3: KnownSignal(2.0)}       # fx2 = sin t, fx4 = 
 
 def config(channels=(1, 3), **kw):
     base = dict(period_s=T_S, state_scale=(1.0, 1.0, 1.0, 1.0), input_scale=(1.0,), signals=SIGNALS,
-                channels=channels, window_samples=500, threshold=1e-4, fit_floor=1e-6, settle_samples=2500,
-                persistence_samples=50, forgetting=0.999)
+                channels=channels, max_faulty=2, window_samples=500, smoothing_samples=1, threshold=1e-4,
+                fit_ratio=2.0, fit_floor=1e-6, persistence_samples=50, settle_samples=2500, mu=1.0, bias_gain=0.01,
+                forgetting=0.999, states=(), inputs=())
     base.update(kw)
     return SensorBankConfig(**base)
 
@@ -82,18 +83,19 @@ def test_the_full_bank_of_every_pair_isolates_the_same_pattern():
 
 def test_bad_sensor_bank_configurations_are_refused():
     import dataclasses
-    from detector_service.core import DetectorConfig
-    from detector_service.sensor_bank import bank_for
+    from detector_service.config import DetectorConfig
+    from detector_service.core import DamageSettings
+    from detector_service.sensor_bank import SensorBankSettings, bank_for
     from plant_service.trim import operating_point
     op = operating_point(linear_gtm.LinearGTM(0.02))
-    base = DetectorConfig(period_s=0.02, healthy_threshold=1.0, damaged_threshold=1.0)
-    assert bank_for(base, op) is None                                    # off without sensor_channels
-    for bad in (dict(sensor_channels=("altitude",)),
-                dict(sensor_channels=("w_b_ftps",), sensor_signal_radps=(1.0, 2.0)),
-                dict(sensor_channels=("w_b_ftps",), sensor_mu=1e4),
-                dict(sensor_channels=("w_b_ftps",), sensor_inputs=("aileron_deg",))):
-        with pytest.raises(ValueError):
-            bank_for(dataclasses.replace(base, **bad), op)
+    base = DetectorConfig(period_s=0.02, damage=DamageSettings(1.0, 1.0))
+    assert bank_for(base, op) is None                                    # off without channels
+    for bad in (dict(channels=("altitude",)),
+                dict(channels=("w_b_ftps",), signal_radps=(1.0, 2.0)),
+                dict(channels=("w_b_ftps",), mu=1e4),
+                dict(channels=("w_b_ftps",), inputs=("aileron_deg",))):
+        with pytest.raises(ValueError, match="sensor_bank"):
+            bank_for(dataclasses.replace(base, sensor_bank=SensorBankSettings(**bad)), op)
     for bad in (dict(threshold=0.0), dict(fit_ratio=0.5), dict(channels=(9,)), dict(states=(0, 1), channels=(3,))):
         with pytest.raises(ValueError):
             SensorBank(AD, BD, config(**bad))

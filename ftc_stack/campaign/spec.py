@@ -26,12 +26,13 @@ import copy
 import functools
 import json
 import os
-import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from ftc_stack import scenario as scenario_mod
+from ftc_stack import toml_lines
+from ftc_stack.schema import dotted
 from ftc_stack.campaign import injection
 
 CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise", "disturbance", "inverse")
@@ -93,61 +94,6 @@ class Campaign:
     scenarios: tuple[CampaignScenario, ...]
 
 
-def key_lines(text: str) -> dict[tuple, int]:
-    """Line number of every table header and key in a TOML text, by path: ("scenarios", 3, "faults",
-    0, "at_s"). Enough of TOML for locating errors: headers, arrays of tables, dotted keys."""
-    lines: dict[tuple, int] = {}
-    counts: dict[tuple, int] = {}
-    table: tuple = ()
-
-    def resolve(parts: list[str], array: bool) -> tuple:
-        path: list = []
-        for i, part in enumerate(parts):
-            path.append(part)
-            key = tuple(path)
-            if array and i == len(parts) - 1:
-                counts[key] = counts.get(key, 0) + 1
-                path.append(counts[key] - 1)
-            elif key in counts:
-                path.append(counts[key] - 1)
-        return tuple(path)
-
-    def split(dotted: str) -> list[str]:
-        return [p.strip().strip('"\'') for p in dotted.split(".")]
-
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if m := re.match(r"^\[\[([^\[\]]+)\]\]", line):
-            table = resolve(split(m.group(1)), array=True)
-            lines[table] = number
-        elif m := re.match(r"^\[([^\[\]]+)\]", line):
-            table = resolve(split(m.group(1)), array=False)
-            lines[table] = number
-        elif m := re.match(r"^([A-Za-z0-9_\-\"'. ]+?)\s*=", line):
-            lines.setdefault(table + tuple(split(m.group(1))), number)
-    return lines
-
-
-def _path_of(message: str) -> tuple:
-    """The field path at the start of a scenario error: 'faults[0].at_s: ...' -> ("faults", 0, "at_s")."""
-    m = re.match(r"^([A-Za-z_]\w*(?:\[\d+\])*(?:\.[A-Za-z_#]\w*(?:\[\d+\])*)*):", message)
-    if not m:
-        return ()
-    path: list = []
-    for part in m.group(1).split("."):
-        name, *indices = re.split(r"[\[\]]+", part.strip("]"))
-        path.append(name)
-        path.extend(int(i) for i in indices if i)
-    return tuple(path)
-
-
-def _dotted(path: tuple) -> str:
-    out = ""
-    for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
-    return out
-
-
 def _has(table, path: tuple) -> bool:
     for p in path:
         if isinstance(p, int):
@@ -176,14 +122,12 @@ class _Locator:
 
     def __init__(self, path: str, text: str):
         self.path = path
-        self.lines = key_lines(text)
+        self.lines = toml_lines.key_lines(text)
 
     def error(self, field: tuple, problem: str) -> CampaignError:
-        candidates = [field, field + (0,)] + [field[:n] for n in range(len(field) - 1, -1, -1)]
-        for prefix in candidates:      # the field, else the start of the array it names, else its table
-            if prefix in self.lines:
-                return CampaignError(f"{self.path}:{self.lines[prefix]}: {_dotted(field)}: {problem}")
-        return CampaignError(f"{self.path}: {_dotted(field)}: {problem}" if field else f"{self.path}: {problem}")
+        line = toml_lines.line_of(self.lines, field)
+        where = f"{self.path}:{line}" if line else self.path
+        return CampaignError(f"{where}: {dotted(field)}: {problem}" if field else f"{where}: {problem}")
 
 
 def _expectations(table, where: tuple, loc: _Locator, controller: str) -> tuple[Expectation, ...]:
@@ -313,15 +257,12 @@ def _validate(tables: dict, entry: dict, defaults: dict, where: tuple, loc: _Loc
         trim.fault_manager_for(sc.plant_config(), model)
         injection.schedule(sc, model)               # every fault must have a bus command
         sc.preflight(model)                         # the FCC and the detector accept their settings
-    except ValueError as exc:        # ScenarioError, fault_commands.Unsupported, a model's own refusal
-        field = _path_of(str(exc))
-        problem = str(exc)[len(_dotted(field)) + 2:] if field else str(exc)
-        if field[:1] == ("scenario",):
-            field = field[1:]
-        if not field and "scheduled fault" in str(exc):
-            field = ("faults",)
+    except scenario_mod.ScenarioError as exc:
+        field = exc.field[1:] if exc.field[:1] == ("scenario",) else exc.field     # flattened in a campaign
         source = where + field if _has(entry, field) or not _has(defaults, field) else ("defaults",) + field
-        raise loc.error(source, problem) from exc
+        raise loc.error(source, exc.problem) from exc
+    except ValueError as exc:        # fault_commands.Unsupported, a model's own refusal of a fault
+        raise loc.error(where + ("faults",), str(exc)) from exc
     return sc
 
 
