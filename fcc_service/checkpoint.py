@@ -14,9 +14,10 @@ import pickle
 from pathlib import Path
 
 from ftc_aircraft.operating_point import OperatingPoint
+from ftc_bus.errors import ConfigError
 
 
-class CheckpointError(ValueError):
+class CheckpointError(ConfigError):
     pass
 
 

@@ -27,10 +27,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg
 
+from ftc_bus.errors import ConfigError
+
 RANK_TOL = 1e-9          # relative to the largest singular value
 
 
-class DesignError(ValueError):
+class DesignError(ConfigError):
     """A configuration that breaks a condition the §7.3 proofs need; the message names it."""
 
 
@@ -133,11 +135,11 @@ def output_matrix(spec: str, state_names) -> np.ndarray:
             sign = -1.0 if term.startswith("-") else 1.0
             coef, _, name = term.lstrip("+-").rpartition("*")
             if name not in names:
-                raise ValueError(f"output {output.strip()!r}: unknown state {name!r}; known: {names}")
+                raise ConfigError(f"output {output.strip()!r}: unknown state {name!r}; known: {names}")
             try:
                 row[names.index(name)] += sign * (float(coef) if coef else 1.0)
             except ValueError:
-                raise ValueError(f"output {output.strip()!r}: bad coefficient {coef!r}") from None
+                raise ConfigError(f"output {output.strip()!r}: bad coefficient {coef!r}") from None
         rows.append(row)
     return np.array(rows)
 

@@ -21,12 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_bus.errors import ConfigError
 from ftc_bus.files import read_json_object
 
 SPEED_STATES = ("u_b_ftps", "v_b_ftps", "w_b_ftps")
 
 
-class OperatingPointError(ValueError):
+class OperatingPointError(ConfigError):
     pass
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import zenoh
 
+from ftc_bus.errors import ConfigError
 from ftc_bus.files import read_json_object
 
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
@@ -30,7 +31,7 @@ CONFIG_ENV = "FTC_BUS_CONFIG"
 MODES = ("peer", "client", "router")
 
 
-class BusConfigError(ValueError):
+class BusConfigError(ConfigError):
     pass
 
 

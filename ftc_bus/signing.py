@@ -27,6 +27,8 @@ import struct
 import time
 from pathlib import Path
 
+from ftc_bus.errors import ConfigError
+
 EPOCH_2015_UNIX_S = 1420070400
 TICKS_PER_S = 100_000                 # the timestamp counts 10 µs
 NEW_STREAM_MAX_AGE_TICKS = 60 * TICKS_PER_S
@@ -40,7 +42,7 @@ COMMAND_MESSAGES = frozenset({"COMMAND_LONG", "PARAM_SET", "PARAM_REQUEST_READ",
 REJECTION_KINDS = ("unsigned", "bad_signature", "replayed", "stale_timestamp")
 
 
-class SigningKeyError(ValueError):
+class SigningKeyError(ConfigError):
     pass
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from detector_service.core import HighPass
 from detector_service.kinematic_bank import PATTERNS
 from detector_service.system import DetectorSystem
+from ftc_bus.errors import ConfigError
 from ftc_stack import offline
 from ftc_stack.scenario import Scenario
 from plant_service.trim import model_for, operating_point
@@ -102,11 +103,11 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     nominal flight once per seed (noise and turbulence realizations) and calibrate on all of them
     (default: the scenario's seed): the statistics' tails differ between realizations."""
     if not margin > 0 or not 0 < quantile <= 1:
-        raise ValueError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
+        raise ConfigError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
     cfg = sc.detector
     settle = cfg.settle_samples(cfg.damage.settle_s)
     if sc.samples <= settle + 1:
-        raise ValueError(f"a {sc.duration_s} s flight is not longer than the detector's settling time "
+        raise ConfigError(f"a {sc.duration_s} s flight is not longer than the detector's settling time "
                          f"{cfg.damage.settle_s} s")
     op = operating_point(model_for(sc.plant_config()))
     flights = [flight(nominal(dataclasses.replace(sc, seed=seed))) for seed in (seeds or (sc.seed,))]

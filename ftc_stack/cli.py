@@ -1,4 +1,9 @@
-"""`ftc`: the stack's command line."""
+"""`ftc`: the stack's command line.
+
+Exit codes: 0 done, 2 a configuration the stack refuses (ftc_bus.errors.ConfigError: a scenario,
+campaign, bus config, key or operating-point file, a bad argument; its message printed), 1 an
+internal failure (the traceback printed) or, for `check` and `campaign`, a condition or an
+expectation not met; 130 interrupted."""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ftc_bus.errors import ConfigError
 from ftc_stack import scenario as scenario_mod
 
 
@@ -149,6 +155,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except ConfigError as exc:       # anything else is an internal failure: exit 1 with its traceback
+        print(f"ftc {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args) -> int:
     if args.command == "campaign":
         from ftc_stack.campaign.cli import main as campaign_main
         return campaign_main(args)
@@ -183,16 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "trim":
         from plant_service import trim as trim_mod
-        try:
-            sc = scenario_mod.load(args.scenario)
-        except scenario_mod.ScenarioError as exc:
-            print(f"ftc trim: {exc}", file=sys.stderr)
-            return 2
-        try:
-            op = trim_mod.write(trim_mod.model_for(sc.plant_config()), args.output)
-        except ValueError as exc:          # e.g. no trim below stall speed
-            print(f"ftc trim: {exc}", file=sys.stderr)
-            return 2
+        sc = scenario_mod.load(args.scenario)
+        op = trim_mod.write(trim_mod.model_for(sc.plant_config()), args.output)   # TrimError: e.g. below stall
         print(f"operating point written to {args.output}: x0 = {[round(v, 5) for v in op.x0.tolist()]}, "
               f"u0 = {[round(v, 4) for v in op.u0.tolist()]} ({', '.join(op.input_names)})")
         return 0
@@ -204,18 +210,14 @@ def _calibrate(args) -> int:
     import dataclasses
 
     from ftc_stack import calibration
+    sc = scenario_mod.load(args.scenario)
+    if args.duration is not None:
+        sc = dataclasses.replace(sc, duration_s=args.duration)
     try:
-        sc = scenario_mod.load(args.scenario)
-        if args.duration is not None:
-            sc = dataclasses.replace(sc, duration_s=args.duration)
-        try:
-            seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
-        except ValueError:
-            raise ValueError(f"--seeds: expected comma-separated whole numbers, got {args.seeds!r}") from None
-        result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales, seeds=seeds)
-    except (scenario_mod.ScenarioError, ValueError) as exc:
-        print(f"ftc calibrate: {exc}", file=sys.stderr)
-        return 2
+        seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
+    except ValueError:
+        raise ConfigError(f"--seeds: expected comma-separated whole numbers, got {args.seeds!r}") from None
+    result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales, seeds=seeds)
     flights = f"{len(seeds)} flights (seeds {args.seeds}) of " if seeds else ""
     print(f"# a detector calibration (ftc_stack/calibrations/<name>.toml) from {flights}{sc.duration_s:g} s "
           f"of nominal flight of {args.scenario} "
@@ -233,15 +235,13 @@ def _linearize(args) -> int:
     import numpy as np
 
     from plant_service import trim as trim_mod
-    try:
-        sc = scenario_mod.load(args.scenario)
-        model = trim_mod.model_for(sc.plant_config())
-        if not hasattr(model, "linearize"):
-            raise ValueError(f"model {sc.model!r} is already linear: its (A, B) are dissertation (4.4.1)")
-        result = model.linearize(args.damage, args.discrete)
-    except (scenario_mod.ScenarioError, ValueError) as exc:
-        print(f"ftc linearize: {exc}", file=sys.stderr)
-        return 2
+    sc = scenario_mod.load(args.scenario)
+    model = trim_mod.model_for(sc.plant_config())
+    if not hasattr(model, "linearize"):
+        raise ConfigError(f"model {sc.model!r} is already linear: its (A, B) are dissertation (4.4.1)")
+    if args.damage and args.damage not in model.damage_cases:
+        raise ConfigError(f"--damage {args.damage}: the {sc.model} model's cases are {sorted(model.damage_cases)}")
+    result = model.linearize(args.damage, args.discrete)
     if args.output:
         Path(args.output).write_text(json.dumps(result, indent=1))
         print(f"linearization written to {args.output}")
@@ -254,7 +254,7 @@ def _linearize(args) -> int:
 
 
 def _read_models(path: str) -> dict:
-    """{name: (A, B, C)} from a models file; ValueError names what is wrong."""
+    """{name: (A, B, C)} from a models file; ConfigError names what is wrong."""
     import json
 
     import numpy as np
@@ -262,15 +262,15 @@ def _read_models(path: str) -> dict:
         raw = json.loads(Path(path).read_text())["models"]
         models = {name: tuple(np.array(m[k], dtype=float) for k in ("A", "B", "C")) for name, m in raw.items()}
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"cannot read models from {path}: {type(exc).__name__}: {exc}") from None
+        raise ConfigError(f"cannot read models from {path}: {type(exc).__name__}: {exc}") from None
     for name, (A, B, C) in models.items():
         n = A.shape[0] if A.ndim == 2 else -1
         if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or C.ndim != 2 or C.shape[1] != n:
-            raise ValueError(f"{path}: model {name!r}: A must be n×n, B n×m and C p×n")
+            raise ConfigError(f"{path}: model {name!r}: A must be n×n, B n×m and C p×n")
         if not all(np.isfinite(M).all() for M in (A, B, C)):
-            raise ValueError(f"{path}: model {name!r}: non-finite numbers")
+            raise ConfigError(f"{path}: model {name!r}: non-finite numbers")
     if not models:
-        raise ValueError(f"{path}: no models")
+        raise ConfigError(f"{path}: no models")
     return models
 
 
@@ -281,28 +281,24 @@ def _check(args) -> int:
 
 
     from ftc_aircraft import conditions, operating_point
-    try:
-        if args.operating_point:
-            op = operating_point.read(args.operating_point)
-            models = {"nominal": (op.A, op.B, op.C)}
-            label = f"operating point {args.operating_point}"
-        elif args.models:
-            models = _read_models(args.models)
-            label = f"models of {args.models}"
-        else:
-            sc = scenario_mod.load(args.scenario)
-            if args.period is not None:
-                sc = dataclasses.replace(sc, period_s=args.period)
-            realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
-            inputs = tuple(n.strip() for n in args.inputs.split(",")) if args.inputs else None
-            models = sc.design_models(realistic, args.outputs, inputs)
-            if args.interactor is None:
-                args.interactor = sc.fcc.interactor_degree
-            label = (f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}, "
-                     f"outputs {args.outputs or 'of the scenario'}, interactor degree {args.interactor}")
-    except (scenario_mod.ScenarioError, ValueError) as exc:
-        print(f"ftc check: {exc}", file=sys.stderr)
-        return 2
+    if args.operating_point:
+        op = operating_point.read(args.operating_point)
+        models = {"nominal": (op.A, op.B, op.C)}
+        label = f"operating point {args.operating_point}"
+    elif args.models:
+        models = _read_models(args.models)
+        label = f"models of {args.models}"
+    else:
+        sc = scenario_mod.load(args.scenario)
+        if args.period is not None:
+            sc = dataclasses.replace(sc, period_s=args.period)
+        realistic = {"scenario": None, "ideal": False, "realistic": True}[args.actuators]
+        inputs = tuple(n.strip() for n in args.inputs.split(",")) if args.inputs else None
+        models = sc.design_models(realistic, args.outputs, inputs)
+        if args.interactor is None:
+            args.interactor = sc.fcc.interactor_degree
+        label = (f"{args.scenario}, T = {sc.period_s} s, actuators {args.actuators}, "
+                 f"outputs {args.outputs or 'of the scenario'}, interactor degree {args.interactor}")
     if args.save:
         Path(args.save).write_text(json.dumps({"models": {name: {"A": A.tolist(), "B": B.tolist(), "C": C.tolist()}
                                                           for name, (A, B, C) in models.items()}}))

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from ftc_bus import session, signing
+from ftc_bus.errors import ConfigError
 from ftc_stack import scenario as scenario_mod
 
 GRACE_S = 5.0
@@ -152,7 +153,7 @@ class Fleet:
         scenarios = [scenario_mod.load(p) for p in scenario_paths]
         ids = [sc.vehicle_id for sc in scenarios]
         if len(set(ids)) != len(ids):
-            raise ValueError(f"a fleet needs distinct vehicle ids, the scenarios have {ids}")
+            raise ConfigError(f"a fleet needs distinct vehicle ids, the scenarios have {ids}")
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         hub = f"tcp/127.0.0.1:{free_loopback_port()}"
@@ -198,7 +199,7 @@ def up(args) -> int:
             signing.load_key(args.signing_key)     # a bad key file is named before anything starts
         stack = (Fleet([args.scenario, *args.vehicle], out, viewer=args.viewer, signing_key=args.signing_key)
                  if args.vehicle else Stack(args.scenario, out, viewer=args.viewer, signing_key=args.signing_key))
-    except (scenario_mod.ScenarioError, ValueError) as exc:
+    except ConfigError as exc:
         print(f"ftc up: {exc}", file=sys.stderr)
         return 2
     stopping = {"signal": None}

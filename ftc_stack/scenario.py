@@ -70,12 +70,13 @@ from fcc_service.config import REFERENCE_CHANNELS, FccNodeConfig, Reference
 from fcc_service.controller import LoopConfig
 from fcc_service.ct_mrac import DISTURBANCE_REJECTION
 from fcc_service.mrac import MracConfig
+from ftc_bus.errors import ConfigError
 from ftc_bus.lockstep import KNOWN_PARTICIPANTS, LockstepConfig, RunConfig
 from ftc_stack import schema, toml_lines
 from plant_service.config import DamageEvent, FaultEvent, PlantConfig, PlantNodeConfig
 
 
-class ScenarioError(ValueError):
+class ScenarioError(ConfigError):
     """A scenario that does not fit its schema or its checks: field is the offending field's path
     in the tables (("faults", 0, "at_s")), () when no one field is to blame."""
 

@@ -1,7 +1,8 @@
 """Entry points of the four services: argument handling, bus setup, clean shutdown.
 
-Each service exits 0 on a completed run, 1 on an aborted run, 2 on a bad configuration (with a
-message naming the problem), and always undeclares its Zenoh entities and closes the session.
+Each service exits 0 on a completed run, 2 on a bad configuration (with a message naming the
+problem), 1 on an aborted run or an internal failure (the traceback in its log), and always
+undeclares its Zenoh entities and closes the session.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from ftc_bus import messages, session, signing, state_bundle
 from ftc_aircraft import operating_point
+from ftc_bus import messages, session, signing, state_bundle
+from ftc_bus.errors import ConfigError
 from ftc_bus.node import BusNode
 from ftc_stack import scenario as scenario_mod
 
@@ -36,7 +38,7 @@ def run_service(service: str, args) -> int:
         op = None
         if service in ("fcc", "detector"):
             op = operating_point.read(args.operating_point)
-    except (scenario_mod.ScenarioError, session.BusConfigError, ValueError) as exc:   # SigningKeyError too
+    except ConfigError as exc:     # the scenario, the bus config, the key, the operating point
         print(f"ftc {service}: configuration error: {exc}", file=sys.stderr)
         return 2
     system_id = messages.GROUND_STATION_SYSTEM_ID if service == "ground_station" else sc.vehicle_id
@@ -50,7 +52,10 @@ def run_service(service: str, args) -> int:
         state_bundle.warm_up()        # the codec's compiled kernels loaded before any sample arrives
         try:
             node = _build(service, fleet, op, bus, args)
-        except ValueError as exc:   # includes DesignError: refuse to start, naming the condition
+        except ValueError as exc:
+            # Built from the configuration alone, before the first sample: a setting the cores refuse
+            # (DesignError, or a core's own check, the ones Scenario.preflight runs before a launch)
+            # is a configuration error. Errors of the run itself are not caught here: exit 1.
             print(f"ftc {service}: refusing to start: {exc}", file=sys.stderr)
             return 2
         for v in fleet:              # after the subscribers: seeing the token means they exist
@@ -58,7 +63,11 @@ def run_service(service: str, args) -> int:
                 bus.watch_plant(v.vehicle_id)
             bus.declare_alive(v.vehicle_id)
         bus.start_heartbeat()
-        return _run(service, node, bus)
+        try:
+            return _run(service, node, bus)
+        except Exception:
+            log.exception("%s: internal failure", service)     # the traceback, in the service's log
+            return 1
     finally:
         bus.close()
 
@@ -83,7 +92,7 @@ def _build(service: str, fleet, op, bus, args):
     try:
         history = AlertHistory(args.alert_db or out_dir / "alerts.sqlite")
     except sqlite3.Error as exc:
-        raise ValueError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
+        raise ConfigError(f"alert history {args.alert_db or out_dir / 'alerts.sqlite'}: {exc}") from exc
     vehicle_ids = [v.vehicle_id for v in fleet]
     # a restarted ground station keeps what its predecessor recorded: flight.1.rrd, flight.2.rrd, ...
     recording = next(p for p in (out_dir / f"flight{f'.{i}' if i else ''}.rrd" for i in range(1000))
@@ -97,11 +106,11 @@ def _build(service: str, fleet, op, bus, args):
         from ground_station.mavlink_bridge import MavlinkBridge
         host, _, port = args.mavlink_bridge.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
-            raise ValueError(f"--mavlink-bridge: expected HOST:PORT, got {args.mavlink_bridge!r}")
+            raise ConfigError(f"--mavlink-bridge: expected HOST:PORT, got {args.mavlink_bridge!r}")
         try:
             bridge = MavlinkBridge(bus, vehicle_ids, (host, int(port)), args.bridge_rate, args.bridge_bind)
         except OSError as exc:
-            raise ValueError(f"--bridge-bind {args.bridge_bind}: cannot listen there: {exc}") from exc
+            raise ConfigError(f"--bridge-bind {args.bridge_bind}: cannot listen there: {exc}") from exc
     return GroundStationNode([v.run_config() for v in fleet], bus, stream, out_dir,
                              print_alert=lambda line: print(line, flush=True),
                              history=history, serving_url=url, bridge=bridge)

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ftc_aircraft import servos
+from ftc_bus.errors import ConfigError
 from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.gtm import actuators, aero, kernel, sample_step
 from plant_service.gtm import trim as gtm_trim
@@ -106,7 +107,7 @@ class NonlinearGTM:
             integration_step_s = 0.01 if self.ideal_actuators else 0.005
         substeps = period_s / integration_step_s
         if not period_s > 0 or abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
-            raise ValueError(f"integration step {integration_step_s} s must divide the sample period {period_s} s")
+            raise ConfigError(f"integration step {integration_step_s} s must divide the sample period {period_s} s")
         self.period_s = float(period_s)
         self.substeps = int(round(substeps))
         self.gtm = GTM(parameter_set)
@@ -132,7 +133,7 @@ class NonlinearGTM:
         named = [*(dead_zone_deg or {}), *(backlash_deg or {}), *(sja or {})]
         twice = sorted({name for name in named if named.count(name) > 1})
         if twice:
-            raise ValueError(f"servos {twice} have more than one of dead_zone_deg, backlash_deg, sja: "
+            raise ConfigError(f"servos {twice} have more than one of dead_zone_deg, backlash_deg, sja: "
                              "one nonlinearity per servo")
         self.supports_wind = True
         # engine throttle lag (−0.1474 s + 0.7314)/(s² + 1.336 s + 0.7314) (AERO_MODEL.md §6), exact ZOH per step
@@ -269,7 +270,7 @@ class NonlinearGTM:
         (7.2.7)–(7.2.9)."""
         unknown = set(inputs) - set(INPUT_NAMES)
         if unknown:
-            raise ValueError(f"unknown inputs {sorted(unknown)}; the GTM's are {INPUT_NAMES}")
+            raise ConfigError(f"unknown inputs {sorted(unknown)}; the GTM's are {INPUT_NAMES}")
         cols = [INPUT_NAMES.index(name) for name in inputs]
         i = DISSERTATION_ORDER
         if discrete:
@@ -314,7 +315,7 @@ def _servo_table(spec: dict, trim_deg: np.ndarray, option: str, parameters):
     rows = []
     for name, value in spec.items():
         if name not in actuators.SERVO_SURFACES:
-            raise ValueError(f"{option}: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
+            raise ConfigError(f"{option}: unknown servo {name!r}; known: {list(actuators.SERVO_SURFACES)}")
         i = actuators.SERVO_SURFACES.index(name)
         rows.append((i, trim_deg[i], *parameters(name, value)))
     return tuple(np.array(col) for col in zip(*rows))
@@ -325,7 +326,7 @@ def _gap(spec: dict, trim_deg: np.ndarray, option: str):
     def widths(name, width):
         b_l, b_r = (-float(width), float(width)) if np.isscalar(width) else map(float, width)
         if not (np.isfinite(b_l) and np.isfinite(b_r) and b_l <= 0.0 <= b_r):
-            raise ValueError(f"{option}[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
+            raise ConfigError(f"{option}[{name!r}]: need b_l <= 0 <= b_r, finite; got {width!r}")
         return b_l, b_r
     return _servo_table(spec, trim_deg, option, widths)
 
@@ -335,7 +336,7 @@ def _sja(spec: dict, trim_deg: np.ndarray):
     def thetas(name, pair):
         theta1, theta2 = map(float, pair)
         if not (np.isfinite(theta1) and np.isfinite(theta2) and theta1 > 0 and theta2 > -SJA_LOWEST_DEG):
-            raise ValueError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; "
+            raise ConfigError(f"sja[{name!r}]: need finite [θ1, θ2] with θ1 > 0 and θ2 > {-SJA_LOWEST_DEG}; "
                              f"got {pair!r}")
         return theta1, theta2
     return _servo_table(spec, trim_deg, "sja", thetas)

@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ftc_bus.errors import ConfigError
 from ftc_bus.messages import body_to_ned
 from plant_service.sampling import zoh
 
@@ -85,7 +86,7 @@ def continuous(damage_case: int) -> ContinuousModel:
         return ContinuousModel(A1, B1, np.zeros(9))
     if damage_case == WING_TIP_DAMAGE:
         return ContinuousModel(A2, B2, F0_DAMAGED)
-    raise ValueError(f"linear GTM has no damage case {damage_case}; known: {sorted(DAMAGE_CASES)}")
+    raise ConfigError(f"linear GTM has no damage case {damage_case}; known: {sorted(DAMAGE_CASES)}")
 
 
 @lru_cache(maxsize=16)
@@ -113,7 +114,7 @@ class LinearGTM:
 
     def __init__(self, period_s: float):
         if not period_s > 0:
-            raise ValueError(f"sample period must be > 0 s, got {period_s}")
+            raise ConfigError(f"sample period must be > 0 s, got {period_s}")
         self.period_s = float(period_s)
         self.u_trim = U0.copy()
 

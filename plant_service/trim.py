@@ -10,6 +10,7 @@ import numpy as np
 
 from ftc_aircraft import conditions
 from ftc_aircraft.operating_point import DesignInfo, OperatingPoint, TrimChange
+from ftc_bus.errors import ConfigError
 from plant_service.config import MODELS, PlantConfig
 from plant_service.linear_gtm import LinearGTM
 
@@ -30,11 +31,11 @@ def model_class(name: str):
 def build_model(name: str, period_s: float, **options):
     """A plant model by name; `options` are the configuration's [plant] table."""
     if name not in MODELS:
-        raise ValueError(f"unknown plant model {name!r}; known: {sorted(MODELS)}")
+        raise ConfigError(f"unknown plant model {name!r}; known: {sorted(MODELS)}")
     try:
         return model_class(name)(period_s, **options)
     except TypeError as exc:
-        raise ValueError(f"plant options for model {name!r}: {exc}") from None
+        raise ConfigError(f"plant options for model {name!r}: {exc}") from None
 
 
 def model_for(config: PlantConfig):
@@ -132,7 +133,7 @@ def design_models(config: PlantConfig, realistic: bool | None = None, outputs: s
     inputs = tuple(inputs or op["input_names"])
     C = conditions.output_matrix(outputs, op["state_names"]) if outputs else np.array(op["C"])
     if config.model == "linear" and inputs != tuple(op["input_names"]):
-        raise ValueError(f"the linear model's inputs are {op['input_names']}, not {list(inputs)}")
+        raise ConfigError(f"the linear model's inputs are {op['input_names']}, not {list(inputs)}")
     if realistic is None:
         realistic = config.model == "gtm" and not getattr(model, "ideal_actuators", True)
     out = {}

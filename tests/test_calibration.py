@@ -62,6 +62,25 @@ def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
     assert "--seeds" in capsys.readouterr().err
 
 
+def test_an_internal_failure_exits_1_with_its_traceback_not_2(tmp_path):
+    """Exit 2 is a configuration the stack refuses (ConfigError). A ValueError raised inside the
+    calibration's flights is a failure of the stack: the real `ftc` process exits 1 and prints the
+    traceback, instead of calling it a bad configuration."""
+    import subprocess
+    import sys
+
+    script = ("import sys; from ftc_stack import calibration, cli\n"
+              "def broken(*args, **kwargs): raise ValueError('a bug inside a flight')\n"
+              "calibration.flight = broken\n"
+              "sys.exit(cli.main(['calibrate', '--duration', '30']))\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" in proc.stderr and "ValueError: a bug inside a flight" in proc.stderr
+    bad = subprocess.run([sys.executable, "-m", "ftc_stack.cli", "calibrate", "--quantile", "1.5"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "quantile in (0, 1]" in bad.stderr
+
+
 @pytest.mark.slow
 def test_several_seeds_calibrate_on_every_realization():
     """Sensor noise on: each seed is another realization; calibrating on seeds (1, 2) takes both

@@ -97,6 +97,18 @@ def test_same_file_same_numbers_sequential_or_parallel(example_runs):
 
 
 @pytest.mark.slow
+def test_an_unreachable_dask_scheduler_is_a_configuration_error_before_any_flight(tmp_path):
+    """Exit 2 naming the address (no traceback); the connection is the only part under that rule,
+    not the flights (their failures are the campaign's: exit 1)."""
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
+    proc = subprocess.run([sys.executable, "-m", "ftc_stack.cli", "campaign", "run", str(EXAMPLE), "--out",
+                           str(tmp_path / "c"), "--dask", "tcp://127.0.0.1:9"],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    assert proc.returncode == 2, proc.stderr
+    assert "the Dask cluster at tcp://127.0.0.1:9" in proc.stderr and "Traceback" not in proc.stderr
+    assert not list((tmp_path / "c").glob("*/"))          # no scenario was flown
+
+
 def test_a_campaign_on_a_two_worker_dask_cluster_equals_the_serial_run(example_runs, tmp_path):
     proc = campaign(EXAMPLE, "--out", tmp_path / "dask", "--dask", "local:2")
     assert proc.returncode == 0, proc.stdout + proc.stderr

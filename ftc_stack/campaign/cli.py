@@ -1,5 +1,6 @@
 """`ftc campaign run FILE` and `ftc campaign check FILE`. Exit codes: 0 every expectation met,
-1 an expectation failed or a scenario could not be flown, 2 a bad campaign file, 130 interrupted."""
+1 an expectation failed or a scenario could not be flown, 2 a bad campaign file or argument (a
+ConfigError, printed by ftc_stack.cli), 130 interrupted."""
 
 from __future__ import annotations
 
@@ -56,12 +57,8 @@ def main(args) -> int:
             print(f"ftc campaign: --dask: expected local:N (N >= 1) or a scheduler address, got {args.dask!r}",
                   file=sys.stderr)
             return 2
-        try:
-            results, parallel = cluster.run(campaign, out, args.dask, args.signing_key,
-                                            echo=lambda line: print(line, flush=True))
-        except (OSError, TimeoutError, ValueError) as exc:     # unreachable, or a malformed address
-            print(f"ftc campaign: the Dask cluster at {args.dask}: {exc}", file=sys.stderr)
-            return 2
+        results, parallel = cluster.run(campaign, out, args.dask, args.signing_key,   # ConfigError: unreachable
+                                        echo=lambda line: print(line, flush=True))
         interrupted = False
     else:
         runner = Campaign(campaign, out, args.parallel, args.bus_config, show_progress=not args.no_progress,

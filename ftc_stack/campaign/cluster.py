@@ -22,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ftc_bus.errors import ConfigError
 from ftc_stack.campaign import spec
 
 
@@ -43,15 +44,10 @@ def run(campaign: spec.Campaign, out_dir: Path, address: str, signing_key: str |
         echo=print) -> tuple[list[dict], int]:
     """Fly every scenario on the cluster at `address` ("local:N" starts one of N workers); the
     results in campaign order and how many workers flew them."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
     logging.getLogger("distributed").setLevel(logging.WARNING)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cluster = None
-    if address.startswith("local:"):
-        workers = int(address.split(":", 1)[1])
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        address = cluster.scheduler_address
-    client = Client(address)
+    client, cluster, address = _connect(address)
     try:
         workers = len(client.scheduler_info()["workers"])
         echo(f"ftc campaign: {len(campaign.scenarios)} scenarios on the Dask cluster at {address} "
@@ -69,3 +65,21 @@ def run(campaign: spec.Campaign, out_dir: Path, address: str, signing_key: str |
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _connect(address: str):
+    """A client of the scheduler at `address` ("local:N" first starts a local cluster of N workers),
+    that local cluster (or None) and the scheduler's address. ConfigError when the address is
+    malformed or the scheduler unreachable."""
+    from distributed import Client, LocalCluster
+    cluster = None
+    try:
+        if address.startswith("local:"):
+            workers = int(address.split(":", 1)[1])
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            address = cluster.scheduler_address
+        return Client(address), cluster, address
+    except (OSError, TimeoutError, ValueError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise ConfigError(f"the Dask cluster at {address}: {exc}") from exc

@@ -30,10 +30,11 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from ftc_bus.errors import ConfigError
 from ftc_stack import scenario as scenario_mod
 from ftc_stack import toml_lines
-from ftc_stack.schema import dotted
 from ftc_stack.campaign import injection
+from ftc_stack.schema import dotted
 
 CONTROLLERS = ("adaptive", "fixed", "continuous", "output", "sensor", "piecewise", "disturbance", "inverse")
 # name -> (type, what it asks)
@@ -63,7 +64,7 @@ TABLES = {"plant", "reference", "fcc", "detector", "sensors", "lockstep", "fault
 ENTRY_FIELDS = {"name", "description", "controllers"}
 
 
-class CampaignError(ValueError):
+class CampaignError(ConfigError):
     pass
 
 

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ftc_aircraft.servos import grouped_controls
+from ftc_bus.errors import ConfigError
 from plant_service.gtm.model import GTM, atmosphere, dcm_body_from_ned
 
 KTS_TO_FTPS = 1.687800745
 
 
-class TrimError(ValueError):
+class TrimError(ConfigError):
     pass
 
 
