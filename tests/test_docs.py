@@ -73,3 +73,25 @@ def test_a_published_report_is_the_generated_files_of_a_committed_run(tmp_path):
         "campaign": "t", "counts": {"passed": 2, "failed": 1}, "timing": {"wall_s": 12.3},
         "made": {"commit": "abc1234", "date": "2026-12-22"}}))
     assert "| [t](t/report.md) | 2 / 3 | 12 | abc1234 | 2026-12-22 |" in index(tmp_path / "published")
+
+
+def test_compare_reports_sees_a_changed_metric_and_ignores_provenance_and_wall_times(tmp_path):
+    """tools/compare_reports.py, the check that a refactoring left every campaign number alone."""
+    report = {"made": {"commit": "abc"}, "timing": {"wall_s": 10.0}, "counts": {"passed": 1},
+              "scenarios": [{"dir": "000-a", "run": {"wall_s": 3.0, "exit_codes": {"plant": 0}},
+                             "metrics": {"tracking_rms_deg": {"theta": 0.25}}}]}
+    same = json.loads(json.dumps(report))
+    same["made"]["commit"], same["timing"]["wall_s"], same["scenarios"][0]["run"]["wall_s"] = "def", 99.0, 7.0
+    changed = json.loads(json.dumps(report))
+    changed["scenarios"][0]["metrics"]["tracking_rms_deg"]["theta"] = 0.2500001
+    paths = {}
+    for name, value in (("old", report), ("same", same), ("changed", changed)):
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(json.dumps(value))
+
+    def compare(a, b):
+        return subprocess.run([sys.executable, str(ROOT / "tools" / "compare_reports.py"), str(paths[a]),
+                               str(paths[b])], capture_output=True, text=True, timeout=60)
+    assert compare("old", "same").returncode == 0
+    proc = compare("old", "changed")
+    assert proc.returncode == 1 and "scenarios[0].metrics.tracking_rms_deg.theta: 0.25 -> 0.2500001" in proc.stdout
