@@ -137,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     lin.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
     lin.add_argument("--damage", type=int, default=0, help="damage case (0 = healthy)")
     lin.add_argument("--discrete", action="store_true", help="discretise, then linearise at the scenario's T")
+    lin.add_argument("--linmodel-settle", type=float, nargs="?", const=0.1, default=0.0, metavar="SECONDS",
+                     help="GTM_DesignSim's linmodel procedure, as the dissertation's (A2, B2, f0): linearise after "
+                          "SECONDS (default 0.1) of flight with the damage on; f0 = x0 - x(SECONDS)")
     lin.add_argument("-o", "--output", default=None, help="JSON file (default: print)")
 
     cal = sub.add_parser("calibrate", help="detector scales and thresholds from the scenario's nominal flight "
@@ -241,7 +244,7 @@ def _linearize(args) -> int:
         raise ConfigError(f"model {sc.model!r} is already linear: its (A, B) are dissertation (4.4.1)")
     if args.damage and args.damage not in model.damage_cases:
         raise ConfigError(f"--damage {args.damage}: the {sc.model} model's cases are {sorted(model.damage_cases)}")
-    result = model.linearize(args.damage, args.discrete)
+    result = model.linearize(args.damage, args.discrete, settle_s=args.linmodel_settle)
     if args.output:
         Path(args.output).write_text(json.dumps(result, indent=1))
         print(f"linearization written to {args.output}")

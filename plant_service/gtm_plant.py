@@ -264,13 +264,19 @@ class NonlinearGTM:
             B[:, j] = (one_step(x0, u0 + d) - one_step(x0, u0 - d)) / (2 * d[j])
         return A, B, one_step(x0, u0) - x0
 
-    def linearize(self, damage_case: int = 0, discrete: bool = False, inputs=CONTROLLED_INPUTS) -> dict:
+    def linearize(self, damage_case: int = 0, discrete: bool = False, inputs=CONTROLLED_INPUTS,
+                  settle_s: float = 0.0) -> dict:
         """(A, B, f0) at the trim point, dissertation state order, the given inputs (default: the
         chapter-7 FCC's). Continuous: f0 = f(x0, u0) (2.2.1); discrete: discretise, then linearise
-        (7.2.7)–(7.2.9)."""
+        (7.2.7)–(7.2.9). settle_s > 0 (continuous only): GTM_DesignSim's linmodel procedure, by which
+        the dissertation's (A2, B2, f0) of (4.4.1) were made: the Jacobians at the state x_s after
+        settle_s of flight from the trim with the damage on and the trim surfaces held
+        (gtm.trim.settle), and f0 = x0 − x_s, the settling offset (not a derivative: docs/theory.md)."""
         unknown = set(inputs) - set(INPUT_NAMES)
         if unknown:
             raise ConfigError(f"unknown inputs {sorted(unknown)}; the GTM's are {INPUT_NAMES}")
+        if settle_s < 0 or settle_s and discrete:
+            raise ConfigError(f"settle_s = {settle_s}: the linmodel settling run is >= 0 s and continuous only")
         cols = [INPUT_NAMES.index(name) for name in inputs]
         i = DISSERTATION_ORDER
         if discrete:
@@ -279,9 +285,15 @@ class NonlinearGTM:
         else:
             groups = {name: {k: v for k, v in self.controls(np.eye(4)[c]).items() if v}
                       for name, c in zip(inputs, cols)}
-            A, B, f0 = gtm_trim.jacobians(self.gtm, self.trim.x, self.controls(self.u_trim), groups, damage_case)
+            controls = self.controls(self.u_trim)
+            x = (gtm_trim.settle(self.gtm, self.trim.x, controls, damage_case, settle_s) if settle_s
+                 else self.trim.x)
+            A, B, f0 = gtm_trim.jacobians(self.gtm, x, controls, groups, damage_case)
+            if settle_s:
+                f0 = self.trim.x - x
         return {"state_names": list(STATE_NAMES), "input_names": list(inputs),
                 "discrete": discrete, "period_s": self.period_s if discrete else None, "damage_case": damage_case,
+                "settle_s": settle_s, "f0_is": "x0 - x(settle_s)" if settle_s else "f(x0, u0)",
                 "A": A[np.ix_(i, i)].tolist(), "B": B[i].tolist(), "f0": f0[i].tolist()}
 
     def operating_point(self) -> dict:

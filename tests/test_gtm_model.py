@@ -74,3 +74,31 @@ def test_trim_fails_cleanly_below_stall(gtm2009):
 def test_unknown_parameter_set_is_refused():
     with pytest.raises(ValueError, match="parameter set"):
         GTM("1999")
+
+
+def test_linmodel_settle_reproduces_the_printed_wing_tip_model(tmp_path):
+    """`ftc linearize --damage 4 --linmodel-settle`: GTM_DesignSim's linmodel procedure (0.1 s of
+    flight with the damage on, then the Jacobians there; f0 = x0 − x(0.1 s)) gives the dissertation's
+    (A2, B2, f0) of (4.4.1) for the 25 % wing-tip loss (2009 mass properties, 90 kt, γ = 1°): every
+    printed entry of magnitude ≥ 0.05 within 3 %. f0 is printed to two decimals: its entries are
+    held to 3 % or to half the last printed digit (q: −0.0949 prints as −0.09)."""
+    import json
+
+    from ftc_stack import cli
+    scenario = tmp_path / "gtm2009.toml"
+    scenario.write_text('[scenario]\nname = "linmodel"\nmodel = "gtm"\nperiod_s = 0.02\nduration_s = 1.0\n'
+                        '[plant]\nparameter_set = "2009"\neas_kts = 90.0\naltitude_ft = 800.0\ngamma_deg = 1.0\n'
+                        '[detector]\ncalibration = "gtm_90kt"\n')
+    out = tmp_path / "lin.json"
+    assert cli.main(["linearize", "--scenario", str(scenario), "--damage", "4", "--linmodel-settle",
+                     "-o", str(out)]) == 0
+    lin = json.loads(out.read_text())
+    assert lin["settle_s"] == 0.1 and lin["f0_is"] == "x0 - x(settle_s)"
+    for key, printed, floor in (("A", lg.A2, 0.0), ("B", lg.B2, 0.0), ("f0", lg.F0_DAMAGED, 0.005)):
+        ours, big = np.array(lin[key]), np.abs(printed) >= 0.05
+        assert np.all(np.abs(ours[big] - printed[big]) <= np.maximum(0.03 * np.abs(printed[big]), floor)), key
+    # at the held trim instead (the default), f0 is the derivative f(x0, u0): far from the printed one
+    held = json.loads(out.read_text()) if cli.main(["linearize", "--scenario", str(scenario), "--damage", "4",
+                                                    "-o", str(out)]) == 0 else None
+    assert held["settle_s"] == 0.0 and abs(held["f0"][6] - lg.F0_DAMAGED[6]) > 5.0
+    assert cli.main(["linearize", "--scenario", str(scenario), "--linmodel-settle", "0.1", "--discrete"]) == 2

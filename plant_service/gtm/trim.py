@@ -66,6 +66,29 @@ def trim(model: GTM, eas_kts: float, altitude_ft: float = 800.0, gamma_deg: floa
     return TrimPoint(state(sol.x), sol.x[3], sol.x[4], sol.x[5], sol.x[6], sol.x[0], worst)
 
 
+LINMODEL_SETTLE_S = 0.1          # linmodel.m's run before it linearizes (AERO_MODEL.md §10)
+LINMODEL_STEP_S = 1e-3           # RK4 step of that run: 1e-4 s gives the same Jacobians to 1e-9
+
+
+def settle(model: GTM, x: np.ndarray, controls: dict, damage_case: int = 0,
+           duration_s: float = LINMODEL_SETTLE_S, step_s: float = LINMODEL_STEP_S) -> np.ndarray:
+    """The state after GTM_DesignSim's linmodel settling run: the rigid body flown from x for
+    duration_s with the surfaces and throttles held (actuators, delays and engine lag bypassed, as
+    in trim) and the damage active from t = 0, by RK4. The dissertation's printed (A2, B2) of the
+    25 % wing-tip loss (4.4.1) are the Jacobians at this state, and its "f0" is x − settle(x)."""
+    def f(state):
+        return model.derivative(state, controls, damage_case)
+
+    x = np.array(x, dtype=float)
+    for _ in range(max(1, int(round(duration_s / step_s)))):
+        k1 = f(x)
+        k2 = f(x + step_s / 2 * k1)
+        k3 = f(x + step_s / 2 * k2)
+        k4 = f(x + step_s * k3)
+        x = x + step_s / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
 def jacobians(model: GTM, x: np.ndarray, controls: dict, inputs: dict[str, dict], damage_case: int = 0,
               step: float = 1e-5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continuous (A, B, f0 = f(x0, u0)) by central differences; `inputs` maps an input name to the
