@@ -9,6 +9,7 @@ one sub-table per detector, each the settings class of its module (every default
     [detector.output_sensor]  output_sensor.OutputSensorSettings  §12.2.2.2's output-sensor check
     [detector.kinematic]      kinematic_bank.KinematicSettings    the kinematic sensor bank
     [detector.effectiveness]  effectiveness.EffectivenessSettings the control-effectiveness monitor
+    [detector.front]          hypothesis_bank.FrontSettings       the damage front (one model per damage case)
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from detector_service import sampling
 from detector_service.actuator_monitor import ActuatorSettings
 from detector_service.core import DamageSettings
 from detector_service.effectiveness import EffectivenessSettings
+from detector_service.hypothesis_bank import FrontSettings
 from detector_service.kinematic_bank import KinematicSettings
 from detector_service.output_sensor import OutputSensorSettings
 from detector_service.sensor_bank import SensorBankSettings
@@ -42,6 +44,7 @@ class DetectorConfig:
     output_sensor: OutputSensorSettings = OutputSensorSettings()
     kinematic: KinematicSettings = KinematicSettings()
     effectiveness: EffectivenessSettings = EffectivenessSettings()
+    front: FrontSettings = FrontSettings()
 
     def samples(self, seconds: float) -> int:
         return sampling.samples(seconds, self.period_s)

@@ -142,8 +142,10 @@ class TrimFollower:
         self.schedule, self.cfg = schedule, cfg
         self.x0, self.u0 = np.asarray(x0, dtype=float), np.asarray(u0, dtype=float)
         self._started: set[int] = set()
+        self.started_now: list[tuple[int, int]] = []    # (change, samples inhibited) begun at the last `at`
 
     def at(self, t_s: float, decision: DamageDecision) -> tuple[np.ndarray, np.ndarray]:
+        self.started_now = []
         if not self.schedule.changes:
             return self.x0, self.u0
         x0, trim, _airspeed = self.schedule.at(t_s)
@@ -153,5 +155,7 @@ class TrimFollower:
             if i not in self._started and t_s >= start:
                 self._started.add(i)
                 damage = self.cfg.damage
-                decision.inhibit(self.cfg.samples(end - start + max(damage.settle_s, damage.window_s)))
+                samples = self.cfg.samples(end - start + max(damage.settle_s, damage.window_s))
+                decision.inhibit(samples)
+                self.started_now.append((i, samples))
         return self.x0, self.u0

@@ -1,83 +1,212 @@
-"""A bank of damage hypotheses tested on one-step innovations (pure): the candidate fast front of
-damage detection (issue 28), measured by bench/damage_front_study.py; not yet part of
-DetectorSystem.
+"""The damage front (pure): one sampled model per damage hypothesis, tested on one-step innovations,
+sees an abrupt structural change within a second or two (issue 28). The chapter-11 models
+(core.py) stay behind it: they identify the damaged model (Â2, B̂2, f̂0) and confirm.
 
 Each hypothesis c is a sampled model of the aircraft about the healthy trim, c = 0 the healthy one
-and c = 1 … the damage cases ("discretise, then linearise", (7.2.7)–(7.2.9), of the damaged plant
-at the healthy trim):
+and c = 1 … the damage cases of the operating point ("discretise, then linearise", (7.2.7)–(7.2.9),
+of the damaged plant at the healthy trim; ftc_aircraft.operating_point.DamageModel):
 
-    Δx(k+1) = A_c Δx(k) + B_c Δu(k+1) + f_c,    Δu(k+1): the measured surfaces over (k, k+1]
+    Δx(k+1) = A_c Δx(k) + B_c Δu(k) + f_c,    Δu(k): the measured surfaces held over [kT, (k+1)T)
 
-Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k+1) − f_c, on the force and moment rows.
-With r_c taken as white and Gaussian of the per-row spread σ the healthy model's innovations have in
-nominal flight (fixed, or a running estimate that follows the turbulence), the log-likelihood ratio
-of hypothesis c against the healthy one is
+Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k) − f_c, on the force and moment rows
+(u̇ ẇ q̇ v̇ ṙ ṗ: the kinematic rows θ, φ, ψ carry no evidence of an aerodynamic change). With r_c
+taken as white and Gaussian with the per-row spread σ_j of the healthy innovations, the
+log-likelihood ratio of hypothesis c against the healthy one is
 
     ℓ_c(k) = ½ Σ_j (r_0,j(k)² − r_c,j(k)²) / σ_j²
 
-and a CUSUM S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) accumulates it (Page's test; the drift ν takes up
-what the white-noise reading leaves out: turbulence and the linearisation error are coloured). A
-hypothesis whose S_c passes its threshold h_c is an alarm; the case named is the one whose summed
-ℓ_c over an isolation window after the alarm is the largest (the most likely model).
+and Page's CUSUM S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) accumulates it. The drift ν takes up
+what the white-noise reading leaves out: turbulence and the linearisation error are coloured.
+σ_j starts at the calibration's value and follows the ambient turbulence as an exponentially
+weighted RMS of the healthy innovations (time constant τ); it is frozen from the alarm on, so the
+damage it is testing cannot widen its own yardstick.
+
+A hypothesis whose S_c passes its threshold h_c raises the alarm; the case declared is the most
+likely over the isolation window from the alarm, and its onset the sample after that case's S_c
+last left zero. Two readings of "most likely" (`isolation`):
+
+    "likelihood"  the largest Σ ℓ_c: each model exactly as linearised;
+    "scaled"      the largest generalized likelihood ratio with the damage's size free: the healthy
+                  innovation r_0 = α d_c + noise along the change d_c = r_0 − r_c that hypothesis
+                  c predicts, α ≥ 0 fitted over the window, GLR_c = (Σ d_c·r_0/σ²)² / (2 Σ d_c·d_c/σ²)
+                  (0 for α < 0). A damage that the linearisation at the healthy trim gets in
+                  direction but not in size (the aircraft leaves the trim within the window) is still
+                  its own case, not the neighbour whose size happens to fit better. Structural damage does not heal: the
+declaration is latched. A scheduled operating-point change (§11.4.2 case III) swaps in the models
+of the new trim and inhibits the test while the trim moves (`retarget`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+
+from ftc_aircraft.operating_point import OperatingPoint
+from ftc_bus.ranges import NonNegative, Positive
+
+FORCE_MOMENT_STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "v_b_ftps", "r_radps", "p_radps")
+AFFECTED_INPUT_CHANGE = 0.1     # an input whose B column changes by more than this (relative) is "affected"
+
+
+@dataclass(frozen=True)
+class FrontSettings:
+    """[detector.front]: the damage front. Without thresholds (one per damage model of the operating
+    point, from `ftc calibrate`) it does not run."""
+    thresholds: tuple[float, ...] = ()   # h_c per damage case, in the operating point's order
+    sigma: tuple[float, ...] = ()        # σ_j of the healthy innovations per row (FORCE_MOMENT_STATES), calibrated
+    drift: NonNegative = 10.0            # ν
+    sigma_tau_s: Positive = 30.0         # τ of the running σ
+    isolation_s: Positive = 1.0          # the window after the alarm over which the case is chosen
+    isolation: Literal["likelihood", "scaled"] = "likelihood"   # how it is chosen (module docstring)
+    settle_s: NonNegative = 20.0         # no test before this (the FCC's start-up transient)
 
 
 @dataclass(frozen=True)
 class Hypothesis:
+    case: int                 # 0: healthy
     name: str
-    A: np.ndarray            # (n, n)
-    B: np.ndarray            # (n, m)
-    f: np.ndarray            # (n,)
+    A: np.ndarray             # (n, n)
+    B: np.ndarray             # (n, m) for the detector's inputs
+    f: np.ndarray             # (n,)
+    affected_inputs: tuple[str, ...] = ()   # the inputs whose effectiveness it changes, most first
 
 
-def innovations(h: Hypothesis, dx: np.ndarray, du: np.ndarray, rows) -> np.ndarray:
-    """r(k) for k = 0 … N−2 of a recorded flight: dx (N, n) states about trim, du (N, m) the
-    surfaces reported with each state (held over the interval before it), about trim."""
-    return (dx[1:] - dx[:-1] @ h.A.T - du[1:] @ h.B.T - h.f)[:, rows]
+@dataclass
+class FrontDecision:
+    alarmed: bool                   # S_c > h_c for some c (the isolation window is running)
+    alarm_raised: bool              # the alarm began at this sample
+    declared: Hypothesis | None     # set from the sample the case is declared on (latched)
+    changed: bool                   # the declaration happened at this sample
+    onset_sample: int | None
+    statistic: float                # max_c S_c / h_c (1: the threshold)
+    likelihood: np.ndarray          # the isolation score over the window so far (per damage case)
 
 
-def running_spread(healthy_innovations: np.ndarray, initial: np.ndarray, time_constant_samples: float) -> np.ndarray:
-    """σ_j(k) from the healthy model's innovations before sample k: an exponentially weighted RMS
-    of time constant τ, from `initial` (the calibration's σ). The ambient turbulence sets the spread;
-    with it ℓ_c keeps one scale in calm and in rough air. (N−1, rows)."""
-    alpha = 1.0 / time_constant_samples
-    var = np.asarray(initial, dtype=float) ** 2
-    out = np.empty_like(healthy_innovations)
-    for k, r in enumerate(healthy_innovations):
-        out[k] = var
-        var = (1.0 - alpha) * var + alpha * r ** 2
-    return np.sqrt(out)
-
-
-def log_likelihood_ratios(healthy: Hypothesis, damaged: list[Hypothesis], dx: np.ndarray, du: np.ndarray,
-                          sigma: np.ndarray, rows) -> np.ndarray:
-    """ℓ_c(k), (hypotheses, N−1); sigma per row, or per sample and row (running_spread)."""
-    r0 = innovations(healthy, dx, du, rows) / sigma
-    return np.array([0.5 * (r0 ** 2 - (innovations(h, dx, du, rows) / sigma) ** 2).sum(axis=1) for h in damaged])
-
-
-def cusum(llr: np.ndarray, drift: float) -> np.ndarray:
-    """S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν), S_c(−1) = 0, per hypothesis (row of llr)."""
-    out = np.empty_like(llr)
-    s = np.zeros(llr.shape[0])
-    for k in range(llr.shape[1]):
-        s = np.maximum(0.0, s + llr[:, k] - drift)
-        out[:, k] = s
+def hypotheses(op: OperatingPoint, inputs: tuple[str, ...], A: np.ndarray | None = None,
+               B_by_input: dict | None = None, f0: np.ndarray | None = None,
+               damage_models=None) -> list[Hypothesis]:
+    """Healthy, then the operating point's damage models, restricted to `inputs` (default: the
+    operating point's own trim; a scheduled change passes its A, B_by_input, f0, damage_models)."""
+    A = op.A if A is None else A
+    by_input = op.B_by_input if B_by_input is None else B_by_input
+    f0 = (op.f0 if op.f0 is not None else np.zeros(len(op.x0))) if f0 is None else f0
+    models = op.damage_models if damage_models is None else damage_models
+    B0 = np.column_stack([by_input[n] for n in inputs])
+    out = [Hypothesis(0, "healthy", A, B0, f0)]
+    for d in models:
+        B = np.column_stack([d.B_by_input[n] for n in inputs])
+        change = np.linalg.norm(B - B0, axis=0) / np.maximum(np.linalg.norm(B0, axis=0), 1e-12)
+        affected = sorted((-c, n) for n, c in zip(inputs, change) if c > AFFECTED_INPUT_CHANGE)
+        out.append(Hypothesis(d.case, d.name, d.A, B, d.f, tuple(n for _c, n in affected)))
     return out
 
 
-def first_alarm(statistic: np.ndarray, thresholds: np.ndarray, start: int = 0) -> int | None:
-    """The first sample ≥ start at which any hypothesis' S_c exceeds its h_c."""
-    above = np.flatnonzero((statistic[:, start:] > thresholds[:, None]).any(axis=0))
-    return int(above[0]) + start if len(above) else None
+class DamageFront:
+    def __init__(self, models: list[Hypothesis], settings: FrontSettings, period_s: float,
+                 state_names: tuple[str, ...]):
+        """models: healthy first (hypotheses()); ValueError for settings that do not fit them."""
+        if len(settings.thresholds) != len(models) - 1 or min(settings.thresholds, default=0.0) <= 0:
+            raise ValueError(f"detector.front.thresholds needs {len(models) - 1} positive values (one per damage "
+                             f"case: {[m.name for m in models[1:]]}), got {list(settings.thresholds)}")
+        if len(settings.sigma) != len(FORCE_MOMENT_STATES) or min(settings.sigma) <= 0:
+            raise ValueError(f"detector.front.sigma needs {len(FORCE_MOMENT_STATES)} positive values "
+                             f"({', '.join(FORCE_MOMENT_STATES)}), got {list(settings.sigma)}")
+        self.cfg = settings
+        self.rows = [state_names.index(n) for n in FORCE_MOMENT_STATES]
+        self.thresholds = np.asarray(settings.thresholds, dtype=float)
+        self.variance = np.asarray(settings.sigma, dtype=float) ** 2
+        self._alpha = period_s / settings.sigma_tau_s
+        self._settle = int(round(settings.settle_s / period_s))
+        self._isolation = max(1, int(round(settings.isolation_s / period_s)))
+        self.k = 0
+        self._inhibit_until = 0
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # r_0 of the last step judged
+        self.declared: Hypothesis | None = None
+        self.onset_sample: int | None = None
+        self._use(models)
+
+    def _use(self, models: list[Hypothesis]) -> None:
+        """Test these models from a fresh start (S_c = 0, no alarm)."""
+        self.models = models
+        self._A = np.stack([m.A for m in models])
+        self._B = np.stack([m.B for m in models])
+        self._f = np.stack([m.f for m in models])
+        self.statistic = np.zeros(len(models) - 1)          # S_c
+        self._left_zero = np.zeros(len(models) - 1, dtype=int)
+        self._likelihood = np.zeros(len(models) - 1)                # Σ ℓ_c over the isolation window (likelihood)
+        self._matched = np.zeros((2, len(models) - 1))              # Σ d_c·r_0/σ², Σ d_c·d_c/σ² (scaled)
+        self.alarm_sample: int | None = None
+
+    def retarget(self, models: list[Hypothesis], inhibit_samples: int) -> None:
+        """The models of a new trim (a scheduled operating-point change), and no test for the next
+        inhibit_samples samples. A declared damage stays declared."""
+        if self.declared is None:
+            self._use(models)
+        self._inhibit_until = max(self._inhibit_until, self.k + inhibit_samples)
+
+    def innovations(self, dx_previous, du_previous, dx) -> np.ndarray:
+        """r_c of every hypothesis (healthy first) on the force and moment rows, (hypotheses, rows)."""
+        predicted = self._A @ dx_previous + self._B @ du_previous + self._f
+        return (dx - predicted)[:, self.rows]
+
+    def log_likelihood_ratios(self, r: np.ndarray) -> np.ndarray:
+        """ℓ_c per damage case from the innovations r (healthy first)."""
+        return 0.5 * ((r[0] ** 2 - r[1:] ** 2) / self.variance).sum(axis=1)
+
+    def step(self, dx: np.ndarray, du: np.ndarray) -> FrontDecision:
+        """Δx(k) and the Δu(k) held after it; judges the innovation of the step (k−1 → k)."""
+        k, previous = self.k, self._previous
+        self.k += 1
+        self._previous = (np.asarray(dx, dtype=float), np.asarray(du, dtype=float))
+        if previous is None or self.declared is not None:
+            return self._decision(False)
+        r = self.innovations(*previous, dx)
+        llr, r0 = self.log_likelihood_ratios(r), r[0]
+        self.innovation = r0
+        if self.alarm_sample is None:
+            self.variance = (1.0 - self._alpha) * self.variance + self._alpha * r0 ** 2
+        if k < self._settle or k < self._inhibit_until:
+            return self._decision(False)
+        s = self.statistic + llr - self.cfg.drift
+        self._left_zero[s <= 0] = k + 1
+        self.statistic = np.maximum(s, 0.0)
+        raised = self.alarm_sample is None and bool(np.any(self.statistic > self.thresholds))
+        if raised:
+            self.alarm_sample = k
+        if self.alarm_sample is None:
+            return self._decision(False)
+        self._likelihood += llr
+        change = r0 - r[1:]                                         # d_c
+        self._matched += [(change * r0 / self.variance).sum(axis=1), (change ** 2 / self.variance).sum(axis=1)]
+        if k - self.alarm_sample + 1 < self._isolation:
+            return self._decision(False, raised)
+        best = int(np.argmax(self.isolation_score()))
+        self.declared, self.onset_sample = self.models[best + 1], int(self._left_zero[best])
+        return self._decision(True, raised)
+
+    def isolation_score(self) -> np.ndarray:
+        """Per damage case, over the isolation window so far: Σ ℓ_c, or GLR_c (module docstring)."""
+        if self.cfg.isolation == "likelihood":
+            return self._likelihood.copy()
+        along, size = self._matched
+        return np.where(along > 0, along ** 2 / (2 * np.maximum(size, 1e-300)), 0.0)
+
+    def leading(self, count: int = 2) -> list[Hypothesis]:
+        """The most likely damage cases so far in the isolation window (the largest S_c before it)."""
+        score = self.isolation_score() if self.alarm_sample is not None else self.statistic
+        return [self.models[1 + i] for i in np.argsort(-score)[:count]]
+
+    def _decision(self, changed: bool, raised: bool = False) -> FrontDecision:
+        return FrontDecision(self.alarm_sample is not None, raised, self.declared, changed, self.onset_sample,
+                             float(np.max(self.statistic / self.thresholds)), self.isolation_score())
 
 
-def isolate(llr: np.ndarray, alarm: int, window: int) -> int:
-    """The index of the most likely hypothesis over [alarm, alarm + window)."""
-    return int(np.argmax(llr[:, alarm:alarm + window].sum(axis=1)))
+def front_for(op: OperatingPoint, settings: FrontSettings, inputs: tuple[str, ...], period_s: float
+              ) -> DamageFront | None:
+    """The front on the operating point's damage models; None without thresholds or without models."""
+    if not settings.thresholds or not op.damage_models:
+        return None
+    return DamageFront(hypotheses(op, inputs), settings, period_s, op.state_names)

@@ -1,10 +1,11 @@
 """Detector node: pairs each state sample with the surfaces the plant then held, runs the damage
-detector, publishes residuals every sample, an alert on every decision change (at most 3 per
-10 s of flight: a flapping decision is rate-limited, its latest state still goes out), the identified
-damaged model (Â, B̂, f̂0) once a second and on every decision, and tells the plant how far it has
-got (lockstep credit). Where the plant reports each servo's position, the actuator monitor compares
-them with the FCC's commands (actuator_monitor.py) and alerts on each servo's failure and recovery
-(rate-limited per servo the same way)."""
+front (an alert at its alarm, one naming the case) and the damage detector, publishes residuals
+every sample, an alert on every decision change (at most 3 per 10 s of flight: a flapping decision
+is rate-limited, its latest state still goes out), the identified damaged model (Â, B̂, f̂0) once a
+second and on every decision, and tells the plant how far it has got (lockstep credit). Where the
+plant reports each servo's position, the actuator monitor compares them with the FCC's commands
+(actuator_monitor.py) and alerts on each servo's failure and recovery (rate-limited per servo the
+same way)."""
 
 from __future__ import annotations
 
@@ -159,6 +160,8 @@ class DetectorNode:
             status = messages.STATE_ORDER[channel] if checked.biased else None
             self._sensor_decision(self.output_limiter, checked.changed, status, t_usec, "detector.output", now,
                                   checked.onset_sample, checked.confidence, checked.explained, check.cfg.threshold)
+        if (front := step.front) is not None and (front.alarm_raised or front.changed):
+            self._front_alert(t_usec, front)
         d = out.decision
         cfg = self.system.damage.decision.cfg
         self.bus.put(keys.residuals(self.vid), DETECTOR_RESIDUALS.encode(self.bus.codec, t_usec, {
@@ -333,6 +336,33 @@ class DetectorNode:
             self._publish(t_usec, t_usec, m.MAV_SEVERITY_NOTICE, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_CLEARED,
                           f"{name} effect back {100 * fraction:.0f}% t={t_usec / 1e6:.2f}s", fraction,
                           ratio, source="detector.effect", component=component)
+
+    def _front_alert(self, t_usec: int, front) -> None:
+        """The damage front's alarm (UNISOLATED: damage is certain, the case is being chosen) and its
+        declaration: the case (pattern CASE_<n>) and the surface whose effectiveness it changes
+        most (component, the dialect's control channel; 0: none). With a servo isolated as failed
+        the declaration is a COUPLING warning (alerts.damage_text): a surface stuck off its command
+        changes the aircraft's response as a damage case does."""
+        m, h = self.m, front.declared
+        if front.alarm_raised:
+            bank = self.system.front
+            assert bank is not None
+            leading = ", ".join(f"case {c.case} {c.name}" for c in bank.leading())
+            self._publish(t_usec, t_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED,
+                          f"DAMAGE t={t_usec / 1e6:.2f}s, isolating (leading: {leading})", front.statistic, 1.0,
+                          source="detector.front", pattern=m.FTC_FAULT_PATTERN_UNISOLATED)
+        if h is None:
+            return
+        onset_usec = front.onset_sample * self.period if front.onset_sample is not None else t_usec
+        structural, coupling = damage_text(t_usec / 1e6, onset_usec / 1e6, self.failed_servos)
+        channel = h.affected_inputs[0] if h.affected_inputs else None
+        component = 1 + tuple(messages.ACTUATOR_CHANNELS).index(channel) if channel in messages.ACTUATOR_CHANNELS else 0
+        pattern = getattr(m, f"FTC_FAULT_PATTERN_CASE_{h.case}", m.FTC_FAULT_PATTERN_NONE)
+        surfaces = ", ".join(n.removesuffix("_deg") for n in h.affected_inputs) or "no control surface"
+        text = f"DAMAGE case {h.case} {h.name} ({surfaces}) t={t_usec / 1e6:.2f}s onset~{onset_usec / 1e6:.2f}s"
+        self._publish(t_usec, onset_usec, m.MAV_SEVERITY_CRITICAL if structural else m.MAV_SEVERITY_WARNING,
+                      m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED, text if structural else coupling,
+                      front.statistic, 1.0, source="detector.front", component=component, pattern=pattern)
 
     def _alert(self, t_usec: int, d) -> None:
         m = self.m

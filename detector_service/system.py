@@ -6,6 +6,7 @@ loop and the calibration run.
     output_check  the output-sensor check of §12.2.2.2 (output_sensor.py), None without a channel
     kinematic     the kinematic sensor bank (kinematic_bank.py), None without a window
     actuators     the actuator-failure monitor (actuator_monitor.py), None on a model without servos
+    front         the damage front (hypothesis_bank.py), None without its calibration or damage models
     trim          where (x0, u0) are under a scheduled operating-point change (core.TrimFollower)
 
 Three inputs, three steps, because each detector needs its own pairing of the samples:
@@ -23,6 +24,7 @@ import numpy as np
 from detector_service.actuator_monitor import ActuatorEvent, monitor_for
 from detector_service.config import DetectorConfig
 from detector_service.core import DamageDetector, DetectorOutput, TrimFollower
+from detector_service.hypothesis_bank import FrontDecision, front_for, hypotheses
 from detector_service.kinematic_bank import KinematicDecision, kinematic_bank_for
 from detector_service.output_sensor import OutputSensorDecision, output_check_for
 from detector_service.sensor_bank import SensorDecision, bank_for
@@ -34,6 +36,7 @@ class SampleOutput:
     damage: DetectorOutput                     # residuals, the damage decision, effectiveness changes
     sensor: SensorDecision | None              # the sensor-bias bank's decision (None: no bank)
     output: OutputSensorDecision | None        # the output-sensor check's (None: no check)
+    front: FrontDecision | None                # the damage front's (None: no front)
     dx: np.ndarray                             # x(k) − x0 and u − u0, the perturbations judged
     du: np.ndarray
 
@@ -47,19 +50,35 @@ class DetectorSystem:
         self.output_check = output_check_for(cfg)
         self.kinematic = kinematic_bank_for(cfg)
         self.actuators = monitor_for(op, cfg)
+        self.front = front_for(op, cfg.front, tuple(cfg.inputs), cfg.period_s)
         self.trim = TrimFollower(OperatingSchedule(op), cfg, op.x0, self.damage.u0)
+        self._op = op
 
     def step(self, t_s: float, x: np.ndarray, u: np.ndarray) -> SampleOutput:
         """x(k) (absolute, STATE_ORDER) at t_s = kT, and the detector inputs held over [kT, (k+1)T)."""
         x0, u0 = self.trim.at(t_s, self.damage.decision)
+        if self.front is not None:
+            for change, samples in self.trim.started_now:
+                self._retarget_front(self.front, self._op.schedule[change], samples)
         dx, du = x - x0, u - u0
         out = self.damage.step(dx, du)
+        front = self.front.step(dx, du) if self.front is not None else None
         sensor = self.sensor_bank.step(dx, du) if self.sensor_bank is not None else None
         output = None
         if self.output_check is not None:
             check, channel, columns = self.output_check
             output = check.step(dx[channel], du[list(columns)])
-        return SampleOutput(out, sensor, output, dx, du)
+        return SampleOutput(out, sensor, output, front, dx, du)
+
+    def _retarget_front(self, front, change, samples: int) -> None:
+        """A scheduled change begins: the front tests the models of its trim once it has settled
+        (the old ones where the operating-point file has none for it)."""
+        if change.A is not None and change.B_by_input is not None and change.damage_models:
+            models = hypotheses(self._op, tuple(self.cfg.inputs), change.A, change.B_by_input, change.f0,
+                                change.damage_models)
+        else:
+            models = front.models
+        front.retarget(models, samples)
 
     def step_kinematic(self, x: np.ndarray, lost: int = 0,
                        position_ned_ft: tuple[float, float, float] | None = None) -> KinematicDecision | None:

@@ -10,7 +10,9 @@ It holds what a flight-control engineer knows of the aircraft before it flies:
 - the design information of that model (relative degrees, the signs of Kp's leading minors, the
   surface limits: assumptions (A3)-(A4) of §7.1);
 - the nominal servos (`ServoDescription`, None on a model without servos);
-- the scheduled operating-point changes, each with its trim and linearisation (§11.4.2 case III).
+- the scheduled operating-point changes, each with its trim and linearisation (§11.4.2 case III);
+- one sampled model per damage case the plant knows, at the same healthy trim (`DamageModel`):
+  the hypotheses of the detector's damage front (detector_service/hypothesis_bank.py).
 """
 
 from __future__ import annotations
@@ -59,6 +61,28 @@ class ServoDescription:
 
 
 @dataclass(frozen=True, eq=False)
+class DamageModel:
+    """A damage case's sampled model at the healthy trim, Δx(k+1) = A Δx(k) + B Δu(k) + f
+    ("discretise, then linearise" (7.2.7)-(7.2.9) of the damaged plant at the undamaged trim: what
+    the aircraft does in the first seconds after the damage, before anything re-trims)."""
+
+    case: int
+    name: str
+    A: np.ndarray
+    B_by_input: dict[str, np.ndarray]
+    f: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"case": self.case, "name": self.name, "A": self.A.tolist(),
+                "B_by_input": {k: v.tolist() for k, v in self.B_by_input.items()}, "f": self.f.tolist()}
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> DamageModel:
+        return cls(int(raw["case"]), str(raw["name"]), np.array(raw["A"], dtype=float),
+                   {k: np.array(v, dtype=float) for k, v in raw["B_by_input"].items()}, np.array(raw["f"], dtype=float))
+
+
+@dataclass(frozen=True, eq=False)
 class TrimChange:
     """A scheduled operating-point change: from at_s the trim moves over ramp_s to the one at
     eas_kts (x0, trim command), where the sampled model is (A, B_by_input)."""
@@ -70,6 +94,8 @@ class TrimChange:
     trim_command: dict[str, float]
     A: np.ndarray | None = None
     B_by_input: dict[str, np.ndarray] | None = None
+    f0: np.ndarray | None = None
+    damage_models: tuple[DamageModel, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +120,7 @@ class OperatingPoint:
     source: str = ""
     servos: ServoDescription | None = None
     schedule: tuple[TrimChange, ...] = ()
+    damage_models: tuple[DamageModel, ...] = ()
 
     def input_columns(self, names, B_by_input: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(B restricted to the named inputs, their trim values u0); inputs not in u0 take the trim
@@ -151,6 +178,7 @@ class OperatingPoint:
         schedule = tuple(_trim_change(c) for c in raw.get("schedule", ()))
         if any(c.x0.shape != arrays["x0"].shape for c in schedule):
             raise ValueError("a schedule entry's x0 does not match x0")
+        damage_models = _damage_models(raw.get("damage_models", ()), arrays["A"].shape)
         return cls(model=raw.get("model", ""), period_s=float(raw["period_s"]), state_names=tuple(raw["state_names"]),
                    x0=arrays["x0"], input_names=input_names, u0=arrays["u0"],
                    output_names=tuple(raw.get("output_names", ())), A=arrays["A"], B=arrays["B"], C=arrays["C"],
@@ -158,7 +186,7 @@ class OperatingPoint:
                    trim_command=dict(raw.get("trim_command", {})), airspeed_kts_eas=raw.get("airspeed_kts_eas"),
                    altitude_ft=raw.get("altitude_ft"), gamma_deg=raw.get("gamma_deg"),
                    f0=None if raw.get("f0") is None else np.array(raw["f0"], dtype=float),
-                   source=raw.get("source", ""), servos=servos, schedule=schedule)
+                   source=raw.get("source", ""), servos=servos, schedule=schedule, damage_models=damage_models)
 
     def to_dict(self) -> dict:
         """The file's JSON object (from_dict's inverse)."""
@@ -174,12 +202,16 @@ class OperatingPoint:
                           "surface_limits_deg": {k: list(v) for k, v in self.design.surface_limits_deg.items()}},
                "servos": None if self.servos is None else {
                    k: list(v) if isinstance(v, tuple) else v for k, v in vars(self.servos).items()}}
+        if self.damage_models:
+            out["damage_models"] = [d.to_dict() for d in self.damage_models]
         if self.schedule:
             out["schedule"] = [{"at_s": c.at_s, "ramp_s": c.ramp_s, "eas_kts": c.eas_kts, "x0": c.x0.tolist(),
                                 "trim_command": dict(c.trim_command), "state_names": list(self.state_names),
                                 "A": None if c.A is None else c.A.tolist(),
                                 "B_by_input": None if c.B_by_input is None
-                                else {k: v.tolist() for k, v in c.B_by_input.items()}}
+                                else {k: v.tolist() for k, v in c.B_by_input.items()},
+                                "f0": None if c.f0 is None else c.f0.tolist(),
+                                "damage_models": [d.to_dict() for d in c.damage_models]}
                                for c in self.schedule]
         return out
 
@@ -191,7 +223,21 @@ def _trim_change(raw: dict) -> TrimChange:
     return TrimChange(float(raw["at_s"]), float(raw["ramp_s"]), float(raw["eas_kts"]), np.array(raw["x0"], dtype=float),
                       dict(raw["trim_command"]), None if raw.get("A") is None else np.array(raw["A"], dtype=float),
                       None if raw.get("B_by_input") is None
-                      else {k: np.array(v, dtype=float) for k, v in raw["B_by_input"].items()})
+                      else {k: np.array(v, dtype=float) for k, v in raw["B_by_input"].items()},
+                      None if raw.get("f0") is None else np.array(raw["f0"], dtype=float),
+                      tuple(DamageModel.from_dict(d) for d in raw.get("damage_models", ())))
+
+
+def _damage_models(raw, shape: tuple) -> tuple[DamageModel, ...]:
+    """The file's damage models, each checked against A's shape and for finite numbers."""
+    models = tuple(DamageModel.from_dict(d) for d in raw)
+    for d in models:
+        arrays = [d.A, d.f, *d.B_by_input.values()]
+        if d.A.shape != shape or d.f.shape != shape[:1] or any(b.shape != shape[:1] for b in d.B_by_input.values()):
+            raise ValueError(f"damage model {d.case} ({d.name}): shapes do not match A {shape}")
+        if not all(np.isfinite(a).all() for a in arrays):
+            raise ValueError(f"damage model {d.case} ({d.name}): non-finite numbers")
+    return models
 
 
 def read(path: str | Path) -> OperatingPoint:

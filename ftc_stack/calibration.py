@@ -15,7 +15,12 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
   least-squares effectiveness b̂ / b_nominal over the flights (detector_service/effectiveness.py),
   and its smallest value as a fraction of that mean (the margin the declaration ratio has);
 - output_sensor.threshold (with output_sensor.channel set): margin × the largest R = P_bias-free −
-  P_total of the §12.2.2.2 check over the flights (detector_service/output_sensor.py).
+  P_total of the §12.2.2.2 check over the flights (detector_service/output_sensor.py);
+- front.sigma, front.thresholds (on a plant with damage models): the RMS of the healthy model's
+  one-step innovations per force and moment row over the flights at the first turbulence level, then
+  margin × the largest CUSUM S_c of each damage case over every flight (at least margin × 1: a
+  hypothesis never favoured in nominal flight still needs evidence; detector_service/hypothesis_bank.py).
+  `turbulence` flies every seed again at each listed σ [ft/s]: the front must hold in rough air too.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import dataclasses
 
 import numpy as np
 
+from detector_service import hypothesis_bank
 from detector_service.core import HighPass
 from detector_service.kinematic_bank import PATTERNS
 from detector_service.system import DetectorSystem
@@ -45,6 +51,8 @@ class Calibration:
     effectiveness_baseline: tuple[float, ...] = ()
     effectiveness_lowest: tuple[float, ...] = ()      # the smallest b̂ / (b_nominal · baseline) seen
     output_sensor_threshold: float = 0.0               # 0: no output-sensor check configured
+    front_sigma: tuple[float, ...] = ()                # () : no damage front (no damage models)
+    front_thresholds: tuple[float, ...] = ()
 
     def toml(self) -> str:
         """The measured values as a calibration file (ftc_stack/calibrations/<name>.toml): the shared
@@ -59,12 +67,22 @@ class Calibration:
                 + (f"\n[effectiveness]\nbaseline = {numbers(self.effectiveness_baseline)}   # lowest in nominal "
                    f"flight: {numbers(self.effectiveness_lowest)} of it\n" if self.effectiveness_baseline else "")
                 + (f"\n[output_sensor]\nthreshold = {self.output_sensor_threshold:.4g}\n"
-                   if self.output_sensor_threshold else ""))
+                   if self.output_sensor_threshold else "")
+                + (f"\n[front]\nsigma = {numbers(self.front_sigma)}\nthresholds = {numbers(self.front_thresholds)}\n"
+                   if self.front_thresholds else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
     """The scenario without damage and without actuator or sensor faults (wind and noise kept)."""
     return dataclasses.replace(sc, damage=(), faults=tuple(f for f in sc.faults if f.kind == "wind"))
+
+
+def with_turbulence(sc: Scenario, sigma_ftps: float) -> Scenario:
+    """The scenario with its wind entries' turbulence at σ on every axis [ft/s]."""
+    winds = {"sigma_u_ftps": sigma_ftps, "sigma_v_ftps": sigma_ftps, "sigma_w_ftps": sigma_ftps}
+    return dataclasses.replace(sc, faults=tuple(
+        dataclasses.replace(f, fault=dataclasses.replace(f.fault, **winds)) if f.kind == "wind" else f
+        for f in sc.faults))
 
 
 @dataclasses.dataclass
@@ -98,10 +116,12 @@ def flight(sc: Scenario) -> NominalFlight:
 
 
 def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True,
-              seeds: tuple[int, ...] = ()) -> Calibration:
+              seeds: tuple[int, ...] = (), turbulence: tuple[float, ...] = ()) -> Calibration:
     """rescale=False keeps the scenario's scales and calibrates the thresholds only. seeds: fly the
     nominal flight once per seed (noise and turbulence realizations) and calibrate on all of them
-    (default: the scenario's seed): the statistics' tails differ between realizations."""
+    (default: the scenario's seed): the statistics' tails differ between realizations. turbulence:
+    σ [ft/s] to fly each seed at (default: the scenario's); the damage front's only (the module
+    docstring); the other detectors calibrate on the first level's flights."""
     if not margin > 0 or not 0 < quantile <= 1:
         raise ConfigError(f"margin must be > 0 and quantile in (0, 1], got {margin}, {quantile}")
     cfg = sc.detector
@@ -109,8 +129,15 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     if sc.samples <= settle + 1:
         raise ConfigError(f"a {sc.duration_s} s flight is not longer than the detector's settling time "
                          f"{cfg.damage.settle_s} s")
+    if any(not v >= 0 for v in turbulence):
+        raise ConfigError(f"turbulence σ must be >= 0 ft/s, got {list(turbulence)}")
+    if turbulence and not any(f.kind == "wind" for f in sc.faults):
+        raise ConfigError("turbulence levels need a [[faults]] kind = \"wind\" entry in the scenario to set σ on")
     op = operating_point(model_for(sc.plant_config()))
-    flights = [flight(nominal(dataclasses.replace(sc, seed=seed))) for seed in (seeds or (sc.seed,))]
+    seeded = [nominal(dataclasses.replace(sc, seed=seed)) for seed in (seeds or (sc.seed,))]
+    levels = [[with_turbulence(s, sigma) for s in seeded] for sigma in turbulence] or [seeded]
+    by_level = [[flight(s) for s in level] for level in levels]
+    flights = by_level[0]
     if rescale:
         filtered = []
         for f in flights:
@@ -149,6 +176,38 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     lowest = fractions.min(axis=0) / baseline if len(fractions) else np.array([])
     eta = margin * np.quantile(stats, quantile, axis=0)
     kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic.window_s > 0 else ()
+    sigma, thresholds = front_calibration(op, cfg, by_level, margin)
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
                        stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()),
-                       margin * max(output_largest, 1e-12) if cfg.output_sensor.channel else 0.0)
+                       margin * max(output_largest, 1e-12) if cfg.output_sensor.channel else 0.0, sigma, thresholds)
+
+
+def front_calibration(op, cfg, by_level: list[list[NominalFlight]], margin: float) -> tuple[tuple, tuple]:
+    """The damage front's σ and h_c (the module docstring); () without damage models."""
+    if not op.damage_models:
+        return (), ()
+    models = hypothesis_bank.hypotheses(op, tuple(cfg.inputs))
+    settle = cfg.samples(cfg.front.settle_s)
+    unbounded = (float("inf"),) * (len(models) - 1)
+
+    u0 = op.input_columns(cfg.inputs)[1]
+    innovations: list = []      # r_0 after settling, first level
+    peaks: list = []            # S_c after settling, every flight
+
+    def fly(f: NominalFlight, sigma, record: list, attribute: str) -> None:
+        front = hypothesis_bank.DamageFront(models, dataclasses.replace(cfg.front, thresholds=unbounded, sigma=sigma),
+                                            cfg.period_s, op.state_names)
+        for k, pair in enumerate(zip(f.x - op.x0, f.u - u0)):
+            front.step(*pair)
+            if k >= settle:
+                record.append(getattr(front, attribute).copy())
+
+    for f in by_level[0]:
+        fly(f, (1.0,) * len(hypothesis_bank.FORCE_MOMENT_STATES), innovations, "innovation")
+    sigma = tuple(np.sqrt(np.mean(np.square(innovations), axis=0)).tolist())
+    for level in by_level:
+        for f in level:
+            fly(f, sigma, peaks, "statistic")
+    largest = np.max(peaks, axis=0)
+    return sigma, tuple((margin * np.maximum(largest, 1.0)).tolist())
+

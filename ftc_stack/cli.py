@@ -145,12 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser("calibrate", help="detector scales and thresholds from the scenario's nominal flight "
                                            "(damage and actuator/sensor faults removed; noise and wind kept)")
     cal.add_argument("--scenario", default=str(scenario_mod.DEFAULT_SCENARIO))
+    cal.add_argument("--campaign", default="", help="calibrate on this campaign's entry --entry instead of --scenario")
+    cal.add_argument("--entry", default="", help="the campaign entry's name, as its report names it")
     cal.add_argument("--duration", type=float, default=None, help="nominal flight length [s] (default: the scenario's)")
     cal.add_argument("--margin", type=float, default=2.0, help="threshold = margin × the quantile of J (default 2)")
     cal.add_argument("--quantile", type=float, default=1.0, help="of J after settling (default 1: the largest)")
     cal.add_argument("--keep-scales", action="store_true", help="calibrate the thresholds on the scenario's scales")
     cal.add_argument("--seeds", default="", help="comma-separated noise/turbulence seeds, one nominal flight each "
                                                  "(default: the scenario's seed)")
+    cal.add_argument("--turbulence", default="", help="comma-separated turbulence σ [ft/s]: every seed flown at each "
+                                                      "(the damage front's thresholds; default: the scenario's)")
 
     sub.add_parser("schema", help="print the scenario file's JSON schema (for editors that check TOML against one)")
     return parser
@@ -213,17 +217,31 @@ def _calibrate(args) -> int:
     import dataclasses
 
     from ftc_stack import calibration
-    sc = scenario_mod.load(args.scenario)
+    if args.campaign:
+        from ftc_stack.campaign import spec
+        entries = {cs.entry: cs.scenario for cs in spec.load(args.campaign).scenarios}
+        if args.entry not in entries:
+            raise ConfigError(f"--entry: {args.campaign} has no entry {args.entry!r}; it has {sorted(entries)}")
+        sc, source = entries[args.entry], f"{args.campaign} entry {args.entry!r}"
+    else:
+        sc, source = scenario_mod.load(args.scenario), args.scenario
     if args.duration is not None:
         sc = dataclasses.replace(sc, duration_s=args.duration)
     try:
         seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
     except ValueError:
         raise ConfigError(f"--seeds: expected comma-separated whole numbers, got {args.seeds!r}") from None
-    result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales, seeds=seeds)
+    try:
+        turbulence = tuple(float(v) for v in args.turbulence.split(",") if v.strip())
+    except ValueError:
+        raise ConfigError(f"--turbulence: expected comma-separated numbers [ft/s], got {args.turbulence!r}") from None
+    result = calibration.calibrate(sc, args.margin, args.quantile, rescale=not args.keep_scales, seeds=seeds,
+                                   turbulence=turbulence)
     flights = f"{len(seeds)} flights (seeds {args.seeds}) of " if seeds else ""
+    levels = (f" at turbulence σ = {args.turbulence} ft/s each (the damage front; the others: the first)"
+              if turbulence else "")
     print(f"# a detector calibration (ftc_stack/calibrations/<name>.toml) from {flights}{sc.duration_s:g} s "
-          f"of nominal flight of {args.scenario} "
+          f"of nominal flight of {source}{levels} "
           f"(after {sc.detector.damage.settle_s:g} s "
           f"of settling): thresholds = {args.margin:g} x the {args.quantile:g} quantile of J1, J2 "
           f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, "

@@ -37,6 +37,7 @@ range is refused with the file, line and dotted field path ("case.toml:12: detec
     [detector.output_sensor]  §12.2.2.2's output-sensor check
     [detector.kinematic]      the kinematic sensor bank (thresholds)
     [detector.effectiveness]  the control-effectiveness monitor (baseline)
+    [detector.front]          the damage front: one sampled model per damage case (thresholds, sigma)
                  A flat field from before the sub-tables (damage_window_s) is refused with where it
                  moved ("moved: write it as window_s in [detector.damage]").
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,
@@ -170,7 +171,7 @@ CALIBRATIONS = Path(__file__).with_name("calibrations")
 # what a calibration file may set: the values `ftc calibrate` and bench/detector_tradeoff.py measure
 CALIBRATED_FIELDS = {"inputs": None, "state_scale": None, "input_scale": None,
                      "damage": ("coupling_drift", "healthy_threshold", "damaged_threshold"),
-                     "kinematic": ("thresholds",), "effectiveness": ("baseline",)}
+                     "kinematic": ("thresholds",), "effectiveness": ("baseline",), "front": ("thresholds", "sigma")}
 
 
 def calibrated_detector_table(table) -> dict:

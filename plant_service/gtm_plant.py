@@ -315,8 +315,16 @@ class NonlinearGTM:
                 "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES)},
                 "source": f"trim of {self.name} at {self.eas_kts} kt EAS, {self.altitude_ft} ft, γ = "
                           f"{self.gamma_deg}°, discretise-then-linearise at period_s (§7.1–7.2)",
+                "damage_models": [self._damage_model(case) for case in sorted(self.damage_cases)],
             }
         return self._op
+
+    def _damage_model(self, case: int) -> dict:
+        """A damage case's sampled model at the healthy trim (operating_point.DamageModel)."""
+        A, B, f = self.discrete_jacobians(self.trim.x, self.u_trim, case)
+        i = DISSERTATION_ORDER
+        return {"case": case, "name": self.damage_cases[case], "A": A[np.ix_(i, i)].tolist(),
+                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES)}, "f": f[i].tolist()}
 
 
 def _servo_table(spec: dict, trim_deg: np.ndarray, option: str, parameters):

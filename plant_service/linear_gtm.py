@@ -159,4 +159,11 @@ class LinearGTM:
             "B": d.B.tolist(),
             "B_by_input": {name: d.B[:, j].tolist() for j, name in enumerate(INPUT_NAMES)},
             "source": "dissertation (4.4.1), healthy (A1, B1), ZOH-sampled at period_s",
+            "damage_models": [self._damage_model(case) for case in sorted(DAMAGE_CASES)],
         }
+
+    def _damage_model(self, case: int) -> dict:
+        """The damaged model (A2, B2, f0) of (4.4.1), ZOH-sampled (operating_point.DamageModel)."""
+        d = discrete(case, self.period_s)
+        return {"case": case, "name": DAMAGE_CASES[case], "A": d.A.tolist(),
+                "B_by_input": {name: d.B[:, j].tolist() for j, name in enumerate(INPUT_NAMES)}, "f": d.f0.tolist()}

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_aircraft import conditions
-from ftc_aircraft.operating_point import DesignInfo, OperatingPoint, TrimChange
+from ftc_aircraft.operating_point import DamageModel, DesignInfo, OperatingPoint, TrimChange
 from ftc_bus.errors import ConfigError
 from plant_service.config import MODELS, PlantConfig
 from plant_service.linear_gtm import LinearGTM
@@ -104,7 +104,7 @@ def write(model, path: str | Path, config: PlantConfig | None = None) -> Operati
 
 def schedule(config: PlantConfig) -> tuple[TrimChange, ...]:
     """Each [[operating_points]] change with the trim it moves to (x0, trim command) and the
-    sampled linearisation there (A, B_by_input: chapter 10's per-mode design model)."""
+    sampled linearisation there (A, B_by_input, f0: chapter 10's per-mode design model) and its damage models."""
     out = []
     for change in config.operating_points:
         moved = dataclasses.replace(config, options={**config.options, "eas_kts": change.eas_kts})
@@ -112,7 +112,9 @@ def schedule(config: PlantConfig) -> tuple[TrimChange, ...]:
         by_input = target.get("B_by_input")
         out.append(TrimChange(change.at_s, change.ramp_s, change.eas_kts, np.array(target["x0"], dtype=float),
                               dict(target["trim_command"]), np.array(target["A"], dtype=float),
-                              None if by_input is None else {k: np.array(v, dtype=float) for k, v in by_input.items()}))
+                              None if by_input is None else {k: np.array(v, dtype=float) for k, v in by_input.items()},
+                              None if target.get("f0") is None else np.array(target["f0"], dtype=float),
+                              tuple(DamageModel.from_dict(d) for d in target.get("damage_models", ()))))
     return tuple(out)
 
 

@@ -1,6 +1,7 @@
 """`ftc calibrate`: detector scales and thresholds from nominal flight, as the node sees it."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -55,11 +56,19 @@ def test_cli_prints_a_detector_table_and_refuses_bad_options(capsys):
     out = capsys.readouterr().out
     assert out.startswith("# a detector calibration (ftc_stack/calibrations/<name>.toml) from 30 s")
     assert "[damage]\nhealthy_threshold = " in out
+    assert "[front]\nsigma = " in out          # the linear GTM's damage case is the front's hypothesis
     assert cli.main(["calibrate", "--quantile", "1.5"]) == 2
     assert "quantile" in capsys.readouterr().err
     assert cli.main(["calibrate", "--duration", "10"]) == 2         # not longer than the settling time
     assert cli.main(["calibrate", "--seeds", "1,x"]) == 2
     assert "--seeds" in capsys.readouterr().err
+    assert cli.main(["calibrate", "--turbulence", "1,-3", "--duration", "30"]) == 2
+    assert "turbulence" in capsys.readouterr().err
+    assert cli.main(["calibrate", "--turbulence", "1,3", "--duration", "30"]) == 2     # no wind to set σ on
+    assert "wind" in capsys.readouterr().err
+    campaign = str(Path(__file__).resolve().parent.parent / "campaigns" / "detector_gtm.toml")
+    assert cli.main(["calibrate", "--campaign", campaign, "--entry", "no such entry"]) == 2
+    assert "90 kt: 30 min nominal flight" in capsys.readouterr().err
 
 
 def test_an_internal_failure_exits_1_with_its_traceback_not_2(tmp_path):

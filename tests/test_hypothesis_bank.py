@@ -1,63 +1,133 @@
-"""The damage-hypothesis bank on one-step innovations (detector_service/hypothesis_bank.py): a
-linear system flown by its healthy model, then by one of two damaged ones."""
+"""The damage front (detector_service/hypothesis_bank.py): a linear system flown by its healthy
+model, then by one of two damaged ones."""
+
+import dataclasses
 
 import numpy as np
+import pytest
 
 from detector_service import hypothesis_bank as hb
 
-ROWS = [0, 1, 2]
-A0 = np.array([[0.95, 0.05, 0.0], [0.0, 0.9, 0.1], [0.02, 0.0, 0.85]])
-B0 = np.array([[0.1, 0.0], [0.0, 0.2], [0.05, 0.05]])
-HEALTHY = hb.Hypothesis("healthy", A0, B0, np.zeros(3))
-# one loses the second input's effect, the other gains a moment offset
-DAMAGED = [hb.Hypothesis("input lost", A0, B0 * [1.0, 0.0], np.zeros(3)),
-           hb.Hypothesis("offset", A0, B0, np.array([0.0, 0.0, -0.05]))]
+STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
+RNG = np.random.default_rng(0)
+A0 = np.eye(9) * 0.9 + 0.02 * RNG.standard_normal((9, 9))
+B0 = 0.1 * RNG.standard_normal((9, 2))
+HEALTHY = hb.Hypothesis(0, "healthy", A0, B0, np.zeros(9))
+# one loses the second input's effect, the other gains a moment offset on q
+DAMAGED = [hb.Hypothesis(1, "input lost", A0, B0 * [1.0, 0.0], np.zeros(9), ("rudder_deg",)),
+           hb.Hypothesis(2, "offset", A0, B0, np.eye(9)[2] * -0.05)]
+MODELS = [HEALTHY, *DAMAGED]
 NOISE = 0.01
+PERIOD_S = 0.03
+SETTINGS = hb.FrontSettings(thresholds=(1.0, 1.0), sigma=(NOISE,) * 6, drift=1.0, isolation_s=0.3, settle_s=3.0)
 
 
-def fly(model: hb.Hypothesis, n: int, seed: int, switch_to: hb.Hypothesis | None = None, at: int = 0):
+def fly(n: int, seed: int, switch_to: hb.Hypothesis | None = None, at: int = 0, noise: float = NOISE):
+    """(dx(k), du(k) held after it) for k = 0 … n−1."""
     rng = np.random.default_rng(seed)
-    x, dx, du = np.zeros(3), [np.zeros(3)], [np.zeros(2)]
-    for k in range(n - 1):
+    x, dx, du = np.zeros(9), [], []
+    for k in range(n):
         u = np.array([np.sin(0.07 * k), np.sin(0.13 * k + 1.0)])       # a rich input, measured
-        m = switch_to if switch_to is not None and k >= at else model
-        x = m.A @ x + m.B @ u + m.f + NOISE * rng.standard_normal(3)
         dx.append(x)
         du.append(u)
+        m = switch_to if switch_to is not None and k >= at else HEALTHY
+        x = m.A @ x + m.B @ u + m.f + noise * rng.standard_normal(9)
     return np.array(dx), np.array(du)
 
 
-def test_innovations_of_the_true_model_are_its_noise():
-    dx, du = fly(HEALTHY, 2000, seed=1)
-    r = hb.innovations(HEALTHY, dx, du, ROWS)
-    assert r.shape == (1999, 3)
-    np.testing.assert_allclose(r.std(axis=0), NOISE, rtol=0.1)
-    assert np.abs(hb.innovations(DAMAGED[1], dx, du, ROWS).mean(axis=0)[2] - 0.05) < 0.002
+def run(front: hb.DamageFront, dx, du) -> list[hb.FrontDecision]:
+    return [front.step(*pair) for pair in zip(dx, du)]
 
 
-def test_cusum_is_pages_recursion():
-    llr = np.array([[1.0, -5.0, 2.0, 2.0], [0.0, 0.0, 0.0, 3.0]])
-    np.testing.assert_allclose(hb.cusum(llr, drift=0.5), [[0.5, 0.0, 1.5, 3.0], [0.0, 0.0, 0.0, 2.5]])
+def largest_statistic(seed: int, settings=SETTINGS, noise: float = NOISE) -> np.ndarray:
+    unbounded = dataclasses.replace(settings, thresholds=(float("inf"),) * 2)
+    front = hb.DamageFront(MODELS, unbounded, PERIOD_S, STATES)
+    return np.max([front.step(*pair) and front.statistic for pair in zip(*fly(3000, seed, noise=noise))], axis=0)
 
 
-def test_a_switch_to_a_damaged_model_is_seen_at_once_and_named_while_healthy_flight_stays_quiet():
-    sigma = hb.innovations(HEALTHY, *fly(HEALTHY, 3000, seed=2), ROWS).std(axis=0)
-    calibration = hb.log_likelihood_ratios(HEALTHY, DAMAGED, *fly(HEALTHY, 3000, seed=3), sigma, ROWS)
-    thresholds = 2 * hb.cusum(calibration, drift=1.0).max(axis=1)
-    quiet = hb.log_likelihood_ratios(HEALTHY, DAMAGED, *fly(HEALTHY, 3000, seed=4), sigma, ROWS)
-    assert hb.first_alarm(hb.cusum(quiet, drift=1.0), thresholds) is None
+def test_the_healthy_innovations_are_the_noise_and_a_true_damage_model_wins_its_likelihood():
+    front = hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=(1e9, 1e9)), PERIOD_S, STATES)
+    dx, du = fly(2000, seed=1, switch_to=DAMAGED[1], at=0)
+    innovations, llr = [], []
+    for k in range(1, len(dx)):
+        r = front.innovations(dx[k - 1], du[k - 1], dx[k])
+        innovations.append(r[0])
+        llr.append(front.log_likelihood_ratios(r))
+    # the flown model is "offset": the healthy innovation carries its −0.05 on q̇, the ratio favours it
+    assert np.mean(innovations, axis=0)[2] == pytest.approx(-0.05, abs=0.002)
+    assert np.mean(llr, axis=0)[1] > 5.0 > np.mean(llr, axis=0)[0]
+
+
+def test_pages_recursion_with_its_onset_and_no_test_while_settling():
+    front = hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=(1e9, 1e9), settle_s=0.0),
+                           PERIOD_S, STATES)
+    sequence = [np.array([1.0, 0.0]), np.array([-5.0, 0.0]), np.array([2.0, 0.0]), np.array([2.0, 3.0])]
+    expected = [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [2.0, 2.0]]
+    front.step(np.zeros(9), np.zeros(2))
+    for llr, want in zip(sequence, expected):
+        front.log_likelihood_ratios = lambda _r, value=llr: value
+        front.step(np.zeros(9), np.zeros(2))
+        np.testing.assert_allclose(front.statistic, want)
+    assert front._left_zero.tolist() == [3, 4]      # the sample after S_c last left zero
+
+
+@pytest.mark.parametrize("isolation", ["likelihood", "scaled"])
+def test_a_switch_to_a_damaged_model_is_seen_at_once_and_named_while_healthy_flight_stays_quiet(isolation):
+    thresholds = tuple(2 * np.maximum(largest_statistic(seed=2), 1.0))
+    settings = dataclasses.replace(SETTINGS, thresholds=thresholds, isolation=isolation)
+    quiet = run(hb.DamageFront(MODELS, settings, PERIOD_S, STATES), *fly(3000, seed=3))
+    assert not any(d.alarmed for d in quiet)
     for index, truth in enumerate(DAMAGED):
-        dx, du = fly(HEALTHY, 1500, seed=5 + index, switch_to=truth, at=1000)
-        llr = hb.log_likelihood_ratios(HEALTHY, DAMAGED, dx, du, sigma, ROWS)
-        alarm = hb.first_alarm(hb.cusum(llr, drift=1.0), thresholds, start=0)
-        assert alarm is not None and 1000 <= alarm < 1030, alarm
-        assert hb.isolate(llr, alarm, window=50) == index
+        decisions = run(hb.DamageFront(MODELS, settings, PERIOD_S, STATES), *fly(1500, seed=5 + index, switch_to=truth,
+                                                                                 at=1000))
+        alarm = next(k for k, d in enumerate(decisions) if d.alarm_raised)
+        declared = next(k for k, d in enumerate(decisions) if d.changed)
+        assert 1000 <= alarm < 1030, alarm
+        assert declared == alarm + 9                 # the isolation window: 0.3 s of 0.03 s samples
+        assert decisions[declared].declared is truth
+        assert 990 <= decisions[declared].onset_sample <= alarm + 1
+        assert all(d.declared is truth and not d.changed for d in decisions[declared + 1:])   # latched
 
 
-def test_the_running_spread_follows_the_noise_level_from_the_calibrated_start():
-    rng = np.random.default_rng(9)
-    r = np.concatenate([0.01 * rng.standard_normal((2000, 3)), 0.03 * rng.standard_normal((4000, 3))])
-    sigma = hb.running_spread(r, np.full(3, 0.01), time_constant_samples=300)
-    np.testing.assert_allclose(sigma[0], 0.01)
-    np.testing.assert_allclose(sigma[1900], 0.01, rtol=0.25)
-    np.testing.assert_allclose(sigma[-1], 0.03, rtol=0.25)
+def test_the_running_spread_keeps_rough_air_quiet_and_retarget_inhibits_the_test():
+    """Calibrated in calm and in rough air (as `ftc calibrate --turbulence` does), the front with its
+    running σ stays quiet in rough air on another seed; with σ fixed at the calm value it alarms."""
+    running = dataclasses.replace(SETTINGS, sigma_tau_s=3.0, settle_s=20.0)
+    largest = np.maximum(largest_statistic(2, running), largest_statistic(2, running, noise=3 * NOISE))
+    thresholds = tuple(2 * np.maximum(largest, 1.0))
+    rough = fly(6000, seed=8, noise=3 * NOISE)
+    fixed = dataclasses.replace(running, thresholds=thresholds, sigma_tau_s=1e9)
+    assert any(d.alarmed for d in run(hb.DamageFront(MODELS, fixed, PERIOD_S, STATES), *rough))
+    running = dataclasses.replace(running, thresholds=thresholds)
+    assert not any(d.alarmed for d in run(hb.DamageFront(MODELS, running, PERIOD_S, STATES), *rough))
+    front = hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=thresholds), PERIOD_S, STATES)
+    dx, du = fly(1500, seed=6, switch_to=DAMAGED[1], at=1000)
+    run(front, dx[:900], du[:900])
+    front.retarget(MODELS, inhibit_samples=400)
+    decisions = run(front, dx[900:], du[900:])
+    assert next(k for k, d in enumerate(decisions) if d.alarm_raised) >= 400
+
+
+def test_scaled_isolation_names_a_damage_of_half_the_modelled_size_by_its_direction():
+    """Hypotheses: an offset on q̇ (−0.05), and a smaller one on q̇ and ẇ (−0.02 each). The flown
+    damage is half the first: Σ ℓ_c prefers the second (its size fits better, its direction not),
+    the scaled GLR the first (its direction is exact)."""
+    on_q = hb.Hypothesis(1, "q offset", A0, B0, np.eye(9)[2] * -0.05)
+    on_q_and_w = hb.Hypothesis(2, "q and w offsets", A0, B0, (np.eye(9)[2] + np.eye(9)[1]) * -0.02)
+    flown = hb.Hypothesis(1, "half the q offset", A0, B0, np.eye(9)[2] * -0.025)
+    models = [HEALTHY, on_q, on_q_and_w]
+    named = {}
+    for isolation in ("likelihood", "scaled"):
+        settings = dataclasses.replace(SETTINGS, thresholds=(50.0, 50.0), drift=0.2, sigma_tau_s=1e9, isolation=isolation,
+                                       isolation_s=1.5)
+        decisions = run(hb.DamageFront(models, settings, PERIOD_S, STATES), *fly(1500, seed=11, switch_to=flown, at=1000))
+        assert 1000 <= next(k for k, d in enumerate(decisions) if d.alarm_raised) < 1150
+        named[isolation] = next(d for d in decisions if d.changed).declared
+    assert named == {"likelihood": on_q_and_w, "scaled": on_q}
+
+
+def test_settings_that_do_not_fit_the_models_are_refused():
+    with pytest.raises(ValueError, match="thresholds needs 2 positive values"):
+        hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=(1.0,)), PERIOD_S, STATES)
+    with pytest.raises(ValueError, match="sigma needs 6 positive values"):
+        hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, sigma=(0.0,) * 6), PERIOD_S, STATES)

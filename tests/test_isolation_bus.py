@@ -1,7 +1,7 @@
 """Fault isolation over the bus: the services as processes on Zenoh. Actuators: the plant reports
 each servo's position in ACTUATOR_OUTPUT_STATUS, the detector names the surface and the pattern.
 Sensors: the chapter-12 bank and the output-sensor check on the §12.3 sensor pattern (linear GTM),
-alerts naming the channel."""
+alerts naming the channel. Damage: the damage front names the GTM case and its surface."""
 
 import json
 from pathlib import Path
@@ -43,6 +43,27 @@ def scenario_with_locks(path: Path, duration_s: float) -> Path:
     text = (base[:start] + locks + base[end:]).replace("duration_s = 180.0", f"duration_s = {duration_s}")
     path.write_text(text)
     return path
+
+
+def test_the_damage_front_names_the_wing_tip_loss_within_two_seconds(tmp_path):
+    """detect_gtm.toml (the shipped FCC, turbulence, noise) with the 25 % wing tip lost at 25 s: the
+    front's alarm (DAMAGE, UNISOLATED) is the first detector alert, then within 2 s of the onset its
+    declaration: case 4, the aileron the surface it affects most, the onset estimated."""
+    onset_s = 25.0
+    base = scenario_mod.DEFAULT_SCENARIO.with_name("detect_gtm.toml").read_text()
+    text = base.replace("duration_s = 180.0", "duration_s = 30.0").replace("at_s = 60.0", f"at_s = {onset_s}")
+    (tmp_path / "wing.toml").write_text(text)
+    summary = fly(tmp_path / "wing.toml", tmp_path / "run")
+    alerts = [a for a in summary["alerts"] if a["source"].startswith("detector")]
+    assert alerts and all(a["time_s"] >= onset_s for a in alerts)
+    front = [a for a in alerts if a["source"] == "detector.front"]
+    assert alerts[0] is front[0] and front[0]["pattern"] == M.FTC_FAULT_PATTERN_UNISOLATED
+    declared = front[1]
+    assert declared["kind"] == M.FTC_FAULT_KIND_DAMAGE and declared["state"] == M.FTC_ALERT_STATE_RAISED
+    assert declared["pattern"] == M.FTC_FAULT_PATTERN_CASE_4 and declared["time_s"] <= onset_s + 2.0
+    assert messages.component_name("DAMAGE", declared["component"]) == "aileron"
+    assert abs(declared["onset_s"] - onset_s) <= 0.5 and "Wingtip" in declared["text"]
+    assert len(front) == 2                                          # declared once, latched
 
 
 def test_locked_elevator_segment_and_rudder_are_named_with_their_onsets(tmp_path):

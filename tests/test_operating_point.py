@@ -16,6 +16,9 @@ def test_a_written_operating_point_reads_back_the_same(tmp_path):
     path = tmp_path / "op.json"
     operating_point(LinearGTM(0.02)).write(path)
     assert read(path).to_dict() == GOOD
+    (damaged,) = read(path).damage_models       # the linear GTM's one case: (A2, B2, f0) of (4.4.1), sampled
+    assert (damaged.case, damaged.A.shape, sorted(damaged.B_by_input)) == (1, (9, 9), ["elevator_deg", "rudder_deg"])
+    assert abs(damaged.f).max() > 0 and not (damaged.A == read(path).A).all()
 
 
 @pytest.mark.parametrize("change", [
@@ -23,6 +26,9 @@ def test_a_written_operating_point_reads_back_the_same(tmp_path):
     {"servos": {"ideal": True}}, {"B_by_input": {"elevator_deg": "x"}}, {"trim_command": [1, 2]},
     {"schedule": [{"at_s": 1.0}]}, {"schedule": [{"at_s": 1.0, "ramp_s": 1.0, "eas_kts": 90.0, "x0": [1.0],
                                                    "trim_command": {}}]}, {"schedule": 5},
+    {"damage_models": [{**GOOD["damage_models"][0], "A": [[1.0]]}]},
+    {"damage_models": [{**GOOD["damage_models"][0], "f": [float("inf")] * 9}]},
+    {"damage_models": [{"case": 1}]}, {"damage_models": [{**GOOD["damage_models"][0], "case": "one"}]},
 ])
 def test_every_malformed_field_is_an_operating_point_error(change):
     with pytest.raises(OperatingPointError):

@@ -30,6 +30,12 @@
       <entry value="4" name="FTC_FAULT_PATTERN_UNISOLATED"><description>A fault is certain but no pattern of the bank explains it, or two explain it alike (the text names them); a later alert isolates it.</description></entry>
       <entry value="5" name="FTC_FAULT_PATTERN_SENSOR_BIAS"><description>Sensor bias (2.1.17), constant or times a known signal.</description></entry>
       <entry value="6" name="FTC_FAULT_PATTERN_SENSOR_GAIN"><description>Sensor gain k_s other than 1 (2.1.17).</description></entry>
+      <entry value="7" name="FTC_FAULT_PATTERN_CASE_1"><description>Structural damage: the plant model's damage case 1 (the hypothesis the damage front isolated; the text names it).</description></entry>
+      <entry value="8" name="FTC_FAULT_PATTERN_CASE_2"><description>Structural damage: the plant model's damage case 2 (the hypothesis the damage front isolated; the text names it).</description></entry>
+      <entry value="9" name="FTC_FAULT_PATTERN_CASE_3"><description>Structural damage: the plant model's damage case 3 (the hypothesis the damage front isolated; the text names it).</description></entry>
+      <entry value="10" name="FTC_FAULT_PATTERN_CASE_4"><description>Structural damage: the plant model's damage case 4 (the hypothesis the damage front isolated; the text names it).</description></entry>
+      <entry value="11" name="FTC_FAULT_PATTERN_CASE_5"><description>Structural damage: the plant model's damage case 5 (the hypothesis the damage front isolated; the text names it).</description></entry>
+      <entry value="12" name="FTC_FAULT_PATTERN_CASE_6"><description>Structural damage: the plant model's damage case 6 (the hypothesis the damage front isolated; the text names it).</description></entry>
     </enum>
     <enum name="FTC_ALERT_STATE">
       <entry value="1" name="FTC_ALERT_STATE_RAISED"><description>Condition became true.</description></entry>
