@@ -17,9 +17,13 @@ log-likelihood ratio of hypothesis c against the healthy one is
 
 and Page's CUSUM S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) accumulates it. The drift ν takes up
 what the white-noise reading leaves out: turbulence and the linearisation error are coloured.
-σ_j starts at the calibration's value and follows the ambient turbulence as an exponentially
-weighted RMS of the healthy innovations (time constant τ); it is frozen from the alarm on, so the
-damage it is testing cannot widen its own yardstick.
+The aircraft manoeuvres away from the trim the models are linearised about (a banked turn, a pitch
+offset): the healthy innovations then carry a slowly varying mean, about 2 σ on q̇, ṙ and ṗ in the
+campaign's turn. With `centre` that mean m_j, an exponentially weighted mean of r_0 (time constant
+τ), is taken out of every hypothesis' innovation (r_c − m): the nominal model's own offset, which
+no damage hypothesis explains. σ_j starts at the calibration's value and follows the ambient
+turbulence as an exponentially weighted RMS of r_0 − m (time constant τ); m and σ are frozen from
+the alarm on, so the damage they are testing cannot move its own yardstick.
 
 A hypothesis whose S_c passes its threshold h_c raises the alarm; the case declared is the most
 likely over the isolation window from the alarm, and its onset the sample after that case's S_c
@@ -56,10 +60,11 @@ class FrontSettings:
     point, from `ftc calibrate`) it does not run."""
     thresholds: tuple[float, ...] = ()   # h_c per damage case, in the operating point's order
     sigma: tuple[float, ...] = ()        # σ_j of the healthy innovations per row (FORCE_MOMENT_STATES), calibrated
-    drift: NonNegative = 10.0            # ν
-    sigma_tau_s: Positive = 30.0         # τ of the running σ
+    drift: NonNegative = 2.0             # ν (bench/damage_front_study.py: no false alarm on its test flights)
+    sigma_tau_s: Positive = 30.0         # τ of the running σ (and of the running mean)
+    centre: bool = True                  # take the running mean of the healthy innovations out (docstring)
     isolation_s: Positive = 1.0          # the window after the alarm over which the case is chosen
-    isolation: Literal["likelihood", "scaled"] = "likelihood"   # how it is chosen (module docstring)
+    isolation: Literal["likelihood", "scaled"] = "scaled"   # how it is chosen (module docstring)
     settle_s: NonNegative = 20.0         # no test before this (the FCC's start-up transient)
 
 
@@ -117,13 +122,14 @@ class DamageFront:
         self.rows = [state_names.index(n) for n in FORCE_MOMENT_STATES]
         self.thresholds = np.asarray(settings.thresholds, dtype=float)
         self.variance = np.asarray(settings.sigma, dtype=float) ** 2
+        self.mean = np.zeros(len(FORCE_MOMENT_STATES))          # m, the healthy innovations' running mean
         self._alpha = period_s / settings.sigma_tau_s
         self._settle = int(round(settings.settle_s / period_s))
         self._isolation = max(1, int(round(settings.isolation_s / period_s)))
         self.k = 0
         self._inhibit_until = 0
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
-        self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # r_0 of the last step judged
+        self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # r_0 − m of the last step judged
         self.declared: Hypothesis | None = None
         self.onset_sample: int | None = None
         self._use(models)
@@ -131,9 +137,9 @@ class DamageFront:
     def _use(self, models: list[Hypothesis]) -> None:
         """Test these models from a fresh start (S_c = 0, no alarm)."""
         self.models = models
-        self._A = np.stack([m.A for m in models])
-        self._B = np.stack([m.B for m in models])
-        self._f = np.stack([m.f for m in models])
+        # [A_c B_c] and f_c on the judged rows: one product per sample predicts every hypothesis
+        self._AB = np.stack([np.hstack([m.A, m.B])[self.rows] for m in models])
+        self._f = np.stack([m.f[self.rows] for m in models])
         self.statistic = np.zeros(len(models) - 1)          # S_c
         self._left_zero = np.zeros(len(models) - 1, dtype=int)
         self._likelihood = np.zeros(len(models) - 1)                # Σ ℓ_c over the isolation window (likelihood)
@@ -149,12 +155,13 @@ class DamageFront:
 
     def innovations(self, dx_previous, du_previous, dx) -> np.ndarray:
         """r_c of every hypothesis (healthy first) on the force and moment rows, (hypotheses, rows)."""
-        predicted = self._A @ dx_previous + self._B @ du_previous + self._f
-        return (dx - predicted)[:, self.rows]
+        predicted = self._AB @ np.concatenate([dx_previous, du_previous]) + self._f
+        return dx[self.rows] - predicted
 
     def log_likelihood_ratios(self, r: np.ndarray) -> np.ndarray:
         """ℓ_c per damage case from the innovations r (healthy first)."""
-        return 0.5 * ((r[0] ** 2 - r[1:] ** 2) / self.variance).sum(axis=1)
+        weights = 0.5 / self.variance
+        return (r[0] ** 2) @ weights - (r[1:] ** 2) @ weights
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> FrontDecision:
         """Δx(k) and the Δu(k) held after it; judges the innovation of the step (k−1 → k)."""
@@ -163,11 +170,13 @@ class DamageFront:
         self._previous = (np.asarray(dx, dtype=float), np.asarray(du, dtype=float))
         if previous is None or self.declared is not None:
             return self._decision(False)
-        r = self.innovations(*previous, dx)
+        r = self.innovations(*previous, dx) - self.mean
         llr, r0 = self.log_likelihood_ratios(r), r[0]
         self.innovation = r0
         if self.alarm_sample is None:
             self.variance = (1.0 - self._alpha) * self.variance + self._alpha * r0 ** 2
+            if self.cfg.centre:
+                self.mean += self._alpha * r0
         if k < self._settle or k < self._inhibit_until:
             return self._decision(False)
         s = self.statistic + llr - self.cfg.drift
@@ -200,8 +209,10 @@ class DamageFront:
         return [self.models[1 + i] for i in np.argsort(-score)[:count]]
 
     def _decision(self, changed: bool, raised: bool = False) -> FrontDecision:
-        return FrontDecision(self.alarm_sample is not None, raised, self.declared, changed, self.onset_sample,
-                             float(np.max(self.statistic / self.thresholds)), self.isolation_score())
+        alarmed = self.alarm_sample is not None
+        return FrontDecision(alarmed, raised, self.declared, changed, self.onset_sample,
+                             float(np.max(self.statistic / self.thresholds)),
+                             self.isolation_score() if alarmed else self._likelihood)
 
 
 def front_for(op: OperatingPoint, settings: FrontSettings, inputs: tuple[str, ...], period_s: float

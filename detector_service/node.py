@@ -388,8 +388,9 @@ class DetectorNode:
         m, raised = self.m, next((a for a in reversed(self.alerts) if a.source == "detector.damage"), None)
         if raised is None or raised.kind != m.FTC_FAULT_KIND_DAMAGE or raised.state != m.FTC_ALERT_STATE_RAISED:
             return          # the declaration itself is still held back by the rate limit
+        what = "DAMAGE" if raised.severity == m.MAV_SEVERITY_CRITICAL else "COUPLING"     # alerts.damage_text
         self._publish(t_usec, raised.onset_usec, raised.severity, raised.kind, raised.state,
-                      f"DAMAGE latched t={t_usec / 1e6:.2f}s: models re-adapted", statistic, raised.threshold)
+                      f"{what} latched t={t_usec / 1e6:.2f}s: models re-adapted", statistic, raised.threshold)
 
     def _publish(self, t_usec: int, onset_usec: int, severity: int, kind: int, state: int, text: str,
                  statistic: float, threshold: float, source: str = "detector.damage", **fields) -> None:

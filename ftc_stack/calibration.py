@@ -17,7 +17,8 @@ thresholds must tolerate). Each state x(k) is paired with the surface positions 
 - output_sensor.threshold (with output_sensor.channel set): margin × the largest R = P_bias-free −
   P_total of the §12.2.2.2 check over the flights (detector_service/output_sensor.py);
 - front.sigma, front.thresholds (on a plant with damage models): the RMS of the healthy model's
-  one-step innovations per force and moment row over the flights at the first turbulence level, then
+  one-step innovations (less their running mean) per force and moment row over the flights at the
+  first turbulence level, then
   margin × the largest CUSUM S_c of each damage case over every flight (at least margin × 1: a
   hypothesis never favoured in nominal flight still needs evidence; detector_service/hypothesis_bank.py).
   `turbulence` flies every seed again at each listed σ [ft/s]: the front must hold in rough air too.

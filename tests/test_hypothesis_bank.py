@@ -103,9 +103,9 @@ def test_the_running_spread_keeps_rough_air_quiet_and_retarget_inhibits_the_test
     front = hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=thresholds), PERIOD_S, STATES)
     dx, du = fly(1500, seed=6, switch_to=DAMAGED[1], at=1000)
     run(front, dx[:900], du[:900])
-    front.retarget(MODELS, inhibit_samples=400)
+    front.retarget(MODELS, inhibit_samples=150)          # the damage at 1000 comes while it is inhibited
     decisions = run(front, dx[900:], du[900:])
-    assert next(k for k, d in enumerate(decisions) if d.alarm_raised) >= 400
+    assert 150 <= next(k for k, d in enumerate(decisions) if d.alarm_raised) <= 155
 
 
 def test_scaled_isolation_names_a_damage_of_half_the_modelled_size_by_its_direction():
@@ -118,9 +118,10 @@ def test_scaled_isolation_names_a_damage_of_half_the_modelled_size_by_its_direct
     models = [HEALTHY, on_q, on_q_and_w]
     named = {}
     for isolation in ("likelihood", "scaled"):
-        settings = dataclasses.replace(SETTINGS, thresholds=(50.0, 50.0), drift=0.2, sigma_tau_s=1e9, isolation=isolation,
-                                       isolation_s=1.5)
-        decisions = run(hb.DamageFront(models, settings, PERIOD_S, STATES), *fly(1500, seed=11, switch_to=flown, at=1000))
+        settings = dataclasses.replace(SETTINGS, thresholds=(50.0, 50.0), drift=0.2, sigma_tau_s=1e9,
+                                       isolation=isolation, isolation_s=1.5)
+        front = hb.DamageFront(models, settings, PERIOD_S, STATES)
+        decisions = run(front, *fly(1500, seed=11, switch_to=flown, at=1000))
         assert 1000 <= next(k for k, d in enumerate(decisions) if d.alarm_raised) < 1150
         named[isolation] = next(d for d in decisions if d.changed).declared
     assert named == {"likelihood": on_q_and_w, "scaled": on_q}
