@@ -212,7 +212,7 @@ class DamageFront:
         alarmed = self.alarm_sample is not None
         return FrontDecision(alarmed, raised, self.declared, changed, self.onset_sample,
                              float(np.max(self.statistic / self.thresholds)),
-                             self.isolation_score() if alarmed else self._likelihood)
+                             self.isolation_score() if alarmed else np.zeros_like(self._likelihood))
 
 
 def front_for(op: OperatingPoint, settings: FrontSettings, inputs: tuple[str, ...], period_s: float
