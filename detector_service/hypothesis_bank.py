@@ -130,6 +130,8 @@ class DamageFront:
         self._inhibit_until = 0
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # r_0 − m of the last step judged
+        self.llr = np.zeros(len(models) - 1)                     # ℓ_c of the last step tested
+        self.tested = False                                      # the last step ran the test (S_c moved)
         self.declared: Hypothesis | None = None
         self.onset_sample: int | None = None
         self._use(models)
@@ -167,6 +169,7 @@ class DamageFront:
         """Δx(k) and the Δu(k) held after it; judges the innovation of the step (k−1 → k)."""
         k, previous = self.k, self._previous
         self.k += 1
+        self.tested = False
         self._previous = (np.asarray(dx, dtype=float), np.asarray(du, dtype=float))
         if previous is None or self.declared is not None:
             return self._decision(False)
@@ -179,6 +182,7 @@ class DamageFront:
                 self.mean += self._alpha * r0
         if k < self._settle or k < self._inhibit_until:
             return self._decision(False)
+        self.llr, self.tested = llr, True
         s = self.statistic + llr - self.cfg.drift
         self._left_zero[s <= 0] = k + 1
         self.statistic = np.maximum(s, 0.0)

@@ -156,12 +156,32 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--turbulence", default="", help="comma-separated turbulence σ [ft/s]: every seed flown at each "
                                                       "(the damage front's thresholds; default: the scenario's)")
 
+    trade = sub.add_parser("tradeoff", help="the damage front's detection delay against false alarms per hour, "
+                                            "over threshold margins and many seeds (a table and a PNG per entry)")
+    trade.add_argument("--campaign", default="", help="take the scenarios from this campaign's --entry names")
+    trade.add_argument("--entry", action="append", default=[], help="a campaign entry (repeatable)")
+    trade.add_argument("--scenario", default="", help="or one scenario file")
+    trade.add_argument("--flights", action="append", default=[], metavar="SIGMA:SEEDS",
+                       help="nominal flights at turbulence SIGMA [ft/s], one per seed, e.g. 1:8-17 (repeatable)")
+    trade.add_argument("--damage-flights", action="append", default=[], metavar="SIGMA:SEEDS",
+                       help="every damage case of the operating point per seed, e.g. 1:8-10 (repeatable)")
+    trade.add_argument("--duration", type=float, default=1800.0, help="of each nominal flight [s] (default 1800)")
+    trade.add_argument("--onset", type=float, default=60.0, help="damage onset in the damage flights [s]")
+    trade.add_argument("--after-onset", type=float, default=20.0, help="flown after the onset [s]")
+    trade.add_argument("--margins", type=lambda t: [float(v) for v in t.split(",")],
+                       default=[0.5, 0.75, 1.0, 1.5, 2.0, 3.0], help="comma-separated multipliers m of h_c")
+    trade.add_argument("--dask", default="", help="fly on this Dask cluster (local:N or tcp://HOST:8786) "
+                                                  "instead of a local process pool")
+    trade.add_argument("--processes", type=int, default=None, help="local pool size (default: the CPUs)")
+    trade.add_argument("--out", required=True, help="folder for tradeoff.md and the PNGs")
+
     sub.add_parser("schema", help="print the scenario file's JSON schema (for editors that check TOML against one)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)      # what a report says made it
     try:
         return _dispatch(args)
     except ConfigError as exc:       # anything else is an internal failure: exit 1 with its traceback
@@ -182,6 +202,8 @@ def _dispatch(args) -> int:
         return _check(args)
     if args.command == "calibrate":
         return _calibrate(args)
+    if args.command == "tradeoff":
+        return _tradeoff(args)
     if args.command == "schema":
         import json
 
@@ -247,6 +269,33 @@ def _calibrate(args) -> int:
           f"(damage statistic J1 or CUSUM g max {result.healthy_statistic.max():.4g}, "
           f"J2 max {result.damaged_statistic.max():.4g})")
     print(result.toml(), end="")
+    return 0
+
+
+def _tradeoff(args) -> int:
+    import shlex
+
+    from ftc_stack import tradeoff
+    if not args.flights or not args.damage_flights:
+        raise ConfigError("--flights and --damage-flights are both needed (e.g. --flights 1:8-17 --damage-flights 1:8-10)")
+    if not args.margins or min(args.margins) <= 0:
+        raise ConfigError(f"--margins must be positive, got {args.margins}")
+    if args.campaign:
+        from ftc_stack.campaign import spec
+        known = {cs.entry: cs.scenario for cs in spec.load(args.campaign).scenarios}
+        missing = [e for e in args.entry if e not in known]
+        if missing or not args.entry:
+            raise ConfigError(f"--entry: {args.campaign} has no entry {missing or '(none given)'}; it has {sorted(known)}")
+        entries = [(e, known[e]) for e in args.entry]
+    elif args.scenario:
+        entries = [(args.scenario, scenario_mod.load(args.scenario))]
+    else:
+        raise ConfigError("give --campaign with --entry, or --scenario")
+    text = tradeoff.report(entries, args, shlex.join(["ftc", *args.argv]))
+    path = Path(args.out) / "tradeoff.md"
+    path.write_text(text.rstrip() + "\n")
+    print(text)
+    print(f"written: {path}")
     return 0
 
 

@@ -67,6 +67,19 @@ def run(campaign: spec.Campaign, out_dir: Path, address: str, signing_key: str |
             cluster.close()
 
 
+def map_tasks(address: str, fn, items: list) -> list:
+    """fn over the items as tasks of the Dask cluster at `address` ("local:N" starts one), results
+    in item order: a study's flights spread like a campaign's scenarios (ftc_stack/tradeoff.py)."""
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+    client, cluster, _address = _connect(address)
+    try:
+        return client.gather(client.map(fn, items, pure=False))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def _connect(address: str):
     """A client of the scheduler at `address` ("local:N" first starts a local cluster of N workers),
     that local cluster (or None) and the scheduler's address. ConfigError when the address is
