@@ -277,7 +277,8 @@ def _tradeoff(args) -> int:
 
     from ftc_stack import tradeoff
     if not args.flights or not args.damage_flights:
-        raise ConfigError("--flights and --damage-flights are both needed (e.g. --flights 1:8-17 --damage-flights 1:8-10)")
+        raise ConfigError("--flights and --damage-flights are both needed "
+                          "(e.g. --flights 1:8-17 --damage-flights 1:8-10)")
     if not args.margins or min(args.margins) <= 0:
         raise ConfigError(f"--margins must be positive, got {args.margins}")
     if args.campaign:
@@ -285,7 +286,8 @@ def _tradeoff(args) -> int:
         known = {cs.entry: cs.scenario for cs in spec.load(args.campaign).scenarios}
         missing = [e for e in args.entry if e not in known]
         if missing or not args.entry:
-            raise ConfigError(f"--entry: {args.campaign} has no entry {missing or '(none given)'}; it has {sorted(known)}")
+            raise ConfigError(f"--entry: {args.campaign} has no entry {missing or '(none given)'}; "
+                              f"it has {sorted(known)}")
         entries = [(e, known[e]) for e in args.entry]
     elif args.scenario:
         entries = [(args.scenario, scenario_mod.load(args.scenario))]
