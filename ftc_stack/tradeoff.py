@@ -142,7 +142,7 @@ def evaluate(job: Job) -> dict:
             d = front.step(*pair)
             if d.alarm_raised:
                 alarm = k
-            if d.changed:
+            if d.changed and d.declared is not None:
                 declared = d.declared.case
                 break
         outcomes.append((alarm, declared))
@@ -237,8 +237,8 @@ def plot(pts: list[Point], title: str, path: Path) -> None:
         for case in sorted({c for p in mine for c in p.delays_s}):
             xs, ys, ms = [], [], []
             for p in mine:
-                delays = p.delays_s.get(case, [])
-                if delays and all(d is not None for d in delays):
+                delays = [d for d in p.delays_s.get(case, []) if d is not None]
+                if delays and len(delays) == len(p.delays_s[case]):
                     xs.append(p.false_alarms / p.hours if p.hours else 0.0)
                     ys.append(float(np.median(delays)))
                     ms.append(p.margin)
