@@ -54,6 +54,25 @@ FORCE_MOMENT_STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "v_b_ftps", "r_radps",
 AFFECTED_INPUT_CHANGE = 0.1     # an input whose B column changes by more than this (relative) is "affected"
 
 
+def interpolation(points_kts: tuple[float, ...], eas_kts: float) -> tuple[int, int, float]:
+    """Linear interpolation in airspeed between calibrated points (ascending): the indices of the
+    two points bracketing eas_kts and the weight of the second; ValueError outside them."""
+    if not points_kts[0] <= eas_kts <= points_kts[-1]:
+        raise ValueError(f"{eas_kts:g} kt is outside the calibrated speeds {list(points_kts)} kt: calibrate there")
+    j = next(i for i, v in enumerate(points_kts) if v >= eas_kts)
+    i = max(j - 1, 0)
+    span = points_kts[j] - points_kts[i]
+    return i, j, (eas_kts - points_kts[i]) / span if span > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class FrontPoint:
+    """The front's calibration at one speed of a schedule (ftc_stack/calibrations/gtm.toml)."""
+    eas_kts: float
+    sigma: tuple[float, ...]
+    thresholds: tuple[float, ...]
+
+
 @dataclass(frozen=True)
 class FrontSettings:
     """[detector.front]: the damage front. Without thresholds (one per damage model of the operating
@@ -66,6 +85,17 @@ class FrontSettings:
     isolation_s: Positive = 1.0          # the window after the alarm over which the case is chosen
     isolation: Literal["likelihood", "scaled"] = "scaled"   # how it is chosen (module docstring)
     settle_s: NonNegative = 20.0         # no test before this (the FCC's start-up transient)
+    # a speed schedule (set by a scheduled calibration): a scheduled operating-point change takes
+    # the σ and h_c interpolated at its airspeed
+    schedule: tuple[FrontPoint, ...] = ()
+
+    def at_speed(self, eas_kts: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(σ, h_c) interpolated at eas_kts from the schedule; ValueError outside it."""
+        points = sorted(self.schedule, key=lambda p: p.eas_kts)
+        i, j, w = interpolation(tuple(p.eas_kts for p in points), eas_kts)
+        def mix(a, b):
+            return tuple((1 - w) * x + w * y for x, y in zip(a, b))
+        return mix(points[i].sigma, points[j].sigma), mix(points[i].thresholds, points[j].thresholds)
 
 
 @dataclass(frozen=True)
@@ -148,11 +178,17 @@ class DamageFront:
         self._matched = np.zeros((2, len(models) - 1))              # Σ d_c·r_0/σ², Σ d_c·d_c/σ² (scaled)
         self.alarm_sample: int | None = None
 
-    def retarget(self, models: list[Hypothesis], inhibit_samples: int) -> None:
-        """The models of a new trim (a scheduled operating-point change), and no test for the next
-        inhibit_samples samples. A declared damage stays declared."""
+    def retarget(self, models: list[Hypothesis], inhibit_samples: int,
+                 calibration: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> None:
+        """The models of a new trim (a scheduled operating-point change), with its (σ, h_c) when
+        the calibration is speed-scheduled, and no test for the next inhibit_samples samples. A
+        declared damage stays declared."""
         if self.declared is None:
             self._use(models)
+            if calibration is not None:
+                sigma, thresholds = calibration
+                self.variance = np.asarray(sigma, dtype=float) ** 2
+                self.thresholds = np.asarray(thresholds, dtype=float)
         self._inhibit_until = max(self._inhibit_until, self.k + inhibit_samples)
 
     def innovations(self, dx_previous, du_previous, dx) -> np.ndarray:

@@ -72,13 +72,15 @@ class DetectorSystem:
 
     def _retarget_front(self, front, change, samples: int) -> None:
         """A scheduled change begins: the front tests the models of its trim once it has settled
-        (the old ones where the operating-point file has none for it)."""
+        (the old ones where the operating-point file has none for it), with σ and h_c at its
+        airspeed when the calibration is speed-scheduled."""
         if change.A is not None and change.B_by_input is not None and change.damage_models:
             models = hypotheses(self._op, tuple(self.cfg.inputs), change.A, change.B_by_input, change.f0,
                                 change.damage_models)
         else:
             models = front.models
-        front.retarget(models, samples)
+        schedule = self.cfg.front.schedule
+        front.retarget(models, samples, self.cfg.front.at_speed(change.eas_kts) if schedule else None)
 
     def step_kinematic(self, x: np.ndarray, lost: int = 0,
                        position_ned_ft: tuple[float, float, float] | None = None) -> KinematicDecision | None:

@@ -28,7 +28,8 @@ range is refused with the file, line and dotted field path ("case.toml:12: detec
     [fcc.inverse]     InverseMracConfig fields (fcc_service.inverse_mrac), for law = "inverse"
     [detector]   inputs, state_scale, input_scale (what the detectors watch and how it is scaled);
                  calibration = "<name>" takes the measured scales and thresholds of
-                 ftc_stack/calibrations/<name>.toml (`gtm_90kt`, `gtm_100kt`) under the table's own
+                 ftc_stack/calibrations/<name>.toml (`gtm_90kt`, `gtm_100kt`; `gtm`: both as a
+                 speed schedule, interpolated at [plant] eas_kts) under the table's own
                  fields; one sub-table per detector, each field with one default
                  (detector_service.config):
     [detector.damage]         §11.3.2's two models and decision rule (window_s, hold_s, latch, ...)
@@ -66,6 +67,7 @@ import typing
 from dataclasses import dataclass
 from pathlib import Path
 
+from detector_service import hypothesis_bank
 from detector_service.config import DetectorConfig, DetectorNodeConfig
 from fcc_service.config import REFERENCE_CHANNELS, FccNodeConfig, Reference
 from fcc_service.controller import LoopConfig
@@ -172,28 +174,87 @@ CALIBRATIONS = Path(__file__).with_name("calibrations")
 CALIBRATED_FIELDS = {"inputs": None, "state_scale": None, "input_scale": None,
                      "damage": ("coupling_drift", "healthy_threshold", "damaged_threshold"),
                      "kinematic": ("thresholds",), "effectiveness": ("baseline",), "front": ("thresholds", "sigma")}
+# a calibration file with [[points]] (eas_kts, calibration) is a speed schedule of such files
 
 
-def calibrated_detector_table(table) -> dict:
-    """[detector] with `calibration = "<name>"` resolved: the values of ftc_stack/calibrations/<name>.toml,
-    then the table's own on top, sub-table by sub-table (one source of truth for numbers measured
-    once per operating point)."""
-    if not isinstance(table, dict) or "calibration" not in table:
-        return table
-    name = table["calibration"]
+def _calibration_file(name: str) -> dict:
+    """The tables of ftc_stack/calibrations/<name>.toml (ScenarioError: unknown or unreadable)."""
     known = sorted(p.stem for p in CALIBRATIONS.glob("*.toml"))
     if name not in known:
         raise ScenarioError(f"unknown calibration {name!r}; known: {known}", ("detector", "calibration"))
     path = CALIBRATIONS / f"{name}.toml"
     try:
-        values = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(f"cannot read {path}: {exc}", ("detector", "calibration")) from exc
+
+
+def _calibrated_values(name: str) -> dict:
+    """One operating point's measured values, checked to hold only CALIBRATED_FIELDS."""
+    values = _calibration_file(name)
     for key, value in values.items():
         allowed = CALIBRATED_FIELDS.get(key, ())
         if allowed is not None and not (isinstance(value, dict) and set(value) <= set(allowed)):
-            raise ScenarioError(f"{path} sets {key} = {value!r}; a calibration holds only {CALIBRATED_FIELDS}",
-                                ("detector", "calibration"))
+            raise ScenarioError(f"{CALIBRATIONS / name}.toml sets {key} = {value!r}; a calibration holds only "
+                                f"{CALIBRATED_FIELDS}", ("detector", "calibration"))
+    return values
+
+
+def _mixed(a, b, w: float, where: str):
+    """(1 − w) a + w b for numbers and lists of them, table by table; anything else must be equal."""
+    if isinstance(a, dict) and isinstance(b, dict) and set(a) == set(b):
+        return {k: _mixed(a[k], b[k], w, f"{where}.{k}") for k in a}
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [_mixed(x, y, w, where) for x, y in zip(a, b)]
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return (1 - w) * a + w * b
+    if a == b:
+        return a
+    raise ScenarioError(f"the scheduled calibrations differ in {where} ({a!r} against {b!r}): only numbers "
+                        "interpolate", ("detector", "calibration"))
+
+
+def _scheduled_values(name: str, points: list, tables: dict) -> dict:
+    """A speed schedule (calibrations/gtm.toml: [[points]] eas_kts, calibration): the values at the
+    scenario's [plant] eas_kts, linearly interpolated between the two points bracketing it, and
+    the damage front's σ, h_c at every point (detector.front.schedule) for the scenario's
+    [[operating_points]] changes to move to."""
+    try:
+        ordered = sorted((float(p["eas_kts"]), str(p["calibration"])) for p in points)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ScenarioError(f"{name}.toml: every [[points]] needs eas_kts and calibration ({exc})",
+                            ("detector", "calibration")) from exc
+    plant = tables.get("plant", {})
+    if not isinstance(plant, dict) or "eas_kts" not in plant:
+        raise ScenarioError(f"the speed-scheduled calibration {name!r} needs [plant] eas_kts to interpolate at",
+                            ("detector", "calibration"))
+    speeds = tuple(v for v, _n in ordered)
+    values = [_calibrated_values(n) for _v, n in ordered]
+    changes = [c.get("eas_kts") for c in tables.get("operating_points", ()) if isinstance(c, dict)]
+    try:
+        for eas in [plant["eas_kts"], *(c for c in changes if c is not None)]:
+            hypothesis_bank.interpolation(speeds, float(eas))
+        i, j, w = hypothesis_bank.interpolation(speeds, float(plant["eas_kts"]))
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"calibration {name!r}: {exc}", ("detector", "calibration")) from exc
+    merged = _mixed(values[i], values[j], w, "")
+    if all("front" in v for v in values):
+        merged.setdefault("front", {})["schedule"] = [
+            {"eas_kts": v, "sigma": c["front"]["sigma"], "thresholds": c["front"]["thresholds"]}
+            for v, c in zip(speeds, values)]
+    return merged
+
+
+def calibrated_detector_table(table, tables: dict | None = None) -> dict:
+    """[detector] with `calibration = "<name>"` resolved: the values of ftc_stack/calibrations/<name>.toml
+    (or, for a speed schedule such as gtm.toml, interpolated at the scenario's airspeed: tables are
+    the scenario's), then the table's own on top, sub-table by sub-table (one source of truth for
+    numbers measured once per operating point)."""
+    if not isinstance(table, dict) or "calibration" not in table:
+        return table
+    name = table["calibration"]
+    points = _calibration_file(name).get("points")
+    values = _scheduled_values(name, points, tables or {}) if points is not None else _calibrated_values(name)
     merged = {**values}
     for key, value in table.items():
         if key != "calibration":
@@ -235,7 +296,7 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
     tables = dict(raw)
     _refuse_moved_fields(tables.get("detector"))
     if "detector" in tables:
-        tables["detector"] = calibrated_detector_table(tables["detector"])
+        tables["detector"] = calibrated_detector_table(tables["detector"], tables)
     fcc = tables.get("fcc")
     if isinstance(fcc, dict) and isinstance(fcc.get("disturbance"), dict):    # chapter 9's defaults under it
         tables["fcc"] = {**fcc, "disturbance": {**dataclasses.asdict(DISTURBANCE_REJECTION), **fcc["disturbance"]}}

@@ -108,6 +108,21 @@ def test_the_running_spread_keeps_rough_air_quiet_and_retarget_inhibits_the_test
     assert 150 <= next(k for k, d in enumerate(decisions) if d.alarm_raised) <= 155
 
 
+def test_a_scheduled_change_takes_the_calibration_at_its_speed():
+    """The speed schedule interpolates σ and h_c linearly; a retarget with them replaces both (the
+    running σ restarts there), a retarget without keeps the old ones."""
+    schedule = (hb.FrontPoint(100.0, (2.0,) * 6, (20.0, 40.0)), hb.FrontPoint(90.0, (1.0,) * 6, (10.0, 20.0)))
+    settings = dataclasses.replace(SETTINGS, thresholds=(10.0, 20.0), schedule=schedule)
+    assert settings.at_speed(97.5) == ((1.75,) * 6, (17.5, 35.0))
+    with pytest.raises(ValueError, match="outside the calibrated speeds"):
+        settings.at_speed(101.0)
+    front = hb.DamageFront(MODELS, settings, PERIOD_S, STATES)
+    front.retarget(MODELS, 10)
+    assert list(front.thresholds) == [10.0, 20.0] and np.allclose(front.variance, NOISE ** 2)
+    front.retarget(MODELS, 10, settings.at_speed(100.0))
+    assert list(front.thresholds) == [20.0, 40.0] and np.allclose(front.variance, 4.0)
+
+
 def test_scaled_isolation_names_a_damage_of_half_the_modelled_size_by_its_direction():
     """Hypotheses: an offset on q̇ (−0.05), and a smaller one on q̇ and ẇ (−0.02 each). The flown
     damage is half the first: Σ ℓ_c prefers the second (its size fits better, its direction not),

@@ -3,6 +3,8 @@
 import json
 import tomllib
 
+from pathlib import Path
+
 import pytest
 
 from ftc_bus import session
@@ -116,6 +118,39 @@ def test_a_detector_calibration_is_taken_by_name_and_the_table_s_own_fields_win(
         scenario_mod.parse(with_calibration(text, "broken"))
 
 
+def test_the_gtm_schedule_interpolates_every_number_in_airspeed_and_refuses_speeds_outside_it():
+    text = (Path(scenario_mod.__file__).parent / "scenarios/detect_gtm.toml").read_text()
+    text = text.replace('calibration = "gtm_90kt"', 'calibration = "gtm"')
+    assert 'calibration = "gtm"' in text and "eas_kts = 90.0" in text
+
+    def at(eas: float, extra: str = ""):
+        return scenario_mod.parse(text.replace("eas_kts = 90.0", f"eas_kts = {eas}") + extra).detector
+
+    points = [scenario_mod.parse(text.replace('calibration = "gtm"', f'calibration = "{name}"')).detector
+              for name in ("gtm_90kt", "gtm_100kt")]
+    for point, eas in zip(points, (90.0, 100.0)):      # at a point: that file's numbers exactly
+        d = at(eas)
+        assert d.state_scale == point.state_scale and d.front.thresholds == point.front.thresholds
+        assert d.damage.healthy_threshold == point.damage.healthy_threshold
+    middle = at(95.0)
+    assert middle.damage.healthy_threshold == pytest.approx(
+        (points[0].damage.healthy_threshold + points[1].damage.healthy_threshold) / 2)
+    assert middle.front.thresholds == pytest.approx(
+        [(a + b) / 2 for a, b in zip(points[0].front.thresholds, points[1].front.thresholds)])
+    assert at(97.5).kinematic.thresholds == pytest.approx(
+        [0.25 * a + 0.75 * b for a, b in zip(points[0].kinematic.thresholds, points[1].kinematic.thresholds)])
+    # the front carries every point, for a scheduled change to move to
+    assert [p.eas_kts for p in middle.front.schedule] == [90.0, 100.0]
+    assert middle.front.at_speed(100.0)[1] == points[1].front.thresholds
+    with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.calibration: .*110 kt is outside .*90.0, 100.0"):
+        at(110.0)
+    change = "\n[[operating_points]]\nat_s = 30.0\neas_kts = 120.0\nramp_s = 10.0\n"
+    with pytest.raises(scenario_mod.ScenarioError, match=r"120 kt is outside"):
+        at(95.0, change)
+    with pytest.raises(scenario_mod.ScenarioError, match=r"needs \[plant\] eas_kts"):
+        scenario_mod.parse(text.replace("eas_kts = 90.0", ""))
+
+
 def with_calibration(text: str, name: str) -> str:
     return text.replace("[detector.damage]", f'[detector]\ncalibration = "{name}"\n[detector.damage]', 1)
 
@@ -126,6 +161,10 @@ def test_every_shipped_calibration_is_whole():
     from detector_service import kinematic_bank
     for path in sorted(scenario_mod.CALIBRATIONS.glob("*.toml")):
         values = tomllib.loads(path.read_text())
+        if "points" in values:          # a speed schedule: each point a whole calibration of this folder
+            assert set(values) == {"points"} and len(values["points"]) >= 2, path
+            assert all((path.parent / f"{p['calibration']}.toml").exists() for p in values["points"]), path
+            continue
         assert set(values) == set(scenario_mod.CALIBRATED_FIELDS), path
         assert len(values["input_scale"]) == len(values["inputs"]) and len(values["state_scale"]) == 9, path
         assert set(values["damage"]) == set(scenario_mod.CALIBRATED_FIELDS["damage"]), path

@@ -118,7 +118,7 @@ class ScenarioRun:
     def write_scenario(self) -> Path:
         tables = {k: v for k, v in self.cs.tables.items() if k != "faults"}
         if "detector" in tables:          # the numbers flown, not a name: the report stays true if the file changes
-            tables["detector"] = scenario_mod.calibrated_detector_table(tables["detector"])
+            tables["detector"] = scenario_mod.calibrated_detector_table(tables["detector"], self.cs.tables)
         tables["scenario"] = {**tables["scenario"], "vehicle_id": self.vid, "clock": "lockstep"}
         ls = dict(tables.get("lockstep", {}))
         ls["participants"] = list(ls.get("participants", LOCKSTEP_PARTICIPANTS)) + ["campaign"]
