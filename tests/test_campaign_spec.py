@@ -330,6 +330,36 @@ def test_an_unisolated_alert_detects_and_the_first_that_names_a_fault_isolates()
     assert passed == [True, False]       # the kind is known, the sensor is not
 
 
+def test_each_fault_is_isolated_by_the_first_new_name_after_its_own_onset():
+    """Damage at 10 s, a gyro bias at 50 s: a re-announcement of the damage or a less specific
+    DAMAGE does not count; the first new name after each onset must be that fault's."""
+    want = (("DAMAGE/aileron/CASE_4", 5.0), ("SENSOR/p_radps/SENSOR_BIAS", 20.0))
+
+    def check(named, onsets=(10.0, 50.0)):
+        (result,) = metrics.evaluate((spec.Expectation("each_fault_isolated", want),),
+                                     {"fault_onsets_s": list(onsets), "named_alerts": named})
+        return result["passed"], result["actual"]
+
+    good = [[10.2, "DAMAGE"], [11.0, "DAMAGE/aileron/CASE_4"], [52.0, "DAMAGE"], [62.0, "SENSOR/p_radps/SENSOR_BIAS"]]
+    assert check(good) == (True, [["DAMAGE/aileron/CASE_4", 1.0], ["SENSOR/p_radps/SENSOR_BIAS", 12.0]])
+    # the damage first named as the sensor bias (the issue's complaint), or as another case
+    assert check([[11.0, "SENSOR/p_radps/SENSOR_BIAS"], [12.0, "DAMAGE/aileron/CASE_4"]])[0] is False
+    assert check([[11.0, "DAMAGE/aileron/CASE_3"], [62.0, "SENSOR/p_radps/SENSOR_BIAS"]])[0] is False
+    assert check([[16.0, "DAMAGE/aileron/CASE_4"], [62.0, "SENSOR/p_radps/SENSOR_BIAS"]])[0] is False   # late
+    assert check([[11.0, "DAMAGE/aileron/CASE_4"]]) == (False, [["DAMAGE/aileron/CASE_4", 1.0], [None, None]])
+    assert check(good, onsets=(10.0,))[0] is False                 # two expected, one fault flown
+
+
+def test_each_fault_isolated_takes_only_label_and_seconds_pairs():
+    def with_expectation(value: str) -> str:
+        return SMALL.replace("detected_within_s = 3", f"detected_within_s = 3\neach_fault_isolated = {value}", 1)
+
+    cs = spec.parse(with_expectation('[["DAMAGE", 5]]'), "c.toml").scenarios[0]
+    assert ("each_fault_isolated", (("DAMAGE", 5.0),)) in [(e.name, e.value) for e in cs.expectations]
+    for bad in ('[["DAMAGE"]]', '[["DAMAGE", -1]]', '"DAMAGE"', "[]", '[[5, "DAMAGE"]]'):
+        assert "each_fault_isolated" in error_of(with_expectation(bad)), bad
+
+
 def test_expectations_pass_and_fail_on_the_numbers():
     exp = lambda **kw: tuple(spec.Expectation(k, v) for k, v in kw.items())  # noqa: E731
     good = synthetic_run([(11.0, 1, 0)], e_after=0.02)

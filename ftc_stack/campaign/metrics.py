@@ -50,14 +50,20 @@ def _peak(v: np.ndarray) -> float | None:
 def first_onset_s(scenario) -> float | None:
     """The first damage or fault onset; a wind that blows from t = 0 is the flight's ambient
     turbulence, not a fault (a gust later in the run is one)."""
-    onsets = [d.at_s for d in scenario.damage] + [e.at_s for e in scenario.faults
-                                                  if not (e.kind == "wind" and e.at_s == 0.0)]
-    return min(onsets) if onsets else None
+    onsets = fault_onsets_s(scenario)
+    return onsets[0] if onsets else None
+
+
+def fault_onsets_s(scenario) -> list[float]:
+    """Every damage and fault onset in time order (ambient wind from t = 0 is not one)."""
+    return sorted([d.at_s for d in scenario.damage] + [e.at_s for e in scenario.faults
+                                                       if not (e.kind == "wind" and e.at_s == 0.0)])
 
 
 def compute(scenario, telemetry: dict, summary: dict, op: dict, servo_names=(), sensor_channels=()) -> dict:
     onset = first_onset_s(scenario)
-    m: dict = {"finished": summary.get("run_state") == "finished",
+    m: dict = {"fault_onsets_s": fault_onsets_s(scenario),
+               "finished": summary.get("run_state") == "finished",
                "samples_recorded": summary.get("samples_received", 0),
                "samples_missed": summary.get("samples_missed", 0),
                "first_fault_s": onset}
@@ -153,6 +159,8 @@ def _alerts(alerts: list, onset: float | None, servo_names, sensor_channels) -> 
             "detection_delay_s": None if first is None else first["time_s"] - onset,
             "onset_estimate_s": None if first is None else first.get("onset_s"),
             "isolated": isolated, "isolation_delay_s": None if naming is None else naming["time_s"] - onset,
+            "named_alerts": [[a["time_s"], _label(a, servo_names, sensor_channels)] for a in after
+                             if int(a.get("pattern", 0)) != UNISOLATED],
             "other_alerts": [f"{a['source']}: {a['text']}" for a in other]}
 
 
@@ -179,6 +187,30 @@ def evaluate(expectations: tuple[Expectation, ...], metrics: dict) -> list[dict]
     return out
 
 
+def _names(label: str, want: str) -> bool:
+    """The alert label names the wanted fault (it, or it more specifically)."""
+    return label == want or label.startswith(want + "/")
+
+
+def _each_fault_isolated(want, onsets: list, named: list) -> tuple[list, bool]:
+    """Per expected fault: [the label of the first new naming after its onset, its delay [s]] (see
+    spec.EXPECTATIONS); passed when every one names its fault in time."""
+    found, passed, earlier = [], len(want) == len(onsets), []
+    for (label, within_s), onset in zip(want, onsets):
+        new = [(t, got) for t, got in named if t >= onset
+               and not any(_names(got, k) or _names(k, got) for k in earlier)   # a fault already known
+               and not (got != label and _names(label, got))]                   # this one, less specific
+        earlier.append(label)
+        if not new:
+            found.append([None, None])
+            passed = False
+            continue
+        t, got = new[0]
+        found.append([got, round(t - onset, 3)])
+        passed = passed and _names(got, label) and t - onset <= within_s
+    return found, passed
+
+
 def _check(exp: Expectation, m: dict):
     name, want = exp.name, exp.value
     if name == "finished":
@@ -192,7 +224,9 @@ def _check(exp: Expectation, m: dict):
         return delay, delay is not None and delay <= want
     if name == "isolated":
         got = m["isolated"]
-        return got, got is not None and (got == want or got.startswith(want + "/"))
+        return got, got is not None and _names(got, want)
+    if name == "each_fault_isolated":
+        return _each_fault_isolated(want, m["fault_onsets_s"], m["named_alerts"])
     if name in ("tracking_rms_deg", "tracking_rms_after_fault_deg", "max_tracking_error_deg",
                 "tracking_rms_last_60s_deg"):
         worst = _worst(m[name])

@@ -48,6 +48,11 @@ EXPECTATIONS = {
                       "names this fault kind (DAMAGE, ACTUATOR, SENSOR, ...), optionally with a component and the "
                       "isolated pattern: \"ACTUATOR/ELLOB\", "
                       "\"ACTUATOR/RUDU/LOCK_IN_PLACE\""),
+    "each_fault_isolated": (list, "per fault in onset order, [label, seconds]: the first detector alert after "
+                                  "that fault's onset that names something new (not a fault already "
+                                  "expected before it, not a less specific label of this one) names this one "
+                                  "(as `isolated`), within that many seconds of its onset: "
+                                  "[[\"DAMAGE/aileron/CASE_4\", 5.0], [\"SENSOR/p_radps/SENSOR_BIAS\", 20.0]]"),
     "tracking_rms_deg": (float, "RMS of each output's tracking error over the run <= this (deg)"),
     "tracking_rms_after_fault_deg": (float, "RMS of each output's tracking error from the first onset <= this (deg)"),
     "max_tracking_error_deg": (float, "peak |tracking error| of each output <= this (deg)"),
@@ -147,12 +152,28 @@ def _expectations(table, where: tuple, loc: _Locator, controller: str) -> tuple[
             raise loc.error(field, f"unknown expectation; known: {sorted(EXPECTATIONS)} "
                                    f"(and per-controller tables {list(CONTROLLERS)})")
         kind = EXPECTATIONS[name][0]
+        if kind is list:
+            out.append(Expectation(name, _labelled_delays(value, field, loc)))
+            continue
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, kind) or (kind is float and not value >= 0):
             raise loc.error(field, f"expected {kind.__name__}" + (" >= 0" if kind is float else "")
                             + f", got {value!r}")
         out.append(Expectation(name, value))
+    return tuple(out)
+
+
+def _labelled_delays(value, field: tuple, loc: _Locator) -> tuple[tuple[str, float], ...]:
+    """[[label, seconds], ...] checked: each a non-empty string and a number >= 0."""
+    if not isinstance(value, list) or not value:
+        raise loc.error(field, f"expected a list of [label, seconds] pairs, got {value!r}")
+    out = []
+    for pair in value:
+        if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], str) and pair[0]
+                and isinstance(pair[1], (int, float)) and not isinstance(pair[1], bool) and pair[1] >= 0):
+            raise loc.error(field, f"expected [label, seconds >= 0], got {pair!r}")
+        out.append((pair[0], float(pair[1])))
     return tuple(out)
 
 
