@@ -98,18 +98,18 @@ def jobs_for(template: Scenario, flights, damage_flights, duration_s: float, ons
     return jobs
 
 
-def cusum_alarms(llr: np.ndarray, thresholds: np.ndarray, drift: float) -> list[list[int]]:
+def cusum_alarms(llr: np.ndarray, thresholds: np.ndarray, drift: float) -> list[list[tuple[int, int]]]:
     """Page's CUSUM S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) on the tested samples' ℓ (samples, cases)
-    against each row of thresholds (margins, cases), restarted at every alarm: per row the sample
-    indices (into llr) of its alarms."""
+    against each row of thresholds (margins, cases), restarted at every alarm: per row its alarms,
+    (sample index into llr, the damage case index c whose S_c / h_c was largest)."""
     statistic = np.zeros_like(thresholds)
-    alarms: list[list[int]] = [[] for _ in thresholds]
+    alarms: list[list[tuple[int, int]]] = [[] for _ in thresholds]
     for k, step in enumerate(llr - drift):
         statistic = np.maximum(statistic + step, 0.0)
         hit = np.any(statistic > thresholds, axis=1)
         if hit.any():
             for row in np.flatnonzero(hit):
-                alarms[row].append(k)
+                alarms[row].append((k, int(np.argmax(statistic[row] / thresholds[row]))))
             statistic[hit] = 0.0
     return alarms
 
@@ -132,7 +132,8 @@ def evaluate(job: Job) -> dict:
             front.step(*pair)
             if front.tested:
                 llr.append(front.llr.copy())
-        return {"label": job.label, "hours": len(pairs) * cfg.period_s / 3600, "llr": np.array(llr)}
+        return {"label": job.label, "hours": len(pairs) * cfg.period_s / 3600, "llr": np.array(llr),
+                "cases": [m.case for m in models[1:]]}
     outcomes = []
     for m in job.margins:
         settings = dataclasses.replace(cfg.front, thresholds=tuple(m * h for h in cfg.front.thresholds))
@@ -166,6 +167,7 @@ class Point:
     sigma_ftps: float
     hours: float
     false_alarms: int
+    false_alarm_cases: dict[int, int]           # how many of them each damage case raised
     delays_s: dict[int, list[float | None]]     # per case, per seed: onset → alarm (None: no alarm after it)
     named: dict[int, list[bool]]                # per case, per seed: declared its own case
     early: int                                  # damage flights alarmed before the onset
@@ -179,10 +181,13 @@ def points(jobs: list[Job], results: list[dict], margins: tuple[float, ...], fro
         mine = [(j, r) for j, r in zip(jobs, results) if j.sigma_ftps == sigma]
         nominal_runs = [r for j, r in mine if j.case == 0]
         thresholds = np.outer(margins, front.thresholds)
-        counts = np.zeros(len(margins), dtype=int)
+        by_case: list[dict[int, int]] = [{} for _ in margins]
         for r in nominal_runs:
             if len(r["llr"]):
-                counts += [len(a) for a in cusum_alarms(r["llr"], thresholds, front.drift)]
+                for i, alarms in enumerate(cusum_alarms(r["llr"], thresholds, front.drift)):
+                    for _k, c in alarms:
+                        case = r["cases"][c]
+                        by_case[i][case] = by_case[i].get(case, 0) + 1
         for i, m in enumerate(margins):
             delays: dict[int, list] = {}
             named: dict[int, list] = {}
@@ -196,13 +201,15 @@ def points(jobs: list[Job], results: list[dict], margins: tuple[float, ...], fro
                     alarm = None
                 delays.setdefault(j.case, []).append(None if alarm is None else (alarm - r["onset"] + 1) * period_s)
                 named.setdefault(j.case, []).append(alarm is not None and declared == j.case)
-            out.append(Point(m, sigma, sum(r["hours"] for r in nominal_runs), int(counts[i]), delays, named, early))
+            out.append(Point(m, sigma, sum(r["hours"] for r in nominal_runs), sum(by_case[i].values()),
+                             dict(sorted(by_case[i].items())), delays, named, early))
     return out
 
 
 def table(pts: list[Point]) -> list[str]:
     cases = sorted({c for p in pts for c in p.delays_s})
-    lines = ["| σ [ft/s] | margin m | false alarms / flight hours | per hour | damage flights alarmed early | "
+    lines = ["| σ [ft/s] | margin m | false alarms / flight hours (by case) | per hour "
+             "| damage flights alarmed early | "
              + " | ".join(f"case {c}: worst delay [s], named" for c in cases) + " |",
              "|---|---|---|---|---|" + "---|" * len(cases)]
     for p in pts:
@@ -217,7 +224,9 @@ def table(pts: list[Point]) -> list[str]:
             worst = f"{max(detected):.2f}" + (f" ({missed} missed)" if missed else "") if detected else "none"
             cells.append(f"{worst}, {sum(p.named.get(c, []))}/{len(delays)}")
         rate = p.false_alarms / p.hours if p.hours else float("nan")
-        lines.append(f"| {p.sigma_ftps:g} | {p.margin:g} | {p.false_alarms} / {p.hours:.2f} h | {rate:.3g} | "
+        by_case = ", ".join(f"case {c}: {n}" for c, n in p.false_alarm_cases.items())
+        lines.append(f"| {p.sigma_ftps:g} | {p.margin:g} | {p.false_alarms} / {p.hours:.2f} h"
+                     f"{f' ({by_case})' if by_case else ''} | {rate:.3g} | "
                      f"{p.early} | " + " | ".join(cells) + " |")
     return lines
 

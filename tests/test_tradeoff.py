@@ -18,10 +18,11 @@ def test_the_replayed_cusum_restarts_at_each_alarm_and_scales_with_the_threshold
     llr[10:12, 1] = 10.0     # case 1: S = 8, 16
     thresholds = np.array([[7.0, 100.0], [100.0, 100.0], [7.0, 7.0]])
     alarms = tradeoff.cusum_alarms(llr, thresholds, drift=2.0)
-    assert alarms[0] == [4]               # 9 > 7 at k = 4; restarted: 3 more from k = 5 does not reach 7
+    assert alarms[0] == [(4, 0)]          # 9 > 7 at k = 4; restarted: 3 more from k = 5 does not reach 7
     assert alarms[1] == []
-    assert alarms[2] == [4, 10, 11]       # the other case too, and again after its own restart
-    assert tradeoff.cusum_alarms(llr, np.array([[1.0, 1.0]]), drift=2.0)[0] == [2, 3, 4, 5, 10, 11]
+    assert alarms[2] == [(4, 0), (10, 1), (11, 1)]    # the other case too, and again after its restart
+    ones = tradeoff.cusum_alarms(llr, np.array([[1.0, 1.0]]), drift=2.0)[0]
+    assert [k for k, _c in ones] == [2, 3, 4, 5, 10, 11]
 
 
 def test_flight_levels_and_seeds_parse_or_say_what_is_wrong():
