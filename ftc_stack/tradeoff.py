@@ -232,8 +232,9 @@ def table(pts: list[Point]) -> list[str]:
 
 
 def plot(pts: list[Point], title: str, path: Path) -> None:
-    """Per turbulence level: the median delay of each case against false alarms per hour, one
-    point per margin (a case missed on any seed is left out at that margin)."""
+    """Per turbulence level: the median delay of each case (over the seeds that alarmed after the
+    onset; an open marker where some seed did not) against false alarms per hour, one point per
+    margin."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -242,24 +243,27 @@ def plot(pts: list[Point], title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, len(sigmas), figsize=(6.5 * len(sigmas), 4.8), squeeze=False)
     for ax, sigma in zip(axes[0], sigmas):
         mine = [p for p in pts if p.sigma_ftps == sigma]
-        hours = max(p.hours for p in mine)
+        hours = max(p.hours for p in mine) or 1.0
         for case in sorted({c for p in mine for c in p.delays_s}):
-            xs, ys, ms = [], [], []
+            xs, ys, ms, whole = [], [], [], []
             for p in mine:
                 delays = [d for d in p.delays_s.get(case, []) if d is not None]
-                if delays and len(delays) == len(p.delays_s[case]):
-                    xs.append(p.false_alarms / p.hours if p.hours else 0.0)
+                if delays:
+                    xs.append(p.false_alarms / hours)
                     ys.append(float(np.median(delays)))
                     ms.append(p.margin)
-            line, = ax.plot(xs, ys, marker="o", label=f"case {case}")
-            for x, y, m in zip(xs, ys, ms):
-                ax.annotate(f"{m:g}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7,
-                            color=line.get_color())
-        ax.set_xscale("symlog", linthresh=1.0 / hours if hours else 1.0)
+                    whole.append(len(delays) == len(p.delays_s[case]))
+            line, = ax.plot(xs, ys, label=f"case {case}")
+            colour = line.get_color()
+            for x, y, m, full in zip(xs, ys, ms, whole):
+                ax.plot([x], [y], marker="o", color=colour, markerfacecolor=colour if full else "none")
+                ax.annotate(f"{m:g}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7, color=colour)
+        ax.set_xscale("symlog", linthresh=1.0 / hours)
+        ax.set_xlim(left=-0.2 / hours)
         ax.set_yscale("log")
         ax.set_xlabel(f"false alarms per hour ({hours:.1f} h of nominal flight)")
         ax.set_ylabel("median delay onset → alarm [s]")
-        ax.set_title(f"σ = {sigma:g} ft/s turbulence (labels: margin m on h_c)")
+        ax.set_title(f"σ = {sigma:g} ft/s (labels: margin m on h_c; open: a seed missed)", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
