@@ -218,7 +218,7 @@ def _scheduled_values(name: str, points: list, tables: dict) -> dict:
     """A speed schedule (calibrations/gtm.toml: [[points]] eas_kts, calibration): the values at the
     scenario's [plant] eas_kts, linearly interpolated between the two points bracketing it, and
     the damage front's σ, h_c at every point (detector.front.schedule) for the scenario's
-    [[operating_points]] changes to move to."""
+    [[operating_points]] changes to move to (_scheduled_changes checks they are within it)."""
     try:
         ordered = sorted((float(p["eas_kts"]), str(p["calibration"])) for p in points)
     except (KeyError, TypeError, ValueError) as exc:
@@ -230,10 +230,7 @@ def _scheduled_values(name: str, points: list, tables: dict) -> dict:
                             ("detector", "calibration"))
     speeds = tuple(v for v, _n in ordered)
     values = [_calibrated_values(n) for _v, n in ordered]
-    changes = [c.get("eas_kts") for c in tables.get("operating_points", ()) if isinstance(c, dict)]
     try:
-        for eas in [plant["eas_kts"], *(c for c in changes if c is not None)]:
-            hypothesis_bank.interpolation(speeds, float(eas))
         i, j, w = hypothesis_bank.interpolation(speeds, float(plant["eas_kts"]))
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"calibration {name!r}: {exc}", ("detector", "calibration")) from exc
@@ -316,7 +313,8 @@ def from_tables(raw: dict, path: str = "<tables>") -> Scenario:
                     DetectorConfig(s.period_s, **{k: getattr(f.detector, k) for k in type(f.detector).model_fields}),
                     _lockstep(f.lockstep), plant, tuple(events), _redundant(f.sensors.redundant),
                     dict(f.sensors.noise_std), s.seed, path, loop,
-                    _operating_points(f.operating_points, s.model, s.duration_s))
+                    _scheduled_changes(_operating_points(f.operating_points, s.model, s.duration_s),
+                                       f.detector.front))
 
 
 def _faults(entries, duration_s: float) -> tuple[list, list]:
@@ -381,6 +379,17 @@ def _plant(table, model: str) -> dict:
             if isinstance(width, tuple) and not width[0] <= 0 <= width[1]:
                 raise ScenarioError(f"[b_l, b_r] needs b_l <= 0 <= b_r, got {list(width)}", ("plant", option, servo))
     return json.loads(json.dumps(options))           # the TOML's own shapes: lists, not tuples
+
+
+def _scheduled_changes(changes: tuple, front) -> tuple:
+    """Each [[operating_points]] change within a speed-scheduled calibration's points."""
+    for i, c in enumerate(changes):
+        if front.schedule:
+            try:
+                front.at_speed(c.eas_kts)
+            except ValueError as exc:
+                raise ScenarioError(f"the detector's calibration schedule: {exc}", ("operating_points", i)) from exc
+    return changes
 
 
 def _redundant(redundant: dict) -> dict:

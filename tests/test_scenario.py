@@ -145,7 +145,7 @@ def test_the_gtm_schedule_interpolates_every_number_in_airspeed_and_refuses_spee
     with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.calibration: .*110 kt is outside .*90.0, 100.0"):
         at(110.0)
     change = "\n[[operating_points]]\nat_s = 30.0\neas_kts = 120.0\nramp_s = 10.0\n"
-    with pytest.raises(scenario_mod.ScenarioError, match=r"120 kt is outside"):
+    with pytest.raises(scenario_mod.ScenarioError, match=r"operating_points\[0\].*120 kt is outside"):
         at(95.0, change)
     with pytest.raises(scenario_mod.ScenarioError, match=r"needs \[plant\] eas_kts"):
         scenario_mod.parse(text.replace("eas_kts = 90.0", ""))
