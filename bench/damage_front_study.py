@@ -30,10 +30,8 @@ from detector_service import hypothesis_bank as hb
 from ftc_stack import provenance
 from ftc_stack.calibration import flight as fly_offline, front_calibration, nominal, with_turbulence
 from ftc_stack.campaign import spec
+from ftc_stack.tradeoff import seed_list
 from plant_service.trim import model_for, operating_point
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from detector_tradeoff import seed_list  # noqa: E402
 
 CASES = range(1, 7)
 

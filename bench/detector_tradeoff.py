@@ -35,6 +35,7 @@ from detector_service.decision import DamageDecision, Status
 from detector_service.system import DetectorSystem
 from ftc_stack.calibration import flight, nominal
 from ftc_stack.campaign import spec
+from ftc_stack.tradeoff import seed_list
 from plant_service.trim import model_for, operating_point
 
 UNBOUNDED = float("inf")
@@ -76,15 +77,6 @@ def replay(r: np.ndarray, detector_cfg, drift: float, eta1: float, eta2: float) 
         if d.changed:
             changes.append((k, d.status))
     return changes, np.array(stats)
-
-
-def seed_list(text: str) -> list[int]:
-    """"2,3,7-20" → [2, 3, 7, 8, …, 20]."""
-    seeds = []
-    for part in (p for p in text.split(",") if p):
-        first, _, last = part.partition("-")
-        seeds += list(range(int(first), int(last or first) + 1))
-    return seeds
 
 
 def main() -> int:
