@@ -1,8 +1,10 @@
-"""How the damage front (detector_service/hypothesis_bank.py) trades its drift ν: delay and
-isolation of every GTM damage case against false alarms, offline through the codec (the services'
-cores) on the campaign's flight (campaigns/detector_gtm.toml: the shipped FCC, its reference,
-sensor noise and turbulence), per speed:
+"""How the damage front (detector_service/hypothesis_bank.py) trades its whitening order p and its
+drift ν: delay and isolation of every GTM damage case against false alarms, offline through the
+codec (the services' cores) on the campaign's flight (campaigns/detector_gtm.toml: the shipped FCC,
+its reference, sensor noise and turbulence), per speed:
 
+- the noise: the healthy innovations' spread without turbulence and at σ = 1 ft/s, and their
+  correlation from one sample to the next (the first calibration seed, thresholds off);
 - calibration (ftc_stack.calibration.front_calibration, what `ftc calibrate --turbulence 1,3`
   does): nominal flights of --calibration-seeds, each at σ = 1 and 3 ft/s turbulence;
 - judged on other seeds: nominal flights at σ = 1 ft/s (--test-seeds) and σ = 3 ft/s
@@ -25,6 +27,8 @@ import re
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from detector_service import hypothesis_bank as hb
 from ftc_stack import provenance
@@ -65,6 +69,29 @@ def judge(op, cfg, flight, onset: int | None = None) -> tuple[int | None, int | 
     return early, alarm, None
 
 
+def noise(op, cfg, still, turbulent) -> list[str]:
+    """The healthy innovations r_0 − m (not whitened) of a flight without turbulence and of one at
+    σ = 1 ft/s: spread per row, and the correlation of consecutive samples."""
+    front = hb.DamageFront(hb.hypotheses(op, tuple(cfg.inputs)), dataclasses.replace(
+        cfg.front, thresholds=(float("inf"),) * len(op.damage_models), sigma=(1.0,) * 6, whitening=()),
+        cfg.period_s, op.state_names)
+    settle = cfg.samples(cfg.front.settle_s)
+    lines = ["The healthy innovations (r_0 less its running mean, not whitened) per row u̇ ẇ q̇ v̇ ṙ ṗ:", "",
+             "| turbulence | RMS | correlation of consecutive samples |", "|---|---|---|"]
+    for label, flight in (("none", still), ("σ = 1 ft/s", turbulent)):
+        r = []
+        for k, pair in enumerate(zip(flight.x - op.x0, flight.u - op.input_columns(cfg.inputs)[1])):
+            front.step(*pair)
+            if k >= settle:
+                r.append(front.centred.copy())
+        r = np.array(r)
+        lag1 = [np.corrcoef(r[1:, j], r[:-1, j])[0, 1] for j in range(r.shape[1])]
+        lines.append(f"| {label} | {', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(r ** 2, axis=0)))} "
+                     f"| {', '.join(f'{v:.2f}' for v in lag1)} |")
+        front = hb.DamageFront(front.models, front.cfg, cfg.period_s, op.state_names)
+    return lines + [""]
+
+
 def study(args, speed: str, pool, cache) -> list[str]:
     entries = [cs for cs in spec.load(args.campaign).scenarios if cs.entry.startswith(speed)]
     template = next(cs.scenario for cs in entries if "nominal" in cs.entry)
@@ -77,6 +104,7 @@ def study(args, speed: str, pool, cache) -> list[str]:
 
     calibration = [[nominal_job("nominal", s, sigma, args.duration) for s in args.calibration_seeds]
                    for sigma in (1.0, 3.0)]
+    still = nominal_job("nominal", args.calibration_seeds[0], 0.0, args.duration)
     test = [nominal_job("nominal", s, 1.0, args.test_duration) for s in args.test_seeds] \
         + [nominal_job("nominal", args.test_seed_3, 3.0, args.test_duration)]
     cases = {}
@@ -85,26 +113,28 @@ def study(args, speed: str, pool, cache) -> list[str]:
         cases[(c, 1.0)] = (f"{tag}-case{c}-sigma1-seed{sc.seed}", sc, cache)
         cases[(c, 3.0)] = (f"{tag}-case{c}-sigma3-seed{args.test_seed_3}",
                            with_turbulence(dataclasses.replace(sc, seed=args.test_seed_3), 3.0), cache)
-    jobs = [*calibration[0], *calibration[1], *test, *cases.values()]
+    jobs = [*calibration[0], *calibration[1], still, *test, *cases.values()]
     flights = dict(zip([j[0] for j in jobs], pool.map(fly, jobs)))
 
     op = operating_point(model_for(template.plant_config()))
     period = template.period_s
     test_hours = sum(len(flights[j[0]].x) * period for j in test) / 3600
-    lines = [f"## {speed}", "",
+    lines = [f"## {speed}", "", *noise(op, template.detector, flights[still[0]], flights[calibration[0][0][0]]),
              f"Calibration flights: {', '.join(j[0] for level in calibration for j in level)}; test flights: "
              f"{', '.join(j[0] for j in test)} ({test_hours:.2f} h).", "",
-             "| ν | isolation | window [s] | σ per row (u̇ ẇ q̇ v̇ ṙ ṗ) | h_c (cases 1-6) "
+             "| p | ν | isolation | window [s] | σ per row (u̇ ẇ q̇ v̇ ṙ ṗ) | h_c (cases 1-6) "
              "| false alarms on the test flights | " + " | ".join(f"case {c}, σ = 1 / 3 ft/s" for c in CASES) + " |",
-             "|---|---|---|---|---|---|" + "---|" * len(CASES)]
-    for drift, isolation, window in ((d, i, w) for d in args.drifts for i in args.isolations
-                                     for w in args.isolation_windows):
+             "|---|---|---|---|---|---|---|" + "---|" * len(CASES)]
+    for order, drift, isolation, window in ((p, d, i, w) for p in args.whiten_orders for d in args.drifts
+                                            for i in args.isolations for w in args.isolation_windows):
         cfg = template.detector
-        cfg = dataclasses.replace(cfg, front=dataclasses.replace(cfg.front, drift=drift, sigma_tau_s=args.sigma_tau,
-                                                                isolation_s=window, isolation=isolation))
-        sigma, thresholds = front_calibration(op, cfg, [[flights[j[0]] for j in level] for level in calibration],
-                                              args.margin)
-        cfg = dataclasses.replace(cfg, front=dataclasses.replace(cfg.front, sigma=sigma, thresholds=thresholds))
+        cfg = dataclasses.replace(cfg, front=dataclasses.replace(
+            cfg.front, drift=drift, sigma_tau_s=args.sigma_tau, isolation_s=window, isolation=isolation,
+            whiten_order=order))
+        sigma, thresholds, whitening = front_calibration(
+            op, cfg, [[flights[j[0]] for j in level] for level in calibration], args.margin)
+        cfg = dataclasses.replace(cfg, front=dataclasses.replace(cfg.front, sigma=sigma, thresholds=thresholds,
+                                                                whitening=whitening))
         false_alarms = sum(judge(op, cfg, flights[j[0]])[0] is not None for j in test)
         cells = []
         for c in CASES:
@@ -121,7 +151,8 @@ def study(args, speed: str, pool, cache) -> list[str]:
                     cell.append(f"{(alarm - onset + 1) * period:.2f} s → {named}" + ("" if named == c else " ✗"))
             cells.append(" / ".join(cell))
         numbers = " | ".join(", ".join(f"{v:.3g}" for v in values) for values in (sigma, thresholds))
-        lines.append(f"| {drift:g} | {isolation} | {window:g} | {numbers} | {false_alarms} of {len(test)} flights | "
+        lines.append(f"| {order} | {drift:g} | {isolation} | {window:g} | {numbers} "
+                     f"| {false_alarms} of {len(test)} flights | "
                      + " | ".join(cells) + " |")
     return lines + [""]
 
@@ -137,12 +168,14 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=300.0, help="of each calibration flight [s]")
     parser.add_argument("--test-duration", type=float, default=600.0, help="of each nominal test flight [s]")
     parser.add_argument("--after-onset", type=float, default=20.0, help="flown after each damage onset [s]")
-    parser.add_argument("--drifts", type=lambda s: [float(v) for v in s.split(",")], default="5,10")
+    parser.add_argument("--whiten-orders", type=lambda s: [int(v) for v in s.split(",")], default="0,2",
+                        help="the front's whiten_order values tried (0: not whitened)")
+    parser.add_argument("--drifts", type=lambda s: [float(v) for v in s.split(",")], default="2")
     parser.add_argument("--margin", type=float, default=2.0)
     parser.add_argument("--sigma-tau", type=float, default=30.0, help="time constant of the running σ [s]")
     parser.add_argument("--isolation-windows", type=lambda s: [float(v) for v in s.split(",")], default="1",
                         help="the front's isolation_s values tried [s]")
-    parser.add_argument("--isolations", type=lambda s: s.split(","), default="likelihood,scaled",
+    parser.add_argument("--isolations", type=lambda s: s.split(","), default="scaled",
                         help="the front's isolation rules tried")
     parser.add_argument("--cache", default="", help="directory keeping each flight")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)

@@ -9,20 +9,39 @@ of the damaged plant at the healthy trim; ftc_aircraft.operating_point.DamageMod
     Δx(k+1) = A_c Δx(k) + B_c Δu(k) + f_c,    Δu(k): the measured surfaces held over [kT, (k+1)T)
 
 Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k) − f_c, on the force and moment rows
-(u̇ ẇ q̇ v̇ ṙ ṗ: the kinematic rows θ, φ, ψ carry no evidence of an aerodynamic change). With r_c
-taken as white and Gaussian with the per-row spread σ_j of the healthy innovations, the
-log-likelihood ratio of hypothesis c against the healthy one is
+(u̇ ẇ q̇ v̇ ṙ ṗ: the kinematic rows θ, φ, ψ carry no evidence of an aerodynamic change).
 
-    ℓ_c(k) = ½ Σ_j (r_0,j(k)² − r_c,j(k)²) / σ_j²
+The innovations are not white. Turbulence moves the moments the models leave out, and slowly:
+on q̇, ṙ and ṗ the healthy innovation's correlation from one sample to the next is 0.98 at
+σ = 1 ft/s, and without turbulence its spread is 4–8 × smaller (bench/damage_front_study.py,
+docs/results/studies/damage-front.md). A model of that noise, calibrated on nominal flight
+(ftc_stack.calibration.front_calibration), whitens them:
+per row j an autoregression of order p (`whiten_order`; `whitening` holds φ_i,j, lag i = 1 … p),
 
-and Page's CUSUM S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) accumulates it. The drift ν takes up
-what the white-noise reading leaves out: turbulence and the linearisation error are coloured.
+    e_c,j(k) = r_c,j(k) − Σ_i φ_i,j r_c,j(k − i),
+
+so that a damage, a step in r, shows in e as a step's first difference: the whole step at its
+onset against noise several times smaller than r's. The past r_c(k − i) are the innovations of
+hypothesis c *since its change began*: the CUSUM below estimates that time (the sample after S_c
+last left zero), and while S_c = 0 hypothesis c's past is the healthy one's. (Whitening each
+hypothesis on its own past from the start of flight would test "damaged all along": its
+innovations would then carry −d_c before the onset and jump at it exactly as the healthy ones
+do, and the evidence of the onset would cancel.) With e_c taken as white and Gaussian with the
+per-row spread σ_j of the healthy whitened innovations, the log-likelihood ratio of hypothesis c
+against the healthy one is
+
+    ℓ_c(k) = ½ Σ_j (e_0,j(k)² − e_c,j(k)²) / σ_j²
+
+(without whitening, p = 0, e = r: the test as first built), and Page's CUSUM
+S_c(k) = max(0, S_c(k−1) + ℓ_c(k) − ν) accumulates it. The drift ν takes up what the white-noise
+reading leaves out: the whitening is an approximation and the linearisation error is coloured too.
+
 The aircraft manoeuvres away from the trim the models are linearised about (a banked turn, a pitch
 offset): the healthy innovations then carry a slowly varying mean, about 2 σ on q̇, ṙ and ṗ in the
 campaign's turn. With `centre` that mean m_j, an exponentially weighted mean of r_0 (time constant
 τ), is taken out of every hypothesis' innovation (r_c − m): the nominal model's own offset, which
 no damage hypothesis explains. σ_j starts at the calibration's value and follows the ambient
-turbulence as an exponentially weighted RMS of r_0 − m (time constant τ); m and σ are frozen from
+turbulence as an exponentially weighted RMS of e_0 (time constant τ); m and σ are frozen from
 the alarm on, so the damage they are testing cannot move its own yardstick.
 
 A hypothesis whose S_c passes its threshold h_c raises the alarm; the case declared is the most
@@ -32,12 +51,15 @@ last left zero. Two readings of "most likely" (`isolation`):
     "likelihood"  the largest Σ ℓ_c: each model exactly as linearised;
     "scaled"      the largest generalized likelihood ratio with the damage's size free: the healthy
                   innovation r_0 = α d_c + noise along the change d_c = r_0 − r_c that hypothesis
-                  c predicts, α ≥ 0 fitted over the window, GLR_c = (Σ d_c·r_0/σ²)² / (2 Σ d_c·d_c/σ²)
+                  c predicts (whitened: d_c = e_0 − e_c, against e_0), α ≥ 0 fitted over the
+                  window, GLR_c = (Σ d_c·e_0/σ²)² / (2 Σ d_c·d_c/σ²)
                   (0 for α < 0). A damage that the linearisation at the healthy trim gets in
-                  direction but not in size (the aircraft leaves the trim within the window) is still
-                  its own case, not the neighbour whose size happens to fit better. Structural damage does not heal: the
-declaration is latched. A scheduled operating-point change (§11.4.2 case III) swaps in the models
-of the new trim and inhibits the test while the trim moves (`retarget`).
+                  direction but not in size (the aircraft leaves the trim within the window) is
+                  still its own case, not the neighbour whose size happens to fit better.
+
+Structural damage does not heal: the declaration is latched. A scheduled operating-point change
+(§11.4.2 case III) swaps in the models of the new trim and inhibits the test while the trim moves
+(`retarget`).
 """
 
 from __future__ import annotations
@@ -48,7 +70,7 @@ from typing import Literal
 import numpy as np
 
 from ftc_aircraft.operating_point import OperatingPoint
-from ftc_bus.ranges import NonNegative, Positive
+from ftc_bus.ranges import Count, NonNegative, Positive
 
 FORCE_MOMENT_STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "v_b_ftps", "r_radps", "p_radps")
 AFFECTED_INPUT_CHANGE = 0.1     # an input whose B column changes by more than this (relative) is "affected"
@@ -71,6 +93,7 @@ class FrontPoint:
     eas_kts: float
     sigma: tuple[float, ...]
     thresholds: tuple[float, ...]
+    whitening: tuple[tuple[float, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -78,24 +101,29 @@ class FrontSettings:
     """[detector.front]: the damage front. Without thresholds (one per damage model of the operating
     point, from `ftc calibrate`) it does not run."""
     thresholds: tuple[float, ...] = ()   # h_c per damage case, in the operating point's order
-    sigma: tuple[float, ...] = ()        # σ_j of the healthy innovations per row (FORCE_MOMENT_STATES), calibrated
-    drift: NonNegative = 2.0             # ν (bench/damage_front_study.py: no false alarm on its test flights)
+    sigma: tuple[float, ...] = ()        # σ_j of the healthy whitened innovations per row (FORCE_MOMENT_STATES)
+    # φ_i,j of the innovations' autoregression, lag i = 1 … p, per row (calibrated; (): not whitened)
+    whitening: tuple[tuple[float, ...], ...] = ()
+    whiten_order: Count = 2              # p, the order `ftc calibrate` fits (0: it calibrates no whitening)
+    drift: NonNegative = 1.0             # ν (bench/damage_front_study.py, on its calibration flights)
     sigma_tau_s: Positive = 30.0         # τ of the running σ (and of the running mean)
     centre: bool = True                  # take the running mean of the healthy innovations out (docstring)
     isolation_s: Positive = 1.0          # the window after the alarm over which the case is chosen
     isolation: Literal["likelihood", "scaled"] = "scaled"   # how it is chosen (module docstring)
     settle_s: NonNegative = 20.0         # no test before this (the FCC's start-up transient)
     # a speed schedule (set by a scheduled calibration): a scheduled operating-point change takes
-    # the σ and h_c interpolated at its airspeed
+    # the σ, h_c and φ interpolated at its airspeed
     schedule: tuple[FrontPoint, ...] = ()
 
-    def at_speed(self, eas_kts: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """(σ, h_c) interpolated at eas_kts from the schedule; ValueError outside it."""
+    def at_speed(self, eas_kts: float) -> "FrontPoint":
+        """σ, h_c and φ interpolated at eas_kts from the schedule; ValueError outside it."""
         points = sorted(self.schedule, key=lambda p: p.eas_kts)
         i, j, w = interpolation(tuple(p.eas_kts for p in points), eas_kts)
-        def mix(a, b):
-            return tuple((1 - w) * x + w * y for x, y in zip(a, b))
-        return mix(points[i].sigma, points[j].sigma), mix(points[i].thresholds, points[j].thresholds)
+        a, b = points[i], points[j]
+        def mix(x, y):
+            return tuple((1 - w) * u + w * v for u, v in zip(x, y))
+        return FrontPoint(eas_kts, mix(a.sigma, b.sigma), mix(a.thresholds, b.thresholds),
+                          tuple(mix(x, y) for x, y in zip(a.whitening, b.whitening)))
 
 
 @dataclass(frozen=True)
@@ -148,10 +176,14 @@ class DamageFront:
         if len(settings.sigma) != len(FORCE_MOMENT_STATES) or min(settings.sigma) <= 0:
             raise ValueError(f"detector.front.sigma needs {len(FORCE_MOMENT_STATES)} positive values "
                              f"({', '.join(FORCE_MOMENT_STATES)}), got {list(settings.sigma)}")
+        if any(len(lag) != len(FORCE_MOMENT_STATES) for lag in settings.whitening):
+            raise ValueError(f"detector.front.whitening needs, per lag, {len(FORCE_MOMENT_STATES)} values "
+                             f"({', '.join(FORCE_MOMENT_STATES)}), got {[list(v) for v in settings.whitening]}")
         self.cfg = settings
         self.rows = [state_names.index(n) for n in FORCE_MOMENT_STATES]
         self.thresholds = np.asarray(settings.thresholds, dtype=float)
         self.variance = np.asarray(settings.sigma, dtype=float) ** 2
+        self.whitening = np.asarray(settings.whitening, dtype=float).reshape(-1, len(FORCE_MOMENT_STATES))
         self.mean = np.zeros(len(FORCE_MOMENT_STATES))          # m, the healthy innovations' running mean
         self._alpha = period_s / settings.sigma_tau_s
         self._settle = int(round(settings.settle_s / period_s))
@@ -159,7 +191,8 @@ class DamageFront:
         self.k = 0
         self._inhibit_until = 0
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
-        self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # r_0 − m of the last step judged
+        self.centred = np.zeros(len(FORCE_MOMENT_STATES))      # r_0 − m of the last step judged
+        self.innovation = np.zeros(len(FORCE_MOMENT_STATES))   # e_0, that whitened
         self.llr = np.zeros(len(models) - 1)                     # ℓ_c of the last step tested
         self.tested = False                                      # the last step ran the test (S_c moved)
         self.declared: Hypothesis | None = None
@@ -173,22 +206,24 @@ class DamageFront:
         self._AB = np.stack([np.hstack([m.A, m.B])[self.rows] for m in models])
         self._f = np.stack([m.f[self.rows] for m in models])
         self.statistic = np.zeros(len(models) - 1)          # S_c
+        # r_c(k − i), i = 1 … p, per hypothesis since its change began (the module docstring)
+        self._past = np.zeros((len(self.whitening), len(models), len(FORCE_MOMENT_STATES)))
         self._left_zero = np.zeros(len(models) - 1, dtype=int)
         self._likelihood = np.zeros(len(models) - 1)                # Σ ℓ_c over the isolation window (likelihood)
         self._matched = np.zeros((2, len(models) - 1))              # Σ d_c·r_0/σ², Σ d_c·d_c/σ² (scaled)
         self.alarm_sample: int | None = None
 
     def retarget(self, models: list[Hypothesis], inhibit_samples: int,
-                 calibration: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> None:
-        """The models of a new trim (a scheduled operating-point change), with its (σ, h_c) when
-        the calibration is speed-scheduled, and no test for the next inhibit_samples samples. A
+                 calibration: FrontPoint | None = None) -> None:
+        """The models of a new trim (a scheduled operating-point change), with its σ, h_c and φ
+        when the calibration is speed-scheduled, and no test for the next inhibit_samples samples. A
         declared damage stays declared."""
         if self.declared is None:
-            self._use(models)
             if calibration is not None:
-                sigma, thresholds = calibration
-                self.variance = np.asarray(sigma, dtype=float) ** 2
-                self.thresholds = np.asarray(thresholds, dtype=float)
+                self.variance = np.asarray(calibration.sigma, dtype=float) ** 2
+                self.thresholds = np.asarray(calibration.thresholds, dtype=float)
+                self.whitening = np.asarray(calibration.whitening, dtype=float).reshape(self.whitening.shape)
+            self._use(models)
         self._inhibit_until = max(self._inhibit_until, self.k + inhibit_samples)
 
     def innovations(self, dx_previous, du_previous, dx) -> np.ndarray:
@@ -196,10 +231,22 @@ class DamageFront:
         predicted = self._AB @ np.concatenate([dx_previous, du_previous]) + self._f
         return dx[self.rows] - predicted
 
-    def log_likelihood_ratios(self, r: np.ndarray) -> np.ndarray:
-        """ℓ_c per damage case from the innovations r (healthy first)."""
+    def whitened(self, r: np.ndarray) -> np.ndarray:
+        """e_c(k) = r_c(k) − Σ_i φ_i r_c(k − i) of every hypothesis (the module docstring)."""
+        return r - np.einsum("ij,icj->cj", self.whitening, self._past) if len(self.whitening) else r
+
+    def _remember(self, r: np.ndarray) -> None:
+        """Push r_c(k); a hypothesis whose change has not begun (S_c = 0) keeps the healthy past."""
+        if len(self.whitening):
+            self._past = np.roll(self._past, 1, axis=0)
+            self._past[0] = r
+            idle = np.concatenate([[False], self.statistic <= 0.0])
+            self._past[:, idle] = self._past[:, :1]
+
+    def log_likelihood_ratios(self, e: np.ndarray) -> np.ndarray:
+        """ℓ_c per damage case from the (whitened) innovations e (healthy first)."""
         weights = 0.5 / self.variance
-        return (r[0] ** 2) @ weights - (r[1:] ** 2) @ weights
+        return (e[0] ** 2) @ weights - (e[1:] ** 2) @ weights
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> FrontDecision:
         """Δx(k) and the Δu(k) held after it; judges the innovation of the step (k−1 → k)."""
@@ -210,26 +257,29 @@ class DamageFront:
         if previous is None or self.declared is not None:
             return self._decision(False)
         r = self.innovations(*previous, dx) - self.mean
-        llr, r0 = self.log_likelihood_ratios(r), r[0]
-        self.innovation = r0
+        e = self.whitened(r)
+        llr, e0 = self.log_likelihood_ratios(e), e[0]
+        self.centred, self.innovation = r[0], e0
         if self.alarm_sample is None:
-            self.variance = (1.0 - self._alpha) * self.variance + self._alpha * r0 ** 2
+            self.variance = (1.0 - self._alpha) * self.variance + self._alpha * e0 ** 2
             if self.cfg.centre:
-                self.mean += self._alpha * r0
+                self.mean += self._alpha * r[0]
         if k < self._settle or k < self._inhibit_until:
+            self._remember(r)
             return self._decision(False)
         self.llr, self.tested = llr, True
         s = self.statistic + llr - self.cfg.drift
         self._left_zero[s <= 0] = k + 1
         self.statistic = np.maximum(s, 0.0)
+        self._remember(r)
         raised = self.alarm_sample is None and bool(np.any(self.statistic > self.thresholds))
         if raised:
             self.alarm_sample = k
         if self.alarm_sample is None:
             return self._decision(False)
         self._likelihood += llr
-        change = r0 - r[1:]                                         # d_c
-        self._matched += [(change * r0 / self.variance).sum(axis=1), (change ** 2 / self.variance).sum(axis=1)]
+        change = e0 - e[1:]                                         # d_c
+        self._matched += [(change * e0 / self.variance).sum(axis=1), (change ** 2 / self.variance).sum(axis=1)]
         if k - self.alarm_sample + 1 < self._isolation:
             return self._decision(False, raised)
         best = int(np.argmax(self.isolation_score()))

@@ -54,6 +54,7 @@ class Calibration:
     output_sensor_threshold: float = 0.0               # 0: no output-sensor check configured
     front_sigma: tuple[float, ...] = ()                # () : no damage front (no damage models)
     front_thresholds: tuple[float, ...] = ()
+    front_whitening: tuple[tuple[float, ...], ...] = ()
 
     def toml(self) -> str:
         """The measured values as a calibration file (ftc_stack/calibrations/<name>.toml): the shared
@@ -70,7 +71,8 @@ class Calibration:
                 + (f"\n[output_sensor]\nthreshold = {self.output_sensor_threshold:.4g}\n"
                    if self.output_sensor_threshold else "")
                 + (f"\n[front]\nsigma = {numbers(self.front_sigma)}\nthresholds = {numbers(self.front_thresholds)}\n"
-                   if self.front_thresholds else ""))
+                   + (f"whitening = [{', '.join(numbers(lag) for lag in self.front_whitening)}]\n"
+                      if self.front_whitening else "") if self.front_thresholds else ""))
 
 
 def nominal(sc: Scenario) -> Scenario:
@@ -177,38 +179,52 @@ def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale:
     lowest = fractions.min(axis=0) / baseline if len(fractions) else np.array([])
     eta = margin * np.quantile(stats, quantile, axis=0)
     kinematic_thresholds = tuple(float(margin * max(v, 1e-12)) for v in kinematic) if cfg.kinematic.window_s > 0 else ()
-    sigma, thresholds = front_calibration(op, cfg, by_level, margin)
+    sigma, thresholds, whitening = front_calibration(op, cfg, by_level, margin)
     return Calibration(tuple(cfg.state_scale), tuple(cfg.input_scale), float(eta[0]), float(eta[1]),
                        stats[:, 0], stats[:, 1], kinematic_thresholds, tuple(baseline.tolist()), tuple(lowest.tolist()),
-                       margin * max(output_largest, 1e-12) if cfg.output_sensor.channel else 0.0, sigma, thresholds)
+                       margin * max(output_largest, 1e-12) if cfg.output_sensor.channel else 0.0, sigma, thresholds,
+                       whitening)
 
 
-def front_calibration(op, cfg, by_level: list[list[NominalFlight]], margin: float) -> tuple[tuple, tuple]:
-    """The damage front's σ and h_c (the module docstring); () without damage models."""
+def front_calibration(op, cfg, by_level: list[list[NominalFlight]], margin: float) -> tuple[tuple, tuple, tuple]:
+    """The damage front's σ, h_c and whitening φ (the module docstring); () without damage models."""
     if not op.damage_models:
-        return (), ()
+        return (), (), ()
     models = hypothesis_bank.hypotheses(op, tuple(cfg.inputs))
     settle = cfg.samples(cfg.front.settle_s)
     unbounded = (float("inf"),) * (len(models) - 1)
-
+    rows = len(hypothesis_bank.FORCE_MOMENT_STATES)
     u0 = op.input_columns(cfg.inputs)[1]
-    innovations: list = []      # r_0 after settling, first level
-    peaks: list = []            # S_c after settling, every flight
 
-    def fly(f: NominalFlight, sigma, record: list, attribute: str) -> None:
-        front = hypothesis_bank.DamageFront(models, dataclasses.replace(cfg.front, thresholds=unbounded, sigma=sigma),
-                                            cfg.period_s, op.state_names)
+    def fly(f: NominalFlight, sigma, whitening, attribute: str) -> np.ndarray:
+        """The front's `attribute` at every sample after settling, thresholds off."""
+        front = hypothesis_bank.DamageFront(
+            models, dataclasses.replace(cfg.front, thresholds=unbounded, sigma=sigma, whitening=whitening),
+            cfg.period_s, op.state_names)
+        record = []
         for k, pair in enumerate(zip(f.x - op.x0, f.u - u0)):
             front.step(*pair)
             if k >= settle:
                 record.append(getattr(front, attribute).copy())
+        return np.array(record)
 
-    for f in by_level[0]:
-        fly(f, (1.0,) * len(hypothesis_bank.FORCE_MOMENT_STATES), innovations, "innovation")
-    sigma = tuple(np.sqrt(np.mean(np.square(innovations), axis=0)).tolist())
-    for level in by_level:
-        for f in level:
-            fly(f, sigma, peaks, "statistic")
+    whitening = autoregression([fly(f, (1.0,) * rows, (), "centred") for f in by_level[0]], cfg.front.whiten_order)
+    sigma = tuple(np.sqrt(np.mean(np.vstack([fly(f, (1.0,) * rows, whitening, "innovation") ** 2
+                                             for f in by_level[0]]), axis=0)).tolist())
+    peaks = [fly(f, sigma, whitening, "statistic").max(axis=0) for level in by_level for f in level]
     largest = np.max(peaks, axis=0)
-    return sigma, tuple((margin * np.maximum(largest, 1.0)).tolist())
+    return sigma, tuple((margin * np.maximum(largest, 1.0)).tolist()), whitening
 
+
+def autoregression(flights: list[np.ndarray], order: int) -> tuple[tuple[float, ...], ...]:
+    """Per column, the least-squares AR(order) coefficients φ_i (lag i = 1 … order) of the series
+    (one array of samples × columns per flight, fitted together): r(k) ≈ Σ_i φ_i r(k − i)."""
+    if order == 0:
+        return ()
+    columns = flights[0].shape[1]
+    phi = np.zeros((order, columns))
+    for j in range(columns):
+        lagged = [np.column_stack([f[order - i:len(f) - i, j] for i in range(1, order + 1)]) for f in flights]
+        phi[:, j] = np.linalg.lstsq(np.vstack(lagged), np.concatenate([f[order:, j] for f in flights]),
+                                    rcond=None)[0]
+    return tuple(tuple(float(v) for v in lag) for lag in phi)

@@ -173,7 +173,8 @@ CALIBRATIONS = Path(__file__).with_name("calibrations")
 # what a calibration file may set: the values `ftc calibrate` and bench/detector_tradeoff.py measure
 CALIBRATED_FIELDS = {"inputs": None, "state_scale": None, "input_scale": None,
                      "damage": ("coupling_drift", "healthy_threshold", "damaged_threshold"),
-                     "kinematic": ("thresholds",), "effectiveness": ("baseline",), "front": ("thresholds", "sigma")}
+                     "kinematic": ("thresholds",), "effectiveness": ("baseline",),
+                     "front": ("thresholds", "sigma", "whitening")}
 # a calibration file with [[points]] (eas_kts, calibration) is a speed schedule of such files
 
 
@@ -237,7 +238,7 @@ def _scheduled_values(name: str, points: list, tables: dict) -> dict:
     merged = _mixed(values[i], values[j], w, "")
     if all("front" in v for v in values):
         merged.setdefault("front", {})["schedule"] = [
-            {"eas_kts": v, "sigma": c["front"]["sigma"], "thresholds": c["front"]["thresholds"]}
+            {"eas_kts": v, **{k: c["front"][k] for k in ("sigma", "thresholds", "whitening") if k in c["front"]}}
             for v, c in zip(speeds, values)]
     return merged
 

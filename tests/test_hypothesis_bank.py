@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from detector_service import hypothesis_bank as hb
+from ftc_stack.calibration import autoregression
 
 STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
 RNG = np.random.default_rng(0)
@@ -22,16 +23,19 @@ PERIOD_S = 0.03
 SETTINGS = hb.FrontSettings(thresholds=(1.0, 1.0), sigma=(NOISE,) * 6, drift=1.0, isolation_s=0.3, settle_s=3.0)
 
 
-def fly(n: int, seed: int, switch_to: hb.Hypothesis | None = None, at: int = 0, noise: float = NOISE):
-    """(dx(k), du(k) held after it) for k = 0 … n−1."""
+def fly(n: int, seed: int, switch_to: hb.Hypothesis | None = None, at: int = 0, noise: float = NOISE,
+        colour: float = 0.0):
+    """(dx(k), du(k) held after it) for k = 0 … n−1; colour: the process noise is AR(1) with that
+    coefficient (its spread still `noise`), as turbulence is."""
     rng = np.random.default_rng(seed)
-    x, dx, du = np.zeros(9), [], []
+    x, w, dx, du = np.zeros(9), np.zeros(9), [], []
     for k in range(n):
         u = np.array([np.sin(0.07 * k), np.sin(0.13 * k + 1.0)])       # a rich input, measured
         dx.append(x)
         du.append(u)
         m = switch_to if switch_to is not None and k >= at else HEALTHY
-        x = m.A @ x + m.B @ u + m.f + noise * rng.standard_normal(9)
+        w = colour * w + np.sqrt(1 - colour ** 2) * noise * rng.standard_normal(9)
+        x = m.A @ x + m.B @ u + m.f + w
     return np.array(dx), np.array(du)
 
 
@@ -113,7 +117,7 @@ def test_a_scheduled_change_takes_the_calibration_at_its_speed():
     running σ restarts there), a retarget without keeps the old ones."""
     schedule = (hb.FrontPoint(100.0, (2.0,) * 6, (20.0, 40.0)), hb.FrontPoint(90.0, (1.0,) * 6, (10.0, 20.0)))
     settings = dataclasses.replace(SETTINGS, thresholds=(10.0, 20.0), schedule=schedule)
-    assert settings.at_speed(97.5) == ((1.75,) * 6, (17.5, 35.0))
+    assert settings.at_speed(97.5) == hb.FrontPoint(97.5, (1.75,) * 6, (17.5, 35.0))
     with pytest.raises(ValueError, match="outside the calibrated speeds"):
         settings.at_speed(101.0)
     front = hb.DamageFront(MODELS, settings, PERIOD_S, STATES)
@@ -147,3 +151,57 @@ def test_settings_that_do_not_fit_the_models_are_refused():
         hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, thresholds=(1.0,)), PERIOD_S, STATES)
     with pytest.raises(ValueError, match="sigma needs 6 positive values"):
         hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, sigma=(0.0,) * 6), PERIOD_S, STATES)
+    with pytest.raises(ValueError, match="whitening needs, per lag, 6 values"):
+        hb.DamageFront(MODELS, dataclasses.replace(SETTINGS, whitening=((0.9,) * 5,)), PERIOD_S, STATES)
+
+
+def test_the_autoregression_of_coloured_noise_is_recovered():
+    rng = np.random.default_rng(4)
+    flights = []
+    for _ in range(2):
+        r = np.zeros((20000, 2))
+        for k in range(2, len(r)):
+            r[k] = [0.6, -0.3] * r[k - 1] + [0.3, 0.0] * r[k - 2] + rng.standard_normal(2)
+        flights.append(r)
+    phi = np.array(autoregression(flights, 2))
+    assert np.allclose(phi, [[0.6, -0.3], [0.3, 0.0]], atol=0.02)
+    assert autoregression(flights, 0) == ()
+
+
+def calibrated(colour: float, order: int, seeds=(2, 3)) -> hb.FrontSettings:
+    """SETTINGS calibrated on nominal flights in coloured noise as ftc calibrate does: φ of the
+    centred healthy innovations, σ of the whitened ones, h_c = 2 × the largest S_c."""
+    def record(settings, attribute):
+        out = []
+        for seed in seeds:
+            front = hb.DamageFront(MODELS, settings, PERIOD_S, STATES)
+            for pair in zip(*fly(3000, seed, colour=colour)):
+                front.step(*pair)
+                if front.tested:
+                    out.append(getattr(front, attribute).copy())
+        return np.array(out)
+    settings = dataclasses.replace(SETTINGS, thresholds=(float("inf"),) * 2, sigma=(1.0,) * 6, sigma_tau_s=1e9)
+    whitening = autoregression([record(settings, "centred")], order)
+    settings = dataclasses.replace(settings, whitening=whitening)
+    settings = dataclasses.replace(settings, sigma=tuple(np.sqrt(np.mean(record(settings, "innovation") ** 2, axis=0))))
+    largest = record(settings, "statistic").max(axis=0)
+    return dataclasses.replace(settings, thresholds=tuple(2 * np.maximum(largest, 1.0)))
+
+
+def test_whitened_innovations_see_an_offset_in_coloured_noise_at_once():
+    """Process noise as turbulence makes it (AR(1), 0.97 from one sample to the next): a step
+    offset of 1.5 σ on q̇ is found within a few samples of its onset through the whitened
+    innovations, and not for long without them; neither alarms on a nominal flight of another seed."""
+    flown = hb.Hypothesis(2, "offset", A0, B0, np.eye(9)[2] * -1.5 * NOISE)
+    models = [HEALTHY, DAMAGED[0], flown]
+    delays = {}
+    for order in (0, 2):
+        settings = calibrated(0.97, order)
+        nominal = run(hb.DamageFront(models, settings, PERIOD_S, STATES), *fly(3000, seed=9, colour=0.97))
+        assert not any(d.alarmed for d in nominal)
+        decisions = run(hb.DamageFront(models, settings, PERIOD_S, STATES),
+                        *fly(3000, seed=10, switch_to=flown, at=1000, colour=0.97))
+        alarm = next((k for k, d in enumerate(decisions) if d.alarm_raised), None)
+        delays[order] = None if alarm is None else alarm - 1000
+    assert delays[2] is not None and 0 <= delays[2] <= 5, delays
+    assert delays[0] is None or delays[0] > 10 * max(delays[2], 1), delays

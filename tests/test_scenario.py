@@ -5,6 +5,7 @@ import tomllib
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ftc_bus import session
@@ -141,7 +142,10 @@ def test_the_gtm_schedule_interpolates_every_number_in_airspeed_and_refuses_spee
         [0.25 * a + 0.75 * b for a, b in zip(points[0].kinematic.thresholds, points[1].kinematic.thresholds)])
     # the front carries every point, for a scheduled change to move to
     assert [p.eas_kts for p in middle.front.schedule] == [90.0, 100.0]
-    assert middle.front.at_speed(100.0)[1] == points[1].front.thresholds
+    assert middle.front.at_speed(100.0).thresholds == points[1].front.thresholds
+    halfway = np.mean([points[0].front.whitening, points[1].front.whitening], axis=0)
+    assert middle.front.whitening == pytest.approx(halfway)
+    assert middle.front.at_speed(90.0).whitening == points[0].front.whitening
     with pytest.raises(scenario_mod.ScenarioError, match=r"detector\.calibration: .*110 kt is outside .*90.0, 100.0"):
         at(110.0)
     change = "\n[[operating_points]]\nat_s = 30.0\neas_kts = 120.0\nramp_s = 10.0\n"
