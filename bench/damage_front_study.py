@@ -14,7 +14,7 @@ its reference, sensor noise and turbulence), per speed:
 A cell: the delay from the onset to the front's alarm → the case it declared an isolation window
 later (✗: not the flown one).
 
-    .venv/bin/python bench/damage_front_study.py [--speeds "90 kt,100 kt"] [--out FILE.md] [--cache DIR]
+    .venv/bin/python bench/damage_front_study.py [--speeds "90 kt,100 kt"] [--noise-only] [--out FILE.md] [--cache DIR]
 """
 
 from __future__ import annotations
@@ -113,10 +113,13 @@ def study(args, speed: str, pool, cache) -> list[str]:
         cases[(c, 1.0)] = (f"{tag}-case{c}-sigma1-seed{sc.seed}", sc, cache)
         cases[(c, 3.0)] = (f"{tag}-case{c}-sigma3-seed{args.test_seed_3}",
                            with_turbulence(dataclasses.replace(sc, seed=args.test_seed_3), 3.0), cache)
+    op = operating_point(model_for(template.plant_config()))
+    if args.noise_only:
+        pair = [still, calibration[0][0]]
+        flown = list(pool.map(fly, pair))
+        return [f"## {speed}", "", *noise(op, template.detector, *flown)]
     jobs = [*calibration[0], *calibration[1], still, *test, *cases.values()]
     flights = dict(zip([j[0] for j in jobs], pool.map(fly, jobs)))
-
-    op = operating_point(model_for(template.plant_config()))
     period = template.period_s
     test_hours = sum(len(flights[j[0]].x) * period for j in test) / 3600
     lines = [f"## {speed}", "", *noise(op, template.detector, flights[still[0]], flights[calibration[0][0][0]]),
@@ -177,6 +180,7 @@ def main() -> int:
                         help="the front's isolation_s values tried [s]")
     parser.add_argument("--isolations", type=lambda s: s.split(","), default="scaled",
                         help="the front's isolation rules tried")
+    parser.add_argument("--noise-only", action="store_true", help="only the noise table (two flights per speed)")
     parser.add_argument("--cache", default="", help="directory keeping each flight")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", default="", help="write the report here (markdown)")
