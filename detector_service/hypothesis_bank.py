@@ -13,8 +13,8 @@ Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k) − f_c, on the f
 
 The innovations are not white. Turbulence moves the moments the models leave out, and slowly:
 on q̇, ṙ and ṗ the healthy innovation's correlation from one sample to the next is 0.98 at
-σ = 1 ft/s, and without turbulence its spread is 4–8 × smaller (bench/damage_front_study.py,
-docs/results/studies/damage-front.md). A model of that noise, calibrated on nominal flight
+σ = 1 ft/s, and without turbulence its spread is 4–8 × smaller (bench/damage_front_study.py
+--noise-only: docs/results/studies/damage-front-noise.md). A model of that noise, calibrated on nominal flight
 (ftc_stack.calibration.front_calibration), whitens them:
 per row j an autoregression of order p (`whiten_order`; `whitening` holds φ_i,j, lag i = 1 … p),
 
