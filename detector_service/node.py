@@ -338,7 +338,7 @@ class DetectorNode:
                           ratio, source="detector.effect", component=component)
 
     def _front_alert(self, t_usec: int, front) -> None:
-        """The damage front's alarm (UNISOLATED: damage is certain, the case is being chosen) and its
+        """The damage front's alarm (UNISOLATED: an abrupt change is certain, the case is being chosen) and its
         declaration: the case (pattern CASE_<n>) and the surface whose effectiveness it changes
         most (component, the dialect's control channel; 0: none). With a servo isolated as failed
         the declaration is a COUPLING warning (alerts.damage_text): a surface stuck off its command
@@ -348,8 +348,10 @@ class DetectorNode:
             bank = self.system.front
             assert bank is not None
             leading = ", ".join(f"case {c.case} {c.name}" for c in bank.leading())
-            self._publish(t_usec, t_usec, m.MAV_SEVERITY_CRITICAL, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED,
-                          f"DAMAGE t={t_usec / 1e6:.2f}s, isolating (leading: {leading})", front.statistic, 1.0,
+            # a WARNING that claims no damage yet: a servo failure changes the response as abruptly
+            # (the actuator monitor names it within the isolation window, the declaration is then COUPLING)
+            self._publish(t_usec, t_usec, m.MAV_SEVERITY_WARNING, m.FTC_FAULT_KIND_DAMAGE, m.FTC_ALERT_STATE_RAISED,
+                          f"ABRUPT CHANGE t={t_usec / 1e6:.2f}s, isolating (leading: {leading})", front.statistic, 1.0,
                           source="detector.front", pattern=m.FTC_FAULT_PATTERN_UNISOLATED)
         if h is None:
             return

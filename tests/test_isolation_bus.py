@@ -77,7 +77,11 @@ def test_locked_elevator_segment_and_rudder_are_named_with_their_onsets(tmp_path
     a = named[HARD_OVER[0]]
     assert a["pattern"] == M.FTC_FAULT_PATTERN_HARD_OVER and abs(a["onset_s"] - HARD_OVER[1]) <= 0.1
     damage = [a for a in alerts if a["kind"] == M.FTC_FAULT_KIND_DAMAGE and a["state"] == M.FTC_ALERT_STATE_RAISED]
-    assert all(d["severity"] == M.MAV_SEVERITY_WARNING and "COUPLING" in d["text"] for d in damage)   # never "DAMAGE"
+    # never "DAMAGE": the front's unisolated alarm at an abrupt change is a warning, its declaration COUPLING
+    unisolated = [d for d in damage if d["pattern"] == M.FTC_FAULT_PATTERN_UNISOLATED]
+    assert all(d["severity"] == M.MAV_SEVERITY_WARNING and "ABRUPT CHANGE" in d["text"] for d in unisolated)
+    assert all(d["severity"] == M.MAV_SEVERITY_WARNING and "COUPLING" in d["text"]
+               for d in damage if d not in unisolated)
     for servo, at_s in LOCKS:
         a = named[servo]
         assert a["state"] == M.FTC_ALERT_STATE_RAISED and a["severity"] == M.MAV_SEVERITY_CRITICAL
