@@ -1,10 +1,12 @@
-"""How the damage front (detector_service/hypothesis_bank.py) trades its whitening order p and its
-drift ν: delay and isolation of every GTM damage case against false alarms, offline through the
-codec (the services' cores) on the campaign's flight (campaigns/detector_gtm.toml: the shipped FCC,
-its reference, sensor noise and turbulence), per speed:
+"""How the damage front (detector_service/hypothesis_bank.py) trades its air data (the measured
+gust predicted or not), its whitening order p and its drift ν: delay and isolation of every GTM
+damage case against false alarms, offline through the codec (the services' cores) on the
+campaign's flight (campaigns/detector_gtm.toml: the shipped FCC, its reference, sensor noise and
+turbulence), per speed:
 
-- the noise: the healthy innovations' spread without turbulence and at σ = 1 ft/s, and their
-  correlation from one sample to the next (the first calibration seed, thresholds off);
+- the noise: the healthy innovations' spread without turbulence and at σ = 1 ft/s, with the air
+  data and without, and their correlation from one sample to the next (the first calibration
+  seed, thresholds off);
 - calibration (ftc_stack.calibration.front_calibration, what `ftc calibrate --turbulence 1,3`
   does): nominal flights of --calibration-seeds, each at σ = 1 and 3 ft/s turbulence;
 - judged on other seeds: nominal flights at σ = 1 ft/s (--test-seeds) and σ = 3 ft/s
@@ -14,7 +16,8 @@ its reference, sensor noise and turbulence), per speed:
 A cell: the delay from the onset to the front's alarm → the case it declared an isolation window
 later (✗: not the flown one).
 
-    .venv/bin/python bench/damage_front_study.py [--speeds "90 kt,100 kt"] [--noise-only] [--out FILE.md] [--cache DIR]
+    .venv/bin/python bench/damage_front_study.py [--speeds "90 kt,100 kt"] [--air-data 0,1] [--noise-only]
+        [--out FILE.md] [--cache DIR]
 """
 
 from __future__ import annotations
@@ -57,8 +60,8 @@ def judge(op, cfg, flight, onset: int | None = None) -> tuple[int | None, int | 
     front = hb.front_for(op, cfg.front, tuple(cfg.inputs), cfg.period_s)
     assert front is not None
     early = alarm = None
-    for k, pair in enumerate(zip(flight.x - op.x0, flight.u - op.input_columns(cfg.inputs)[1])):
-        d = front.step(*pair)
+    for k, step in enumerate(flight.front_steps(op, cfg.inputs)):
+        d = front.step(*step)
         if d.alarm_raised:
             if onset is None or k < onset:
                 early = k
@@ -71,24 +74,26 @@ def judge(op, cfg, flight, onset: int | None = None) -> tuple[int | None, int | 
 
 def noise(op, cfg, still, turbulent) -> list[str]:
     """The healthy innovations r_0 − m (not whitened) of a flight without turbulence and of one at
-    σ = 1 ft/s: spread per row, and the correlation of consecutive samples."""
-    front = hb.DamageFront(hb.hypotheses(op, tuple(cfg.inputs)), dataclasses.replace(
-        cfg.front, thresholds=(float("inf"),) * len(op.damage_models), sigma=(1.0,) * 6, whitening=()),
-        cfg.period_s, op.state_names)
+    σ = 1 ft/s, with the air data's wind predicted and without: spread per row, and the correlation
+    of consecutive samples."""
     settle = cfg.samples(cfg.front.settle_s)
     lines = ["The healthy innovations (r_0 less its running mean, not whitened) per row u̇ ẇ q̇ v̇ ṙ ṗ:", "",
-             "| turbulence | RMS | correlation of consecutive samples |", "|---|---|---|"]
-    for label, flight in (("none", still), ("σ = 1 ft/s", turbulent)):
+             "| turbulence | air data | RMS | correlation of consecutive samples |", "|---|---|---|---|"]
+    for label, flight, air in (("none", still, False), ("σ = 1 ft/s", turbulent, False),
+                               ("none", still, True), ("σ = 1 ft/s", turbulent, True)):
+        settings = dataclasses.replace(cfg.front, thresholds=(float("inf"),) * len(op.damage_models),
+                                       sigma=(1.0,) * 6, whitening=(), air_data=air)
+        front = hb.DamageFront(hb.hypotheses(op, tuple(cfg.inputs), air_data=air), settings, cfg.period_s,
+                               op.state_names)
         r = []
-        for k, pair in enumerate(zip(flight.x - op.x0, flight.u - op.input_columns(cfg.inputs)[1])):
-            front.step(*pair)
+        for k, step in enumerate(flight.front_steps(op, cfg.inputs)):
+            front.step(*step)
             if k >= settle:
                 r.append(front.centred.copy())
         r = np.array(r)
         lag1 = [np.corrcoef(r[1:, j], r[:-1, j])[0, 1] for j in range(r.shape[1])]
-        lines.append(f"| {label} | {', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(r ** 2, axis=0)))} "
-                     f"| {', '.join(f'{v:.2f}' for v in lag1)} |")
-        front = hb.DamageFront(front.models, front.cfg, cfg.period_s, op.state_names)
+        rms = ", ".join(f"{v:.3g}" for v in np.sqrt(np.mean(r ** 2, axis=0)))
+        lines.append(f"| {label} | {'yes' if air else 'no'} | {rms} | {', '.join(f'{v:.2f}' for v in lag1)} |")
     return lines + [""]
 
 
@@ -125,15 +130,16 @@ def study(args, speed: str, pool, cache) -> list[str]:
     lines = [f"## {speed}", "", *noise(op, template.detector, flights[still[0]], flights[calibration[0][0][0]]),
              f"Calibration flights: {', '.join(j[0] for level in calibration for j in level)}; test flights: "
              f"{', '.join(j[0] for j in test)} ({test_hours:.2f} h).", "",
-             "| p | ν | isolation | window [s] | σ per row (u̇ ẇ q̇ v̇ ṙ ṗ) | h_c (cases 1-6) "
+             "| air data | p | ν | isolation | window [s] | σ per row (u̇ ẇ q̇ v̇ ṙ ṗ) | h_c (cases 1-6) "
              "| false alarms on the test flights | " + " | ".join(f"case {c}, σ = 1 / 3 ft/s" for c in CASES) + " |",
-             "|---|---|---|---|---|---|---|" + "---|" * len(CASES)]
-    for order, drift, isolation, window in ((p, d, i, w) for p in args.whiten_orders for d in args.drifts
-                                            for i in args.isolations for w in args.isolation_windows):
+             "|---|---|---|---|---|---|---|---|" + "---|" * len(CASES)]
+    for air, order, drift, isolation, window in ((a, p, d, i, w) for a in args.air_data for p in args.whiten_orders
+                                                 for d in args.drifts for i in args.isolations
+                                                 for w in args.isolation_windows):
         cfg = template.detector
         cfg = dataclasses.replace(cfg, front=dataclasses.replace(
             cfg.front, drift=drift, sigma_tau_s=args.sigma_tau, isolation_s=window, isolation=isolation,
-            whiten_order=order))
+            whiten_order=order, air_data=air))
         sigma, thresholds, whitening = front_calibration(
             op, cfg, [[flights[j[0]] for j in level] for level in calibration], args.margin)
         cfg = dataclasses.replace(cfg, front=dataclasses.replace(cfg.front, sigma=sigma, thresholds=thresholds,
@@ -154,7 +160,7 @@ def study(args, speed: str, pool, cache) -> list[str]:
                     cell.append(f"{(alarm - onset + 1) * period:.2f} s → {named}" + ("" if named == c else " ✗"))
             cells.append(" / ".join(cell))
         numbers = " | ".join(", ".join(f"{v:.3g}" for v in values) for values in (sigma, thresholds))
-        lines.append(f"| {order} | {drift:g} | {isolation} | {window:g} | {numbers} "
+        lines.append(f"| {'yes' if air else 'no'} | {order} | {drift:g} | {isolation} | {window:g} | {numbers} "
                      f"| {false_alarms} of {len(test)} flights | "
                      + " | ".join(cells) + " |")
     return lines + [""]
@@ -173,7 +179,9 @@ def main() -> int:
     parser.add_argument("--after-onset", type=float, default=20.0, help="flown after each damage onset [s]")
     parser.add_argument("--whiten-orders", type=lambda s: [int(v) for v in s.split(",")], default="0,2",
                         help="the front's whiten_order values tried (0: not whitened)")
-    parser.add_argument("--drifts", type=lambda s: [float(v) for v in s.split(",")], default="2")
+    parser.add_argument("--air-data", type=lambda s: [bool(int(v)) for v in s.split(",")], default="1",
+                        help="the front's air_data values tried (1: the measured wind predicted, 0: not)")
+    parser.add_argument("--drifts", type=lambda s: [float(v) for v in s.split(",")], default="1")
     parser.add_argument("--margin", type=float, default=2.0)
     parser.add_argument("--sigma-tau", type=float, default=30.0, help="time constant of the running σ [s]")
     parser.add_argument("--isolation-windows", type=lambda s: [float(v) for v in s.split(",")], default="1",

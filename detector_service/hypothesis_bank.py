@@ -6,22 +6,30 @@ Each hypothesis c is a sampled model of the aircraft about the healthy trim, c =
 and c = 1 … the damage cases of the operating point ("discretise, then linearise", (7.2.7)–(7.2.9),
 of the damaged plant at the healthy trim; ftc_aircraft.operating_point.DamageModel):
 
-    Δx(k+1) = A_c Δx(k) + B_c Δu(k) + f_c,    Δu(k): the measured surfaces held over [kT, (k+1)T)
+    Δx(k+1) = A_c Δx(k) + B_c Δu(k) + G_c w(k) + f_c,    Δu(k): the measured surfaces held over [kT, (k+1)T)
 
-Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k) − f_c, on the force and moment rows
-(u̇ ẇ q̇ v̇ ṙ ṗ: the kinematic rows θ, φ, ψ carry no evidence of an aerodynamic change).
+w(k) is the body wind over the same interval as the air data measure it (`air_data`: the inertial
+velocity less the air-relative one of the airspeed and the α, β vanes, the mean of the estimates at
+the interval's ends, ftc_aircraft.air_data), G_c = ∂x(k+1)/∂w its columns (the operating point's
+WIND_INPUTS). Its innovation r_c(k) = Δx(k+1) − A_c Δx(k) − B_c Δu(k) − G_c w(k) − f_c, on the
+force and moment rows (u̇ ẇ q̇ v̇ ṙ ṗ: the kinematic rows θ, φ, ψ carry no evidence of an
+aerodynamic change).
 
-The innovations are not white. Turbulence moves the moments the models leave out, and slowly:
-on q̇, ṙ and ṗ the healthy innovation's correlation from one sample to the next is 0.98 at
-σ = 1 ft/s, and without turbulence its spread is 4–8 × smaller (bench/damage_front_study.py
---noise-only: docs/results/studies/damage-front-noise.md). A model of that noise, calibrated on nominal flight
-(ftc_stack.calibration.front_calibration), whitens them:
-per row j an autoregression of order p (`whiten_order`; `whitening` holds φ_i,j, lag i = 1 … p),
+Turbulence is a wind: it moves the aerodynamic forces through the air-relative velocity, which
+the inertial state does not give. Without the air data the healthy innovations on q̇, ṙ and ṗ are
+3–6 × their still-air spread at σ = 1 ft/s and keep 0.97–0.98 of their value from one sample to
+the next: a gust moves the moments as slowly as a damage does. With it the gust's part is
+predicted: what is left is the vanes' noise (GTM AirData: α 0.031°, β 0.033°, airspeed 0.06 kt)
+and the model's own error, within 10–30 % of the still-air spread (bench/damage_front_study.py
+--noise-only: docs/results/studies/damage-front-noise.md). What stays coloured (q̇'s 0.8 from one
+sample to the next, in still air too: the linearisation), a model of that noise calibrated on
+nominal flight (ftc_stack.calibration.front_calibration) whitens: per row j an autoregression of
+order p (`whiten_order`; `whitening` holds φ_i,j, lag i = 1 … p),
 
     e_c,j(k) = r_c,j(k) − Σ_i φ_i,j r_c,j(k − i),
 
-so that a damage, a step in r, shows in e as a step's first difference: the whole step at its
-onset against noise several times smaller than r's. The past r_c(k − i) are the innovations of
+so that a damage, a step in r, shows in e at its onset against the noise's unpredictable part.
+The past r_c(k − i) are the innovations of
 hypothesis c *since its change began*: the CUSUM below estimates that time (the sample after S_c
 last left zero), and while S_c = 0 hypothesis c's past is the healthy one's. (Whitening each
 hypothesis on its own past from the start of flight would test "damaged all along": its
@@ -69,6 +77,7 @@ from typing import Literal
 
 import numpy as np
 
+from ftc_aircraft.air_data import WIND_INPUTS
 from ftc_aircraft.operating_point import OperatingPoint
 from ftc_bus.ranges import Count, NonNegative, Positive
 
@@ -105,6 +114,7 @@ class FrontSettings:
     # φ_i,j of the innovations' autoregression, lag i = 1 … p, per row (calibrated; (): not whitened)
     whitening: tuple[tuple[float, ...], ...] = ()
     whiten_order: Count = 2              # p, the order `ftc calibrate` fits (0: it calibrates no whitening)
+    air_data: bool = True                # predict the measured wind's part (G_c w; where the models have G_c)
     drift: NonNegative = 1.0             # ν (bench/damage_front_study.py, on its calibration flights)
     sigma_tau_s: Positive = 30.0         # τ of the running σ (and of the running mean)
     centre: bool = True                  # take the running mean of the healthy innovations out (docstring)
@@ -131,9 +141,10 @@ class Hypothesis:
     case: int                 # 0: healthy
     name: str
     A: np.ndarray             # (n, n)
-    B: np.ndarray             # (n, m) for the detector's inputs
+    B: np.ndarray             # (n, m) for the detector's inputs, then G's columns with air data
     f: np.ndarray             # (n,)
     affected_inputs: tuple[str, ...] = ()   # the inputs whose effectiveness it changes, most first
+    columns: tuple[str, ...] = ()           # B's columns: the inputs, then WIND_INPUTS with air data
 
 
 @dataclass
@@ -149,20 +160,24 @@ class FrontDecision:
 
 def hypotheses(op: OperatingPoint, inputs: tuple[str, ...], A: np.ndarray | None = None,
                B_by_input: dict | None = None, f0: np.ndarray | None = None,
-               damage_models=None) -> list[Hypothesis]:
+               damage_models=None, air_data: bool = True) -> list[Hypothesis]:
     """Healthy, then the operating point's damage models, restricted to `inputs` (default: the
-    operating point's own trim; a scheduled change passes its A, B_by_input, f0, damage_models)."""
+    operating point's own trim; a scheduled change passes its A, B_by_input, f0, damage_models),
+    with the wind's columns G_c after them when air_data and every model has them."""
     A = op.A if A is None else A
     by_input = op.B_by_input if B_by_input is None else B_by_input
     f0 = (op.f0 if op.f0 is not None else np.zeros(len(op.x0))) if f0 is None else f0
     models = op.damage_models if damage_models is None else damage_models
-    B0 = np.column_stack([by_input[n] for n in inputs])
-    out = [Hypothesis(0, "healthy", A, B0, f0)]
+    with_wind = air_data and all(n in b for b in (by_input, *(d.B_by_input for d in models)) for n in WIND_INPUTS)
+    columns = tuple(inputs) + (WIND_INPUTS if with_wind else ())
+    B0 = np.column_stack([by_input[n] for n in columns])
+    out = [Hypothesis(0, "healthy", A, B0, f0, (), columns)]
+    m = len(inputs)
     for d in models:
-        B = np.column_stack([d.B_by_input[n] for n in inputs])
-        change = np.linalg.norm(B - B0, axis=0) / np.maximum(np.linalg.norm(B0, axis=0), 1e-12)
+        B = np.column_stack([d.B_by_input[n] for n in columns])
+        change = np.linalg.norm(B[:, :m] - B0[:, :m], axis=0) / np.maximum(np.linalg.norm(B0[:, :m], axis=0), 1e-12)
         affected = sorted((-c, n) for n, c in zip(inputs, change) if c > AFFECTED_INPUT_CHANGE)
-        out.append(Hypothesis(d.case, d.name, d.A, B, d.f, tuple(n for _c, n in affected)))
+        out.append(Hypothesis(d.case, d.name, d.A, B, d.f, tuple(n for _c, n in affected), columns))
     return out
 
 
@@ -197,6 +212,7 @@ class DamageFront:
         self.tested = False                                      # the last step ran the test (S_c moved)
         self.declared: Hypothesis | None = None
         self.onset_sample: int | None = None
+        self.measures_wind = WIND_INPUTS[0] in models[0].columns    # step() takes the air data's wind
         self._use(models)
 
     def _use(self, models: list[Hypothesis]) -> None:
@@ -248,12 +264,19 @@ class DamageFront:
         weights = 0.5 / self.variance
         return (e[0] ** 2) @ weights - (e[1:] ** 2) @ weights
 
-    def step(self, dx: np.ndarray, du: np.ndarray) -> FrontDecision:
-        """Δx(k) and the Δu(k) held after it; judges the innovation of the step (k−1 → k)."""
+    def step(self, dx: np.ndarray, du: np.ndarray, wind_ftps: np.ndarray | None = None) -> FrontDecision:
+        """Δx(k), the Δu(k) held after it and the body wind w(k) over the same interval [ft/s] (the
+        air data's, ftc_aircraft.air_data.interval_wind_ftps; used when the models measure it: then
+        ValueError without it); judges the innovation of the step (k−1 → k)."""
         k, previous = self.k, self._previous
         self.k += 1
         self.tested = False
-        self._previous = (np.asarray(dx, dtype=float), np.asarray(du, dtype=float))
+        du = np.asarray(du, dtype=float)
+        if self.measures_wind:
+            if wind_ftps is None:
+                raise ValueError("the damage front predicts the wind's part: step() needs the air data's wind")
+            du = np.concatenate([du, np.asarray(wind_ftps, dtype=float)])
+        self._previous = (np.asarray(dx, dtype=float), du)
         if previous is None or self.declared is not None:
             return self._decision(False)
         r = self.innovations(*previous, dx) - self.mean
@@ -310,4 +333,4 @@ def front_for(op: OperatingPoint, settings: FrontSettings, inputs: tuple[str, ..
     """The front on the operating point's damage models; None without thresholds or without models."""
     if not settings.thresholds or not op.damage_models:
         return None
-    return DamageFront(hypotheses(op, inputs), settings, period_s, op.state_names)
+    return DamageFront(hypotheses(op, inputs, air_data=settings.air_data), settings, period_s, op.state_names)

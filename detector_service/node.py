@@ -28,6 +28,7 @@ from ftc_bus import keys, messages
 from ftc_bus.lockstep import SampleTracker
 from ftc_bus.messages import DETECTOR_RESIDUALS, Alert, DecodeError, SampleAck
 from ftc_bus.node import BusNode
+from ftc_aircraft import air_data
 from ftc_aircraft.operating_point import OperatingPoint
 
 log = logging.getLogger("detector")
@@ -136,7 +137,7 @@ class DetectorNode:
                               source="detector")
         elif prev is not None:
             u = np.array([getattr(state, n) for n in self.input_names])
-            self._process(prev.time_usec, prev.vector(), u)
+            self._process(prev.time_usec, prev.vector(), u, air_data.interval_wind_ftps(prev, state))
         if prev is not None and self.system.kinematic is not None:
             # the kinematic rows need no command: prev is used even before a loss, and the residual
             # after it spans the samples lost
@@ -145,8 +146,8 @@ class DetectorNode:
         if self.tracker.received % ACK_EVERY_SAMPLES == 0 or t == self.last_sample_usec:
             self._ack(t)
 
-    def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray) -> None:
-        step = self.system.step(t_usec / 1e6, x, u)
+    def _process(self, t_usec: int, x: np.ndarray, u: np.ndarray, wind_ftps: np.ndarray) -> None:
+        step = self.system.step(t_usec / 1e6, x, u, wind_ftps)
         out = step.damage
         for surface, lost, fraction, onset_sample in out.effectiveness:
             self._effectiveness_alert(t_usec, surface, lost, fraction, onset_sample * self.period)

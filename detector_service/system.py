@@ -10,7 +10,8 @@ loop and the calibration run.
     trim          where (x0, u0) are under a scheduled operating-point change (core.TrimFollower)
 
 Three inputs, three steps, because each detector needs its own pairing of the samples:
-`step(t_s, x, u)` with x(k) and the surfaces held after it (reported with x(k+1)), `step_kinematic`
+`step(t_s, x, u, wind)` with x(k), the surfaces held after it (reported with x(k+1)) and the air
+data's body wind over that interval (the front's), `step_kinematic`
 with each state as it comes (no command needed) and `step_actuators` with the servo positions of
 x(k+1) and the FCC's command that answered x(k).
 """
@@ -54,15 +55,16 @@ class DetectorSystem:
         self.trim = TrimFollower(OperatingSchedule(op), cfg, op.x0, self.damage.u0)
         self._op = op
 
-    def step(self, t_s: float, x: np.ndarray, u: np.ndarray) -> SampleOutput:
-        """x(k) (absolute, STATE_ORDER) at t_s = kT, and the detector inputs held over [kT, (k+1)T)."""
+    def step(self, t_s: float, x: np.ndarray, u: np.ndarray, wind_ftps: np.ndarray | None = None) -> SampleOutput:
+        """x(k) (absolute, STATE_ORDER) at t_s = kT, the detector inputs held over [kT, (k+1)T) and
+        the body wind over it [ft/s] (ftc_aircraft.air_data.interval_wind_ftps: the front's)."""
         x0, u0 = self.trim.at(t_s, self.damage.decision)
         if self.front is not None:
             for change, samples in self.trim.started_now:
                 self._retarget_front(self.front, self._op.schedule[change], samples)
         dx, du = x - x0, u - u0
         out = self.damage.step(dx, du)
-        front = self.front.step(dx, du) if self.front is not None else None
+        front = self.front.step(dx, du, wind_ftps) if self.front is not None else None
         sensor = self.sensor_bank.step(dx, du) if self.sensor_bank is not None else None
         output = None
         if self.output_check is not None:
@@ -76,7 +78,7 @@ class DetectorSystem:
         airspeed when the calibration is speed-scheduled."""
         if change.A is not None and change.B_by_input is not None and change.damage_models:
             models = hypotheses(self._op, tuple(self.cfg.inputs), change.A, change.B_by_input, change.f0,
-                                change.damage_models)
+                                change.damage_models, self.cfg.front.air_data)
         else:
             models = front.models
         schedule = self.cfg.front.schedule

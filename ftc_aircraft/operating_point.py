@@ -6,7 +6,8 @@ It holds what a flight-control engineer knows of the aircraft before it flies:
 
 - the trim: state x0 and controlled inputs u0, every input's trim command;
 - the nominal sampled model Δx(k+1) = A Δx(k) + B Δu(k), Δy = C Δx at the sampling period T
-  (dissertation §7.1), with B's column for every plant input (`B_by_input`);
+  (dissertation §7.1), with B's column for every plant input (`B_by_input`) and, for a model
+  whose air data measure the wind, the body wind's columns (ftc_aircraft.air_data.WIND_INPUTS);
 - the design information of that model (relative degrees, the signs of Kp's leading minors, the
   surface limits: assumptions (A3)-(A4) of §7.1);
 - the nominal servos (`ServoDescription`, None on a model without servos);

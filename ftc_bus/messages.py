@@ -12,6 +12,7 @@ deg); units on the wire are MAVLink's (SI, or as the message definition says).
 |                      |                                      | north, east, down [ft] -> x, y, z [m] x 0.3048         |
 |                      | HIL_STATE_QUATERNION                 | airspeed [ft/s] -> true_airspeed [cm/s] x 30.48;       |
 |                      |                                      | NED velocity -> vx, vy, vz [cm/s]; altitude -> alt [mm]|
+|                      | AOA_SSA (ArduPilot's, in ftc.xml)    | alpha, beta [rad] -> AOA, SSA [deg] (air-data vanes)   |
 |                      | SIM_STATE (when the plant sends      | the simulator's truth, before sensor faults and noise: |
 |                      | truth)                               | phi, theta, psi [rad] -> roll, pitch, yaw; p, q, r     |
 |                      |                                      | [rad/s] -> xgyro, ygyro, zgyro (for metrics only)      |
@@ -117,6 +118,9 @@ class PlantState:
     down_ft: float = 0.0
     airspeed_ftps: float = 0.0
     altitude_ft: float = 0.0
+    # air data: the vanes' angle of attack and sideslip [rad] (with airspeed_ftps, the air-relative velocity)
+    alpha_rad: float = 0.0
+    beta_rad: float = 0.0
     # surface positions measured over the sample interval that ended at time_usec (trim at k = 0)
     elevator_deg: float = 0.0
     aileron_deg: float = 0.0
@@ -183,23 +187,27 @@ def body_to_ned(phi: float, theta: float, psi: float, vector_body) -> np.ndarray
 
 
 def encode_state(codec, state: PlantState) -> bytes:
-    """The plant/state payload: ODOMETRY, HIL_STATE_QUATERNION, ACTUATOR_OUTPUT_STATUS and, with
-    the truth, SIM_STATE, as the table above maps them, packed in one compiled call
+    """The plant/state payload: ODOMETRY, HIL_STATE_QUATERNION, ACTUATOR_OUTPUT_STATUS, AOA_SSA and,
+    with the truth, SIM_STATE, as the table above maps them, packed in one compiled call
     (ftc_bus.state_bundle.encode). ValueError for a state the wire cannot carry."""
     from ftc_bus import state_bundle
 
     return state_bundle.encode(codec, state)
 
 
+# the messages every plant/state payload carries (SIM_STATE, the truth, is optional)
+STATE_MESSAGES = ("ODOMETRY", "HIL_STATE_QUATERNION", "ACTUATOR_OUTPUT_STATUS", "AOA_SSA")
+
+
 def decode_state(msgs) -> PlantState:
     """PlantState from the messages of one plant/state payload; DecodeError if incomplete."""
     by_type = _by_type(msgs)
-    odo, hil, servo = (by_type.get(t) for t in ("ODOMETRY", "HIL_STATE_QUATERNION", "ACTUATOR_OUTPUT_STATUS"))
-    if odo is None or hil is None or servo is None:
-        raise DecodeError("incomplete_state", "need ODOMETRY, HIL_STATE_QUATERNION and ACTUATOR_OUTPUT_STATUS, "
-                                              f"got {sorted(by_type)}")
-    if not odo.time_usec == hil.time_usec == servo.time_usec:
-        raise DecodeError("inconsistent_state", f"time_usec {odo.time_usec}, {hil.time_usec}, {servo.time_usec}")
+    odo, hil, servo, air = (by_type.get(t) for t in STATE_MESSAGES)
+    if odo is None or hil is None or servo is None or air is None:
+        raise DecodeError("incomplete_state", f"need {', '.join(STATE_MESSAGES)}, got {sorted(by_type)}")
+    if not odo.time_usec == hil.time_usec == servo.time_usec == air.time_usec:
+        raise DecodeError("inconsistent_state",
+                          f"time_usec {odo.time_usec}, {hil.time_usec}, {servo.time_usec}, {air.time_usec}")
     phi, theta, psi = quaternion_to_euler(odo.q)
     servo_deg: tuple[float, ...] = ()
     if servo.active & _SERVOS_ACTIVE == _SERVOS_ACTIVE:
@@ -214,6 +222,7 @@ def decode_state(msgs) -> PlantState:
         phi_rad=phi, theta_rad=theta, psi_rad=psi,
         north_ft=odo.x * m_to_ft, east_ft=odo.y * m_to_ft, down_ft=odo.z * m_to_ft,
         airspeed_ftps=hil.true_airspeed / 100.0 * m_to_ft, altitude_ft=hil.alt / 1000.0 * m_to_ft,
+        alpha_rad=math.radians(air.AOA), beta_rad=math.radians(air.SSA),
         elevator_deg=servo.actuator[0], aileron_deg=servo.actuator[1], rudder_deg=servo.actuator[2],
         throttle_frac=servo.actuator[3], servo_deg=servo_deg, truth=truth)
 

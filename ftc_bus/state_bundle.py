@@ -1,5 +1,5 @@
 """The plant/state bundle (messages.py's table: ODOMETRY, HIL_STATE_QUATERNION,
-ACTUATOR_OUTPUT_STATUS and, with the truth, SIM_STATE) packed and parsed in one compiled call
+ACTUATOR_OUTPUT_STATUS, AOA_SSA and, with the truth, SIM_STATE) packed and parsed in one compiled call
 (numba, cached on disk): the path of every sample of every vehicle, at both ends.
 
 `encode` gives, byte for byte, the frames pymavlink packs for the same messages (unsigned, CRC
@@ -38,7 +38,8 @@ _RANGES = np.array([[0, 255], [-128, 127], [0, 65535], [-32768, 32767], [0, 2 **
 _F32, _F64 = 8, 9
 FLT_MAX = 3.4028234663852886e38
 # the bundle's messages, in the order the plant sends them
-ODOMETRY, HIL, SERVO, SIM = range(4)
+ODOMETRY, HIL, SERVO, AIR, SIM = range(5)
+N_MESSAGES = 5
 _LAT_SCALE = m._M_PER_DEG_LAT
 _LON_SCALE = m._M_PER_DEG_LAT * math.cos(math.radians(m.ORIGIN_LAT_DEG))
 _CODE, _OFFSET, _NAN_ALLOWED = range(3)        # _Layout.table's rows
@@ -51,16 +52,17 @@ ERRORS = {NOT_INTEGRAL: "a non-finite value for an integer field",
 
 
 class _Layout:
-    """The four messages' flat wire layouts as arrays for the kernels (row = message)."""
+    """The bundle's messages' flat wire layouts as arrays for the kernels (row = message)."""
 
     def __init__(self, mav_module):
         classes = (mav_module.MAVLink_odometry_message, mav_module.MAVLink_hil_state_quaternion_message,
-                   mav_module.MAVLink_actuator_output_status_message, mav_module.MAVLink_sim_state_message)
+                   mav_module.MAVLink_actuator_output_status_message, mav_module.MAVLink_aoa_ssa_message,
+                   mav_module.MAVLink_sim_state_message)
         flat = [self._flat(c) for c in classes]
         width = max(len(f) for f in flat)
         # per message, per flat element: [type code, byte offset in the payload, NaN allowed]
-        self.table = np.zeros((4, 3, width), dtype=np.int64)
-        self.template = np.zeros((4, width))            # what every bundle carries: the constants
+        self.table = np.zeros((N_MESSAGES, 3, width), dtype=np.int64)
+        self.template = np.zeros((N_MESSAGES, width))            # what every bundle carries: the constants
         for i, elements in enumerate(flat):
             position = 0
             for j, code in enumerate(elements):
@@ -81,7 +83,7 @@ class _Layout:
             self.template[ODOMETRY, odometry[name][0]] = value
         # where each field the kernels write or read sits in its message's flat tuple
         self.where = np.array([starts[i][name][0] for i, name in _FIELDS], dtype=np.int64)
-        self.bundle_bytes = 4 * (12 + int(self.meta[:, _SIZE].max()))     # the most a bundle takes
+        self.bundle_bytes = N_MESSAGES * (12 + int(self.meta[:, _SIZE].max()))     # the most a bundle takes
 
     @staticmethod
     def _flat(message_class) -> list[int]:
@@ -107,10 +109,12 @@ _FIELDS = ((ODOMETRY, "time_usec"), (ODOMETRY, "x"), (ODOMETRY, "y"), (ODOMETRY,
            (HIL, "lat"), (HIL, "lon"), (HIL, "alt"), (HIL, "vx"), (HIL, "vy"), (HIL, "vz"), (HIL, "ind_airspeed"),
            (HIL, "true_airspeed"),
            (SERVO, "time_usec"), (SERVO, "active"), (SERVO, "actuator"),
+           (AIR, "time_usec"), (AIR, "AOA"), (AIR, "SSA"),
            (SIM, "q1"), (SIM, "roll"), (SIM, "xgyro"), (SIM, "lat"), (SIM, "lon"), (SIM, "alt"), (SIM, "vn"))
 (_O_TIME, _O_X, _O_Y, _O_Z, _O_Q, _O_VX, _O_VY, _O_VZ, _O_P, _O_Q_RATE, _O_R,
  _H_TIME, _H_Q, _H_P, _H_Q_RATE, _H_R, _H_LAT, _H_LON, _H_ALT, _H_VX, _H_VY, _H_VZ, _H_IAS, _H_TAS,
  _S_TIME, _S_ACTIVE, _S_ACTUATOR,
+ _A_TIME, _A_AOA, _A_SSA,
  _T_Q, _T_ATTITUDE, _T_GYRO, _T_LAT, _T_LON, _T_ALT, _T_VN) = range(len(_FIELDS))
 _GROUPED_ACTIVE, _SERVOS_ACTIVE, _SERVO_SLOT = m._GROUPED_ACTIVE, m._SERVOS_ACTIVE, m._SERVO_SLOT
 N_SERVOS, N_TRUTH = len(m.MONITORED_SERVOS), len(m.TRUTH_FIELDS)
@@ -120,6 +124,7 @@ _scalars = attrgetter(*SCALARS)
 # messages.py's constants, frozen into the kernels when they compile (numba's cache is keyed on this
 # file alone: a change to them there needs the cache cleared, python -m ftc_bus recompiles)
 _FT_TO_M, _ORIGIN_LAT_DEG, _ORIGIN_LON_DEG = m.FT_TO_M, m.ORIGIN_LAT_DEG, m.ORIGIN_LON_DEG
+_RAD_TO_DEG, _DEG_TO_RAD = 180.0 / math.pi, math.pi / 180.0   # math.degrees' and math.radians' factors
 
 _LAYOUTS: dict = {}
 
@@ -247,7 +252,7 @@ def encode_bundle(time_usec, s, servos_sent, truth_sent, seq, system, component,
     (N_SERVOS) when servos_sent, its truth (N_TRUTH) when truth_sent]. Returns (bytes written,
     error code)."""
     u, v, w, p, q, r, phi, theta, psi = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8]
-    north, east, down, airspeed, altitude = s[9], s[10], s[11], s[12], s[13]
+    north, east, down, airspeed, altitude, alpha, beta = s[9], s[10], s[11], s[12], s[13], s[14], s[15]
     ft = _FT_TO_M
     values = template.copy()
     quaternion = euler_to_quaternion(phi, theta, psi)
@@ -281,10 +286,12 @@ def encode_bundle(time_usec, s, servos_sent, truth_sent, seq, system, component,
     a = values[SERVO]
     a[where[_S_ACTIVE]] = _GROUPED_ACTIVE | (_SERVOS_ACTIVE if servos_sent else 0)
     for i in range(4 + (N_SERVOS if servos_sent else 0)):     # the grouped surfaces, then each servo
-        a[where[_S_ACTUATOR] + i] = s[14 + i]
-    truth = s[18 + (N_SERVOS if servos_sent else 0):]
+        a[where[_S_ACTUATOR] + i] = s[16 + i]
+    air = values[AIR]
+    air[where[_A_AOA]], air[where[_A_SSA]] = alpha * _RAD_TO_DEG, beta * _RAD_TO_DEG
+    truth = s[20 + (N_SERVOS if servos_sent else 0):]
     at = 0
-    for k in range(4 if truth_sent else 3):
+    for k in range(N_MESSAGES if truth_sent else SIM):
         if k == SIM:
             t = values[SIM]
             true_quaternion = euler_to_quaternion(truth[0], truth[1], truth[2])
@@ -295,7 +302,7 @@ def encode_bundle(time_usec, s, servos_sent, truth_sent, seq, system, component,
                 t[where[_T_GYRO] + i] = truth[3 + i]
                 t[where[_T_VN] + i] = v_ned[i] * ft
             t[where[_T_LAT]], t[where[_T_LON]], t[where[_T_ALT]] = lat, lon, altitude * ft
-        time_offset = -1 if k == SIM else table[k, _OFFSET, where[(_O_TIME, _H_TIME, _S_TIME)[k]]]
+        time_offset = -1 if k == SIM else table[k, _OFFSET, where[(_O_TIME, _H_TIME, _S_TIME, _A_TIME)[k]]]
         at, error = _frame(values[k], table[k], meta[k], seq, system, component, time_usec, time_offset, out, at)
         if error != OK:
             return 0, error
@@ -342,9 +349,9 @@ def decode_bundle(buf, accepted, table, meta, where, out):
     """The PlantState of a bundle as the plant sends it into out = [SCALARS…, servos (N_SERVOS),
     truth (N_TRUTH)]; returns (frames read, time_usec, servos sent, truth sent), frames read 0 for
     a bundle this path does not take. accepted[system id]: the codec accepts that system."""
-    values = np.zeros((4, table.shape[2]))
+    values = np.zeros((N_MESSAGES, table.shape[2]))
     at, frames, n = 0, 0, buf.size
-    times = np.zeros(3, dtype=np.int64)
+    times = np.zeros(SIM, dtype=np.int64)
     while at < n:
         k = frames
         if k > SIM or n - at < 12 or buf[at] != 0xFD or buf[at + 2] != 0 or buf[at + 3] != 0:
@@ -362,14 +369,14 @@ def decode_bundle(buf, accepted, table, meta, where, out):
         if not _unpack(raw, table[k], meta[k, _COUNT], values[k]):
             return 0, 0, False, False
         if k < SIM:                                          # uint64, exact (not through a float)
-            times[k] = _integer(raw, table[k, _OFFSET, where[(_O_TIME, _H_TIME, _S_TIME)[k]]], 7)
+            times[k] = _integer(raw, table[k, _OFFSET, where[(_O_TIME, _H_TIME, _S_TIME, _A_TIME)[k]]], 7)
             if times[k] < 0:                                 # beyond 2**63: decode() takes it
                 return 0, 0, False, False
         frames += 1
         at = end + 2
-    if frames < 3 or times[0] != times[1] or times[1] != times[2]:
+    if frames < SIM or times[0] != times[1] or times[1] != times[2] or times[2] != times[3]:
         return 0, 0, False, False
-    o, h, a, t = values[ODOMETRY], values[HIL], values[SERVO], values[SIM]
+    o, h, a, air, t = values[ODOMETRY], values[HIL], values[SERVO], values[AIR], values[SIM]
     qw, qx, qy, qz = o[where[_O_Q]], o[where[_O_Q] + 1], o[where[_O_Q] + 2], o[where[_O_Q] + 3]
     if not math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) > 0.0:      # decode() says why
         return 0, 0, False, False
@@ -378,16 +385,17 @@ def decode_bundle(buf, accepted, table, meta, where, out):
     scalars = (o[where[_O_VX]] * to_ft, o[where[_O_VY]] * to_ft, o[where[_O_VZ]] * to_ft,
                o[where[_O_P]], o[where[_O_Q_RATE]], o[where[_O_R]], phi, theta, psi,
                o[where[_O_X]] * to_ft, o[where[_O_Y]] * to_ft, o[where[_O_Z]] * to_ft,
-               h[where[_H_TAS]] / 100.0 * to_ft, h[where[_H_ALT]] / 1000.0 * to_ft)
-    for i in range(14):
+               h[where[_H_TAS]] / 100.0 * to_ft, h[where[_H_ALT]] / 1000.0 * to_ft,
+               air[where[_A_AOA]] * _DEG_TO_RAD, air[where[_A_SSA]] * _DEG_TO_RAD)
+    for i in range(16):
         out[i] = scalars[i]
     for i in range(4 + N_SERVOS):
-        out[14 + i] = a[where[_S_ACTUATOR] + i]
+        out[16 + i] = a[where[_S_ACTUATOR] + i]
     for i in range(3):
-        out[14 + 4 + N_SERVOS + i] = t[where[_T_ATTITUDE] + i]
-        out[14 + 4 + N_SERVOS + 3 + i] = t[where[_T_GYRO] + i]
+        out[16 + 4 + N_SERVOS + i] = t[where[_T_ATTITUDE] + i]
+        out[16 + 4 + N_SERVOS + 3 + i] = t[where[_T_GYRO] + i]
     active = np.int64(a[where[_S_ACTIVE]])
-    return frames, times[0], (active & _SERVOS_ACTIVE) == _SERVOS_ACTIVE, frames == 4
+    return frames, times[0], (active & _SERVOS_ACTIVE) == _SERVOS_ACTIVE, frames == N_MESSAGES
 
 
 # --- the codec's side -----------------------------------------------------------------------------
@@ -448,7 +456,7 @@ _STATE_FIELDS = tuple(m.PlantState.__dataclass_fields__)
 
 def _plant_state(time_usec: int, scalars: list, servo_deg: tuple, truth: tuple) -> m.PlantState:
     """PlantState(time_usec, *scalars, servo_deg, truth), filled in directly: the frozen dataclass's
-    __init__ sets each of its 21 fields through object.__setattr__ (4 µs a sample); the object is
+    __init__ sets each of its 23 fields through object.__setattr__ (4 µs a sample); the object is
     the same (fields, equality, hash, repr)."""
     state = object.__new__(m.PlantState)
     state.__dict__.update(zip(_STATE_FIELDS, (time_usec, *scalars, servo_deg, truth)))

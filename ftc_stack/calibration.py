@@ -91,23 +91,29 @@ def with_turbulence(sc: Scenario, sigma_ftps: float) -> Scenario:
 @dataclasses.dataclass
 class NominalFlight:
     """A flight as the detector node sees it: each state x(k) with the detector inputs the plant
-    held over [kT, (k+1)T) (reported at k + 1), and every state with its sensed position."""
+    held over [kT, (k+1)T) (reported at k + 1) and the air data's body wind over that interval, and
+    every state with its sensed position."""
 
     x: np.ndarray                  # x(k), k = 0 … N − 2 (STATE_ORDER)
     u: np.ndarray                  # the detector inputs held after each
     states: np.ndarray             # every sampled state
     position_ned_ft: np.ndarray
     period_s: float
+    wind_ftps: np.ndarray          # the body wind over each interval after x(k) (air_data.interval_wind_ftps)
 
     def perturbations(self, system: DetectorSystem) -> tuple[np.ndarray, np.ndarray]:
         """Δx(k), Δu(k) about the detector's trim (its x0, u0)."""
         return self.x - system.trim.x0, self.u - system.damage.u0
 
+    def front_steps(self, op, inputs) -> zip:
+        """(Δx(k), Δu(k), w(k)) about the operating point's trim: what DamageFront.step takes."""
+        return zip(self.x - op.x0, self.u - op.input_columns(inputs)[1], self.wind_ftps)
+
     def run(self, system: DetectorSystem):
         """Every sample through the detector system, as the node steps it: yields (SampleOutput,
         KinematicDecision or None) per judged sample."""
         for k, (x, u) in enumerate(zip(self.x, self.u)):
-            yield (system.step(k * self.period_s, x, u),
+            yield (system.step(k * self.period_s, x, u, self.wind_ftps[k]),
                    system.step_kinematic(self.states[k], 0, tuple(self.position_ned_ft[k])))
 
 
@@ -115,7 +121,8 @@ def flight(sc: Scenario) -> NominalFlight:
     """The scenario flown offline through the codec, without the detector (nominal(): no faults)."""
     run = offline.run(sc, detector=False)
     u = np.column_stack([run.surfaces[n][1:] for n in sc.detector.inputs])
-    return NominalFlight(run.x[:-1], u, run.x, run.position_ned_ft, sc.period_s)
+    wind = 0.5 * (run.body_wind_ftps[:-1] + run.body_wind_ftps[1:])     # air_data.interval_wind_ftps
+    return NominalFlight(run.x[:-1], u, run.x, run.position_ned_ft, sc.period_s, wind)
 
 
 def calibrate(sc: Scenario, margin: float = 2.0, quantile: float = 1.0, rescale: bool = True,
@@ -190,11 +197,10 @@ def front_calibration(op, cfg, by_level: list[list[NominalFlight]], margin: floa
     """The damage front's σ, h_c and whitening φ (the module docstring); () without damage models."""
     if not op.damage_models:
         return (), (), ()
-    models = hypothesis_bank.hypotheses(op, tuple(cfg.inputs))
+    models = hypothesis_bank.hypotheses(op, tuple(cfg.inputs), air_data=cfg.front.air_data)
     settle = cfg.samples(cfg.front.settle_s)
     unbounded = (float("inf"),) * (len(models) - 1)
     rows = len(hypothesis_bank.FORCE_MOMENT_STATES)
-    u0 = op.input_columns(cfg.inputs)[1]
 
     def fly(f: NominalFlight, sigma, whitening, attribute: str) -> np.ndarray:
         """The front's `attribute` at every sample after settling, thresholds off."""
@@ -202,8 +208,8 @@ def front_calibration(op, cfg, by_level: list[list[NominalFlight]], margin: floa
             models, dataclasses.replace(cfg.front, thresholds=unbounded, sigma=sigma, whitening=whitening),
             cfg.period_s, op.state_names)
         record = []
-        for k, pair in enumerate(zip(f.x - op.x0, f.u - u0)):
-            front.step(*pair)
+        for k, step in enumerate(f.front_steps(op, cfg.inputs)):
+            front.step(*step)
             if k >= settle:
                 record.append(getattr(front, attribute).copy())
         return np.array(record)

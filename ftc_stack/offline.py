@@ -17,6 +17,7 @@ from fcc_service.controller import FlightController
 from ftc_bus import messages
 from ftc_bus.codec import Codec
 from ftc_stack.scenario import Scenario
+from ftc_aircraft import air_data
 from ftc_aircraft.operating_point import OperatingSchedule
 from plant_service.trim import model_for, operating_point, plant_core_for, schedule
 
@@ -45,6 +46,7 @@ class OfflineRun:
     effectiveness_events: list  # (time_s, surface, lost?, fraction of baseline × nominal, onset_s)
     truth: np.ndarray        # the simulator's true (phi, theta, psi, p, q, r) per sample (messages.TRUTH_FIELDS)
     position_ned_ft: np.ndarray   # the sensed (north, east, down) position per sample
+    body_wind_ftps: np.ndarray    # the body wind the air data measure per sample (air_data.measured_wind_ftps)
 
 
 def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> OfflineRun:
@@ -60,8 +62,9 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
     actuator_events = []
     codec = Codec(sc.vehicle_id, messages.COMP_PLANT) if through_codec else None
     rows = {k: [] for k in ("t", "y", "ym", "e", "u", "du", "j1", "j2", "tn", "v", "x", "held", "u_all", "truth",
-                            "position")}
+                            "position", "wind")}
     decisions = []
+    previous = None               # the state before this one (its air data: the interval's wind)
     for k in range(sc.samples):
         state = plant.sample()
         if codec is not None:
@@ -78,7 +81,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         u = np.array([getattr(cmd, n) for n in controller.input_names])
         if system is not None and k > 0:   # as the node: x(k−1) with the positions held after it, reported now
             t_prev = (k - 1) * sc.period_s
-            sample = system.step(t_prev, rows["x"][-1], np.array([getattr(state, n) for n in sc.detector.inputs]))
+            sample = system.step(t_prev, rows["x"][-1], np.array([getattr(state, n) for n in sc.detector.inputs]),
+                                 air_data.interval_wind_ftps(previous, state))
             out = sample.damage
             effectiveness_events += [(t_prev, surface, lost, fraction, onset * sc.period_s)
                                      for surface, lost, fraction, onset in out.effectiveness]
@@ -116,6 +120,8 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
         rows["v"].append(state.airspeed_ftps)
         rows["x"].append(x)
         rows["position"].append((state.north_ft, state.east_ft, state.down_ft))
+        rows["wind"].append(air_data.measured_wind_ftps(state))
+        previous = state
         rows["truth"].append(state.truth)
         rows["held"].append([getattr(state, n) for n in tuple(messages.ACTUATOR_CHANNELS)])
         plant.advance(np.array([getattr(cmd, n) for n in model.input_names]))
@@ -125,4 +131,4 @@ def run(sc: Scenario, through_codec: bool = True, detector: bool = True) -> Offl
                       a["x"], surfaces, actuator_events,
                       system.actuators.max_healthy_mean_deg if system is not None and system.actuators else 0.0,
                       sensor_decisions, np.array(sensor_explained), kinematic_decisions, output_decisions,
-                      effectiveness_events, a["truth"], a["position"])
+                      effectiveness_events, a["truth"], a["position"], a["wind"])

@@ -39,7 +39,8 @@ range is refused with the file, line and dotted field path ("case.toml:12: detec
     [detector.kinematic]      the kinematic sensor bank (thresholds)
     [detector.effectiveness]  the control-effectiveness monitor (baseline)
     [detector.front]          the damage front: one sampled model per damage case (thresholds, sigma,
-                              whitening: the calibrated noise model of its innovations)
+                              whitening: the calibrated noise model of its innovations; air_data:
+                              the gust the airspeed and α, β vanes measure predicted, on by default)
                  A flat field from before the sub-tables (damage_window_s) is refused with where it
                  moved ("moved: write it as window_s in [detector.damage]").
     [lockstep]   participants (services the plant waits for), credit_window_samples, timeout_s,

@@ -120,27 +120,27 @@ def evaluate(job: Job) -> dict:
     sc = job.scenario
     cfg = sc.detector
     op = operating_point(model_for(nominal(sc).plant_config()))
-    models = hb.hypotheses(op, tuple(cfg.inputs))
+    models = hb.hypotheses(op, tuple(cfg.inputs), air_data=cfg.front.air_data)
     flown = fly_offline(sc)
-    pairs = list(zip(flown.x - op.x0, flown.u - op.input_columns(cfg.inputs)[1]))
+    steps = list(flown.front_steps(op, cfg.inputs))
     if job.case == 0:
         unbounded = (float("inf"),) * (len(models) - 1)
         front = hb.DamageFront(models, dataclasses.replace(cfg.front, thresholds=unbounded), cfg.period_s,
                                op.state_names)
         llr = []
-        for pair in pairs:
-            front.step(*pair)
+        for step in steps:
+            front.step(*step)
             if front.tested:
                 llr.append(front.llr.copy())
-        return {"label": job.label, "hours": len(pairs) * cfg.period_s / 3600, "llr": np.array(llr),
+        return {"label": job.label, "hours": len(steps) * cfg.period_s / 3600, "llr": np.array(llr),
                 "cases": [m.case for m in models[1:]]}
     outcomes = []
     for m in job.margins:
         settings = dataclasses.replace(cfg.front, thresholds=tuple(m * h for h in cfg.front.thresholds))
         front = hb.DamageFront(models, settings, cfg.period_s, op.state_names)
         alarm = declared = None
-        for k, pair in enumerate(pairs):
-            d = front.step(*pair)
+        for k, step in enumerate(steps):
+            d = front.step(*step)
             if d.alarm_raised:
                 alarm = k
             if d.changed and d.declared is not None:

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ftc_aircraft import servos
+from ftc_aircraft import air_data, servos
 from ftc_bus.errors import ConfigError
 from ftc_bus.messages import MONITORED_SERVOS
 from plant_service.gtm import actuators, aero, kernel, sample_step
@@ -228,29 +228,36 @@ class NonlinearGTM:
                 "servo_deg": tuple(surf[name] for name in MONITORED_SERVOS)}   # each servo's own sensor
 
     def _rigid_sensors(self, x: np.ndarray, wind_body=(0.0, 0.0, 0.0)) -> dict:
-        tas = float(np.linalg.norm(x[:3] - np.asarray(wind_body)))      # true airspeed
+        tas, alpha, beta = air_data.vane_angles(*(float(x[i] - wind_body[i]) for i in range(3)))   # air data
         lat0, lon0 = self.trim.x[6], self.trim.x[7]
         radius = self.gtm.earth_radius_ft + x[8]
         return {**dict(zip(STATE_NAMES, x[DISSERTATION_ORDER].tolist())),
                 "north_ft": (x[6] - lat0) * radius, "east_ft": (x[7] - lon0) * radius * math.cos(lat0),
-                "down_ft": -(x[8] - self.altitude_ft), "airspeed_ftps": tas, "altitude_ft": float(x[8])}
+                "down_ft": -(x[8] - self.altitude_ft), "airspeed_ftps": tas, "altitude_ft": float(x[8]),
+                "alpha_rad": alpha, "beta_rad": beta}
 
-    def discrete_jacobians(self, x0: np.ndarray, u0: np.ndarray, damage_case: int = 0, rel_step: float = 1e-5):
+    def discrete_jacobians(self, x0: np.ndarray, u0: np.ndarray, damage_case: int = 0, rel_step: float = 1e-5,
+                           with_wind: bool = False):
         """"Discretise, then linearise" (§7.1–7.2): central differences of the one-step map x(k) → x(k+1)
         at (x0, u0); A = ∂fd/∂x (7.2.7), B = ∂fd/∂u (7.2.8), f0 = fd(x0, u0) − x0 (7.2.9). Full rigid
-        state, ideal actuators (the linearization bypasses them, AERO_MODEL.md §10)."""
+        state, ideal actuators (the linearization bypasses them, AERO_MODEL.md §10). with_wind: B has
+        three more columns, ∂fd/∂w of a body wind w held over the sample (air_data.WIND_INPUTS)."""
 
         h = self.period_s / self.substeps
         gains, no_wind = self.gtm.surface_gains(damage_case), np.zeros(3)
         airframe = self.gtm.airframe_args(damage_case)
 
         def one_step(x, u):
-            controls = self.controls(u)
+            controls = self.controls(u[:4])
             surfaces = np.array([float(controls.get(k, 0.0)) for k in aero.SURFACES])
             throttle = controls["throttle_left_pct"]
+            wind = u[4:] if len(u) > 4 else no_wind
             for _ in range(self.substeps):
-                x = kernel.rk4(x, h, surfaces, throttle, throttle, damage_case, gains, no_wind, *airframe)
+                x = kernel.rk4(x, h, surfaces, throttle, throttle, damage_case, gains, wind, *airframe)
             return x
+
+        if with_wind:
+            u0 = np.concatenate([u0, no_wind])
 
         n, m = len(x0), len(u0)
         A, B = np.zeros((n, n)), np.zeros((n, m))
@@ -298,7 +305,7 @@ class NonlinearGTM:
 
     def operating_point(self) -> dict:
         if self._op is None:
-            A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim)
+            A, B, f0 = self.discrete_jacobians(self.trim.x, self.u_trim, with_wind=True)
             cols = [INPUT_NAMES.index(name) for name in CONTROLLED_INPUTS]
             i = DISSERTATION_ORDER
             C = np.zeros((2, 9))
@@ -311,8 +318,9 @@ class NonlinearGTM:
                 "trim_command": dict(zip(INPUT_NAMES, self.u_trim.tolist())),
                 "output_names": ["theta_rad", "psi_rad"], "C": C.tolist(),
                 "A": A[np.ix_(i, i)].tolist(), "B": B[np.ix_(i, cols)].tolist(), "f0": f0[i].tolist(),
-                # every plant input's column, for an FCC configured with other inputs (aileron, throttle)
-                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES)},
+                # every plant input's column, for an FCC configured with other inputs (aileron, throttle),
+                # and the body wind's (measured by the air data: the damage front's disturbance input)
+                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES + air_data.WIND_INPUTS)},
                 "source": f"trim of {self.name} at {self.eas_kts} kt EAS, {self.altitude_ft} ft, γ = "
                           f"{self.gamma_deg}°, discretise-then-linearise at period_s (§7.1–7.2)",
                 "damage_models": [self._damage_model(case) for case in sorted(self.damage_cases)],
@@ -321,10 +329,11 @@ class NonlinearGTM:
 
     def _damage_model(self, case: int) -> dict:
         """A damage case's sampled model at the healthy trim (operating_point.DamageModel)."""
-        A, B, f = self.discrete_jacobians(self.trim.x, self.u_trim, case)
+        A, B, f = self.discrete_jacobians(self.trim.x, self.u_trim, case, with_wind=True)
         i = DISSERTATION_ORDER
         return {"case": case, "name": self.damage_cases[case], "A": A[np.ix_(i, i)].tolist(),
-                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES)}, "f": f[i].tolist()}
+                "B_by_input": {name: B[i, c].tolist() for c, name in enumerate(INPUT_NAMES + air_data.WIND_INPUTS)},
+                "f": f[i].tolist()}
 
 
 def _servo_table(spec: dict, trim_deg: np.ndarray, option: str, parameters):

@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ftc_aircraft import air_data
 from ftc_bus.errors import ConfigError
 from ftc_bus.messages import body_to_ned
 from plant_service.sampling import zoh
@@ -139,8 +140,9 @@ class LinearGTM:
     def sensors(self, x: np.ndarray) -> dict:
         """What the sensors report (PlantState fields), ideal sensors."""
         north, east, down = x[9:12]
+        tas, alpha, beta = air_data.vane_angles(float(x[0]), float(x[4]), float(x[1]))    # still air
         return dict(zip(STATE_NAMES, map(float, x[:9])), north_ft=north, east_ft=east, down_ft=down,
-                    airspeed_ftps=float(np.sqrt(x[0] ** 2 + x[1] ** 2 + x[4] ** 2)), altitude_ft=-down)
+                    airspeed_ftps=tas, altitude_ft=-down, alpha_rad=alpha, beta_rad=beta)
 
     def operating_point(self) -> dict:
         """The hand-over to the flight side: x0, u0, outputs, and the nominal sampled model."""

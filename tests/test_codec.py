@@ -66,7 +66,7 @@ def test_the_consumers_fast_state_path_equals_the_message_objects_path(codec):
         slow, fast = Codec(2, messages.COMP_FCC), Codec(2, messages.COMP_FCC)
         expected = messages.decode_state(slow.decode(payload))
         assert messages.decode_state_payload(fast, payload) == expected
-        assert fast.frames_accepted == slow.frames_accepted == (4 if state.truth else 3)
+        assert fast.frames_accepted == slow.frames_accepted == (5 if state.truth else 4)
         assert not fast.rejections
 
 
@@ -218,10 +218,11 @@ def _frames(payload: bytes) -> list[bytes]:
 def _states(count: int):
     rng = np.random.default_rng(11)
     for k in range(count):
-        v = rng.normal(size=19) * [200, 20, 20, 1, 1, 1, 1, 0.5, 3, 1e4, 1e4, 1e3, 200, 1e3, 20, 20, 30, 1, 1]
+        v = rng.normal(size=21) * [200, 20, 20, 1, 1, 1, 1, 0.5, 3, 1e4, 1e4, 1e3, 200, 1e3, 20, 20, 30, 1, 1, 0.3, 0.1]
         yield PlantState(time_usec=int(k * 20_000), u_b_ftps=v[0], v_b_ftps=v[1], w_b_ftps=v[2], p_radps=v[3],
                          q_radps=v[4], r_radps=v[5], phi_rad=v[6], theta_rad=v[7], psi_rad=v[8], north_ft=v[9],
                          east_ft=v[10], down_ft=v[11], airspeed_ftps=abs(v[12]), altitude_ft=abs(v[13]),
+                         alpha_rad=v[19], beta_rad=v[20],
                          elevator_deg=v[14], aileron_deg=v[15], rudder_deg=v[16], throttle_frac=abs(v[17]) % 1,
                          servo_deg=tuple(rng.normal(size=len(messages.MONITORED_SERVOS)) * 10),
                          truth=tuple(rng.normal(size=6)) if k % 2 else ())
@@ -338,7 +339,8 @@ def _reference_bundle(module, mav, state: PlantState) -> bytes:
                                                         int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                         int(round(s.altitude_ft * ft * 1000.0)), *cms, airspeed,
                                                         airspeed, 0, 0, 0),
-            module.MAVLink_actuator_output_status_message(s.time_usec, active, actuator + [0.0] * (32 - len(actuator)))]
+            module.MAVLink_actuator_output_status_message(s.time_usec, active, actuator + [0.0] * (32 - len(actuator))),
+            module.MAVLink_aoa_ssa_message(s.time_usec, math.degrees(s.alpha_rad), math.degrees(s.beta_rad))]
     if s.truth:
         phi, theta, psi, p, q_rate, r = s.truth
         sent.append(module.MAVLink_sim_state_message(*rotation(phi, theta, psi), phi, theta, psi, 0.0, 0.0, 0.0, p,
@@ -386,7 +388,7 @@ def test_a_valid_bundle_in_another_order_decodes_alike_through_the_message_objec
     expected = messages.decode_state(Codec(2, messages.COMP_FCC).decode(b"".join(frames)))
     consumer = Codec(2, messages.COMP_FCC)
     assert messages.decode_state_payload(consumer, reordered) == expected
-    assert consumer.frames_accepted == 4 and not consumer.rejections
+    assert consumer.frames_accepted == 5 and not consumer.rejections
     from ftc_bus import state_bundle
     assert state_bundle.decode(consumer, reordered) is None
     assert state_bundle.decode(consumer, b"".join(frames)) == expected

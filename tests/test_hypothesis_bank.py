@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from detector_service import hypothesis_bank as hb
+from ftc_aircraft.air_data import WIND_INPUTS
 from ftc_stack.calibration import autoregression
 
 STATES = ("u_b_ftps", "w_b_ftps", "q_radps", "theta_rad", "v_b_ftps", "r_radps", "p_radps", "phi_rad", "psi_rad")
@@ -205,3 +206,62 @@ def test_whitened_innovations_see_an_offset_in_coloured_noise_at_once():
         delays[order] = None if alarm is None else alarm - 1000
     assert delays[2] is not None and 0 <= delays[2] <= 5, delays
     assert delays[0] is None or delays[0] > 10 * max(delays[2], 1), delays
+
+
+# --- air data: the gust as a measured disturbance ------------------------------------------------
+GUST_INPUT = 0.05 * np.random.default_rng(7).standard_normal((9, 3))      # G = ∂x(k+1)/∂w
+
+
+def measuring_wind(m: hb.Hypothesis) -> hb.Hypothesis:
+    return dataclasses.replace(m, B=np.hstack([m.B, GUST_INPUT]), columns=("a", "b", *WIND_INPUTS))
+
+
+def fly_gusty(n: int, seed: int, switch_to: hb.Hypothesis | None = None, at: int = 0):
+    """(dx, du, measured wind) as fly(), with a slow gust w (AR(1), 0.98, spread 1 ft/s) through
+    GUST_INPUT that the air data measure to 0.02 ft/s."""
+    rng = np.random.default_rng(seed)
+    x, w, out = np.zeros(9), np.zeros(3), []
+    for k in range(n):
+        u = np.array([np.sin(0.07 * k), np.sin(0.13 * k + 1.0)])
+        w = 0.98 * w + np.sqrt(1 - 0.98 ** 2) * rng.standard_normal(3)
+        out.append((x, u, w + 0.02 * rng.standard_normal(3)))
+        m = switch_to if switch_to is not None and k >= at else HEALTHY
+        x = m.A @ x + m.B @ u + GUST_INPUT @ w + m.f + NOISE * rng.standard_normal(9)
+    return out
+
+
+def test_the_air_datas_wind_takes_the_gust_out_of_the_innovations_and_a_damage_shows_at_once():
+    """A gust 5 × the process noise on the moments: with its measured columns G the healthy
+    innovations are the process noise again (and the front needs the wind); without them they
+    are several times larger, and an offset of 3 σ that the air-data front names within ten
+    samples is missed or found much later at thresholds calibrated alike (2 × the largest S_c
+    of two nominal gusty flights)."""
+    flown = hb.Hypothesis(2, "offset", A0, B0, np.eye(9)[2] * -3 * NOISE)
+    variants = {"air data": [measuring_wind(m) for m in (HEALTHY, DAMAGED[0], flown)],
+                "no air data": [HEALTHY, DAMAGED[0], flown]}
+    delays, spread = {}, {}
+    for name, models in variants.items():
+        def steps(flight, air=name == "air data"):
+            return [s if air else s[:2] for s in flight]
+        unbounded = dataclasses.replace(SETTINGS, thresholds=(float("inf"),) * 2)
+        largest, centred = np.zeros(2), []
+        for seed in (2, 3):
+            front = hb.DamageFront(models, unbounded, PERIOD_S, STATES)
+            for s in steps(fly_gusty(3000, seed)):
+                front.step(*s)
+                largest = np.maximum(largest, front.statistic)
+                centred.append(front.centred.copy())
+        spread[name] = np.sqrt(np.mean(np.array(centred)[100:] ** 2, axis=0))
+        settings = dataclasses.replace(SETTINGS, thresholds=tuple(2 * np.maximum(largest, 1.0)))
+        front = hb.DamageFront(models, settings, PERIOD_S, STATES)
+        decisions = [front.step(*s) for s in steps(fly_gusty(3000, 10, switch_to=flown, at=1500))]
+        alarm = next((k for k, d in enumerate(decisions) if d.alarm_raised), None)
+        delays[name] = None if alarm is None else alarm - 1500
+        if name == "air data":
+            assert front.declared is not None and front.declared.case == 2
+    assert np.all(spread["air data"][[2, 4, 5]] < 1.5 * NOISE), spread
+    assert np.all(spread["no air data"][[2, 4, 5]] > 3 * NOISE), spread
+    assert delays["air data"] is not None and 0 <= delays["air data"] <= 10, delays
+    assert delays["no air data"] is None or delays["no air data"] > 10 * max(delays["air data"], 1), delays
+    with pytest.raises(ValueError, match="needs the air data's wind"):
+        hb.DamageFront(variants["air data"], SETTINGS, PERIOD_S, STATES).step(np.zeros(9), np.zeros(2))

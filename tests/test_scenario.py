@@ -103,7 +103,9 @@ def test_a_detector_calibration_is_taken_by_name_and_the_table_s_own_fields_win(
     text = scenario_text()
     plain = scenario_mod.parse(text).detector
     taken = scenario_mod.parse(with_calibration(text, "gtm_100kt")).detector
-    assert taken.damage.coupling_drift == 0.02 and taken.effectiveness.baseline == (0.2549, 0.26)
+    written = tomllib.loads((scenario_mod.CALIBRATIONS / "gtm_100kt.toml").read_text())
+    assert taken.damage.coupling_drift == written["damage"]["coupling_drift"] != plain.damage.coupling_drift
+    assert taken.effectiveness.baseline == tuple(written["effectiveness"]["baseline"])
     assert len(taken.front.thresholds) == len(taken.front.sigma) == 6
     assert taken.inputs == ("elevator_deg", "aileron_deg", "rudder_deg", "throttle_frac") != plain.inputs
     assert taken.damage.healthy_threshold == plain.damage.healthy_threshold == 0.0046   # the table's own wins

@@ -2,8 +2,10 @@
 <!--
   ftc-stack project dialect: the MAVLink "common" set plus the few messages that common has nothing
   suitable for. Generated at first use by ftc_bus.dialect (mavgen, Python, wire protocol 2.0) into a
-  cache folder; never into site-packages. Message ids are in the 24-bit MAVLink 2 range, far from
-  any standard id. Units in the "units" attribute, enums beside the field (PX4 msg style).
+  cache folder; never into site-packages. The project's own message ids are in the 24-bit MAVLink 2
+  range, far from any standard id; AOA_SSA is ArduPilot's, copied with its id so that a ground station
+  with the ardupilotmega dialect reads it. Units in the "units" attribute, enums beside the field (PX4
+  msg style).
 -->
 <mavlink>
   <include>common.xml</include>
@@ -122,6 +124,12 @@
       <field type="uint32_t" name="late_answers">Real time: FCC answers that missed their deadline (previous command held).</field>
       <field type="uint8_t" name="state" enum="FTC_RUN_STATE">Run state.</field>
       <field type="uint8_t" name="clock_mode" enum="FTC_CLOCK_MODE">Lockstep or real time.</field>
+    </message>
+    <message id="11020" name="AOA_SSA">
+      <description>Angle of Attack and Side Slip Angle. ArduPilot's message (ardupilotmega.xml, same id, fields and CRC_EXTRA), which common lacks: the plant's air-data vanes, sent in every plant/state bundle.</description>
+      <field type="uint64_t" name="time_usec" units="us">Timestamp (since boot or Unix epoch).</field>
+      <field type="float" name="AOA" units="deg">Angle of Attack.</field>
+      <field type="float" name="SSA" units="deg">Side Slip Angle.</field>
     </message>
   </messages>
 </mavlink>
